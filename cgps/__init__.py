@@ -1,0 +1,15 @@
+"""cgps: compiling genetic programming for on-line robot behaviour.
+
+After Olmer, Nordin and Banzhaf, "Evolving real-time behavioral modules for
+a robot with GP": linear programs of ADD SUB MUL SHL SHR XOR OR AND that run
+as x86-64 machine code, evolved on-line by steady-state tournaments.
+"""
+
+from .backends import CompiledProgram, available_backends, compile
+from .native import BackendUnavailable
+from .program import Program
+
+__version__ = "0.1.0"
+
+__all__ = ["Program", "compile", "available_backends", "CompiledProgram", "BackendUnavailable",
+           "__version__"]

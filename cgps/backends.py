@@ -1,0 +1,368 @@
+"""Backends: one program, many ways to run it, all bit-identical.
+
+``compile(program, n_inputs, n_outputs, backend)`` returns a callable that
+maps int32 cases ``(n, k)`` to int32 outputs ``(n, m)`` (a single case ``(k,)``
+to ``(m,)``).  "python" is the reference, the definition of truth; the others
+(numpy, the C interpreter, scalar and SIMD machine code) must agree with it
+on every input, which tests/test_differential.py checks.
+"""
+
+from __future__ import annotations
+
+import logging
+import warnings
+import numpy as np
+
+from . import isa, native
+from .native import BackendUnavailable
+from .program import Program
+
+log = logging.getLogger("cgps")
+
+_I32 = np.dtype(np.int32)
+_U32 = np.dtype(np.uint32)
+INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
+
+#: With at least this many cases "auto" runs SIMD code, below it scalar code
+#: (measured crossover: see benchmarks/bench_backends.py).
+AUTO_SIMD_MIN_CASES = 32
+
+BACKENDS = ("python", "numpy", "interp", "jit", "simd")
+
+
+# ---------------------------------------------------------------------------
+# The reference: plain and obvious.
+# ---------------------------------------------------------------------------
+
+def _to_signed(v: int) -> int:
+    return v - (1 << 32) if v & 0x80000000 else v
+
+
+def reference_run(words, n_inputs: int, n_outputs: int, cases) -> list[list[int]]:
+    """Run a program on each case with Python integers, the machine's definition.
+
+    ``cases`` is a sequence of rows of ``n_inputs`` integers; returns one row
+    of ``n_outputs`` signed 32-bit integers per case.
+    """
+    program = [isa.decode(int(w)) for w in words]
+    results = []
+    for row in cases:
+        r = [int(v) & isa.MASK32 for v in row] + [0] * (isa.N_REGISTERS - n_inputs)
+        for ins in program:
+            a = r[ins.rs]
+            b = ins.x if ins.imm else r[ins.x]
+            if ins.op == isa.ADD:
+                v = a + b
+            elif ins.op == isa.SUB:
+                v = a - b
+            elif ins.op == isa.MUL:
+                v = a * b
+            elif ins.op == isa.SHL:
+                v = a << (b & 31)
+            elif ins.op == isa.SHR:
+                v = a >> (b & 31)  # a is unsigned here: a logical shift
+            elif ins.op == isa.XOR:
+                v = a ^ b
+            elif ins.op == isa.OR:
+                v = a | b
+            else:
+                v = a & b
+            r[ins.rd] = v & isa.MASK32
+        results.append([_to_signed(r[i]) for i in range(n_outputs)])
+    return results
+
+
+def numpy_run(words, n_inputs: int, n_outputs: int, x: np.ndarray) -> np.ndarray:
+    """The same machine vectorised over cases with numpy's wrapping uint32."""
+    n = x.shape[0]
+    zero = np.zeros(n, dtype=_U32)
+    xu = x.view(_U32)
+    regs = [xu[:, i].copy() if i < n_inputs else zero for i in range(isa.N_REGISTERS)]
+    for w in words:
+        ins = isa.decode(int(w))
+        a = regs[ins.rs]
+        b = np.uint32(ins.x) if ins.imm else regs[ins.x]
+        if ins.op == isa.ADD:
+            v = a + b
+        elif ins.op == isa.SUB:
+            v = a - b
+        elif ins.op == isa.MUL:
+            v = a * b
+        elif ins.op == isa.SHL:
+            v = a << (b & np.uint32(31))
+        elif ins.op == isa.SHR:
+            v = a >> (b & np.uint32(31))
+        elif ins.op == isa.XOR:
+            v = a ^ b
+        elif ins.op == isa.OR:
+            v = a | b
+        else:
+            v = a & b
+        regs[ins.rd] = v
+    out = np.empty((n, n_outputs), dtype=_U32)
+    for i in range(n_outputs):
+        out[:, i] = regs[i]
+    return out.view(_I32)
+
+
+# ---------------------------------------------------------------------------
+# Input checking shared by every backend.
+# ---------------------------------------------------------------------------
+
+def as_cases(x, n_inputs: int) -> tuple[np.ndarray, bool]:
+    """``x`` as a C-contiguous int32 ``(n, n_inputs)`` array, and whether it was one case.
+
+    int32 passes as it is; uint32 is taken bit for bit; other integer arrays
+    must hold values that fit int32.  Anything else is a clear error.
+    """
+    if not isinstance(x, np.ndarray):
+        x = np.asarray(x)
+    dt = x.dtype
+    if dt != _I32:
+        if dt == _U32:
+            x = x.view(_I32)
+        elif dt.kind in "iu":
+            if x.size and (x.min() < INT32_MIN or x.max() > INT32_MAX):
+                raise ValueError(f"input values must fit in int32; got {x.min()}..{x.max()}")
+            x = x.astype(_I32)
+        else:
+            raise TypeError(f"inputs must be an integer array (int32), got dtype {dt}")
+    if x.ndim == 1:
+        if x.shape[0] != n_inputs:
+            raise ValueError(f"one case has {n_inputs} inputs, got shape {x.shape}")
+        return np.ascontiguousarray(x).reshape(1, n_inputs), True
+    if x.ndim != 2 or x.shape[1] != n_inputs:
+        raise ValueError(f"cases must have shape (n, {n_inputs}) or ({n_inputs},), got {x.shape}")
+    return np.ascontiguousarray(x), False
+
+
+def _check_shape(n_inputs: int, n_outputs: int) -> None:
+    for name, v in (("n_inputs", n_inputs), ("n_outputs", n_outputs)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool):
+            raise TypeError(f"{name} must be an int, got {type(v).__name__}")
+        if not 1 <= v <= isa.N_REGISTERS:
+            raise ValueError(f"{name} must be 1..{isa.N_REGISTERS}, got {v}")
+
+
+# ---------------------------------------------------------------------------
+# Compiled programs.
+# ---------------------------------------------------------------------------
+
+class CompiledProgram:
+    """A program ready to run on one backend; call it on cases."""
+
+    backend = "?"
+    machine_code: bytes | None = None
+    listing: str | None = None
+
+    def __init__(self, program: Program, n_inputs: int, n_outputs: int, words: np.ndarray):
+        self.program = program
+        self.n_inputs = n_inputs
+        self.n_outputs = n_outputs
+        self.words = words  # what is actually run (all, or only the effective ones)
+
+    def __call__(self, x) -> np.ndarray:
+        cases, single = as_cases(x, self.n_inputs)
+        y = self._run(cases)
+        return y[0] if single else y
+
+    def _run(self, cases: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return (f"<{type(self).__name__} backend={self.backend} {len(self.words)}/{len(self.program)}"
+                f" instructions, {self.n_inputs} -> {self.n_outputs}>")
+
+
+class PythonProgram(CompiledProgram):
+    backend = "python"
+
+    def _run(self, cases):
+        return np.array(reference_run(self.words, self.n_inputs, self.n_outputs, cases.tolist()),
+                        dtype=np.int64).astype(_I32).reshape(-1, self.n_outputs)
+
+
+class NumpyProgram(CompiledProgram):
+    backend = "numpy"
+
+    def _run(self, cases):
+        return numpy_run(self.words, self.n_inputs, self.n_outputs, cases)
+
+
+class InterpProgram(CompiledProgram):
+    backend = "interp"
+
+    def __init__(self, *a):
+        super().__init__(*a)
+        native._require()
+        self._w = np.ascontiguousarray(self.words, dtype=_U32)
+
+    def _run(self, cases):
+        n = cases.shape[0]
+        y = np.empty((n, self.n_outputs), dtype=_I32)
+        native.interp_run(self._w, self.n_inputs, self.n_outputs, cases, y, n)
+        return y
+
+
+class MachineCodeProgram(CompiledProgram):
+    """Scalar ("jit") or vector ("simd") machine code generated by csrc/."""
+
+    def __init__(self, program, n_inputs, n_outputs, words, target: str):
+        super().__init__(program, n_inputs, n_outputs, words)
+        self.backend = "jit" if target == "scalar" else "simd"
+        self.target = target
+        self._code = native.NativeCode(words, n_inputs, n_outputs, target)
+        self._run_native = self._code.run
+
+    @property
+    def machine_code(self) -> bytes:  # type: ignore[override]
+        return self._code.machine_code
+
+    @property
+    def listing(self) -> str:  # type: ignore[override]
+        return self._code.listing
+
+    @property
+    def address(self) -> int:
+        return self._code.address
+
+    def _run(self, cases):
+        n = cases.shape[0]
+        y = np.empty((n, self.n_outputs), dtype=_I32)
+        self._run_native(cases, y, n)
+        return y
+
+
+class AutoProgram(CompiledProgram):
+    """Chooses, per call, the fastest backend for the batch at hand.
+
+    Scalar machine code for a few cases, SIMD code for many; each is compiled
+    on first need.  ``chosen(n)`` says which runs a batch of n cases.
+    """
+
+    backend = "auto"
+
+    def __init__(self, program, n_inputs, n_outputs, words):
+        super().__init__(program, n_inputs, n_outputs, words)
+        self._small = self._large = None
+        self._simd_target = best_simd_target()
+        if not native.target_supported("scalar"):
+            _warn_no_jit()
+            self._fallback = InterpProgram(program, n_inputs, n_outputs, words) \
+                if native.available() else NumpyProgram(program, n_inputs, n_outputs, words)
+        else:
+            self._fallback = None
+
+    def chosen(self, n: int) -> str:
+        if self._fallback is not None:
+            return self._fallback.backend
+        if self._simd_target and n >= AUTO_SIMD_MIN_CASES:
+            return f"simd ({self._simd_target})"
+        return "jit"
+
+    def _impl(self, n: int) -> CompiledProgram:
+        if self._fallback is not None:
+            return self._fallback
+        if self._simd_target and n >= AUTO_SIMD_MIN_CASES:
+            if self._large is None:
+                self._large = MachineCodeProgram(self.program, self.n_inputs, self.n_outputs,
+                                                 self.words, self._simd_target)
+                log.info("cgps auto: %d cases -> simd (%s)", n, self._simd_target)
+            return self._large
+        if self._small is None:
+            self._small = MachineCodeProgram(self.program, self.n_inputs, self.n_outputs,
+                                             self.words, "scalar")
+            log.info("cgps auto: %d cases -> jit", n)
+        return self._small
+
+    @property
+    def machine_code(self) -> bytes | None:  # type: ignore[override]
+        return self._impl(1).machine_code
+
+    @property
+    def listing(self) -> str | None:  # type: ignore[override]
+        return self._impl(1).listing
+
+    def _run(self, cases):
+        return self._impl(cases.shape[0])._run(cases)
+
+
+_warned_no_jit = False
+
+
+def _warn_no_jit() -> None:
+    global _warned_no_jit
+    if not _warned_no_jit:
+        _warned_no_jit = True
+        why = "the native module is not built" if not native.available() else \
+            "this machine cannot run x86-64 machine code from cgps"
+        fallback = "the C interpreter" if native.available() else "numpy"
+        warnings.warn(f"cgps: {why}; backend 'auto' uses {fallback}", RuntimeWarning, stacklevel=4)
+
+
+def best_simd_target() -> str | None:
+    """The widest vector instruction set this machine runs, or None."""
+    for t in ("avx512", "avx2"):
+        if native.target_supported(t):
+            return t
+    return None
+
+
+def available_backends() -> list[str]:
+    """The backends that run on this machine, reference first."""
+    names = ["python", "numpy"]
+    if native.available():
+        names.append("interp")
+        if native.target_supported("scalar"):
+            names.append("jit")
+        if best_simd_target():
+            names.append("simd")
+    return names
+
+
+def compile(program: Program, n_inputs: int, n_outputs: int = 1, backend: str = "auto", *,
+            effective: bool | None = None, simd_isa: str | None = None) -> CompiledProgram:
+    """Make ``program`` runnable on ``backend``.
+
+    ``effective`` runs only the instructions that can reach the outputs (the
+    outputs are the same); it defaults to True for "auto" and False for the
+    others, so that benchmarks of one backend measure execution, not skipped
+    work.  ``simd_isa`` ("avx2" or "avx512") forces the vector width of "simd".
+    """
+    if not isinstance(program, Program):
+        raise TypeError(f"compile takes a cgps.Program, got {type(program).__name__}")
+    _check_shape(n_inputs, n_outputs)
+    n_inputs, n_outputs = int(n_inputs), int(n_outputs)
+    if effective is None:
+        effective = backend == "auto"
+    words = program.effective_words(n_outputs) if effective else program.words
+    if simd_isa is not None and backend != "simd":
+        raise ValueError("simd_isa applies only to backend='simd'")
+    if backend == "python":
+        return PythonProgram(program, n_inputs, n_outputs, words)
+    if backend == "numpy":
+        return NumpyProgram(program, n_inputs, n_outputs, words)
+    if backend == "interp":
+        return InterpProgram(program, n_inputs, n_outputs, words)
+    if backend == "jit":
+        if not native.target_supported("scalar"):
+            raise BackendUnavailable("backend 'jit' needs an x86-64 CPU and an OS that allows "
+                                     "executable memory; use 'interp' or 'auto'")
+        return MachineCodeProgram(program, n_inputs, n_outputs, words, "scalar")
+    if backend == "simd":
+        if simd_isa is None:
+            target = best_simd_target()
+            if target is None:
+                raise BackendUnavailable("backend 'simd' needs AVX2 or AVX-512, which this "
+                                         "machine does not run")
+        elif simd_isa in ("avx2", "avx512"):
+            target = simd_isa
+            if not native.target_supported(target):
+                raise BackendUnavailable(f"simd_isa={simd_isa!r} is not supported by this CPU/OS")
+        else:
+            raise ValueError(f"simd_isa must be 'avx2' or 'avx512', got {simd_isa!r}")
+        return MachineCodeProgram(program, n_inputs, n_outputs, words, target)
+    if backend == "auto":
+        return AutoProgram(program, n_inputs, n_outputs, words)
+    raise ValueError(f"unknown backend {backend!r}; choose from {list(BACKENDS) + ['auto']}")
+

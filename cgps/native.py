@@ -1,0 +1,132 @@
+"""The one door to the compiled C core: argument passing and C errors as exceptions.
+
+Nothing else in cgps imports ``cgps._native``; everything native goes
+through the functions and the class here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+try:  # the module csrc/build_ffi.py builds at install time
+    from ._native import ffi, lib
+except ImportError as _e:  # pragma: no cover - exercised only on a broken install
+    ffi = lib = None
+    IMPORT_ERROR: ImportError | None = _e
+else:
+    IMPORT_ERROR = None
+
+
+class BackendUnavailable(RuntimeError):
+    """The requested backend or instruction set cannot run on this machine."""
+
+
+#: Machine-code targets of cgps_compile, by name (csrc/cgps.h).
+TARGETS = {"scalar": 0, "avx2": 1, "avx512": 2}
+
+
+def available() -> bool:
+    """True when the native module was built and imports."""
+    return lib is not None
+
+
+def _require() -> None:
+    if lib is None:
+        raise BackendUnavailable(f"the native module cgps._native is not built: {IMPORT_ERROR}")
+
+
+def _raise(rc: int):
+    msg = ffi.string(lib.cgps_last_error()).decode("utf-8", "replace") or f"error {rc}"
+    if rc in (lib.CGPS_ERR_ARG, lib.CGPS_ERR_WORD):
+        raise ValueError(msg)
+    if rc == lib.CGPS_ERR_NOMEM:
+        raise MemoryError(msg)
+    if rc == lib.CGPS_ERR_OS:
+        raise OSError(lib.cgps_last_errno(), msg)
+    if rc == lib.CGPS_ERR_UNSUPPORTED:
+        raise BackendUnavailable(msg)
+    raise RuntimeError(f"native error {rc}: {msg}")
+
+
+def target_supported(target: str) -> bool:
+    """Whether machine code for ``target`` ("scalar", "avx2", "avx512") runs here."""
+    if lib is None:
+        return False
+    if target not in TARGETS:
+        raise ValueError(f"unknown target {target!r}; choose from {sorted(TARGETS)}")
+    return bool(lib.cgps_target_supported(TARGETS[target]))
+
+
+def _words_buffer(words: np.ndarray):
+    # words come from Program (validated, contiguous uint32) or its effective slice
+    w = np.ascontiguousarray(words, dtype=np.uint32)
+    return w, ffi.from_buffer("uint32_t[]", w)
+
+
+class NativeCode:
+    """A program compiled to machine code by csrc/ (freed when this object goes)."""
+
+    __slots__ = ("_fn", "_cfn", "n_inputs", "n_outputs", "target", "__weakref__")
+
+    def __init__(self, words: np.ndarray, n_inputs: int, n_outputs: int, target: str):
+        _require()
+        if target not in TARGETS:
+            raise ValueError(f"unknown target {target!r}; choose from {sorted(TARGETS)}")
+        w, buf = _words_buffer(words)
+        out = ffi.new("cgps_fn **")
+        rc = lib.cgps_compile(buf, len(w), n_inputs, n_outputs, TARGETS[target], out)
+        if rc < 0:
+            _raise(rc)
+        self._fn = ffi.gc(out[0], lib.cgps_fn_free)
+        self._cfn = lib.cgps_run
+        self.n_inputs = n_inputs
+        self.n_outputs = n_outputs
+        self.target = target
+
+    def run(self, x: np.ndarray, y: np.ndarray, n: int) -> None:
+        """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m)."""
+        rc = self._cfn(self._fn, ffi.from_buffer("int32_t[]", x),
+                       ffi.from_buffer("int32_t[]", y, require_writable=True), n)
+        if rc < 0:
+            _raise(rc)
+
+    @property
+    def machine_code(self) -> bytes:
+        size = ffi.new("size_t *")
+        p = lib.cgps_fn_code(self._fn, size)
+        return bytes(ffi.buffer(p, size[0]))
+
+    @property
+    def address(self) -> int:
+        return int(lib.cgps_fn_address(self._fn))
+
+    @property
+    def listing(self) -> str:
+        return ffi.string(lib.cgps_fn_listing(self._fn)).decode()
+
+
+def interp_run(words: np.ndarray, n_inputs: int, n_outputs: int, x: np.ndarray,
+               y: np.ndarray, n: int) -> None:
+    """The C interpreter: same layout as NativeCode.run."""
+    _require()
+    w, buf = _words_buffer(words)
+    rc = lib.cgps_interp_run(buf, len(w), n_inputs, n_outputs, ffi.from_buffer("int32_t[]", x),
+                             ffi.from_buffer("int32_t[]", y, require_writable=True), n)
+    if rc < 0:
+        _raise(rc)
+
+
+def interp_variant() -> str:
+    """Which vector width the C interpreter chose on this CPU."""
+    _require()
+    return ffi.string(lib.cgps_interp_variant()).decode()
+
+
+def encode_gp(op: int, hw_rd: int, hw_rs: int, is_imm: bool, x: int) -> bytes:
+    """The emitter's bytes for one GP instruction on hardware registers (golden tests)."""
+    _require()
+    buf = ffi.new("uint8_t[64]")
+    n = lib.cgps_x64_encode_gp(op, hw_rd, hw_rs, int(is_imm), x, buf, 64)
+    if n < 0:
+        _raise(n)
+    return bytes(ffi.buffer(buf, n))

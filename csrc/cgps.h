@@ -1,0 +1,87 @@
+/* cgps.h: the public interface of cgps's native core.
+ *
+ * csrc/build_ffi.py reads this file verbatim as the cffi cdef, so it holds
+ * only what cdef understands: typedefs, prototypes and integer #defines.
+ * No #include, no #if, no macros with arguments.  C sources include
+ * "internal.h", which includes <stdint.h> and <stddef.h> before this file.
+ *
+ * Every function that can fail returns a negative CGPS_ERR_* code and sets a
+ * thread-local message (cgps_last_error) and, for CGPS_ERR_OS, errno
+ * (cgps_last_errno); cgps/native.py turns those into Python exceptions.
+ *
+ * The machine (DESIGN.md): registers r0..r7 of 32 bits; instruction word:
+ * op bits 0-2, rd bits 3-5, rs bits 6-8, immediate flag bit 9, x bits 10-22,
+ * bits 23-31 zero.  ADD SUB MUL wrap mod 2^32; shifts use x & 31; SHR is
+ * logical.  r0..r(k-1) hold the inputs, the rest start at 0; outputs are
+ * r0..r(m-1).
+ */
+
+/* ---- limits of the machine ---- */
+#define CGPS_MAX_WORDS 256
+#define CGPS_NREGS 8
+
+/* ---- error codes ---- */
+#define CGPS_OK 0
+#define CGPS_ERR_ARG -1          /* a bad argument (shape, count, NULL) */
+#define CGPS_ERR_WORD -2         /* an invalid instruction word */
+#define CGPS_ERR_NOMEM -3        /* malloc failed */
+#define CGPS_ERR_OS -4           /* mmap/mprotect failed: see cgps_last_errno */
+#define CGPS_ERR_UNSUPPORTED -5  /* target not available on this CPU or OS */
+#define CGPS_ERR_CODE_SPACE -6   /* the code buffer would overflow */
+#define CGPS_ERR_WHITELIST -7    /* the emitter refused an instruction */
+
+/* ---- errors (errors.c) ---- */
+const char *cgps_last_error(void);
+int cgps_last_errno(void);
+
+/* ---- machine targets (cpu.c) ---- */
+#define CGPS_TARGET_SCALAR 0     /* scalar x86-64, one case at a time */
+#define CGPS_TARGET_AVX2 1       /* ymm, 8 int32 lanes */
+#define CGPS_TARGET_AVX512 2     /* zmm, 16 int32 lanes */
+
+/* 1 when code for the target can be generated and run here: the CPU has
+ * it (cpuid), the OS saves its state (xgetbv) and executable mappings work. */
+int cgps_target_supported(int target);
+
+/* ---- compiled programs (fn.c dispatches to x64_emit.c / simd_emit.c) ----
+ *
+ * cgps_compile emits machine code for words[0..n_words) (0 <= n_words <=
+ * CGPS_MAX_WORDS; an empty program copies inputs to outputs) into
+ * executable memory that is never writable and executable at once.
+ * cgps_run evaluates it on n_cases cases: x is row-major n_cases x n_inputs,
+ * y row-major n_cases x n_outputs.  The loop over cases runs inside the
+ * generated code.  cgps_run may be called from several threads at once. */
+typedef struct cgps_fn cgps_fn;
+
+int cgps_compile(const uint32_t *words, size_t n_words, int n_inputs,
+                 int n_outputs, int target, cgps_fn **out);
+void cgps_fn_free(cgps_fn *fn);
+int cgps_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases);
+
+/* The bytes of the generated code, as they are executed. */
+const uint8_t *cgps_fn_code(const cgps_fn *fn, size_t *size);
+/* The address of the generated code (for the page-protection tests). */
+uintptr_t cgps_fn_address(const cgps_fn *fn);
+/* Intel-syntax listing, one emitted instruction a line, in the order of the
+ * bytes ("offset<TAB>mnemonic operands\n"); NUL-terminated, owned by fn. */
+const char *cgps_fn_listing(const cgps_fn *fn);
+
+/* ---- single-instruction encoder, for the golden-table tests (x64_emit.c) ----
+ * Encodes the x86-64 instruction(s) that implement one GP instruction
+ * `rd = rs OP x` on hardware registers, exactly as cgps_compile would, into
+ * buf; returns the byte count or a negative error.  hw_* are hardware
+ * register numbers (rax=0 .. r15=15); with is_imm, x is the immediate,
+ * otherwise the hardware number of rt. */
+int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x,
+                       uint8_t *buf, size_t cap);
+
+/* ---- the C interpreter (interp.c) ----
+ * Applies each instruction to a block of cases at a time, with the vector
+ * width chosen at run time from the CPU.  Same arguments and layout as
+ * cgps_run. */
+int cgps_interp_run(const uint32_t *words, size_t n_words, int n_inputs,
+                    int n_outputs, const int32_t *x, int32_t *y,
+                    size_t n_cases);
+/* The code path the interpreter chose on this CPU: "avx512", "avx2", "sse2"
+ * or "generic". */
+const char *cgps_interp_variant(void);

@@ -1,0 +1,79 @@
+/* fn.c: the target-independent life of a compiled program. */
+#include <stdlib.h>
+#include <string.h>
+
+#include "internal.h"
+
+int cgps_compile(const uint32_t *words, size_t n_words, int n_inputs,
+                 int n_outputs, int target, cgps_fn **out)
+{
+    int rc;
+    if (!out)
+        return cgps_fail(CGPS_ERR_ARG, "out is NULL");
+    *out = NULL;
+    if ((rc = cgps_validate_shape(n_inputs, n_outputs)) < 0)
+        return rc;
+    if ((rc = cgps_validate_words(words, n_words)) < 0)
+        return rc;
+    if (target != CGPS_TARGET_SCALAR && target != CGPS_TARGET_AVX2 &&
+        target != CGPS_TARGET_AVX512)
+        return cgps_fail(CGPS_ERR_ARG, "unknown target %d", target);
+    if (!cgps_target_supported(target))
+        return cgps_fail(CGPS_ERR_UNSUPPORTED, "%s code cannot run on this machine",
+                         target == CGPS_TARGET_SCALAR ? "x86-64"
+                         : target == CGPS_TARGET_AVX2 ? "AVX2" : "AVX-512");
+
+    cgps_fn *fn = calloc(1, sizeof *fn);
+    if (!fn)
+        return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
+    fn->target = target;
+    fn->n_inputs = n_inputs;
+    fn->n_outputs = n_outputs;
+    fn->n_words = n_words;
+    rc = target == CGPS_TARGET_SCALAR ? cgps_x64_compile(words, n_words, fn)
+                                      : cgps_simd_compile(words, n_words, fn);
+    if (rc == CGPS_OK && fn->listing.oom)
+        rc = cgps_fail(CGPS_ERR_NOMEM, "out of memory for the listing");
+    if (rc < 0) {
+        cgps_fn_free(fn);
+        return rc;
+    }
+    *out = fn;
+    return CGPS_OK;
+}
+
+void cgps_fn_free(cgps_fn *fn)
+{
+    if (!fn)
+        return;
+    if (fn->slot)
+        cgps_xmem_release(fn->slot);
+    cgps_text_free(&fn->listing);
+    free(fn->aux);
+    free(fn);
+}
+
+int cgps_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
+{
+    if (!fn)
+        return cgps_fail(CGPS_ERR_ARG, "fn is NULL");
+    if (n_cases == 0)
+        return CGPS_OK;
+    if (!x || !y)
+        return cgps_fail(CGPS_ERR_ARG, "x or y is NULL");
+    return fn->run(fn, x, y, n_cases);
+}
+
+const uint8_t *cgps_fn_code(const cgps_fn *fn, size_t *size)
+{
+    if (size)
+        *size = fn ? fn->code_size : 0;
+    return fn ? fn->code : NULL;
+}
+
+uintptr_t cgps_fn_address(const cgps_fn *fn) { return fn ? (uintptr_t)fn->code : 0; }
+
+const char *cgps_fn_listing(const cgps_fn *fn)
+{
+    return fn && fn->listing.s ? fn->listing.s : "";
+}

@@ -1,0 +1,95 @@
+/* internal.h: what the C sources share and Python never sees. */
+#ifndef CGPS_INTERNAL_H
+#define CGPS_INTERNAL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "cgps.h"
+
+/* ---- instruction word fields (DESIGN.md, "The machine") ---- */
+#define CGPS_OP(w) ((int)((w) & 7u))
+#define CGPS_RD(w) ((int)(((w) >> 3) & 7u))
+#define CGPS_RS(w) ((int)(((w) >> 6) & 7u))
+#define CGPS_IMMFLAG(w) ((int)(((w) >> 9) & 1u))
+#define CGPS_X(w) ((int)(((w) >> 10) & 0x1FFFu))
+#define CGPS_IMM_MAX 8191
+
+enum cgps_op { OP_ADD = 0, OP_SUB, OP_MUL, OP_SHL, OP_SHR, OP_XOR, OP_OR, OP_AND };
+
+/* ---- errors.c ---- */
+/* Set the thread's error message (printf-style) and return code. */
+int cgps_fail(int code, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
+/* Same, for a failed system call: keeps errno and appends strerror. */
+int cgps_fail_os(const char *what);
+/* Check every word; on the first bad one fail with CGPS_ERR_WORD naming its
+ * index and what is wrong. */
+int cgps_validate_words(const uint32_t *words, size_t n_words);
+/* Check n_inputs (1..8), n_outputs (1..8), pointers. */
+int cgps_validate_shape(int n_inputs, int n_outputs);
+
+/* ---- code buffer: bounds-checked byte writer (codebuf.c) ---- */
+typedef struct {
+    uint8_t *p;      /* start of the writable area */
+    size_t len;      /* bytes written */
+    size_t cap;      /* bytes available */
+    int overflow;    /* set once a write would pass cap; further writes dropped */
+} cgps_codebuf;
+
+void cgps_cb_byte(cgps_codebuf *cb, uint8_t b);
+void cgps_cb_bytes(cgps_codebuf *cb, const uint8_t *src, size_t n);
+void cgps_cb_u32(cgps_codebuf *cb, uint32_t v);
+
+/* ---- listing: growable text of the emitted instructions (codebuf.c) ---- */
+typedef struct {
+    char *s;
+    size_t len, cap;
+    int oom;
+} cgps_text;
+
+void cgps_text_printf(cgps_text *t, const char *fmt, ...)
+    __attribute__((format(printf, 2, 3)));
+void cgps_text_free(cgps_text *t);
+
+/* ---- executable memory (exec_mem.c) ----
+ * Code is written into a slot while its pages are read-write (never
+ * executable), then sealed read+execute (never writable again).  Small
+ * slots share pages; a slot's memory returns to the OS when the last slot of
+ * its chunk is released. */
+typedef struct cgps_xslot cgps_xslot;
+
+/* 1 if this OS lets us map pages executable (probed once). */
+int cgps_exec_available(void);
+/* Reserve up to max_bytes of writable code space. */
+int cgps_xmem_reserve(size_t max_bytes, uint8_t **write_ptr, cgps_xslot **slot);
+/* Done writing `used` bytes: shrink the slot and seal it read+execute. */
+int cgps_xmem_seal(cgps_xslot *slot, size_t used);
+void cgps_xmem_release(cgps_xslot *slot);
+
+/* ---- compiled programs ---- */
+typedef int (*cgps_runner)(cgps_fn *fn, const int32_t *x, int32_t *y,
+                           size_t n_cases);
+
+struct cgps_fn {
+    int target;
+    int n_inputs, n_outputs;
+    size_t n_words;
+    void *entry;            /* the generated code's entry point */
+    cgps_runner run;        /* the target's calling convention around entry */
+    cgps_xslot *slot;       /* the memory holding the code */
+    const uint8_t *code;
+    size_t code_size;
+    cgps_text listing;
+    void *aux;              /* target-private data, freed with free() */
+};
+
+/* Target back ends: fill fn (entry, run, slot, code, code_size, listing). */
+int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn);
+int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn);
+
+/* cpu.c */
+int cgps_cpu_has_avx2(void);
+int cgps_cpu_has_avx512(void);   /* avx512f + OS zmm state */
+
+#endif

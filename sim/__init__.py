@@ -1,0 +1,1 @@
+"""sim: a Khepera robot in pybullet (never imports cgps)."""
