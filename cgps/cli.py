@@ -1,45 +1,47 @@
-"""The ``cgps`` command: one sub-command per job."""
+"""The ``cgps`` command: one sub-command per job, each in a module of its own.
+
+A command module defines ``register(subparsers)``, which adds its parser and
+sets ``func`` (taking the parsed args, returning an exit code).  Adding a
+command means adding its module to COMMANDS.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 
-import numpy as np
+#: The modules that define the sub-commands, in the order of ``cgps --help``.
+COMMANDS = (
+    "cgps.cli_demo",
+)
 
 
-def _demo(args: argparse.Namespace) -> int:
-    from . import Program, available_backends, compile
-
-    rng = np.random.default_rng(args.seed)
-    prog = Program.random(rng, length=args.length)
-    print(f"# a random program of {len(prog)} instructions (seed {args.seed})")
-    print(prog)
-    x = rng.integers(-1000, 1000, size=(4, 3), dtype=np.int32)
-    print(f"\n# backends here: {', '.join(available_backends())}")
-    for b in available_backends():
-        print(f"{b:>7}: {compile(prog, 3, 1, backend=b)(x).ravel().tolist()}")
-    if "jit" in available_backends():
-        fn = compile(prog, 3, 1, backend="jit")
-        print("\n# x86-64 listing of the jit backend")
-        print(fn.listing)
-        print(f"# {len(fn.machine_code)} bytes: {fn.machine_code.hex()}")
-    return 0
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit code 2, no traceback."""
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="cgps", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("demo", help="compile a random program and show it running on every backend")
-    d.add_argument("--seed", type=int, default=1)
-    d.add_argument("--length", type=int, default=12)
-    d.set_defaults(func=_demo)
+    p = argparse.ArgumentParser(
+        prog="cgps",
+        description="Compiling genetic programming for on-line robot behaviour "
+                    "(Olmer, Nordin and Banzhaf).")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in COMMANDS:
+        importlib.import_module(name).register(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    try:
+        return int(args.func(args) or 0)
+    except UsageError as e:
+        print(f"cgps {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"cgps {args.command}: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":
