@@ -14,6 +14,9 @@ import sys
 #: The modules that define the sub-commands, in the order of ``cgps --help``.
 COMMANDS = (
     "cgps.cli_demo",
+    "cgps.cli_run",
+    "cgps.cli_reproduce",
+    "cgps.cli_show",
 )
 
 

@@ -1,0 +1,328 @@
+"""The robot's behaviours: what each population sees, does and is rewarded for.
+
+The paper's GP system has five populations ("The robot's GP system"): four
+action primitives (GO AHEAD, AVOID OBSTACLE, SEEK OBSTACLE, FIND DARK) that
+drive the motors, and SELECT ACTION, whose programs choose the primitive in
+control.  A behaviour here is three small functions, documented on each class:
+
+- ``inputs(frame)``: 3 to 6 int32 values derived from the 20-int sensor frame
+  (Table 1: "Input registers: 3 to 6"), loaded into r0..r(k-1);
+- ``action(outputs)``: the output registers read as the two motor speeds;
+- ``fitness(ev)``: a float from what happened during the evaluation, higher
+  is better (what the tournaments of cgps.population expect).
+
+Output mapping of every primitive: two output registers, r0 the left motor
+and r1 the right motor, each a signed 32-bit value clipped to the Khepera's
+speed range +-MAX_SPEED (units of 8 mm/s).  A program therefore acts like a
+bang-bang controller for large values and a proportional one near zero.
+
+Extending the system (the paper's "extendable system ... new action
+primitives") needs no edit of this file: subclass ``Primitive``, decorate it
+with ``@register_primitive``, and name it in the controller's ``primitives``::
+
+    from cgps.behaviours import Primitive, register_primitive, PROX
+
+    @register_primitive
+    class Spin(Primitive):
+        name = "spin"
+        input_names = ("front", "left", "right")
+        def inputs(self, frame):
+            p = frame[PROX]
+            return np.array([p[2] + p[3], p[0], p[5]], dtype=np.int32)
+        def fitness(self, ev):
+            return abs(ev.action[0] - ev.action[1])
+
+    OnlineController(env, "avoid", ControllerConfig(
+        primitives=("go_ahead", "avoid_obstacle", "spin")))
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, ClassVar, Mapping
+
+import numpy as np
+
+# --- the sensor frame (sim contract, DESIGN.md "The robot") -------------------
+#: Ambient light sensors 0..7 (about 50 bright .. 500 dark).
+AMB = slice(0, 8)
+#: Proximity (reflected IR) sensors 0..7 (0..1023, high = near); 0-5 front
+#: from the left side to the right side, 6-7 rear.
+PROX = slice(8, 16)
+SPEED_L, SPEED_R, DIST_L, DIST_R = 16, 17, 18, 19
+FRAME_SIZE = 20
+
+#: Motor commands are clipped to +-20 units of 8 mm/s (DESIGN.md, the Khepera's
+#: practical speed range; the sim contract's action space is Box(-20, 20)).
+MAX_SPEED = 20
+#: Largest proximity reading (Khepera manual: 10-bit IR readings, 0..1023).
+PROX_MAX = 1023
+#: Ambient light readings: about 50 in bright light, about 500 in the dark
+#: (Khepera manual; DESIGN.md).
+AMB_BRIGHT, AMB_DARK = 50, 500
+
+#: A bump (a new collision) costs as much as this many units of pleasure; the
+#: "pain" of Nordin and Banzhaf's collision-avoidance fitness.
+BUMP_PAIN = 60.0
+
+
+@dataclass
+class Evaluation:
+    """What happened while one individual was in control (one evaluation period).
+
+    ``before``/``after``: the sensor frames fed to the program and read at the
+    end; ``action``: the commanded motor speeds; ``info``: the env's info dict
+    at the end of the step (bumps, in_dark, dark_time, wall_distance, ...).
+    """
+
+    before: np.ndarray
+    after: np.ndarray
+    action: np.ndarray
+    info: Mapping[str, Any]
+
+    @property
+    def bumps(self) -> int:
+        return int(self.info.get("bumps", 0))
+
+
+def motor_speeds(outputs: np.ndarray) -> np.ndarray:
+    """Two output registers (r0 left, r1 right) as motor speeds, clipped to +-MAX_SPEED."""
+    return np.clip(np.asarray(outputs[:2], dtype=np.int64), -MAX_SPEED, MAX_SPEED).astype(np.float32)
+
+
+def forward_straight(action) -> float:
+    """Speed and straight motion: |l| + |r| - |l - r| for forward motion (2 * min(l, r)).
+
+    Nordin and Banzhaf's "pleasure" term rewards the sum of the motor speeds and
+    penalises their difference; we reward forward motion only, so that backing
+    away forever does not pay.  0..2*MAX_SPEED.
+    """
+    left, right = float(action[0]), float(action[1])
+    return left + right - abs(left - right)
+
+
+class Behaviour:
+    """A population's view of the robot: its inputs and its fitness."""
+
+    #: Registry name (also the population's name in checkpoints and listings).
+    name: ClassVar[str] = ""
+    #: One name per input register r0..r(k-1), for listings.
+    input_names: ClassVar[tuple[str, ...]] = ()
+    n_outputs: ClassVar[int] = 2
+    #: Multiplier of the fitness when it is fed to SELECT ACTION as an integer.
+    fitness_scale: ClassVar[float] = 10.0
+
+    @property
+    def n_inputs(self) -> int:
+        return len(self.input_names)
+
+    def inputs(self, frame: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def fitness(self, ev: Evaluation) -> float:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.name!r}: {self.n_inputs} inputs>"
+
+
+class Primitive(Behaviour):
+    """An action primitive: its programs drive the two motors (r0 left, r1 right)."""
+
+    n_outputs: ClassVar[int] = 2
+
+    def action(self, outputs: np.ndarray) -> np.ndarray:
+        return motor_speeds(outputs)
+
+
+#: The registered action primitives by name; ``register_primitive`` adds to it.
+PRIMITIVES: dict[str, type[Primitive]] = {}
+
+
+def register_primitive(cls: type[Primitive]) -> type[Primitive]:
+    """Class decorator: make a Primitive subclass available by its ``name``."""
+    if not (isinstance(cls, type) and issubclass(cls, Primitive)):
+        raise TypeError(f"register_primitive takes a Primitive subclass, got {cls!r}")
+    if not cls.name:
+        raise ValueError(f"{cls.__name__} needs a non-empty class attribute 'name'")
+    if not 1 <= len(cls.input_names) <= 8:
+        raise ValueError(f"{cls.__name__} must name 1 to 8 inputs, got {len(cls.input_names)}")
+    PRIMITIVES[cls.name] = cls
+    return cls
+
+
+def get_primitive(name_or_obj: str | Primitive) -> Primitive:
+    """A primitive instance from its registry name (or the instance itself)."""
+    if isinstance(name_or_obj, Primitive):
+        return name_or_obj
+    try:
+        return PRIMITIVES[name_or_obj]()
+    except KeyError:
+        raise ValueError(f"unknown primitive {name_or_obj!r}; registered: "
+                         f"{', '.join(sorted(PRIMITIVES))}") from None
+
+
+def _i32(*values) -> np.ndarray:
+    return np.array(values, dtype=np.int32)
+
+
+@register_primitive
+class GoAhead(Primitive):
+    """GO AHEAD: "the robot learns to move straight ahead at maximum speed".
+
+    Inputs (3): the measured wheel speeds left and right (units of 8 mm/s),
+    and the front proximity (sensors 2 + 3, 0..2046).
+    Fitness: forward_straight(action), 0..40: the maximum needs both motors at
+    +MAX_SPEED.  No pain: this primitive does not care what it runs into.
+    """
+
+    name = "go_ahead"
+    input_names = ("speed_left", "speed_right", "front")
+
+    def inputs(self, frame):
+        return _i32(frame[SPEED_L], frame[SPEED_R], frame[8 + 2] + frame[8 + 3])
+
+    def fitness(self, ev):
+        return forward_straight(ev.action)
+
+
+#: Proximity sums are divided by this before they become AVOID/SEEK inputs, so
+#: that "speed = 20 - input" is a short program (0..191 for three sensors).
+PROX_SHIFT = 4
+#: Pain per unit of the summed proximity readings (8 sensors, 0..8184): a robot
+#: touching a wall with both front sensors (~2000) loses about 40, all its
+#: pleasure at full speed.
+PROX_PAIN = 1.0 / 50.0
+
+
+@register_primitive
+class AvoidObstacle(Primitive):
+    """AVOID OBSTACLE: avoid obstacles at a learned maximum speed.
+
+    Inputs (4): proximity sums >> 4 of the left side (sensors 0+1+2), the
+    right side (3+4+5), the front pair (2+3) and the rear (6+7).
+    Fitness (Nordin and Banzhaf's pain and pleasure): pleasure
+    forward_straight(action) (0..40) minus pain sum(proximity after) / 50
+    minus BUMP_PAIN per new collision.
+    """
+
+    name = "avoid_obstacle"
+    input_names = ("left", "right", "front", "rear")
+
+    def inputs(self, frame):
+        p = frame[PROX].astype(np.int64)
+        return _i32((p[0] + p[1] + p[2]) >> PROX_SHIFT, (p[3] + p[4] + p[5]) >> PROX_SHIFT,
+                    (p[2] + p[3]) >> PROX_SHIFT, (p[6] + p[7]) >> PROX_SHIFT)
+
+    def fitness(self, ev):
+        pain = float(np.sum(ev.after[PROX])) * PROX_PAIN + BUMP_PAIN * ev.bumps
+        return forward_straight(ev.action) - pain
+
+
+#: SEEK OBSTACLE's pleasure saturates at this summed front proximity: close
+#: enough to follow a wall (a few cm), not pressed against it.
+SEEK_CAP = 1500
+
+
+@register_primitive
+class SeekObstacle(Primitive):
+    """SEEK OBSTACLE: the inverse of AVOID OBSTACLE, to make wall following.
+
+    Inputs (4): as AVOID OBSTACLE (left, right, front, rear proximity >> 4).
+    Fitness: the summed front proximity (sensors 0-5) capped at SEEK_CAP,
+    / 50 (0..30), plus half of forward_straight(action) (so it approaches
+    rather than waits), minus BUMP_PAIN per new collision (seek, not ram).
+    """
+
+    name = "seek_obstacle"
+    input_names = ("left", "right", "front", "rear")
+
+    def inputs(self, frame):
+        return AvoidObstacle.inputs(self, frame)
+
+    def fitness(self, ev):
+        near = min(float(np.sum(ev.after[8:14])), SEEK_CAP) * PROX_PAIN
+        return near + 0.5 * forward_straight(ev.action) - BUMP_PAIN * ev.bumps
+
+
+#: Ambient sums are divided by this before they become FIND DARK inputs.
+AMB_SHIFT = 2
+#: Weight of the change of darkness (heading toward the dark gradient) against
+#: the darkness itself in FIND DARK's fitness.
+DARK_GRADIENT_GAIN = 4.0
+
+
+@register_primitive
+class FindDark(Primitive):
+    """FIND DARK: "the robot searches for a dark gradient to head towards".
+
+    Inputs (5): ambient sums >> 2 of the left (sensors 0+1+2), the right
+    (3+4+5) and the rear (6+7) (higher = darker), the left minus right
+    difference of those, and the front proximity >> 4 (2+3).
+    Fitness: the mean ambient reading after the evaluation, 0..~10 (darker
+    is better, so staying in the dark pays), plus DARK_GRADIENT_GAIN times its
+    increase during the evaluation (heading toward the dark pays), minus
+    BUMP_PAIN / 4 per new collision, all in units of 50 ambient counts.
+    """
+
+    name = "find_dark"
+    input_names = ("amb_left", "amb_right", "amb_rear", "amb_left_minus_right", "front")
+
+    def inputs(self, frame):
+        a = frame[AMB].astype(np.int64)
+        left, right = (a[0] + a[1] + a[2]) >> AMB_SHIFT, (a[3] + a[4] + a[5]) >> AMB_SHIFT
+        return _i32(left, right, (a[6] + a[7]) >> AMB_SHIFT, left - right,
+                    (int(frame[8 + 2]) + int(frame[8 + 3])) >> PROX_SHIFT)
+
+    def fitness(self, ev):
+        now = float(np.mean(ev.after[AMB])) / AMB_BRIGHT
+        was = float(np.mean(ev.before[AMB])) / AMB_BRIGHT
+        return now + DARK_GRADIENT_GAIN * (now - was) - BUMP_PAIN / 4 * ev.bumps
+
+
+#: Default primitives, in the order of the paper's list.
+DEFAULT_PRIMITIVES = ("go_ahead", "avoid_obstacle", "seek_obstacle", "find_dark")
+
+#: SELECT ACTION feeds each primitive's last fitness as round(fitness *
+#: fitness_scale), clipped to +-FITNESS_INPUT_MAX (the range of the constants).
+FITNESS_INPUT_MAX = 8191
+
+
+class SelectAction(Behaviour):
+    """SELECT ACTION: its programs choose the primitive in control.
+
+    Inputs (k + 2, k the number of primitives, at most 6): the primitives'
+    last fitness values (each round(fitness * its fitness_scale), clipped to
+    +-8191), the summed front proximity >> 4 (sensors 0-5) and the mean
+    ambient light (higher = darker).
+    Output: k registers r0..r(k-1); the primitive with the largest signed
+    value is chosen (ties: the first).  The identity program therefore picks
+    the primitive with the best last fitness, and "r1 = r4" style programs
+    switch on what the sensors see.
+    Fitness: given by the task (cgps.tasks), accumulated over the
+    slow_factor evaluations this individual is in control.
+    """
+
+    name = "select_action"
+
+    def __init__(self, primitives: tuple[Primitive, ...]):
+        if not 1 <= len(primitives) <= 6:
+            raise ValueError(f"SELECT ACTION chooses among 1 to 6 primitives, got {len(primitives)}")
+        self.primitives = tuple(primitives)
+        self.input_names = tuple(f"fitness_{p.name}" for p in primitives) + ("proximity", "ambient")
+        self.n_outputs = len(primitives)  # type: ignore[misc]
+
+    def inputs(self, frame, last_fitness=None):
+        k = len(self.primitives)
+        x = np.zeros(k + 2, dtype=np.int32)
+        if last_fitness is not None:
+            for i, (p, f) in enumerate(zip(self.primitives, last_fitness)):
+                if f is not None:
+                    x[i] = int(np.clip(round(f * p.fitness_scale), -FITNESS_INPUT_MAX,
+                                       FITNESS_INPUT_MAX))
+        x[k] = int(np.sum(frame[8:14])) >> PROX_SHIFT
+        x[k + 1] = int(np.mean(frame[AMB]))
+        return x
+
+    def choose(self, outputs: np.ndarray) -> int:
+        return int(np.argmax(np.asarray(outputs[:len(self.primitives)])))

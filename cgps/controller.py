@@ -1,0 +1,375 @@
+"""The on-line controller: the robot's GP system running while the robot moves.
+
+It talks to the robot only through the gymnasium environment (sim contract).
+Each *evaluation* puts one individual in control for one step of the env
+(``eval_period``, 0.3 s = 30 ticks by default): the program is fed the
+current sensor frame, its two outputs drive the motors, and its fitness is
+computed from what happened (stochastic sampling: every individual meets its
+own situation).
+
+Time scales (DESIGN.md, "Time model"):
+
+- A primitive's tournament (cgps.population) collects the fitness of its
+  four individuals over the evaluations in which that primitive is in
+  control, then replaces the two losers.  Tournaments of different
+  primitives interleave; each population keeps its pending tournament.
+- SELECT ACTION works ``slow_factor`` (10) times slower: each of its
+  individuals is in control for ``slow_factor`` evaluations (3 s).  At each
+  of them it is run on the current frame and the primitives' last fitness
+  values and picks the primitive that acts (so it can switch, as wall
+  following needs); its fitness is the task's reward summed over those
+  evaluations.  Its tournament thus takes 4 x 10 evaluations.
+- A *tournament cycle* of the whole system is four evaluations, one
+  tournament's worth of primitive evaluations (1.2 s of robot time), whichever
+  primitives they went to: 100 cycles are 400 evaluations, the 120 s window of
+  the paper's Table 3, and 1000 cycles are 100 SELECT ACTION tournaments.
+
+The controller never stops by itself: ``cycles()`` is an endless generator.
+It is deterministic for a seed, and ``state_dict``/``from_state_dict`` with
+the env's own state resume a run exactly.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterator, Sequence
+
+import numpy as np
+
+from .behaviours import DEFAULT_PRIMITIVES, Evaluation, Primitive, SelectAction, get_primitive
+from .population import GPConfig, Population
+from .tasks import Task, get_task
+
+#: "the GP system randomly takes four individuals of the same population"
+#: (paper, Compiling Genetic Programming): evaluations per tournament cycle.
+TOURNAMENT_SIZE = 4
+#: "the action selection mechanism operates on a ten times slower time scale".
+SLOW_FACTOR = 10
+#: The paper's measurements are per window of 100 tournament cycles (Tables 2, 3).
+WINDOW_CYCLES = 100
+#: Khepera speed regulation every 10 ms (DESIGN.md): one sim tick.
+TICK_S = 0.01
+#: One evaluation: 0.3 s = 30 ticks (DESIGN.md, "Time model").
+TICKS_PER_EVAL = 30
+#: Checkpoint format of the controller's state.
+STATE_VERSION = 1
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The on-line GP system's settings (the GP engine's own are in ``gp``)."""
+
+    primitives: tuple[str, ...] = DEFAULT_PRIMITIVES
+    """Registry names of the action primitives SELECT ACTION chooses from."""
+    gp: GPConfig = field(default_factory=GPConfig)
+    """Population size, variation rates, program lengths (Table 1)."""
+    slow_factor: int = SLOW_FACTOR
+    """Evaluations that one SELECT ACTION individual stays in control."""
+    window_cycles: int = WINDOW_CYCLES
+    """Tournament cycles per measurement window."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"primitives": list(self.primitives), "gp": dataclasses.asdict(self.gp),
+                "slow_factor": self.slow_factor, "window_cycles": self.window_cycles}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "ControllerConfig":
+        gp = d.get("gp", {})
+        gp = GPConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in gp.items()})
+        return cls(primitives=tuple(d["primitives"]), gp=gp, slow_factor=int(d["slow_factor"]),
+                   window_cycles=int(d["window_cycles"]))
+
+
+@dataclass
+class Step:
+    """One evaluation, as the controller reports it to callbacks."""
+
+    evaluation: int          # evaluations so far, this one included
+    cycle: int               # the tournament cycle it belongs to (0-based)
+    primitive: int           # index into controller.primitives
+    action: np.ndarray       # the motor speeds it commanded
+    fitness: float           # the primitive individual's fitness
+    reward: float            # the task's reward for SELECT ACTION
+    measure: float           # contribution to the window measure
+    info: dict               # the env's info
+
+
+@dataclass
+class Window:
+    """The task's figures over one window of ``window_cycles`` cycles."""
+
+    start_cycle: int
+    measure: float
+    secondary: float
+    primitive_share: list[float]  # fraction of evaluations each primitive was in control
+
+
+class _Pending:
+    """A tournament under way: the four chosen indices and the fitness so far."""
+
+    __slots__ = ("idx", "fits")
+
+    def __init__(self, idx, fits=None):
+        self.idx = [int(i) for i in idx]
+        self.fits = list(fits or [])
+
+    def to_dict(self):
+        return {"idx": self.idx, "fits": self.fits}
+
+
+class OnlineController:
+    """The five populations learning on-line on one robot.
+
+    ``env``: a sim.KheperaEnv (or anything with its interface) made with
+    ticks_per_step = the evaluation period.  ``task``: "avoid", "dark",
+    "wall" or a cgps.tasks.Task.  ``seed``: the one seed of the whole run
+    (the env's reset seed and the GP's generator both derive from it).
+    """
+
+    def __init__(self, env, task: str | Task = "avoid", config: ControllerConfig | None = None,
+                 seed: int = 0, *, _reset: bool = True):
+        self.env = env
+        self.task = get_task(task)
+        self.config = config or ControllerConfig()
+        if self.config.slow_factor < 1:
+            raise ValueError(f"slow_factor must be >= 1, got {self.config.slow_factor}")
+        self.seed = int(seed)
+        env_seq, gp_seq = np.random.SeedSequence(self.seed).spawn(2)
+        self.rng = np.random.default_rng(gp_seq)
+        self.primitives: tuple[Primitive, ...] = tuple(get_primitive(p) for p in self.config.primitives)
+        self.selector = SelectAction(self.primitives)
+        gp = self.config.gp
+        self.populations = [Population(n_inputs=p.n_inputs, n_outputs=p.n_outputs, config=gp,
+                                       rng=self.rng) for p in self.primitives]
+        self.select_population = Population(n_inputs=self.selector.n_inputs,
+                                            n_outputs=self.selector.n_outputs, config=gp,
+                                            rng=self.rng)
+        k = len(self.primitives)
+        self._pending: list[_Pending | None] = [None] * k
+        self._sel_pending: _Pending | None = None
+        self._sel_left = 0          # evaluations left for the SELECT ACTION individual in control
+        self._sel_reward = 0.0
+        self.last_fitness: list[float | None] = [None] * k
+        self.evaluations = 0
+        self.windows: list[Window] = []
+        self._win = self._new_window_acc()
+        self.trace: list[tuple[float, float, int]] | None = None  # (x, y, primitive) if enabled
+        self.cycle_measures: list[float] | None = None  # the measure per cycle, if enabled
+        self._cycle_acc = 0.0
+        self.obs: np.ndarray | None = None
+        if _reset:
+            self.obs, _ = env.reset(seed=int(env_seq.generate_state(1)[0]))
+            self.obs = np.asarray(self.obs, dtype=np.int32)
+
+    # ---- counters ------------------------------------------------------
+    @property
+    def cycle(self) -> int:
+        """Completed tournament cycles."""
+        return self.evaluations // TOURNAMENT_SIZE
+
+    @property
+    def sim_seconds(self) -> float:
+        return self.evaluations * self.eval_period
+
+    @property
+    def eval_period(self) -> float:
+        ticks = getattr(self.env.unwrapped, "ticks_per_step", TICKS_PER_EVAL)
+        return ticks * TICK_S
+
+    def _new_window_acc(self) -> dict[str, Any]:
+        return {"measure": 0.0, "secondary": 0.0, "counts": [0] * len(self.primitives)}
+
+    # ---- one evaluation --------------------------------------------------
+    def step(self) -> Step:
+        """Put the next individual in control for one evaluation period."""
+        rng = self.rng
+        if self._sel_left == 0:
+            if self._sel_pending is None:
+                self._sel_pending = _Pending(self.select_population.select(rng))
+            self._sel_left = self.config.slow_factor
+            self._sel_reward = 0.0
+        sp = self._sel_pending
+        selector_ind = self.select_population.individuals[sp.idx[len(sp.fits)]]
+        obs = self.obs
+        p = self.selector.choose(selector_ind.fn(self.selector.inputs(obs, self.last_fitness)))
+
+        prim = self.primitives[p]
+        pend = self._pending[p]
+        if pend is None:
+            pend = self._pending[p] = _Pending(self.populations[p].select(rng))
+        ind = self.populations[p].individuals[pend.idx[len(pend.fits)]]
+        action = prim.action(ind.fn(prim.inputs(obs)))
+
+        after, _, terminated, truncated, info = self.env.step(action)
+        after = np.asarray(after, dtype=np.int32)
+        ev = Evaluation(obs, after, action, info)
+        fit = float(prim.fitness(ev))
+        pend.fits.append(fit)
+        self.last_fitness[p] = fit
+        if len(pend.fits) == TOURNAMENT_SIZE:
+            self.populations[p].replace(pend.idx, pend.fits, rng)
+            self._pending[p] = None
+
+        reward, measure, secondary = self.task.observe(ev)
+        self._sel_reward += reward
+        self._sel_left -= 1
+        if self._sel_left == 0:
+            sp.fits.append(self._sel_reward)
+            if len(sp.fits) == TOURNAMENT_SIZE:
+                self.select_population.replace(sp.idx, sp.fits, rng)
+                self._sel_pending = None
+
+        if self.trace is not None and "pose" in info:
+            x, y = info["pose"][0], info["pose"][1]
+            self.trace.append((float(x), float(y), p))
+        self.obs = after
+        if terminated or truncated:  # never stop: the robot is put back and goes on learning
+            self.obs = np.asarray(self.env.reset()[0], dtype=np.int32)
+            self.task.reset()
+        self.evaluations += 1
+        w = self._win
+        w["measure"] += measure
+        w["secondary"] += secondary
+        w["counts"][p] += 1
+        self._cycle_acc += measure
+        if self.evaluations % TOURNAMENT_SIZE == 0:
+            if self.cycle_measures is not None:
+                self.cycle_measures.append(self._cycle_acc)
+            self._cycle_acc = 0.0
+        evals_per_window = self.config.window_cycles * TOURNAMENT_SIZE
+        if self.evaluations % evals_per_window == 0:
+            n = sum(w["counts"]) or 1
+            self.windows.append(Window(start_cycle=(self.evaluations // TOURNAMENT_SIZE)
+                                       - self.config.window_cycles,
+                                       measure=w["measure"], secondary=w["secondary"],
+                                       primitive_share=[c / n for c in w["counts"]]))
+            self._win = self._new_window_acc()
+        return Step(self.evaluations, (self.evaluations - 1) // TOURNAMENT_SIZE, p, action, fit,
+                    reward, measure, info)
+
+    # ---- running -------------------------------------------------------
+    def cycles(self) -> Iterator[int]:
+        """An endless generator: run one tournament cycle (4 evaluations), yield its number."""
+        while True:
+            for _ in range(TOURNAMENT_SIZE - self.evaluations % TOURNAMENT_SIZE):
+                self.step()
+            yield self.cycle
+
+    def run(self, cycles: int | None, callback: Callable[["OnlineController"], Any] | None = None,
+            stop: Callable[[], bool] | None = None) -> "OnlineController":
+        """Run ``cycles`` more tournament cycles (None or 0: until ``stop()`` or Ctrl-C).
+
+        ``callback(self)`` is called after every cycle.
+        """
+        forever = not cycles
+        target = self.cycle + (cycles or 0)
+        for c in self.cycles():
+            if callback is not None:
+                callback(self)
+            if (not forever and c >= target) or (stop is not None and stop()):
+                break
+        return self
+
+    # ---- changing the world --------------------------------------------
+    def lift_to(self, arena, pose=None) -> None:
+        """Pick the robot up and put it into another arena; learning goes on."""
+        result = self.env.unwrapped.lift_to(arena, pose)
+        self._refresh_obs(result)
+        self.task.reset()
+
+    def move_obstacle(self, name_or_index, dx_mm: float, dy_mm: float) -> None:
+        self.env.unwrapped.move_obstacle(name_or_index, dx_mm, dy_mm)
+
+    def _refresh_obs(self, result) -> None:
+        obs = result[0] if isinstance(result, tuple) else result
+        if obs is None and hasattr(self.env.unwrapped, "observe"):
+            obs = self.env.unwrapped.observe()
+        if obs is not None:
+            self.obs = np.asarray(obs, dtype=np.int32)
+
+    # ---- the evolved programs -------------------------------------------
+    def best(self) -> dict[str, Any]:
+        """The best individual (by last fitness) of each population, by name."""
+        out = {p.name: pop.best() for p, pop in zip(self.primitives, self.populations)}
+        out[self.selector.name] = self.select_population.best()
+        return out
+
+    def measures(self) -> list[float]:
+        return [w.measure for w in self.windows]
+
+    # ---- checkpoints ---------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to go on exactly, JSON-able (the env's state included)."""
+        return {
+            "version": STATE_VERSION,
+            "task": self.task.name,
+            "task_state": self.task.state_dict(),
+            "seed": self.seed,
+            "config": self.config.to_dict(),
+            "populations": [pop.state_dict() for pop in self.populations],
+            "select_population": self.select_population.state_dict(),
+            "pending": [None if p is None else p.to_dict() for p in self._pending],
+            "select_pending": None if self._sel_pending is None else self._sel_pending.to_dict(),
+            "select_left": self._sel_left,
+            "select_reward": self._sel_reward,
+            "last_fitness": list(self.last_fitness),
+            "evaluations": self.evaluations,
+            "windows": [dataclasses.asdict(w) for w in self.windows],
+            "window_acc": self._win,
+            "cycle_acc": self._cycle_acc,
+            "obs": self.obs.tolist(),
+            "rng": _jsonable(self.rng.bit_generator.state),
+            "env": self.env.unwrapped.get_state(),
+        }
+
+    @classmethod
+    def from_state_dict(cls, env, d: dict[str, Any]) -> "OnlineController":
+        """Rebuild a controller from ``state_dict()`` on ``env`` (its state is restored too)."""
+        if d.get("version") != STATE_VERSION:
+            raise ValueError(f"controller state version {d.get('version')!r}, "
+                             f"this cgps reads {STATE_VERSION}")
+        config = ControllerConfig.from_dict(d["config"])
+        self = cls(env, d["task"], config, seed=d["seed"], _reset=False)
+        self.task.load_state_dict(d["task_state"])
+        self.populations = [Population.from_state_dict(s) for s in d["populations"]]
+        self.select_population = Population.from_state_dict(d["select_population"])
+        self._pending = [None if p is None else _Pending(p["idx"], p["fits"]) for p in d["pending"]]
+        sp = d["select_pending"]
+        self._sel_pending = None if sp is None else _Pending(sp["idx"], sp["fits"])
+        self._sel_left = int(d["select_left"])
+        self._sel_reward = float(d["select_reward"])
+        self.last_fitness = list(d["last_fitness"])
+        self.evaluations = int(d["evaluations"])
+        self.windows = [Window(**w) for w in d["windows"]]
+        self._win = d["window_acc"]
+        self._cycle_acc = float(d["cycle_acc"])
+        self.obs = np.asarray(d["obs"], dtype=np.int32)
+        self.rng.bit_generator.state = d["rng"]
+        env.unwrapped.set_state(d["env"])
+        return self
+
+
+def _jsonable(o):
+    if isinstance(o, dict):
+        return {k: _jsonable(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_jsonable(v) for v in o]
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    return o
+
+
+def make_env(arena: str = "default", seed: int | None = None, render_mode: str | None = None,
+             mode: str = "kinematic", **kw):
+    """The simulated Khepera as the controller expects it: one evaluation per step."""
+    import sim  # the robot lives behind the gymnasium interface; imported on demand
+
+    return sim.KheperaEnv(arena=arena, mode=mode, ticks_per_step=TICKS_PER_EVAL,
+                          render_mode=render_mode, seed=seed, **kw)
+
+
+def primitive_names(controller: OnlineController) -> Sequence[str]:
+    return [p.name for p in controller.primitives]

@@ -1,0 +1,149 @@
+"""The paper's three tasks: what SELECT ACTION is rewarded for, and how a run is measured.
+
+"Performance of the system": collision avoidance (collisions per 100
+tournament cycles, Table 2), hiding in the dark (seconds in a dark area per
+100 cycles, out of 120, Table 3) and wall following (the number of times the
+robot exits a 4 cm band between itself and the wall).
+
+A task sees each evaluation (cgps.behaviours.Evaluation) once, in order, and
+returns two numbers: the reward of SELECT ACTION for it (higher is better),
+and its contribution to the task's measure over the current window.  Each
+task also reports a secondary figure, so that trivial solutions show (a
+robot that stands still has no collisions and never leaves the wall band).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .behaviours import BUMP_PAIN, PROX, AMB, AMB_BRIGHT, Evaluation, forward_straight
+
+#: Width of the wall-following band: "the number of times when the robot exits
+#: a narrow space (4 cm) between the robot and the wall" (paper, Performance).
+WALL_BAND_MM = 40.0
+#: Khepera speed unit: 8 mm/s per unit of motor command (Khepera manual).
+MM_PER_S_PER_UNIT = 8.0
+#: Encoder resolution: 0.08 mm per pulse (Khepera manual).
+MM_PER_PULSE = 0.08
+
+
+class Task:
+    """A task: SELECT ACTION's reward and the window measure."""
+
+    name: ClassVar[str] = ""
+    #: The measure, as it is named in results.json.
+    metric: ClassVar[str] = ""
+    #: Whether a lower measure is better (collisions, exits) or a higher one.
+    lower_is_better: ClassVar[bool] = True
+    #: The secondary figure reported beside the measure.
+    secondary: ClassVar[str] = "mm travelled"
+
+    def reset(self) -> None:
+        """Forget the state carried between evaluations (a new run or a new arena)."""
+
+    def observe(self, ev: Evaluation) -> tuple[float, float, float]:
+        """(reward for SELECT ACTION, contribution to the measure, to the secondary figure)."""
+        raise NotImplementedError  # pragma: no cover
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        pass
+
+    @staticmethod
+    def travelled_mm(ev: Evaluation) -> float:
+        """Distance the wheels rolled during the evaluation, from the encoders."""
+        dl = abs(int(ev.after[18]) - int(ev.before[18]))
+        dr = abs(int(ev.after[19]) - int(ev.before[19]))
+        return 0.5 * (dl + dr) * MM_PER_PULSE
+
+
+class CollisionAvoidance(Task):
+    """Collision avoidance (Table 2): the measure is the bumps in the window.
+
+    SELECT ACTION's reward: AVOID OBSTACLE's pain and pleasure on the robot as a
+    whole: forward_straight of the commanded speeds, minus the summed
+    proximity / 50, minus BUMP_PAIN per bump.  Moving counts, so standing
+    still is not the answer.
+    """
+
+    name = "avoid"
+    metric = "collisions"
+    lower_is_better = True
+
+    def observe(self, ev):
+        reward = forward_straight(ev.action) - float(np.sum(ev.after[PROX])) / 50.0 \
+            - BUMP_PAIN * ev.bumps
+        return reward, float(ev.bumps), self.travelled_mm(ev)
+
+
+class HideInDark(Task):
+    """Hiding in the dark (Table 3): seconds spent in a dark area in the window.
+
+    One point per second in the dark (info["dark_time"]); 100 cycles are 120 s,
+    so 120 is the maximum.  SELECT ACTION's reward: 10 per second in the dark
+    plus the mean ambient reading / 50 (a gradient before it gets there),
+    minus a bump penalty.
+    """
+
+    name = "dark"
+    metric = "seconds in the dark"
+    lower_is_better = False
+
+    def observe(self, ev):
+        dark = float(ev.info.get("dark_time", 0.0))
+        reward = 10.0 * dark + float(np.mean(ev.after[AMB])) / AMB_BRIGHT - BUMP_PAIN / 4 * ev.bumps
+        return reward, dark, self.travelled_mm(ev)
+
+
+class WallFollowing(Task):
+    """Wall following: exits from the 4 cm band between robot and wall.
+
+    The band is info["wall_distance"] <= 40 mm (body edge to the nearest wall
+    or obstacle), sampled at the end of each evaluation; an exit is a step
+    from inside to outside.  The secondary figure is mm travelled inside the
+    band, which a robot that parks or wanders in the open does not collect.
+    SELECT ACTION's reward: forward motion while inside the band, minus
+    BUMP_PAIN per bump and per exit.
+    """
+
+    name = "wall"
+    metric = "exits from the wall band"
+    lower_is_better = True
+    secondary = "mm travelled in the band"
+
+    def __init__(self):
+        self.inside = False
+
+    def reset(self):
+        self.inside = False
+
+    def observe(self, ev):
+        d = ev.info.get("wall_distance")
+        inside = d is not None and float(d) <= WALL_BAND_MM
+        exited = self.inside and not inside
+        self.inside = inside
+        moved = forward_straight(ev.action)
+        reward = (moved if inside else 0.1 * moved) - BUMP_PAIN * (ev.bumps + exited)
+        return reward, float(exited), self.travelled_mm(ev) if inside else 0.0
+
+    def state_dict(self):
+        return {"inside": self.inside}
+
+    def load_state_dict(self, d):
+        self.inside = bool(d["inside"])
+
+
+TASKS: dict[str, type[Task]] = {t.name: t for t in (CollisionAvoidance, HideInDark, WallFollowing)}
+
+
+def get_task(name: str | Task) -> Task:
+    if isinstance(name, Task):
+        return name
+    try:
+        return TASKS[name]()
+    except KeyError:
+        raise ValueError(f"unknown task {name!r}; choose from {', '.join(TASKS)}") from None
