@@ -7,9 +7,10 @@ as x86-64 machine code, evolved on-line by steady-state tournaments.
 
 from .backends import CompiledProgram, available_backends, compile
 from .native import BackendUnavailable
+from .population import GPConfig, Individual, Population, TournamentResult
 from .program import Program
 
 __version__ = "0.1.0"
 
 __all__ = ["Program", "compile", "available_backends", "CompiledProgram", "BackendUnavailable",
-           "__version__"]
+           "GPConfig", "Individual", "Population", "TournamentResult", "__version__"]

@@ -48,6 +48,23 @@ class Program:
 
     # ---- construction -------------------------------------------------
     @classmethod
+    def _trusted(cls, words: np.ndarray) -> "Program":
+        """A program from words that are valid by construction, without validating.
+
+        Private: for offspring made by cgps.variation from valid parents (their
+        words are copies of valid words or fresh valid words, and their length
+        is kept in 1..256).  ``words`` must be a fresh 1-D uint32 array that
+        nobody else holds (or a read-only one); it is made read-only.  tests/test_variation.py
+        checks that such offspring pass the full validation anyway.
+        """
+        self = object.__new__(cls)
+        if words.flags.writeable:  # np.frombuffer(bytes) is read-only already
+            words.flags.writeable = False
+        self._words = words
+        self._hash = None
+        return self
+
+    @classmethod
     def random(
         cls,
         rng: np.random.Generator,
