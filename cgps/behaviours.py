@@ -186,33 +186,53 @@ class GoAhead(Primitive):
         return forward_straight(ev.action)
 
 
-#: Proximity sums are divided by this before they become AVOID/SEEK inputs, so
-#: that "speed = 20 - input" is a short program (0..191 for three sensors).
+#: Proximity sums are divided by this before they become AVOID/SEEK inputs.
 PROX_SHIFT = 4
+#: Free space of three sensors: (3 * 1023 - their sum) >> 4, 0 (touching) .. 191
+#: (nothing in range).
+FREE3_MAX = (3 * PROX_MAX) >> PROX_SHIFT
 #: Pain per unit of the summed proximity readings (8 sensors, 0..8184): a robot
 #: touching a wall with both front sensors (~2000) loses about 40, all its
 #: pleasure at full speed.
 PROX_PAIN = 1.0 / 50.0
 
 
+def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
+    """Free space on the left (sensors 0-2), right (3-5), front (2-3) and rear (6-7).
+
+    Each is (n * 1023 - sum of the n readings) >> 4: high when nothing is near,
+    0 when touching.  "Free space" rather than proximity so that the short
+    program ``r0 = r0 - c`` (motor speed grows with free space) is already a
+    sensible controller.
+    """
+    p = frame[PROX].astype(np.int64)
+    left = (3 * PROX_MAX - p[0] - p[1] - p[2]) >> PROX_SHIFT
+    right = (3 * PROX_MAX - p[3] - p[4] - p[5]) >> PROX_SHIFT
+    front = (2 * PROX_MAX - p[2] - p[3]) >> PROX_SHIFT
+    rear = (2 * PROX_MAX - p[6] - p[7]) >> PROX_SHIFT
+    return int(left), int(right), int(front), int(rear)
+
+
 @register_primitive
 class AvoidObstacle(Primitive):
     """AVOID OBSTACLE: avoid obstacles at a learned maximum speed.
 
-    Inputs (4): proximity sums >> 4 of the left side (sensors 0+1+2), the
-    right side (3+4+5), the front pair (2+3) and the rear (6+7).
+    Inputs (4), free space (see free_space: 0 touching .. 191 clear): r0 the
+    right side (sensors 3-5), r1 the left side (0-2), r2 the front (2-3), r3
+    the rear (6-7).  Crossed on purpose: the left motor should slow down
+    when the right side gets crowded, so ``r0 = r0 - c; r1 = r1 - c`` steers
+    away from walls.
     Fitness (Nordin and Banzhaf's pain and pleasure): pleasure
     forward_straight(action) (0..40) minus pain sum(proximity after) / 50
     minus BUMP_PAIN per new collision.
     """
 
     name = "avoid_obstacle"
-    input_names = ("left", "right", "front", "rear")
+    input_names = ("free_right", "free_left", "free_front", "free_rear")
 
     def inputs(self, frame):
-        p = frame[PROX].astype(np.int64)
-        return _i32((p[0] + p[1] + p[2]) >> PROX_SHIFT, (p[3] + p[4] + p[5]) >> PROX_SHIFT,
-                    (p[2] + p[3]) >> PROX_SHIFT, (p[6] + p[7]) >> PROX_SHIFT)
+        left, right, front, rear = free_space(frame)
+        return _i32(right, left, front, rear)
 
     def fitness(self, ev):
         pain = float(np.sum(ev.after[PROX])) * PROX_PAIN + BUMP_PAIN * ev.bumps
@@ -228,17 +248,21 @@ SEEK_CAP = 1500
 class SeekObstacle(Primitive):
     """SEEK OBSTACLE: the inverse of AVOID OBSTACLE, to make wall following.
 
-    Inputs (4): as AVOID OBSTACLE (left, right, front, rear proximity >> 4).
+    Inputs (4), free space as AVOID OBSTACLE's but uncrossed: r0 the left
+    side, r1 the right side, r2 the front, r3 the rear (so ``r0 = r0 - c``
+    slows the left motor when the left side gets crowded: it turns toward
+    the obstacle).
     Fitness: the summed front proximity (sensors 0-5) capped at SEEK_CAP,
     / 50 (0..30), plus half of forward_straight(action) (so it approaches
     rather than waits), minus BUMP_PAIN per new collision (seek, not ram).
     """
 
     name = "seek_obstacle"
-    input_names = ("left", "right", "front", "rear")
+    input_names = ("free_left", "free_right", "free_front", "free_rear")
 
     def inputs(self, frame):
-        return AvoidObstacle.inputs(self, frame)
+        left, right, front, rear = free_space(frame)
+        return _i32(left, right, front, rear)
 
     def fitness(self, ev):
         near = min(float(np.sum(ev.after[8:14])), SEEK_CAP) * PROX_PAIN
@@ -256,23 +280,23 @@ DARK_GRADIENT_GAIN = 4.0
 class FindDark(Primitive):
     """FIND DARK: "the robot searches for a dark gradient to head towards".
 
-    Inputs (5): ambient sums >> 2 of the left (sensors 0+1+2), the right
-    (3+4+5) and the rear (6+7) (higher = darker), the left minus right
-    difference of those, and the front proximity >> 4 (2+3).
-    Fitness: the mean ambient reading after the evaluation, 0..~10 (darker
-    is better, so staying in the dark pays), plus DARK_GRADIENT_GAIN times its
-    increase during the evaluation (heading toward the dark pays), minus
-    BUMP_PAIN / 4 per new collision, all in units of 50 ambient counts.
+    Inputs (5): r0 the ambient light of the right side (sensors 3+4+5) >> 2,
+    r1 of the left side (0+1+2) >> 2 (higher = darker; crossed, so that
+    ``r0 = r0 - c`` turns toward the darker side), r2 of the rear (6+7) >> 2,
+    r3 the left minus the right, r4 the free space in front (as AVOID's).
+    Fitness: the mean ambient reading after the evaluation / 50 (about
+    1..10: darker is better, so staying in the dark pays), plus
+    DARK_GRADIENT_GAIN times its increase during the evaluation (heading
+    toward the dark pays), minus BUMP_PAIN / 4 per new collision.
     """
 
     name = "find_dark"
-    input_names = ("amb_left", "amb_right", "amb_rear", "amb_left_minus_right", "front")
+    input_names = ("amb_right", "amb_left", "amb_rear", "amb_left_minus_right", "free_front")
 
     def inputs(self, frame):
         a = frame[AMB].astype(np.int64)
         left, right = (a[0] + a[1] + a[2]) >> AMB_SHIFT, (a[3] + a[4] + a[5]) >> AMB_SHIFT
-        return _i32(left, right, (a[6] + a[7]) >> AMB_SHIFT, left - right,
-                    (int(frame[8 + 2]) + int(frame[8 + 3])) >> PROX_SHIFT)
+        return _i32(right, left, (a[6] + a[7]) >> AMB_SHIFT, left - right, free_space(frame)[2])
 
     def fitness(self, ev):
         now = float(np.mean(ev.after[AMB])) / AMB_BRIGHT

@@ -70,13 +70,12 @@ class ControllerConfig:
     """Tournament cycles per measurement window."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"primitives": list(self.primitives), "gp": dataclasses.asdict(self.gp),
+        return {"primitives": list(self.primitives), "gp": self.gp.to_dict(),
                 "slow_factor": self.slow_factor, "window_cycles": self.window_cycles}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ControllerConfig":
-        gp = d.get("gp", {})
-        gp = GPConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in gp.items()})
+        gp = GPConfig.from_dict(d.get("gp", {}))
         return cls(primitives=tuple(d["primitives"]), gp=gp, slow_factor=int(d["slow_factor"]),
                    window_cycles=int(d["window_cycles"]))
 

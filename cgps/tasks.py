@@ -61,13 +61,24 @@ class Task:
         return 0.5 * (dl + dr) * MM_PER_PULSE
 
 
+#: SELECT ACTION's rewards are in units of one evaluation at full forward
+#: speed; a bump costs this many of them, being pressed against a wall one.
+SELECT_BUMP_COST = 8.0
+SELECT_CONTACT_COST = 1.0
+
+
+def forward_units(ev: Evaluation) -> float:
+    """Forward motion of the evaluation in -1..1 (both motors at +MAX_SPEED: 1)."""
+    return min(float(ev.action[0]), float(ev.action[1])) / 20.0
+
+
 class CollisionAvoidance(Task):
     """Collision avoidance (Table 2): the measure is the bumps in the window.
 
-    SELECT ACTION's reward: AVOID OBSTACLE's pain and pleasure on the robot as a
-    whole: forward_straight of the commanded speeds, minus the summed
-    proximity / 50, minus BUMP_PAIN per bump.  Moving counts, so standing
-    still is not the answer.
+    SELECT ACTION's reward per evaluation: forward motion (-1..1, 1 = both
+    motors at full speed ahead), minus SELECT_BUMP_COST per bump and
+    SELECT_CONTACT_COST while touching, minus the summed proximity / 8000.
+    Moving counts, so standing still is not the answer.
     """
 
     name = "avoid"
@@ -75,8 +86,9 @@ class CollisionAvoidance(Task):
     lower_is_better = True
 
     def observe(self, ev):
-        reward = forward_straight(ev.action) - float(np.sum(ev.after[PROX])) / 50.0 \
-            - BUMP_PAIN * ev.bumps
+        reward = forward_units(ev) - SELECT_BUMP_COST * ev.bumps \
+            - SELECT_CONTACT_COST * bool(ev.info.get("in_contact", False)) \
+            - float(np.sum(ev.after[PROX])) / 8000.0
         return reward, float(ev.bumps), self.travelled_mm(ev)
 
 
