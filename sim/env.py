@@ -1,0 +1,469 @@
+"""The gymnasium environment `KheperaEnv`: a simulated Khepera I in an arena, stepped in 10 ms ticks."""
+from __future__ import annotations
+
+import copy
+import math
+import os
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from . import khepera as K
+from .arena import Arena, arena_to_dict, load_arena
+from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
+                      PROXIMITY_NOISE_REL, SensorModel, ambient_reading, ray_layout)
+from .world import StaticWorld
+
+MODES = ("kinematic", "physics")
+# Wheel slip against the floor (relative s.d. of each wheel's travel, redrawn every
+# step) when noise is on: the encoders count the regulated wheel speed exactly, the
+# pose drifts a little from odometry, as on the real robot.
+WHEEL_SLIP_SD = 0.02
+# A contact ends when the body is this far from every solid again; touching a
+# wall while wiggling against it is one bump, not one per tick.
+CONTACT_RELEASE_MM = 1.0
+# The kinematic robot's disc is tested against the world at most this far apart
+# along its path (mm); a tick that moves further is split.
+MAX_CHECK_TRAVEL_MM = 4.0
+# Safety margin on cached clearances (mm).
+_EPS_MM = 1e-6
+# Measured speeds are reported within the speed register's range.
+SPEED_OBS_LIMIT = 127
+TRAIL_MAX_POINTS = 50000
+
+
+def _display_available() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+_HAS_DISPLAY = _display_available()
+
+
+class KheperaEnv(gym.Env):
+    """A Khepera I robot in an arena (see DESIGN.md "The robot" and "Time model").
+
+    One `step(action)` holds the two motor speeds (Khepera units of 8 mm/s,
+    clipped to +-max_speed and rounded to integers) for `ticks_per_step` 10 ms
+    ticks, checking collisions every tick, then reads the sensors once.
+    Observation: the 20-int sensor frame (ambient[0..7], proximity[0..7],
+    speed_left, speed_right, distance_left, distance_right). Reward: 0.0.
+    """
+
+    # "human" is offered only where there is a display to open pybullet's GUI on
+    # (asking for it elsewhere raises a clear RuntimeError).
+    metadata = {"render_modes": (["human"] if _HAS_DISPLAY else []) + ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, arena="default", mode: str = "kinematic", ticks_per_step: int = 1,
+                 render_mode: str | None = None, seed: int | None = None, noise: bool = True,
+                 max_steps: int | None = None, max_speed: int = K.MAX_SPEED_UNITS,
+                 sensor_model: SensorModel | None = None, physics_dt: float | None = None):
+        super().__init__()
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        if not isinstance(ticks_per_step, (int, np.integer)) or isinstance(ticks_per_step, bool) or ticks_per_step < 1:
+            raise ValueError(f"ticks_per_step must be an integer >= 1, got {ticks_per_step!r}")
+        if render_mode not in (None, "human", "rgb_array"):
+            raise ValueError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
+        if max_steps is not None and (not isinstance(max_steps, (int, np.integer)) or max_steps < 1):
+            raise ValueError(f"max_steps must be None or an integer >= 1, got {max_steps!r}")
+        if not isinstance(max_speed, (int, np.integer)) or not 1 <= max_speed <= SPEED_OBS_LIMIT:
+            raise ValueError(f"max_speed must be an integer in 1..{SPEED_OBS_LIMIT}, got {max_speed!r}")
+        if render_mode == "human" and not _display_available():
+            raise RuntimeError("render_mode='human' opens pybullet's GUI and needs a display, but neither "
+                               "DISPLAY nor WAYLAND_DISPLAY is set; use render_mode='rgb_array' instead")
+        self.mode = mode
+        self.ticks_per_step = int(ticks_per_step)
+        self.render_mode = render_mode
+        self.noise = bool(noise)
+        self.max_steps = None if max_steps is None else int(max_steps)
+        self.spec_robot = K.RobotSpec(max_speed=int(max_speed))
+        self.sensor_model = sensor_model or SensorModel.load()
+        self._init_seed = seed
+        self._seeded_once = False
+
+        self.action_space = spaces.Box(-float(max_speed), float(max_speed), shape=(2,), dtype=np.float32)
+        low = np.array([0] * 16 + [-SPEED_OBS_LIMIT] * 2 + [K.INT32_MIN] * 2, dtype=np.int32)
+        high = np.array([K.AMBIENT_MAX] * 8 + [K.PROXIMITY_MAX] * 8 + [SPEED_OBS_LIMIT] * 2 + [K.INT32_MAX] * 2,
+                        dtype=np.int32)
+        self.observation_space = spaces.Box(low, high, shape=(K.FRAME_SIZE,), dtype=np.int32)
+
+        self._base_arena = load_arena(arena)
+        self._offsets: dict[str, list[float]] = {}
+        self.arena = self._base_arena
+        self.world = StaticWorld(self.arena, gui=(render_mode == "human"))
+        self._ray_o, self._ray_u, self._ray_t0 = ray_layout(self.sensor_model, self.spec_robot)
+        self._ray_shape = self._ray_o.shape[:2]
+        self._ray_o = self._ray_o.reshape(-1, 2)
+        self._ray_u = self._ray_u.reshape(-1, 2)
+        self._ray_t0 = self._ray_t0.reshape(-1)
+        self._physics = None
+        if mode == "physics":
+            from .physics import PhysicsRobot
+            self._physics = PhysicsRobot(self.world, self.spec_robot, dt=physics_dt)
+        self._gui_robot = None
+        self.np_random_init = False
+        self._reset_counters()
+        self._trail_color = (0.2, 0.7, 1.0)
+
+    # ------------------------------------------------------------------ gym API
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is None and not self._seeded_once:
+            seed = self._init_seed
+        super().reset(seed=seed)
+        self._seeded_once = True
+        options = options or {}
+        if "arena" in options:
+            self._set_arena(load_arena(options["arena"]), offsets={})
+        pose = options.get("pose")
+        self._reset_counters()
+        self._place(pose)
+        self._trail = [(self.x, self.y)]
+        self._trail_colors = []
+        obs = self._read_sensors()
+        return obs, self._info(0, 0)
+
+    def step(self, action):
+        a = np.asarray(action, dtype=float).reshape(-1)
+        if a.shape != (2,):
+            raise ValueError(f"action must be two motor speeds, got shape {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        ms = self.spec_robot.max_speed
+        cl, cr = (int(v) for v in np.rint(np.clip(a, -ms, ms)))
+        if self.noise:
+            slip = self.np_random.normal(0.0, WHEEL_SLIP_SD, 2)
+        else:
+            slip = (0.0, 0.0)
+        if self._physics is None:
+            bumps, dark_ticks = self._run_kinematic(cl, cr, float(slip[0]), float(slip[1]))
+        else:
+            bumps, dark_ticks = self._run_physics(cl, cr, float(slip[0]), float(slip[1]))
+        self.th = K.wrap_angle(self.th)
+        self.steps += 1
+        self._trail.append((self.x, self.y))
+        self._trail_colors.append(self._trail_color)
+        if len(self._trail) > TRAIL_MAX_POINTS:
+            del self._trail[0]
+            del self._trail_colors[0]
+        obs = self._read_sensors()
+        truncated = self.max_steps is not None and self.steps >= self.max_steps
+        if self.render_mode == "human":
+            self._update_gui()
+        return obs, 0.0, False, bool(truncated), self._info(bumps, dark_ticks)
+
+    def render(self):
+        if self.render_mode == "rgb_array":
+            return self.render_top_view()
+        if self.render_mode == "human":
+            self._update_gui()
+        return None
+
+    def close(self):
+        if getattr(self, "world", None) is not None:
+            self.world.close()
+            self.world = None
+
+    # ------------------------------------------------------------ extensions
+    def render_top_view(self, width_px: int = 600) -> np.ndarray:
+        """A top-view RGB image (arena, walls, dark areas, lamps, robot, trail), whatever the render mode."""
+        from .render import render_top_view
+        return render_top_view(self.arena, (self.x, self.y, self.th), self._trail, self._trail_colors,
+                               self.spec_robot.body_radius_mm, width_px, self.spec_robot.sensor_angle_rad)
+
+    def set_trail_color(self, rgb):
+        """Colour (r, g, b in 0..1, or 0..255 ints) of the trail segments drawn from now on."""
+        c = tuple(float(v) for v in rgb)
+        if len(c) != 3:
+            raise ValueError(f"a colour is (r, g, b), got {rgb!r}")
+        if max(c) > 1.0:
+            c = tuple(v / 255.0 for v in c)
+        if not all(0.0 <= v <= 1.0 for v in c):
+            raise ValueError(f"colour components must be in 0..1 (or 0..255), got {rgb!r}")
+        self._trail_color = c
+
+    def move_obstacle(self, name_or_index, dx_mm: float, dy_mm: float):
+        """Move an obstacle (by name or index in the arena's obstacles; walls by name) while running.
+        Refused (ValueError) if it would overlap the robot."""
+        i = self._base_arena.solid_index(name_or_index)
+        solids = self._base_arena.obstacles + self._base_arena.walls
+        name = solids[i].name
+        old = self._offsets.get(name, [0.0, 0.0])
+        new_offsets = dict(self._offsets)
+        new_offsets[name] = [old[0] + float(dx_mm), old[1] + float(dy_mm)]
+        prev = (self.arena, dict(self._offsets))
+        self._set_arena(self._base_arena, new_offsets)
+        if self._clearance_exact(self.x, self.y) < 0.0:
+            self._set_arena(self._base_arena, prev[1])
+            raise ValueError(f"moving {name!r} by ({dx_mm}, {dy_mm}) mm would put it on the robot")
+
+    def lift_to(self, arena, pose=None):
+        """Put the robot into another arena (a name, path, dict or Arena) at `pose`
+        (x_mm, y_mm, theta_rad; None: the arena's start pose); counters are kept."""
+        self._set_arena(load_arena(arena), offsets={})
+        self._place(pose)
+        self._trail.append((math.nan, math.nan))
+        self._trail_colors.append(self._trail_color)
+        self._trail.append((self.x, self.y))
+        self._trail_colors.append(self._trail_color)
+
+    def get_state(self) -> dict:
+        """Everything needed to resume this run exactly, JSON-serialisable."""
+        st = {
+            "version": 1, "mode": self.mode,
+            "pose": [self.x, self.y, self.th],
+            "encoders": [self.enc_l, self.enc_r], "speeds": [self.speed_l, self.speed_r],
+            "in_contact": self.in_contact, "collisions": self.collisions, "ticks": self.ticks, "steps": self.steps,
+            "rng": _jsonable(self.np_random.bit_generator.state),
+            "arena": arena_to_dict(self._base_arena), "arena_name": self._base_arena.name,
+            "obstacle_offsets": {k: list(v) for k, v in self._offsets.items()},
+            "trail_color": list(self._trail_color),
+        }
+        if self._physics is not None:
+            st["physics"] = self._physics.get_state()
+        return st
+
+    def set_state(self, state: dict):
+        """Resume from `get_state()`'s dict (the arena travels with it)."""
+        if state.get("version") != 1:
+            raise ValueError("not a KheperaEnv state (version 1)")
+        if state["mode"] != self.mode:
+            raise ValueError(f"state is from mode {state['mode']!r}, this env runs {self.mode!r}")
+        self._set_arena(load_arena(state["arena"]), {k: list(v) for k, v in state["obstacle_offsets"].items()})
+        self.x, self.y, self.th = (float(v) for v in state["pose"])
+        self.enc_l, self.enc_r = (int(v) for v in state["encoders"])
+        self.speed_l, self.speed_r = (int(v) for v in state["speeds"])
+        self.in_contact = bool(state["in_contact"])
+        self.collisions, self.ticks, self.steps = int(state["collisions"]), int(state["ticks"]), int(state["steps"])
+        self._seeded_once = True
+        self.np_random = np.random.Generator(getattr(np.random, state["rng"]["bit_generator"])())
+        self.np_random.bit_generator.state = state["rng"]
+        self._trail_color = tuple(state.get("trail_color", self._trail_color))
+        self._trail = [(self.x, self.y)]
+        self._trail_colors = []
+        self._clear, self._travel = -math.inf, 0.0
+        if self._physics is not None:
+            self._physics.set_state(state["physics"])
+
+    @property
+    def pose(self):
+        return (self.x, self.y, self.th)
+
+    # --------------------------------------------------------------- internals
+    def _reset_counters(self):
+        self.x = self.y = self.th = 0.0
+        self.enc_l = self.enc_r = 0
+        self.speed_l = self.speed_r = 0
+        self.in_contact = False
+        self.collisions = 0
+        self.ticks = 0
+        self.steps = 0
+        self._clear, self._travel = -math.inf, 0.0
+        self._trail = []
+        self._trail_colors = []
+
+    def _set_arena(self, arena: Arena, offsets: dict):
+        self._base_arena = arena
+        self._offsets = {k: list(v) for k, v in offsets.items()}
+        self.arena = arena.with_offsets({k: tuple(v) for k, v in offsets.items()}) if offsets else arena
+        self.world.set_arena(self.arena)
+        self._clear, self._travel = -math.inf, 0.0
+        if self._physics is not None:
+            self._physics.on_world_rebuilt()
+
+    def _place(self, pose):
+        if pose is None:
+            x, y = self.arena.start_position
+            th = self.arena.start_heading
+        else:
+            x, y, th = (float(v) for v in pose)
+        if self._clearance_exact(x, y) < 0.0:
+            raise ValueError(f"pose ({x:.1f}, {y:.1f}) mm puts the robot inside a solid of arena {self.arena.name!r}")
+        self.x, self.y, self.th = x, y, K.wrap_angle(th)
+        self._clear, self._travel = -math.inf, 0.0
+        self.in_contact = False
+        if self._physics is not None:
+            self._physics.place(self.x, self.y, self.th)
+
+    def _clearance_exact(self, x, y):
+        return self.world.clearance(x, y) - self.spec_robot.body_radius_mm
+
+    def _run_kinematic(self, cl: int, cr: int, slip_l: float, slip_r: float):
+        spec = self.spec_robot
+        R = spec.body_radius_mm
+        world = self.world
+        arena = self.arena
+        dl = cl * spec.mm_per_pulse * (1.0 + slip_l)
+        dr = cr * spec.mm_per_pulse * (1.0 + slip_r)
+        travel = abs(0.5 * (dl + dr))  # bounds how far the centre moves in a tick
+        n_sub = max(1, math.ceil(travel / MAX_CHECK_TRAVEL_MM))
+        lx, ly, dth = K.arc_chord(dl / n_sub, dr / n_sub, spec.wheel_base_mm)
+        sub_travel = travel / n_sub
+        x, y, th = self.x, self.y, self.th
+        clear, acc = self._clear, self._travel
+        in_contact = self.in_contact
+        bumps = 0
+        dark_ticks = 0
+        has_dark = bool(arena.dark_areas)
+        enc_l, enc_r = self.enc_l, self.enc_r
+        sl = sr = 0
+        cos, sin = math.cos, math.sin
+        for _ in range(self.ticks_per_step):
+            nx, ny, nth = x, y, th
+            blocked = False
+            for _s in range(n_sub):
+                c, s = cos(nth), sin(nth)
+                nx, ny, nth = nx + c * lx - s * ly, ny + s * lx + c * ly, nth + dth
+                if sub_travel > 0.0:
+                    if acc + sub_travel < clear - _EPS_MM:
+                        acc += sub_travel
+                    else:
+                        q = world.clearance(nx, ny) - R
+                        if q < 0.0:
+                            blocked = True
+                            break
+                        clear, acc = q, 0.0
+            if blocked:
+                # the pose is reverted; the wheels stall against the obstacle
+                sl = sr = 0
+                if not in_contact:
+                    bumps += 1
+                    in_contact = True
+            else:
+                x, y, th = nx, ny, nth
+                enc_l += cl
+                enc_r += cr
+                sl, sr = cl, cr
+                if in_contact:
+                    if acc > 0.0:
+                        clear, acc = world.clearance(x, y) - R, 0.0
+                    in_contact = clear < CONTACT_RELEASE_MM
+            if has_dark and arena.in_dark(x, y):
+                dark_ticks += 1
+        self.x, self.y, self.th = x, y, th
+        self._clear, self._travel = clear, acc
+        self.in_contact = in_contact
+        self.enc_l, self.enc_r = enc_l, enc_r
+        self.speed_l, self.speed_r = sl, sr
+        self.collisions += bumps
+        self.ticks += self.ticks_per_step
+        return bumps, dark_ticks
+
+    def _run_physics(self, cl, cr, slip_l, slip_r):
+        ph = self._physics
+        bumps = dark_ticks = 0
+        for _ in range(self.ticks_per_step):
+            contact = ph.tick(cl, cr)
+            if contact and not self.in_contact:
+                bumps += 1
+            self.in_contact = contact
+            if self.arena.dark_areas and self.arena.in_dark(ph.x, ph.y):
+                dark_ticks += 1
+        self.x, self.y, self.th = ph.x, ph.y, ph.th
+        self.enc_l, self.enc_r = ph.enc_l, ph.enc_r
+        self.speed_l, self.speed_r = (max(-SPEED_OBS_LIMIT, min(SPEED_OBS_LIMIT, v)) for v in (ph.speed_l, ph.speed_r))
+        self.collisions += bumps
+        self.ticks += self.ticks_per_step
+        return bumps, dark_ticks
+
+    def sensor_values(self, noise: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(ambient, proximity) float readings at the current pose (noise: default the env's)."""
+        m = self.sensor_model
+        c, s = math.cos(self.th), math.sin(self.th)
+        rot = np.array([[c, -s], [s, c]])
+        ctr = np.array([self.x, self.y])
+        o = self._ray_o @ rot.T + ctr
+        u = self._ray_u @ rot.T
+        ends = o + u * IR_RANGE_MM
+        spos = np.asarray(self.spec_robot.sensor_pos_mm) @ rot.T + ctr
+        sang = np.asarray(self.spec_robot.sensor_angle_rad) + self.th
+        sdir = np.stack([np.cos(sang), np.sin(sang)], axis=1)
+        lamps = self.arena.lamps
+        n_ir = len(o)
+        if lamps:
+            L = np.array([l.position for l in lamps])  # (m, 2)
+            v = L[None, :, :] - spos[:, None, :]  # (8, m, 2)
+            d = np.linalg.norm(v, axis=-1)
+            vu = v / np.maximum(d, 1e-9)[..., None]
+            # lamp rays start just outside the body, like the proximity rays
+            rel = spos - ctr
+            b = (rel[:, None, :] * vu).sum(-1)
+            cc = (rel * rel).sum(-1)[:, None] - (self.spec_robot.body_radius_mm + 0.5) ** 2
+            t0 = np.maximum(-b + np.sqrt(np.maximum(b * b - cc, 0.0)), 0.0)
+            lo = spos[:, None, :] + vu * t0[..., None]
+            origins = np.vstack([o, lo.reshape(-1, 2)])
+            targets = np.vstack([ends, np.broadcast_to(L[None], v.shape).reshape(-1, 2)])
+        else:
+            origins, targets = o, ends
+        frac, idx, nrm = self.world.cast(origins, targets, K.SENSOR_HEIGHT_MM)
+        # proximity
+        hit = idx[:n_ir] >= 0
+        t = np.where(hit, self._ray_t0 + frac[:n_ir] * IR_RANGE_MM, np.inf)
+        cos_inc = -(u * nrm[:n_ir]).sum(-1)
+        refl = self.world.reflectivity[np.maximum(idx[:n_ir], 0)]
+        prox = m.ir_reading(t.reshape(self._ray_shape), cos_inc.reshape(self._ray_shape),
+                            refl.reshape(self._ray_shape))
+        # ambient
+        look = spos + sdir * AMBIENT_LOOKAHEAD_MM
+        light = self.arena.ambient_light * (1.0 - self.arena.darkness(look))
+        if lamps:
+            visible = (idx[n_ir:] < 0).reshape(d.shape)
+            cos_psi = (vu * sdir[:, None, :]).sum(-1)
+            inten = np.array([l.intensity for l in lamps])[None, :]
+            light = light + (m.lamp_light(d, cos_psi, inten) * visible).sum(axis=1)
+        amb = ambient_reading(light)
+        if self.noise if noise is None else noise:
+            z = self.np_random.normal(size=24)
+            prox = prox * (1.0 + PROXIMITY_NOISE_REL * z[:8]) + PROXIMITY_NOISE_ABS * z[8:16]
+            amb = amb * (1.0 + AMBIENT_NOISE_REL * z[16:24])
+        return amb, prox
+
+    def _read_sensors(self) -> np.ndarray:
+        amb, prox = self.sensor_values()
+        obs = np.empty(K.FRAME_SIZE, dtype=np.int32)
+        obs[K.AMBIENT] = np.clip(np.rint(amb), 0, K.AMBIENT_MAX)
+        obs[K.PROXIMITY] = np.clip(np.rint(prox), 0, K.PROXIMITY_MAX)
+        obs[K.SPEED_LEFT] = self.speed_l
+        obs[K.SPEED_RIGHT] = self.speed_r
+        obs[K.DISTANCE_LEFT] = K.wrap_int32(self.enc_l)
+        obs[K.DISTANCE_RIGHT] = K.wrap_int32(self.enc_r)
+        return obs
+
+    def _info(self, bumps: int, dark_ticks: int) -> dict[str, Any]:
+        R = self.spec_robot.body_radius_mm
+        wd = self.world.clearance(self.x, self.y, horizon_mm=max(self.arena.size) * 2) - R
+        return {
+            "bumps": int(bumps), "collisions": int(self.collisions), "in_contact": bool(self.in_contact),
+            "pose": (float(self.x), float(self.y), float(self.th)),
+            "in_dark": bool(self.arena.in_dark(self.x, self.y)),
+            "dark_time": dark_ticks * self.spec_robot.tick_s,
+            "wall_distance": float(max(wd, 0.0)),
+            "time": self.ticks * self.spec_robot.tick_s, "ticks": int(self.ticks), "arena": self.arena.name,
+        }
+
+    def _update_gui(self):
+        if self.world is None or not self.world.gui:
+            return
+        c = self.world.client
+        import pybullet as p
+        if self._physics is not None:
+            return  # the physics robot is a real body, already shown
+        if self._gui_robot is None:
+            vis = c.createVisualShape(p.GEOM_CYLINDER, radius=self.spec_robot.body_radius_mm / 1000,
+                                      length=self.spec_robot.body_height_mm / 1000, rgbaColor=[0.1, 0.6, 0.25, 1])
+            self._gui_robot = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis)
+        c.resetBasePositionAndOrientation(self._gui_robot, [self.x / 1000, self.y / 1000, 0.015],
+                                          p.getQuaternionFromEuler([0, 0, self.th]))
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return obj

@@ -1,0 +1,131 @@
+"""The Khepera's IR proximity and ambient-light sensor models: ray layout, response curves fitted to real readings, noise."""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from . import khepera as K
+
+FIT_FILE = Path(__file__).resolve().parent / "data" / "sensor_fit.json"
+
+# DESIGN.md "The robot" (after the Khepera User Manual, section 5.3): ambient
+# readings are about 500 in the dark and about 50 in bright light.
+AMBIENT_DARK = 500
+AMBIENT_BRIGHT = 50
+# DESIGN.md: noise about 10 % on proximity, 5 % on ambient light.
+PROXIMITY_NOISE_REL = 0.10
+AMBIENT_NOISE_REL = 0.05
+# Real sensors facing nothing read a few units (khepera-wall.sample: 0..13 of 1023).
+PROXIMITY_NOISE_ABS = 3.0
+# How far a proximity ray reaches (beyond ~45 mm the real sensors read ~0).
+IR_RANGE_MM = 60.0
+# Rays start this far outside the body's disc, so that they never start inside
+# a robot body (in physics mode the robot is one; rays starting inside a body
+# also cost ~2.5 x more in Bullet).
+RAY_START_OUTSIDE_MM = 0.5
+# The ambient sensors look at the light a little ahead of themselves: sampling the
+# room light there turns the light field into a gradient across the body.
+AMBIENT_LOOKAHEAD_MM = 30.0
+
+
+@dataclass(frozen=True)
+class SensorModel:
+    """Parameters of the sensor responses (defaults: rough; fitted values in data/sensor_fit.json).
+
+    Proximity: each sensor casts `ir_rays` rays over +-`ir_half_fov_deg`,
+    weighted by a Gaussian of width `ir_sigma_deg`; a ray hitting a surface of
+    reflectivity rho at distance t (mm from the sensor) with incidence cosine c
+    contributes rho * c**ir_cos_power / (1 + exp((t - ir_t50_mm) / ir_scale_mm));
+    the reading is 1023 * min(1, ir_gain * weighted sum) + ir_offset.
+    Ambient: a lamp at distance d (from the sensor) seen at angle psi off the
+    sensor's axis, not hidden behind a solid, gives light
+    intensity * light_gain * max(0, cos psi)**light_cos_power / (1 + exp((d - light_d50_mm) / light_scale_mm)).
+    The reading is AMBIENT_DARK - (AMBIENT_DARK - AMBIENT_BRIGHT) * min(1, room + lamps),
+    where room is the arena's ambient light dimmed by its dark areas.
+    """
+
+    ir_rays: int = 5
+    ir_half_fov_deg: float = 40.0
+    ir_sigma_deg: float = 20.0
+    ir_t50_mm: float = 26.0
+    ir_scale_mm: float = 3.0
+    ir_gain: float = 1.5
+    ir_cos_power: float = 1.0
+    ir_offset: float = 2.0
+    light_d50_mm: float = 180.0
+    light_scale_mm: float = 25.0
+    light_gain: float = 2.0
+    light_cos_power: float = 2.0
+    light_half_fov_deg: float = 80.0
+    fitted_from: str = "defaults (not fitted)"
+
+    @classmethod
+    def load(cls, path=FIT_FILE) -> "SensorModel":
+        """The fitted model if `path` exists, else the defaults."""
+        path = Path(path)
+        if not path.exists():
+            return cls()
+        raw = json.loads(path.read_text())
+        names = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in raw.items() if k in names})
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+    # --- response curves (vectorised) ---
+    def ray_offsets(self) -> np.ndarray:
+        if self.ir_rays == 1:
+            return np.zeros(1)
+        return np.radians(np.linspace(-self.ir_half_fov_deg, self.ir_half_fov_deg, self.ir_rays))
+
+    def ray_weights(self) -> np.ndarray:
+        a = self.ray_offsets()
+        w = np.exp(-0.5 * (a / math.radians(self.ir_sigma_deg)) ** 2)
+        return w / w.sum()
+
+    def ir_distance_response(self, t_mm) -> np.ndarray:
+        z = np.clip((np.asarray(t_mm, dtype=float) - self.ir_t50_mm) / self.ir_scale_mm, -60.0, 60.0)
+        return 1.0 / (1.0 + np.exp(z))
+
+    def ir_reading(self, t_mm, cos_inc, reflectivity) -> np.ndarray:
+        """Noise-free proximity readings (float) from per-ray distances etc. of shape (8, n_rays);
+        inf distance = no hit."""
+        t = np.asarray(t_mm, dtype=float)
+        hit = np.isfinite(t)
+        contrib = np.where(hit, self.ir_distance_response(np.where(hit, t, 1e9))
+                           * np.clip(cos_inc, 0.0, 1.0) ** self.ir_cos_power * reflectivity, 0.0)
+        s = contrib @ self.ray_weights()
+        return np.minimum(K.PROXIMITY_MAX, K.PROXIMITY_MAX * np.minimum(1.0, self.ir_gain * s) + self.ir_offset)
+
+    def lamp_light(self, d_mm, cos_psi, intensity=1.0) -> np.ndarray:
+        z = np.clip((np.asarray(d_mm, dtype=float) - self.light_d50_mm) / self.light_scale_mm, -60.0, 60.0)
+        cmin = math.cos(math.radians(self.light_half_fov_deg))
+        c = np.asarray(cos_psi, dtype=float)
+        ang = np.where(c > cmin, np.clip((c - cmin) / (1.0 - cmin), 0.0, 1.0) ** self.light_cos_power, 0.0)
+        return intensity * self.light_gain * ang / (1.0 + np.exp(z))
+
+
+def ambient_reading(light) -> np.ndarray:
+    """Noise-free ambient readings from a light level (0 dark .. 1 bright)."""
+    return AMBIENT_DARK - (AMBIENT_DARK - AMBIENT_BRIGHT) * np.clip(light, 0.0, 1.0)
+
+
+def ray_layout(model: SensorModel, spec: K.RobotSpec | None = None):
+    """Per-ray origins and directions in the robot frame, and the distance from each
+    sensor to its ray's origin: arrays (8, n, 2), (8, n, 2), (8, n)."""
+    spec = spec or K.RobotSpec()
+    pos = np.asarray(spec.sensor_pos_mm, dtype=float)
+    ang = np.asarray(spec.sensor_angle_rad, dtype=float)[:, None] + model.ray_offsets()[None, :]
+    u = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    p = np.broadcast_to(pos[:, None, :], u.shape)
+    r_out = spec.body_radius_mm + RAY_START_OUTSIDE_MM
+    # solve |p + t u| = r_out for t >= 0
+    b = (p * u).sum(-1)
+    c = (p * p).sum(-1) - r_out ** 2
+    t0 = -b + np.sqrt(np.maximum(b * b - c, 0.0))
+    t0 = np.maximum(t0, 0.0)
+    return p + t0[..., None] * u, u, t0

@@ -1,0 +1,118 @@
+"""The pybullet world: one static body of walls and obstacles, and the geometry queries (rays, clearances) the robot needs."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+from pybullet_utils import bullet_client
+
+from .arena import Arena
+
+MM = 0.001  # pybullet works in metres, the rest of sim in mm
+# Heights (mm) at which the kinematic robot's disc and its sensors meet the world.
+COLLISION_Z_MM = 15.0
+# Radius of the probe sphere used for point clearances (mm); subtracted back.
+PROBE_RADIUS_MM = 0.01
+# Clearance queries look this far (mm); beyond it they give a lower bound.
+CLEARANCE_HORIZON_MM = 150.0
+
+
+class StaticWorld:
+    """One pybullet client holding the arena's solids as ONE fixed multi-link body
+    (the first solid is the base, the others fixed links), plus a floor plane.
+
+    Bodies and links are numbered so that a ray's (linkIndex + 1) indexes
+    `arena.solids`; that gives each hit its reflectivity.
+    """
+
+    def __init__(self, arena: Arena, gui: bool = False):
+        self.client = bullet_client.BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+        self.gui = gui
+        c = self.client
+        c.setPhysicsEngineParameter(enableFileCaching=0)
+        self._probe = c.createCollisionShape(p.GEOM_SPHERE, radius=PROBE_RADIUS_MM * MM)
+        plane = c.createCollisionShape(p.GEOM_PLANE)
+        self.floor = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=plane)
+        if gui:
+            c.changeVisualShape(self.floor, -1, rgbaColor=[0.05, 0.05, 0.05, 1])
+        self.body = -1
+        self.arena = None
+        self.set_arena(arena)
+
+    def close(self):
+        try:
+            self.client.disconnect()
+        except Exception:  # already closed
+            pass
+
+    def set_arena(self, arena: Arena):
+        """(Re)build the static body for `arena` (used on start, lift_to and move_obstacle)."""
+        c = self.client
+        if self.body >= 0:
+            c.removeBody(self.body)
+            self.body = -1
+        self.arena = arena
+        solids = arena.solids
+        self.reflectivity = np.array([s.reflectivity for s in solids] or [0.0])
+        if not solids:
+            return
+        cols, viss, poss, orns = [], [], [], []
+        for s in solids:
+            z = s.height / 2.0
+            if s.shape == "box":
+                he = [s.size[0] / 2 * MM, s.size[1] / 2 * MM, z * MM]
+                cols.append(c.createCollisionShape(p.GEOM_BOX, halfExtents=he))
+                viss.append(c.createVisualShape(p.GEOM_BOX, halfExtents=he, rgbaColor=[0.95, 0.95, 0.95, 1])
+                            if self.gui else -1)
+            else:
+                cols.append(c.createCollisionShape(p.GEOM_CYLINDER, radius=s.radius * MM, height=s.height * MM))
+                viss.append(c.createVisualShape(p.GEOM_CYLINDER, radius=s.radius * MM, length=s.height * MM,
+                                                rgbaColor=[0.9, 0.9, 0.8, 1]) if self.gui else -1)
+            poss.append([s.center[0] * MM, s.center[1] * MM, z * MM])
+            orns.append(list(p.getQuaternionFromEuler([0, 0, s.angle])))
+        base_pos = poss[0]
+        n = len(solids) - 1
+        # link frames relative to the base frame (which is rotated by the base orientation)
+        inv_pos, inv_orn = p.invertTransform(base_pos, orns[0])
+        lpos, lorn = [], []
+        for q, o in zip(poss[1:], orns[1:]):
+            a, b = p.multiplyTransforms(inv_pos, inv_orn, q, o)
+            lpos.append(list(a))
+            lorn.append(list(b))
+        self.body = c.createMultiBody(
+            baseMass=0, baseCollisionShapeIndex=cols[0], baseVisualShapeIndex=viss[0],
+            basePosition=base_pos, baseOrientation=orns[0],
+            linkMasses=[0] * n, linkCollisionShapeIndices=cols[1:], linkVisualShapeIndices=viss[1:],
+            linkPositions=lpos, linkOrientations=lorn,
+            linkInertialFramePositions=[[0, 0, 0]] * n, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+            linkParentIndices=[0] * n, linkJointTypes=[p.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n)
+
+    # --- queries (mm in, mm out) ---
+    def clearance(self, x_mm: float, y_mm: float, horizon_mm: float = CLEARANCE_HORIZON_MM) -> float:
+        """Distance from the point (at collision height) to the nearest solid, or `horizon_mm`
+        if none is nearer (a lower bound then). Negative: the point is inside a solid."""
+        if self.body < 0:
+            return horizon_mm
+        pts = self.client.getClosestPoints(bodyA=-1, bodyB=self.body, distance=horizon_mm * MM,
+                                           collisionShapeA=self._probe,
+                                           collisionShapePositionA=(x_mm * MM, y_mm * MM, COLLISION_Z_MM * MM))
+        if not pts:
+            return horizon_mm
+        return min(q[8] for q in pts) / MM + PROBE_RADIUS_MM
+
+    def cast(self, origins_mm: np.ndarray, ends_mm: np.ndarray, z_mm: float):
+        """Cast rays (n, 2) -> (n, 2) at height z; returns hit fraction (1 = no hit),
+        solid index (-1 none), hit normal (n, 2)."""
+        n = len(origins_mm)
+        if self.body < 0 or n == 0:
+            return np.ones(n), -np.ones(n, dtype=int), np.zeros((n, 2))
+        z = np.full((n, 1), z_mm * MM)
+        fr = np.hstack([origins_mm * MM, z]).tolist()
+        to = np.hstack([ends_mm * MM, z]).tolist()
+        res = self.client.rayTestBatch(fr, to)
+        mine = np.array([r[0] for r in res]) == self.body
+        frac = np.where(mine, [r[2] for r in res], 1.0)
+        idx = np.where(mine, [r[1] + 1 for r in res], -1)
+        nrm = np.array([r[4][:2] for r in res]) * mine[:, None]
+        return frac, idx, nrm
