@@ -81,23 +81,44 @@ class Evaluation:
     info: Mapping[str, Any]
 
     @property
+    def speeds(self) -> tuple[int, int]:
+        """The wheel speeds measured at the end (0 when stalled against a wall)."""
+        return int(self.after[SPEED_L]), int(self.after[SPEED_R])
+
+    @property
     def bumps(self) -> int:
         return int(self.info.get("bumps", 0))
 
 
 def motor_speeds(outputs: np.ndarray) -> np.ndarray:
     """Two output registers (r0 left, r1 right) as motor speeds, clipped to +-MAX_SPEED."""
-    return np.clip(np.asarray(outputs[:2], dtype=np.int64), -MAX_SPEED, MAX_SPEED).astype(np.float32)
+    left, right = int(outputs[0]), int(outputs[1])
+    return np.array((-MAX_SPEED if left < -MAX_SPEED else MAX_SPEED if left > MAX_SPEED else left,
+                     -MAX_SPEED if right < -MAX_SPEED else MAX_SPEED if right > MAX_SPEED else right),
+                    dtype=np.float32)
 
 
-def forward_straight(action) -> float:
+def speed_straight(speeds) -> float:
+    """Nordin and Banzhaf's pleasure: |l| + |r| - |l - r|, 0..2*MAX_SPEED.
+
+    Speed and straight motion, ahead or backwards, of the wheel speeds the
+    robot measures (0 when stalled against a wall).
+    """
+    left, right = float(speeds[0]), float(speeds[1])
+    return abs(left) + abs(right) - abs(left - right)
+
+
+def forward_straight(speeds) -> float:
     """Speed and straight motion: |l| + |r| - |l - r| for forward motion (2 * min(l, r)).
+
+    Of the wheel speeds the robot measures (Evaluation.speeds), not of the
+    commands: pushing against a wall stalls the wheels and earns nothing.
 
     Nordin and Banzhaf's "pleasure" term rewards the sum of the motor speeds and
     penalises their difference; we reward forward motion only, so that backing
     away forever does not pay.  0..2*MAX_SPEED.
     """
-    left, right = float(action[0]), float(action[1])
+    left, right = float(speeds[0]), float(speeds[1])
     return left + right - abs(left - right)
 
 
@@ -172,7 +193,7 @@ class GoAhead(Primitive):
 
     Inputs (3): the measured wheel speeds left and right (units of 8 mm/s),
     and the front proximity (sensors 2 + 3, 0..2046).
-    Fitness: forward_straight(action), 0..40: the maximum needs both motors at
+    Fitness: forward_straight(measured speeds), 0..40: the maximum needs both motors at
     +MAX_SPEED.  No pain: this primitive does not care what it runs into.
     """
 
@@ -183,14 +204,15 @@ class GoAhead(Primitive):
         return _i32(frame[SPEED_L], frame[SPEED_R], frame[8 + 2] + frame[8 + 3])
 
     def fitness(self, ev):
-        return forward_straight(ev.action)
+        return forward_straight(ev.speeds)
 
 
-#: Proximity sums are divided by this before they become AVOID/SEEK inputs.
+#: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:
+#: -64 (touching) .. +63 (nothing in range).
+FREE_SHIFT = 3
+FREE_HALF = (PROX_MAX + 1) >> (FREE_SHIFT + 1)
+#: Proximity sums are divided by this before they become SELECT ACTION inputs.
 PROX_SHIFT = 4
-#: Free space of three sensors: (3 * 1023 - their sum) >> 4, 0 (touching) .. 191
-#: (nothing in range).
-FREE3_MAX = (3 * PROX_MAX) >> PROX_SHIFT
 #: Pain per unit of the summed proximity readings (8 sensors, 0..8184): a robot
 #: touching a wall with both front sensors (~2000) loses about 40, all its
 #: pleasure at full speed.
@@ -200,30 +222,31 @@ PROX_PAIN = 1.0 / 50.0
 def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
     """Free space on the left (sensors 0-2), right (3-5), front (2-3) and rear (6-7).
 
-    Each is (n * 1023 - sum of the n readings) >> 4: high when nothing is near,
-    0 when touching.  "Free space" rather than proximity so that the short
-    program ``r0 = r0 - c`` (motor speed grows with free space) is already a
-    sensible controller.
+    Each is (1023 - the largest of those readings) >> 3, minus 64: about +63
+    when nothing is near, 0 at about 3 cm, -64 when touching.  Free space
+    rather than proximity, and signed, so that short programs such as
+    ``r0 = r0 * 3`` (a motor runs ahead while its side is clear and backs when
+    it is crowded) are already controllers, good or bad.
     """
-    p = frame[PROX].astype(np.int64)
-    left = (3 * PROX_MAX - p[0] - p[1] - p[2]) >> PROX_SHIFT
-    right = (3 * PROX_MAX - p[3] - p[4] - p[5]) >> PROX_SHIFT
-    front = (2 * PROX_MAX - p[2] - p[3]) >> PROX_SHIFT
-    rear = (2 * PROX_MAX - p[6] - p[7]) >> PROX_SHIFT
-    return int(left), int(right), int(front), int(rear)
+    p = frame[PROX].tolist()
+    left = ((PROX_MAX - max(p[0], p[1], p[2])) >> FREE_SHIFT) - FREE_HALF
+    right = ((PROX_MAX - max(p[3], p[4], p[5])) >> FREE_SHIFT) - FREE_HALF
+    front = ((PROX_MAX - max(p[2], p[3])) >> FREE_SHIFT) - FREE_HALF
+    rear = ((PROX_MAX - max(p[6], p[7])) >> FREE_SHIFT) - FREE_HALF
+    return left, right, front, rear
 
 
 @register_primitive
 class AvoidObstacle(Primitive):
     """AVOID OBSTACLE: avoid obstacles at a learned maximum speed.
 
-    Inputs (4), free space (see free_space: 0 touching .. 191 clear): r0 the
+    Inputs (4), free space (see free_space: -64 touching .. +63 clear): r0 the
     right side (sensors 3-5), r1 the left side (0-2), r2 the front (2-3), r3
     the rear (6-7).  Crossed on purpose: the left motor should slow down
     when the right side gets crowded, so ``r0 = r0 - c; r1 = r1 - c`` steers
     away from walls.
     Fitness (Nordin and Banzhaf's pain and pleasure): pleasure
-    forward_straight(action) (0..40) minus pain sum(proximity after) / 50
+    speed_straight(measured speeds) (0..40: fast and straight, ahead or back) minus pain sum(proximity after) / 50
     minus BUMP_PAIN per new collision.
     """
 
@@ -236,7 +259,7 @@ class AvoidObstacle(Primitive):
 
     def fitness(self, ev):
         pain = float(np.sum(ev.after[PROX])) * PROX_PAIN + BUMP_PAIN * ev.bumps
-        return forward_straight(ev.action) - pain
+        return speed_straight(ev.speeds) - pain
 
 
 #: SEEK OBSTACLE's pleasure saturates at this summed front proximity: close
@@ -253,7 +276,7 @@ class SeekObstacle(Primitive):
     slows the left motor when the left side gets crowded: it turns toward
     the obstacle).
     Fitness: the summed front proximity (sensors 0-5) capped at SEEK_CAP,
-    / 50 (0..30), plus half of forward_straight(action) (so it approaches
+    / 50 (0..30), plus half of speed_straight(measured speeds) (so it approaches
     rather than waits), minus BUMP_PAIN per new collision (seek, not ram).
     """
 
@@ -266,7 +289,7 @@ class SeekObstacle(Primitive):
 
     def fitness(self, ev):
         near = min(float(np.sum(ev.after[8:14])), SEEK_CAP) * PROX_PAIN
-        return near + 0.5 * forward_straight(ev.action) - BUMP_PAIN * ev.bumps
+        return near + 0.5 * speed_straight(ev.speeds) - BUMP_PAIN * ev.bumps
 
 
 #: Ambient sums are divided by this before they become FIND DARK inputs.
@@ -294,7 +317,7 @@ class FindDark(Primitive):
     input_names = ("amb_right", "amb_left", "amb_rear", "amb_left_minus_right", "free_front")
 
     def inputs(self, frame):
-        a = frame[AMB].astype(np.int64)
+        a = frame[AMB].tolist()
         left, right = (a[0] + a[1] + a[2]) >> AMB_SHIFT, (a[3] + a[4] + a[5]) >> AMB_SHIFT
         return _i32(right, left, (a[6] + a[7]) >> AMB_SHIFT, left - right, free_space(frame)[2])
 
@@ -338,15 +361,16 @@ class SelectAction(Behaviour):
 
     def inputs(self, frame, last_fitness=None):
         k = len(self.primitives)
-        x = np.zeros(k + 2, dtype=np.int32)
+        x = [0] * (k + 2)
         if last_fitness is not None:
             for i, (p, f) in enumerate(zip(self.primitives, last_fitness)):
                 if f is not None:
-                    x[i] = int(np.clip(round(f * p.fitness_scale), -FITNESS_INPUT_MAX,
-                                       FITNESS_INPUT_MAX))
-        x[k] = int(np.sum(frame[8:14])) >> PROX_SHIFT
-        x[k + 1] = int(np.mean(frame[AMB]))
-        return x
+                    v = round(f * p.fitness_scale)
+                    x[i] = max(-FITNESS_INPUT_MAX, min(FITNESS_INPUT_MAX, v))
+        fl = frame.tolist()
+        x[k] = sum(fl[8:14]) >> PROX_SHIFT
+        x[k + 1] = sum(fl[0:8]) >> 3
+        return np.array(x, dtype=np.int32)
 
     def choose(self, outputs: np.ndarray) -> int:
         return int(np.argmax(np.asarray(outputs[:len(self.primitives)])))

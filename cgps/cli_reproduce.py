@@ -58,12 +58,11 @@ def _arena_names() -> list[str]:
 
 
 def _walls(arena: str):
-    """Wall segments of the arena for the trajectory plot, if the sim describes them."""
-    try:
-        import sim
+    """The arena's drawing for the trajectory plots (None if the sim cannot give it)."""
+    from .report import arena_drawing
 
-        fn = getattr(sim, "arena_segments", None)
-        return fn(arena) if fn else None
+    try:
+        return arena_drawing(arena)
     except Exception:
         return None
 

@@ -60,23 +60,29 @@ STATE_VERSION = 1
 class ControllerConfig:
     """The on-line GP system's settings (the GP engine's own are in ``gp``)."""
 
-    primitives: tuple[str, ...] = DEFAULT_PRIMITIVES
-    """Registry names of the action primitives SELECT ACTION chooses from."""
+    primitives: tuple[str, ...] | None = None
+    """Registry names of the action primitives SELECT ACTION chooses from
+    (None: the task's own set, cgps.tasks; DEFAULT_PRIMITIVES: all four)."""
     gp: GPConfig = field(default_factory=GPConfig)
     """Population size, variation rates, program lengths (Table 1)."""
+    select_gp: GPConfig | None = None
+    """SELECT ACTION's own settings (None: the same as ``gp``)."""
     slow_factor: int = SLOW_FACTOR
     """Evaluations that one SELECT ACTION individual stays in control."""
     window_cycles: int = WINDOW_CYCLES
     """Tournament cycles per measurement window."""
 
     def to_dict(self) -> dict[str, Any]:
-        return {"primitives": list(self.primitives), "gp": self.gp.to_dict(),
+        return {"primitives": None if self.primitives is None else list(self.primitives), "gp": self.gp.to_dict(),
                 "slow_factor": self.slow_factor, "window_cycles": self.window_cycles}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ControllerConfig":
         gp = GPConfig.from_dict(d.get("gp", {}))
-        return cls(primitives=tuple(d["primitives"]), gp=gp, slow_factor=int(d["slow_factor"]),
+        prims = d.get("primitives")
+        sgp = d.get("select_gp")
+        return cls(primitives=None if prims is None else tuple(prims), gp=gp,
+                   select_gp=None if sgp is None else GPConfig.from_dict(sgp), slow_factor=int(d["slow_factor"]),
                    window_cycles=int(d["window_cycles"]))
 
 
@@ -130,7 +136,10 @@ class OnlineController:
                  seed: int = 0, *, _reset: bool = True):
         self.env = env
         self.task = get_task(task)
-        self.config = config or ControllerConfig()
+        config = config or ControllerConfig()
+        if config.primitives is None:
+            config = dataclasses.replace(config, primitives=tuple(self.task.primitives))
+        self.config = config
         if self.config.slow_factor < 1:
             raise ValueError(f"slow_factor must be >= 1, got {self.config.slow_factor}")
         self.seed = int(seed)
@@ -142,7 +151,8 @@ class OnlineController:
         self.populations = [Population(n_inputs=p.n_inputs, n_outputs=p.n_outputs, config=gp,
                                        rng=self.rng) for p in self.primitives]
         self.select_population = Population(n_inputs=self.selector.n_inputs,
-                                            n_outputs=self.selector.n_outputs, config=gp,
+                                            n_outputs=self.selector.n_outputs,
+                                            config=self.config.select_gp or gp,
                                             rng=self.rng)
         k = len(self.primitives)
         self._pending: list[_Pending | None] = [None] * k

@@ -134,17 +134,24 @@ def plot_trajectories(trace: Sequence[Sequence[float]], primitives: Sequence[str
     """The robot's path, coloured by the primitive in control, in a few time segments.
 
     ``trace``: (x_mm, y_mm, primitive) per evaluation; ``segments``: (first
-    evaluation, end, label) per panel; ``walls``: optional list of line
-    segments ((x0, y0), (x1, y1)) in mm drawn in grey.
+    evaluation, end, label) per panel; ``walls``: optional arena drawing,
+    {"solids": [polygon (n, 2) in mm, ...], "dark": [polygon, ...],
+    "size": (w, h)} (see arena_drawing).
     """
     plt = _mpl()
     tr = np.asarray(trace, dtype=float).reshape(-1, 3)
     fig, axes = plt.subplots(1, len(segments), figsize=(3.3 * len(segments), 3.4), dpi=80,
                              squeeze=False)
     for ax, (a, b, label) in zip(axes[0], segments):
-        for seg in walls or ():
-            (x0, y0), (x1, y1) = seg
-            ax.plot([x0, x1], [y0, y1], color="0.3", lw=2)
+        if walls:
+            for poly in walls.get("dark", ()):
+                ax.fill(poly[:, 0], poly[:, 1], color="0.85", zorder=0)
+            for poly in walls.get("solids", ()):
+                ax.fill(poly[:, 0], poly[:, 1], color="0.35", zorder=1)
+            w, h = walls.get("size", (None, None))
+            if w:
+                ax.set_xlim(0, w)
+                ax.set_ylim(0, h)
         part = tr[a:b]
         if len(part) > 1:
             for k in range(len(primitives)):
@@ -164,6 +171,24 @@ def plot_trajectories(trace: Sequence[Sequence[float]], primitives: Sequence[str
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def arena_drawing(arena) -> dict | None:
+    """Outlines of an arena's solids and dark areas (mm) for plots, from the sim's Arena."""
+    try:
+        from sim.arena import load_arena, solid_outline
+    except ImportError:
+        return None
+    a = load_arena(arena)
+    dark = []
+    for d in a.dark_areas:
+        if d.shape == "circle":
+            t = np.linspace(0, 2 * np.pi, 48)
+            dark.append(np.stack([d.center[0] + d.radius * np.cos(t),
+                                  d.center[1] + d.radius * np.sin(t)], axis=1))
+        else:
+            dark.append(np.asarray(d.points, dtype=float))
+    return {"solids": [solid_outline(s) for s in a.solids], "dark": dark, "size": tuple(a.size)}
 
 
 def plot_adapt(results: dict[str, Any], raw: list[dict], path: str | Path) -> Path:

@@ -18,7 +18,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .behaviours import BUMP_PAIN, PROX, AMB, AMB_BRIGHT, Evaluation, forward_straight
+from .behaviours import (AMB, AMB_BRIGHT, BUMP_PAIN, DEFAULT_PRIMITIVES, PROX, Evaluation,
+                         forward_straight, speed_straight)
 
 #: Width of the wall-following band: "the number of times when the robot exits
 #: a narrow space (4 cm) between the robot and the wall" (paper, Performance).
@@ -39,6 +40,13 @@ class Task:
     lower_is_better: ClassVar[bool] = True
     #: The secondary figure reported beside the measure.
     secondary: ClassVar[str] = "mm travelled"
+    #: The primitives SELECT ACTION chooses from in this task's experiment, by
+    #: default (the controller's ``primitives`` overrides it; all four is
+    #: cgps.behaviours.DEFAULT_PRIMITIVES).  The paper's experiments each
+    #: exercise a few: collision avoidance "and the action selection mechanism
+    #: underlying it", wall following "a combination of obstacle avoiding and
+    #: obstacle seeking behavior".
+    primitives: ClassVar[tuple[str, ...]] = DEFAULT_PRIMITIVES
 
     def reset(self) -> None:
         """Forget the state carried between evaluations (a new run or a new arena)."""
@@ -63,20 +71,20 @@ class Task:
 
 #: SELECT ACTION's rewards are in units of one evaluation at full forward
 #: speed; a bump costs this many of them, being pressed against a wall one.
-SELECT_BUMP_COST = 8.0
-SELECT_CONTACT_COST = 1.0
+SELECT_BUMP_COST = 30.0
+SELECT_CONTACT_COST = 3.0
 
 
-def forward_units(ev: Evaluation) -> float:
-    """Forward motion of the evaluation in -1..1 (both motors at +MAX_SPEED: 1)."""
-    return min(float(ev.action[0]), float(ev.action[1])) / 20.0
+def motion_units(ev: Evaluation) -> float:
+    """Straight motion of the evaluation, ahead or back, 0..1 (both wheels at full speed: 1)."""
+    return speed_straight(ev.speeds) / 40.0
 
 
 class CollisionAvoidance(Task):
     """Collision avoidance (Table 2): the measure is the bumps in the window.
 
-    SELECT ACTION's reward per evaluation: forward motion (-1..1, 1 = both
-    motors at full speed ahead), minus SELECT_BUMP_COST per bump and
+    SELECT ACTION's reward per evaluation: straight motion (0..1, 1 = both
+    wheels at full speed, ahead or back), minus SELECT_BUMP_COST per bump and
     SELECT_CONTACT_COST while touching, minus the summed proximity / 8000.
     Moving counts, so standing still is not the answer.
     """
@@ -84,9 +92,10 @@ class CollisionAvoidance(Task):
     name = "avoid"
     metric = "collisions"
     lower_is_better = True
+    primitives = ("go_ahead", "avoid_obstacle")
 
     def observe(self, ev):
-        reward = forward_units(ev) - SELECT_BUMP_COST * ev.bumps \
+        reward = motion_units(ev) - SELECT_BUMP_COST * ev.bumps \
             - SELECT_CONTACT_COST * bool(ev.info.get("in_contact", False)) \
             - float(np.sum(ev.after[PROX])) / 8000.0
         return reward, float(ev.bumps), self.travelled_mm(ev)
@@ -104,6 +113,7 @@ class HideInDark(Task):
     name = "dark"
     metric = "seconds in the dark"
     lower_is_better = False
+    primitives = ("avoid_obstacle", "find_dark")
 
     def observe(self, ev):
         dark = float(ev.info.get("dark_time", 0.0))
@@ -126,6 +136,7 @@ class WallFollowing(Task):
     metric = "exits from the wall band"
     lower_is_better = True
     secondary = "mm travelled in the band"
+    primitives = ("avoid_obstacle", "seek_obstacle")
 
     def __init__(self):
         self.inside = False
@@ -138,7 +149,7 @@ class WallFollowing(Task):
         inside = d is not None and float(d) <= WALL_BAND_MM
         exited = self.inside and not inside
         self.inside = inside
-        moved = forward_straight(ev.action)
+        moved = forward_straight(ev.speeds)
         reward = (moved if inside else 0.1 * moved) - BUMP_PAIN * (ev.bumps + exited)
         return reward, float(exited), self.travelled_mm(ev) if inside else 0.0
 

@@ -1,0 +1,103 @@
+"""The reproduce protocol: results format, counting, executors (local processes, Dask)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cgps import available_backends, experiments as X, paper, report
+from cgps.controller import ControllerConfig
+from cgps.population import GPConfig
+
+BACKEND = "auto" if "jit" in available_backends() else "python"
+TINY = ControllerConfig(gp=GPConfig(backend=BACKEND, size=8), window_cycles=5)
+
+KEYS = {"task", "metric", "runs", "counted_runs", "cycles", "average", "best", "worst",
+        "per_run", "config"}
+
+
+def fake_runs(measures):
+    return [{"seed": i, "measures": m, "secondary": [1.0] * len(m),
+             "primitive_share": [[0.5, 0.5]] * len(m), "primitives": ["a", "b"]}
+            for i, m in enumerate(measures)]
+
+
+def test_counted_drops_best_and_worst():
+    assert X.counted([5, 1, 9, 3, 7, 4], lower_is_better=True) == [0, 3, 4, 5]
+    assert X.counted([5, 1, 9, 3, 7, 4], lower_is_better=False) == [0, 3, 4, 5]
+    assert X.counted([2, 1], True) == [0, 1]
+    assert X.counted([3, 3, 3], True) == [1]
+
+
+def test_summary_mirrors_the_paper_tables():
+    per = [[30, 10, 5], [20, 8, 2], [40, 30, 20], [25, 6, 1], [10, 2, 0], [28, 9, 4]]
+    cfg = {"controller": ControllerConfig().to_dict()}
+    r = X.summarize("avoid", fake_runs(per), 200, cfg)
+    assert KEYS <= set(r)
+    assert r["runs"] == 6 and r["counted_runs"] == 4
+    assert r["cycles"] == [0, 100, 200]
+    assert r["per_run"] == per
+    kept = [per[i] for i in (0, 1, 3, 5)]   # run 4 is best, run 2 worst
+    assert r["average"] == pytest.approx(np.mean(kept, axis=0).tolist())
+    assert r["best"] == np.min(kept, axis=0).tolist()
+    assert r["worst"] == np.max(kept, axis=0).tolist()
+    # higher is better for the dark task: best is the max
+    d = X.summarize("dark", fake_runs(per), 200, cfg)
+    assert d["best"][0] >= d["average"][0] >= d["worst"][0]
+    json.dumps(r)
+
+
+def test_markdown_table_puts_the_paper_beside_ours():
+    per = [[30.0] * 11] * 6
+    r = X.summarize("avoid", fake_runs(per), 1000, {"controller": ControllerConfig().to_dict()})
+    md = report.markdown_table(r)
+    rows = [l for l in md.splitlines() if l.startswith("| 800 ")]
+    assert rows and "| 6 |" in rows[0]  # the paper's 6.00 collisions at cycle 800
+    assert "Paper average" in md
+
+
+def test_reproduce_in_process_and_report(tmp_path):
+    out = X.reproduce("avoid", runs=3, cycles=5, seed=7, arena="empty", jobs=1, config=TINY,
+                      show_progress=False)
+    results, raw = out["avoid"]
+    assert KEYS <= set(results)
+    assert results["runs"] == 3 and results["counted_runs"] == 1
+    assert results["cycles"] == [0, 5]
+    assert results["config"]["seeds"] == [7, 8, 9]
+    assert len(raw[0]["trace"]) == 4 * 10
+    paths = report.write_report(tmp_path, results, raw, walls=report.arena_drawing("empty"))
+    assert json.loads(paths["json"].read_text())["task"] == "avoid"
+    for k in ("curve", "trajectory"):
+        assert paths[k].stat().st_size > 1000
+    # the same seeds give the same figures, run in worker processes
+    again = X.reproduce("avoid", runs=3, cycles=5, seed=7, arena="empty", jobs=2, config=TINY,
+                        show_progress=False)
+    assert again["avoid"][0]["per_run"] == results["per_run"]
+
+
+def test_reproduce_adapt_reports_recovery():
+    out = X.reproduce("adapt", runs=1, cycles=10, seed=1, arena="default", jobs=1,
+                      config=TINY, show_progress=False)
+    r, raw = out["adapt"]
+    assert r["task"] == "adapt" and len(r["events"]) == 1 + len(X.ADAPT_MOVES)
+    for ev in r["events"]:
+        assert len(ev["per_run_cycles"]) == 1
+    assert "recovery" in report.markdown_table(r)
+
+
+def test_reproduce_rejects_bad_input():
+    with pytest.raises(ValueError, match="unknown task"):
+        X.reproduce("fly", runs=1, cycles=1)
+    with pytest.raises(ValueError):
+        X.reproduce("avoid", runs=0, cycles=1)
+
+
+def test_dask_executor_on_a_local_cluster():
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        out = X.reproduce("wall", runs=2, cycles=0, seed=3, arena="empty", executor="dask",
+                          scheduler=cluster.scheduler_address, config=TINY, show_progress=False)
+    local = X.reproduce("wall", runs=2, cycles=0, seed=3, arena="empty", jobs=1, config=TINY,
+                        show_progress=False)
+    assert out["wall"][0]["per_run"] == local["wall"][0]["per_run"]
