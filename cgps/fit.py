@@ -1,0 +1,371 @@
+"""Batch fitting (the AIMGP use beside the robot): evolve a program mapping integer inputs to a target.
+
+``fit(X, y)`` runs the paper's steady-state tournament of four (two matches,
+crossover and mutation at Table 1's rates) with every individual evaluated
+on all the cases at once through the fastest backend; an individual is
+compiled once, when born, and since the cases do not change its error is
+measured once and remembered.  The search stops at the budget or as soon as
+an exact program (error 0) is found.
+
+Beside the paper's single population the search can run several
+populations side by side (``n_populations``, taking turns, the best of each
+migrating to the next now and then) and restart a population that has not
+improved for a while (``restart_after``): cheap insurance against a
+population of 36 converging on a wrong program.  Everything random comes
+from one ``np.random.Generator`` seeded by ``seed``, and a run can be
+checkpointed and resumed bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from . import isa
+from .backends import CompiledProgram, compile
+from .checkpoint import CheckpointError, load_checkpoint, rng_from_state, rng_state, save_checkpoint
+from .population import GPConfig, Individual, Population
+from .program import Program
+
+ErrorFn = Callable[[np.ndarray, np.ndarray], float]
+
+
+def sad(pred: np.ndarray, y: np.ndarray) -> float:
+    """Sum of absolute differences (the default error)."""
+    return float(np.abs(pred - y).sum())
+
+
+def sse(pred: np.ndarray, y: np.ndarray) -> float:
+    """Sum of squared differences (as a float: large differences lose precision, not sign)."""
+    d = (pred - y).astype(np.float64)
+    return float(d @ d)
+
+
+def max_abs(pred: np.ndarray, y: np.ndarray) -> float:
+    """The largest absolute difference."""
+    return float(np.abs(pred - y).max())
+
+
+def misses(pred: np.ndarray, y: np.ndarray) -> float:
+    """The number of cases not hit exactly."""
+    return float(np.count_nonzero(pred != y))
+
+
+#: The errors by name; each maps (predictions, targets), both int64 (n,), to a float >= 0
+#: that is 0 exactly when every case is hit.
+ERRORS: dict[str, ErrorFn] = {"sad": sad, "sse": sse, "max": max_abs, "misses": misses}
+
+#: Default population parameters for fitting: Table 1 except shorter programs,
+#: which search this kind of target faster (the longest allowed stays a parameter).
+FIT_CONFIG = GPConfig(max_length=64)
+
+#: The most input columns a program can take (registers r0..r7).
+MAX_INPUTS = isa.N_REGISTERS
+
+
+@dataclass
+class FitResult:
+    """The outcome of ``fit``."""
+
+    program: Program
+    """The best program found (as evolved, with its non-effective instructions)."""
+    error: float
+    """Its error on the data (0: exact)."""
+    history: list[tuple[int, float]]
+    """(tournament, best error) each time the best error improved."""
+    tournaments: int
+    """Tournaments run in total (over resumptions)."""
+    evaluations: int
+    """Programs evaluated on all the cases."""
+    restarts: int
+    """Populations restarted for lack of progress."""
+    seconds: float
+    """Wall-clock time of the fitting (this session only, when resumed)."""
+    n_inputs: int
+    """Input columns the program reads (r0..r(n_inputs-1))."""
+    error_name: str = "sad"
+    """Which error was minimised."""
+
+    @property
+    def found(self) -> bool:
+        """Whether the program is exact on every case."""
+        return self.error == 0
+
+    def compile(self, backend: str = "auto") -> CompiledProgram:
+        """The best program ready to run on ``backend``."""
+        return compile(self.program, self.n_inputs, 1, backend=backend)
+
+    def predict(self, X, backend: str = "auto") -> np.ndarray:
+        """The program's output on the cases X, int32 (n,)."""
+        return self.compile(backend)(np.asarray(X))[..., 0]
+
+
+def check_data(X, y) -> tuple[np.ndarray, np.ndarray]:
+    """X as int32 (n, k) with 1 <= k <= 8 and y as int64 (n,); ValueError/TypeError otherwise."""
+    X = np.asarray(X)
+    y = np.asarray(y)
+    if X.dtype.kind not in "iu" or (X.dtype.kind == "u" and X.dtype.itemsize >= 8 and X.size and X.max() > 2**63):
+        raise TypeError(f"X must hold integers, got dtype {X.dtype}")
+    if y.dtype.kind not in "iu":
+        raise TypeError(f"y must hold integers, got dtype {y.dtype}")
+    if X.ndim == 1:
+        X = X.reshape(-1, 1)
+    if X.ndim != 2:
+        raise ValueError(f"X must be 2-D (cases, inputs), got shape {X.shape}")
+    n, k = X.shape
+    if n == 0:
+        raise ValueError("no cases: X is empty")
+    if not 1 <= k <= MAX_INPUTS:
+        raise ValueError(f"X has {k} input columns; a program reads 1 to {MAX_INPUTS} (registers r0..r7)")
+    if y.shape != (n,):
+        raise ValueError(f"y must have shape ({n},) to match X, got {y.shape}")
+    if X.min() < -(2**31) or X.max() > 2**31 - 1:
+        raise ValueError("X values must fit in 32-bit signed integers")
+    if y.dtype == np.uint64 and y.max() > 2**63 - 1:
+        raise ValueError("y values must fit in 64-bit signed integers")
+    return np.ascontiguousarray(X, dtype=np.int32), y.astype(np.int64)
+
+
+def _fingerprint(X: np.ndarray, y: np.ndarray) -> str:
+    h = hashlib.sha256()
+    h.update(str(X.shape).encode())
+    h.update(X.tobytes())
+    h.update(y.tobytes())
+    return h.hexdigest()
+
+
+class Fitter:
+    """One fitting run with explicit state: ``step()`` runs one tournament.
+
+    ``fit()`` is the convenient front end; this class is what it drives and
+    what checkpoints hold (``state_dict`` / ``from_state_dict``).
+    """
+
+    def __init__(self, X, y, *, seed: int | None = 0, config: GPConfig | None = None,
+                 error: str | ErrorFn = "sad", backend: str | None = None, n_populations: int = 1,
+                 restart_after: int | None = None, migrate_every: int = 500,
+                 rng: np.random.Generator | None = None, _init: bool = True):
+        self.X, self.y = check_data(X, y)
+        cfg = config if config is not None else FIT_CONFIG
+        if backend is not None:
+            cfg = dataclasses.replace(cfg, backend=backend)
+        self.config = cfg
+        if isinstance(error, str):
+            if error not in ERRORS:
+                raise ValueError(f"unknown error {error!r}; choose from {sorted(ERRORS)} or pass a function")
+            self.error_name, self.error_fn = error, ERRORS[error]
+        elif callable(error):
+            self.error_name, self.error_fn = getattr(error, "__name__", "custom"), error
+        else:
+            raise TypeError(f"error must be a name or a function, got {type(error).__name__}")
+        if not isinstance(n_populations, int) or n_populations < 1:
+            raise ValueError(f"n_populations must be an int >= 1, got {n_populations!r}")
+        if restart_after is not None and restart_after < 1:
+            raise ValueError(f"restart_after must be >= 1 or None, got {restart_after!r}")
+        if migrate_every < 1:
+            raise ValueError(f"migrate_every must be >= 1, got {migrate_every!r}")
+        self.n_populations = n_populations
+        self.restart_after = restart_after
+        self.migrate_every = migrate_every
+        self.seed = seed
+        self.rng = rng if rng is not None else np.random.default_rng(seed)
+        self.n_inputs = self.X.shape[1]
+        self.tournaments = 0
+        self.evaluations = 0
+        self.restarts = 0
+        self.best_error = math.inf
+        self.best_program: Program | None = None
+        self.history: list[tuple[int, float]] = []
+        self.populations: list[Population] = []
+        self.last_improved: list[int] = []  # per population: tournament of its last improvement
+        self.pop_best: list[float] = []  # per population: the best error it has seen since (re)start
+        if _init:
+            for _ in range(n_populations):
+                self.populations.append(Population(self.n_inputs, 1, cfg, self.rng))
+                self.last_improved.append(0)
+                self.pop_best.append(math.inf)
+
+    # ---- one tournament -----------------------------------------------
+    def error_of(self, ind: Individual) -> float:
+        """The individual's error on all the cases (measured once: the cases never change)."""
+        if ind.fitness is not None:
+            return -ind.fitness
+        pred = ind.fn(self.X)[:, 0].astype(np.int64)
+        e = float(self.error_fn(pred, self.y))
+        if e != e:  # NaN: the worst
+            e = math.inf
+        self.evaluations += 1
+        ind.fitness = -e
+        return e
+
+    def step(self) -> None:
+        """One tournament in the population whose turn it is, then migration and restarts."""
+        k = self.tournaments % self.n_populations
+        pop = self.populations[k]
+        self.tournaments += 1
+        t = self.tournaments
+        res = pop.tournament(lambda ind: -self.error_of(ind), self.rng)
+        for i in res.winners:
+            e = -pop.individuals[i].fitness
+            if e < self.pop_best[k]:
+                self.pop_best[k] = e
+                self.last_improved[k] = t
+            if e < self.best_error:
+                self.best_error = e
+                self.best_program = pop.individuals[i].program
+                self.history.append((t, e))
+        if self.n_populations > 1 and t % self.migrate_every == 0:
+            self._migrate()
+        if self.restart_after is not None and t - self.last_improved[k] >= self.restart_after \
+                and self.best_error > 0:
+            self.populations[k] = Population(self.n_inputs, 1, self.config, self.rng)
+            self.pop_best[k] = math.inf
+            self.last_improved[k] = t
+            self.restarts += 1
+
+    def _migrate(self) -> None:
+        """The best of each population replaces a random individual of the next (a ring)."""
+        bests = [pop.best() for pop in self.populations]
+        for k, b in enumerate(bests):
+            if b is None:
+                continue
+            dest = self.populations[(k + 1) % self.n_populations]
+            j = int(self.rng.integers(len(dest)))
+            ind = dest._birth(b.program, (b.id,), b.fn)
+            ind.fitness = b.fitness
+            dest.individuals[j] = ind
+
+    @property
+    def done(self) -> bool:
+        """Whether an exact program has been found."""
+        return self.best_error == 0
+
+    def result(self, seconds: float = 0.0) -> FitResult:
+        """The best so far as a FitResult."""
+        if self.best_program is None:
+            raise RuntimeError("no tournament has been run yet")
+        return FitResult(self.best_program, self.best_error, list(self.history), self.tournaments,
+                         self.evaluations, self.restarts, seconds, self.n_inputs, self.error_name)
+
+    # ---- checkpoints --------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to go on (JSON-able); the data is identified by a fingerprint."""
+        return {
+            "kind": "cgps.Fitter",
+            "data_sha256": _fingerprint(self.X, self.y),
+            "error": self.error_name,
+            "seed": self.seed,
+            "n_populations": self.n_populations,
+            "restart_after": self.restart_after,
+            "migrate_every": self.migrate_every,
+            "config": self.config.to_dict(),
+            "rng": rng_state(self.rng),
+            "tournaments": self.tournaments,
+            "evaluations": self.evaluations,
+            "restarts": self.restarts,
+            "best_error": self.best_error,
+            "best_program": None if self.best_program is None else self.best_program.words.tolist(),
+            "history": [list(h) for h in self.history],
+            "last_improved": list(self.last_improved),
+            "pop_best": list(self.pop_best),
+            "populations": [p.state_dict() for p in self.populations],
+        }
+
+    @classmethod
+    def from_state_dict(cls, d: dict[str, Any], X, y, *, error: str | ErrorFn | None = None,
+                        backend: str | None = None) -> "Fitter":
+        """The run ``d`` describes, on the same data X, y (checked by fingerprint)."""
+        if d.get("kind") != "cgps.Fitter":
+            raise CheckpointError("the checkpoint does not hold a fitting run")
+        if error is None:
+            error = d["error"]
+            if error not in ERRORS:
+                raise CheckpointError(f"the run used the custom error {error!r}: pass it as error=")
+        cfg = GPConfig.from_dict(d["config"])
+        f = cls(X, y, seed=d["seed"], config=cfg, error=error, backend=backend,
+                n_populations=d["n_populations"], restart_after=d["restart_after"],
+                migrate_every=d["migrate_every"], rng=rng_from_state(d["rng"]), _init=False)
+        if _fingerprint(f.X, f.y) != d["data_sha256"]:
+            raise CheckpointError("the checkpoint was made on other data (fingerprint mismatch)")
+        f.tournaments = int(d["tournaments"])
+        f.evaluations = int(d["evaluations"])
+        f.restarts = int(d["restarts"])
+        f.best_error = float(d["best_error"])
+        bp = d["best_program"]
+        f.best_program = None if bp is None else Program(np.asarray(bp, dtype=np.int64))
+        f.history = [(int(t), float(e)) for t, e in d["history"]]
+        f.last_improved = [int(t) for t in d["last_improved"]]
+        f.pop_best = [float(e) for e in d["pop_best"]]
+        f.populations = [Population.from_state_dict(p, backend=backend) for p in d["populations"]]
+        return f
+
+
+def fit(X, y, *, tournaments: int | None = None, generations: int | None = None, seed: int | None = 0,
+        error: str | ErrorFn = "sad", backend: str = "auto", config: GPConfig | None = None,
+        n_populations: int = 1, restart_after: int | None = None, migrate_every: int = 500,
+        progress: bool = True, checkpoint: str | Path | None = None, checkpoint_every: int = 5000,
+        resume: bool = False) -> FitResult:
+    """Evolve a program mapping the integer columns of X (at most 8) to the integer target y.
+
+    The budget is ``tournaments`` (default 20000) or ``generations`` (one
+    generation is ``config.size / 2`` tournaments: as many births as
+    individuals); either counts from the start of the run, resumptions
+    included.  ``error`` is "sad" (sum of absolute differences, the default),
+    "sse", "max", "misses" or a function (pred, y) -> float >= 0, both int64.
+    The search stops early when the error is 0.
+
+    With ``checkpoint`` the run's state is saved there every
+    ``checkpoint_every`` tournaments and at the end; with ``resume=True`` and
+    an existing checkpoint the run goes on from it, giving exactly the run
+    that would have happened without the stop.
+    """
+    if tournaments is not None and generations is not None:
+        raise ValueError("give tournaments or generations, not both")
+    cfg = config if config is not None else FIT_CONFIG
+    if generations is not None:
+        budget = int(generations) * max(1, cfg.size // 2)
+    else:
+        budget = 20000 if tournaments is None else int(tournaments)
+    if budget < 1:
+        raise ValueError(f"the budget must be at least 1 tournament, got {budget}")
+    if checkpoint_every < 1:
+        raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
+    fitter = None
+    if resume and checkpoint is not None and Path(checkpoint).exists():
+        fitter = Fitter.from_state_dict(load_checkpoint(checkpoint), X, y,
+                                        error=None if isinstance(error, str) else error, backend=backend)
+    if fitter is None:
+        fitter = Fitter(X, y, seed=seed, config=cfg, error=error, backend=backend,
+                        n_populations=n_populations, restart_after=restart_after,
+                        migrate_every=migrate_every)
+    start = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=budget, initial=fitter.tournaments, unit="tournament", desc="cgps fit",
+                   dynamic_ncols=True)
+    try:
+        shown = math.inf
+        while fitter.tournaments < budget and not fitter.done:
+            fitter.step()
+            if checkpoint is not None and fitter.tournaments % checkpoint_every == 0:
+                save_checkpoint(checkpoint, fitter.state_dict())
+            if bar is not None and (fitter.tournaments % 256 == 0 or fitter.done):
+                bar.update(fitter.tournaments - bar.n)
+                if fitter.best_error != shown:
+                    shown = fitter.best_error
+                    bar.set_postfix(error=f"{shown:g}", refresh=False)
+    finally:
+        if bar is not None:
+            bar.update(fitter.tournaments - bar.n)
+            bar.close()
+    if checkpoint is not None:
+        save_checkpoint(checkpoint, fitter.state_dict())
+    return fitter.result(time.perf_counter() - start)
