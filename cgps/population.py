@@ -60,6 +60,8 @@ class GPConfig:
     """Compile only the effective instructions (those that can reach the outputs)."""
     ops: tuple[int, ...] = tuple(range(len(isa.OPS)))
     """Operators random code and mutation use (Table 1: all eight)."""
+    effective_mutation: bool = False
+    """Mutate only effective instructions (when there are some); the paper mutates any."""
 
     def __post_init__(self) -> None:
         def bad(msg: str) -> None:
@@ -174,6 +176,7 @@ class Population:
         self.individuals: list[Individual] = []
         cfg = self.config
         self._backend, self._effective = cfg.backend, cfg.effective
+        self._eff_out = self.n_outputs if cfg.effective_mutation else None
         if programs is None:
             if rng is None:
                 raise TypeError("Population needs rng (a np.random.Generator) for its random programs")
@@ -309,10 +312,10 @@ class Population:
             k1 = k2 = None  # clones of the winners, unless mutated below
         if u[3] < cfg.p_mutation:
             k1 = mutate(x1 if k1 is None else k1, rng, n_registers=cfg.n_registers,
-                        imm_max=cfg.imm_max, ops=cfg.ops)
+                        imm_max=cfg.imm_max, ops=cfg.ops, effective_outputs=self._eff_out)
         if u[4] < cfg.p_mutation:
             k2 = mutate(x2 if k2 is None else k2, rng, n_registers=cfg.n_registers,
-                        imm_max=cfg.imm_max, ops=cfg.ops)
+                        imm_max=cfg.imm_max, ops=cfg.ops, effective_outputs=self._eff_out)
         # an unchanged clone shares its parent's program and compiled code
         c1 = self._birth(p1.program, parents, p1.fn) if k1 is None else \
             self._birth(Program._trusted(k1), parents)

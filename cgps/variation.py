@@ -124,12 +124,43 @@ def mutate_word(word: int, u: Sequence[float], *, n_registers: int = isa.N_REGIS
     return (word & ~_X_MASK) | _IMM | _pick(u[2], imm_max + 1) << 10
 
 
+def effective_mask(words: np.ndarray, n_outputs: int = 1) -> np.ndarray:
+    """Which instructions can reach the outputs r0..r(n_outputs-1) (as Program.effective_mask).
+
+    The same backward pass on a list of Python ints, several times faster
+    than indexing the array word by word.
+    """
+    live = (1 << n_outputs) - 1
+    ws = words.tolist()
+    mask = [False] * len(ws)
+    for i in range(len(ws) - 1, -1, -1):
+        w = ws[i]
+        rd = (w >> 3) & 7
+        if live >> rd & 1:
+            mask[i] = True
+            live = (live & ~(1 << rd)) | 1 << ((w >> 6) & 7)
+            if not w & _IMM:
+                live |= 1 << ((w >> 10) & 7)
+    return np.array(mask, dtype=bool)
+
+
 def mutate(words: np.ndarray, rng: np.random.Generator, *, n_registers: int = isa.N_REGISTERS,
-           imm_max: int = isa.IMM_MAX, ops: Sequence[int] = tuple(range(8))) -> np.ndarray:
-    """A copy of ``words`` with one field of one (uniformly chosen) instruction changed."""
+           imm_max: int = isa.IMM_MAX, ops: Sequence[int] = tuple(range(8)),
+           effective_outputs: int | None = None) -> np.ndarray:
+    """A copy of ``words`` with one field of one instruction changed.
+
+    The instruction is uniform over the program or, with
+    ``effective_outputs=m``, over its effective instructions for m outputs
+    (when it has some): the "effective mutation" of linear GP, which never
+    wastes itself on code that cannot change the outputs.
+    """
     u = rng.random(4)
     out = words.copy()
-    k = _pick(u[0], out.shape[0])
+    if effective_outputs is not None:
+        where = np.flatnonzero(effective_mask(out, effective_outputs))
+        k = int(where[_pick(u[0], where.shape[0])]) if where.shape[0] else _pick(u[0], out.shape[0])
+    else:
+        k = _pick(u[0], out.shape[0])
     out[k] = mutate_word(int(out[k]), u[1:], n_registers=n_registers, imm_max=imm_max, ops=ops)
     return out
 
