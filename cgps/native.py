@@ -102,6 +102,10 @@ class NativeCode:
 
     @property
     def listing(self) -> str:
+        """Intel-syntax listing of the emitted code ("offset<TAB>instruction" lines)."""
+        rc = lib.cgps_fn_render_listing(self._fn)
+        if rc < 0:
+            _raise(rc)
         return ffi.string(lib.cgps_fn_listing(self._fn)).decode()
 
 

@@ -75,6 +75,18 @@ const char *cgps_fn_listing(const cgps_fn *fn);
 int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x,
                        uint8_t *buf, size_t cap);
 
+/* ---- scalar JIT extras (x64_emit.c; added with the scalar JIT) ----
+ * cgps_fn_render_listing: the scalar JIT emits without a listing (text costs
+ * far more than bytes); this emits the program again with the listing on
+ * and checks the bytes are the same; call it before cgps_fn_listing (a no-op
+ * for other targets and once done).
+ * cgps_x64_whitelist: the mnemonics the emitter can emit, space-separated,
+ * from its encoding table.  cgps_x64_gp_register: the hardware register
+ * that holds GP register r<gp> (negative error when gp is not 0..7). */
+int cgps_fn_render_listing(cgps_fn *fn);
+const char *cgps_x64_whitelist(void);
+int cgps_x64_gp_register(int gp);
+
 /* ---- the C interpreter (interp.c) ----
  * Applies each instruction to a block of cases at a time, with the vector
  * width chosen at run time from the CPU.  Same arguments and layout as

@@ -67,6 +67,16 @@ int cgps_xmem_reserve(size_t max_bytes, uint8_t **write_ptr, cgps_xslot **slot);
 int cgps_xmem_seal(cgps_xslot *slot, size_t used);
 void cgps_xmem_release(cgps_xslot *slot);
 
+/* ---- batched sealing (exec_mem.c; added with the scalar JIT) ----
+ * cgps_xmem_seal = cgps_xmem_finish + cgps_xmem_make_exec.  A back end may
+ * instead finish (done writing: the slot shrinks, its pages stay read-write
+ * and NOT executable) and seal lazily: before entering the code its runner
+ * must check cgps_xmem_is_exec and else call cgps_xmem_make_exec, which seals
+ * every finished slot of the chunk with one mprotect. */
+int cgps_xmem_finish(cgps_xslot *slot, size_t used);
+int cgps_xmem_make_exec(cgps_xslot *slot);
+int cgps_xmem_is_exec(const cgps_xslot *slot);
+
 /* ---- compiled programs ---- */
 typedef int (*cgps_runner)(cgps_fn *fn, const int32_t *x, int32_t *y,
                            size_t n_cases);
