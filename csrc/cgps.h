@@ -86,6 +86,10 @@ int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x,
 int cgps_fn_render_listing(cgps_fn *fn);
 const char *cgps_x64_whitelist(void);
 int cgps_x64_gp_register(int gp);
+/* Shifts by a register: mode 1 BMI2 shlx/shrx, 0 mov ecx + shl/shr cl, -1
+ * (the default) BMI2 when the CPU has it, 2 only asks.  Applies to later
+ * compiles and to cgps_x64_encode_gp; returns the mode in effect (0/1). */
+int cgps_x64_set_bmi2(int mode);
 
 /* ---- the C interpreter (interp.c) ----
  * Applies each instruction to a block of cases at a time, with the vector

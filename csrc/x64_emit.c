@@ -39,6 +39,10 @@
 
 #include "internal.h"
 
+#if defined(__x86_64__)
+#include <cpuid.h>
+#endif
+
 /* ---- registers: hardware numbers ---- */
 enum reg {
     RAX = 0, RCX, RDX, RBX, RSP, RBP, RSI, RDI,
@@ -65,7 +69,7 @@ static const char *const name64[16] = {
 /* ---- the encodings, as data: the whitelist ---- */
 enum kind {
     K_ADD, K_OR, K_AND, K_SUB, K_XOR, K_MOV, K_IMUL, K_SHL, K_SHR,
-    K_DEC, K_PUSH, K_POP, K_JNE, K_RET, N_KINDS
+    K_DEC, K_PUSH, K_POP, K_JNE, K_RET, K_LEA, K_SHLX, K_SHRX, K_NEG, N_KINDS
 };
 
 /* Forms an entry allows (a bit each). */
@@ -78,6 +82,8 @@ enum kind {
 #define F_IMUL 0x40   /* imul r32, r/m32 and imul r32, r/m32, imm */
 #define F_SHIFT 0x80  /* op r/m32, cl / 1 / imm8 */
 #define F_ONE 0x100   /* one fixed encoding with a register operand or none */
+#define F_LEA 0x200   /* lea r32, [base + index] / [base + disp] */
+#define F_VEX 0x400   /* BMI2 shlx/shrx r32, r/m32, r32 */
 
 static const struct encoding {
     const char *name;
@@ -100,6 +106,10 @@ static const struct encoding {
     [K_POP] = {"pop", F_ONE, 0x58, 0, 0},
     [K_JNE] = {"jne", F_ONE, 0x75, 0, 0},
     [K_RET] = {"ret", F_ONE, 0xC3, 0, 0},
+    [K_LEA] = {"lea", F_LEA, 0x8D, 0, 0},
+    [K_SHLX] = {"shlx", F_VEX, 0xF7, 1, 0},   /* digit: VEX.pp 66 */
+    [K_SHRX] = {"shrx", F_VEX, 0xF7, 3, 0},   /* digit: VEX.pp F2 */
+    [K_NEG] = {"neg", F_ONE, 0xF7, 3, 0},
 };
 
 /* GP opcode -> the x86 instruction that does it (DESIGN.md order). */
@@ -121,6 +131,7 @@ typedef struct {
     cgps_codebuf cb;
     cgps_text *list;  /* NULL: no listing */
     int refused;      /* an instruction outside the table was asked for */
+    int bmi2;         /* shifts by register with shlx/shrx */
 } emitter;
 
 /* One bounds check per instruction: room for the longest one. */
@@ -373,6 +384,74 @@ static void ret(emitter *e)
         list_line(e, at, "ret");
 }
 
+/* lea d32, [base + index] (index >= 0) or [base + disp]: the 3-operand add */
+static void lea(emitter *e, int d, int base, int index, int32_t disp)
+{
+    size_t at = e->cb.len;
+    if (!allowed(e, K_LEA, F_LEA))
+        return;
+    if (LOW3(base) == LOW3(RSP) || index == RSP) {  /* would need another SIB form */
+        e->refused = 1;
+        return;
+    }
+    /* [rbp]/[r13] has no mod=00 form: those bases take a zero disp8 */
+    int mod = disp == 0 && LOW3(base) != LOW3(RBP) ? 0 : disp >= -128 && disp <= 127 ? 1 : 2;
+    if (index >= 0) {
+        int v = REX_B(d) << 2 | REX_B(index) << 1 | REX_B(base);
+        if (v)
+            B(0x40 | v);          /* REX.R/X/B */
+        B(0x8D);                  /* lea r32, m */
+        modrm(e, mod, d, 4);      /* SIB follows */
+        B(LOW3(index) << 3 | LOW3(base));  /* SIB: scale 1, index, base */
+    } else {
+        rex(e, 0, d, base);       /* REX.R/B */
+        B(0x8D);                  /* lea r32, m */
+        modrm(e, mod, d, base);
+    }
+    if (mod == 1)
+        B(disp);                  /* disp8 */
+    else if (mod == 2)
+        put32(e, (uint32_t)disp); /* disp32 */
+    if (e->list) {
+        char m[48], s[24];
+        imm_text(s, sizeof s, disp < 0 ? -(long)disp : disp);
+        if (index >= 0)
+            snprintf(m, sizeof m, "[%s + %s]", name64[base], name64[index]);
+        else
+            snprintf(m, sizeof m, "[%s %c %s]", name64[base], disp < 0 ? '-' : '+', s);
+        list_line(e, at, "lea %s, %s", name32[d], m);
+    }
+}
+
+/* shlx/shrx d, s, t (BMI2): the 3-operand shift by any register, count & 31 */
+static void shiftx(emitter *e, int k, int d, int s, int t)
+{
+    size_t at = e->cb.len;
+    int kx = k == K_SHL ? K_SHLX : K_SHRX;
+    if (!allowed(e, kx, F_VEX))
+        return;
+    B(0xC4);                                  /* 3-byte VEX */
+    B((!REX_B(d)) << 7 | 1 << 6 | (!REX_B(s)) << 5 | 0x02);  /* ~R ~X ~B, map 0F38 */
+    B((~t & 15) << 3 | enc[kx].digit);        /* W0, ~vvvv = t, L0, pp (66: shlx, F2: shrx) */
+    B(0xF7);                                  /* shlx/shrx r32, r/m32, r32 */
+    modrm(e, 3, d, s);
+    if (e->list)
+        list_line(e, at, "%s %s, %s, %s", enc[kx].name, name32[d], name32[s], name32[t]);
+}
+
+/* neg d32 */
+static void neg(emitter *e, int d)
+{
+    size_t at = e->cb.len;
+    if (!allowed(e, K_NEG, F_ONE))
+        return;
+    rex(e, 0, 0, d);              /* REX.B */
+    B(0xF7);                      /* neg r/m32 */
+    modrm(e, 3, enc[K_NEG].digit, d);
+    if (e->list)
+        list_line(e, at, "neg %s", name32[d]);
+}
+
 /* ---- one GP instruction: rd = rs OP x on hardware registers ---- */
 
 static void copy(emitter *e, int d, int s)
@@ -386,86 +465,126 @@ static void zero(emitter *e, int d)
     op_rr(e, K_XOR, 0, d, d);                 /* xor d, d: 0, and no dependency */
 }
 
-static void emit_gp(emitter *e, int op, int d, int s, int is_imm, int x)
+/* Where the result of emit_gp is: in d, or in the register of rs or rt,
+ * whose value died there (the caller then swaps the two in its map). */
+enum { IN_D = 0, IN_S, IN_T };
+
+/* rd = rs OP x with d, s (and t = x unless is_imm) hardware registers.
+ * s_dies / t_dies: the value of rs / rt is not read again (and rs, rt are
+ * not rd); the result may then be computed in place, which saves the mov. */
+static int emit_gp(emitter *e, int op, int d, int s, int is_imm, int x, int s_dies, int t_dies)
 {
     int k = gp_kind[op];
     if (is_imm) {
+        int identity = 0;
         switch (op) {
         case OP_MUL:
-            if (x == 0)
+            if (x == 0) {
                 zero(e, d);
-            else if (x == 1)
-                copy(e, d, s);
-            else
+                return IN_D;
+            }
+            if (x != 1) {
                 imul_rri(e, d, s, x);         /* imul d, s, x */
-            return;
+                return IN_D;
+            }
+            identity = 1;
+            break;
         case OP_AND:
             if (x == 0) {
                 zero(e, d);
-                return;
+                return IN_D;
             }
             break;
         case OP_SHL:
         case OP_SHR:
-            copy(e, d, s);
-            if (x & 31)
-                shift(e, k, d, x & 31);       /* shl/shr d, x & 31 */
-            return;
-        default:                              /* ADD SUB XOR OR: x == 0 is a copy */
-            if (x == 0) {
-                copy(e, d, s);
-                return;
-            }
+            x &= 31;
+            identity = x == 0;
+            break;
+        default:                              /* ADD SUB XOR OR */
+            identity = x == 0;
         }
-        copy(e, d, s);
-        op_ri(e, k, 0, d, x);                 /* op d, x */
-        return;
+        if (identity) {
+            if (d == s || !s_dies) {
+                copy(e, d, s);
+                return IN_D;
+            }
+            return IN_S;                      /* rd is now where rs was */
+        }
+        int at = d;
+        if (d != s && s_dies) {
+            at = s;
+        } else if (d != s && (op == OP_ADD || op == OP_SUB)) {
+            lea(e, d, s, -1, op == OP_SUB ? -x : x);   /* lea d, [s +- x] */
+            return IN_D;
+        } else {
+            copy(e, d, s);
+        }
+        if (op == OP_SHL || op == OP_SHR)
+            shift(e, k, at, x);               /* shl/shr at, x & 31 */
+        else
+            op_ri(e, k, 0, at, x);            /* op at, x */
+        return at == d ? IN_D : IN_S;
     }
+
     int t = x;
-    switch (op) {
-    case OP_SHL:
-    case OP_SHR:
+    if ((op == OP_SUB || op == OP_XOR) && s == t) {
+        zero(e, d);
+        return IN_D;
+    }
+    if ((op == OP_AND || op == OP_OR) && s == t) {
+        if (d == s || !s_dies) {
+            copy(e, d, s);
+            return IN_D;
+        }
+        return IN_S;
+    }
+    if (op == OP_SHL || op == OP_SHR) {
+        if (e->bmi2) {
+            shiftx(e, k, d, s, t);            /* shlx/shrx d, s, t */
+            return IN_D;
+        }
         op_rr(e, K_MOV, 0, SCRATCH, t);       /* mov ecx, t (before d changes) */
-        copy(e, d, s);
-        shift(e, k, d, -1);                   /* shl/shr d, cl */
-        return;
-    case OP_SUB:
-        if (s == t)
-            zero(e, d);
-        else if (d == s)
+        int at = d != s && s_dies ? s : d;
+        copy(e, at, s);
+        shift(e, k, at, -1);                  /* shl/shr at, cl */
+        return at == d ? IN_D : IN_S;
+    }
+    if (op == OP_SUB) {
+        if (d == s) {
             op_rr(e, K_SUB, 0, d, t);         /* sub d, t */
-        else if (d == t) {
-            op_rr(e, K_MOV, 0, SCRATCH, s);   /* mov ecx, s */
-            op_rr(e, K_SUB, 0, SCRATCH, t);   /* sub ecx, t */
-            op_rr(e, K_MOV, 0, d, SCRATCH);   /* mov d, ecx */
+        } else if (s_dies) {
+            op_rr(e, K_SUB, 0, s, t);         /* sub s, t */
+            return IN_S;
+        } else if (d == t) {
+            neg(e, d);                        /* neg d: -t */
+            op_rr(e, K_ADD, 0, d, s);         /* add d, s: s - t */
         } else {
             copy(e, d, s);
             op_rr(e, K_SUB, 0, d, t);         /* sub d, t */
         }
-        return;
-    case OP_XOR:
-        if (s == t) {
-            zero(e, d);
-            return;
-        }
-        break;
-    case OP_OR:
-    case OP_AND:
-        if (s == t) {
-            copy(e, d, s);
-            return;
-        }
-        break;
+        return IN_D;
     }
     /* ADD MUL XOR OR AND commute: d = s op t = t op s */
-    if (d == t)
-        t = s;
-    else
+    int at = d, other = t, where = IN_D;
+    if (d == s) {
+        other = t;
+    } else if (d == t) {
+        other = s;
+    } else if (s_dies) {
+        at = s, other = t, where = IN_S;
+    } else if (t_dies) {
+        at = t, other = s, where = IN_T;
+    } else if (op == OP_ADD) {
+        lea(e, d, s, t, 0);                   /* lea d, [s + t] */
+        return IN_D;
+    } else {
         copy(e, d, s);
+    }
     if (op == OP_MUL)
-        imul_rr(e, d, t);                     /* imul d, t */
+        imul_rr(e, at, other);                /* imul at, other */
     else
-        op_rr(e, k, 0, d, t);                 /* op d, t */
+        op_rr(e, k, 0, at, other);            /* op at, other */
+    return where;
 }
 
 /* ---- the whole function ---- */
@@ -492,8 +611,28 @@ static unsigned live_in(const uint32_t *words, size_t n_words, int n_outputs)
     return need | (((1u << n_outputs) - 1) & ~written);
 }
 
+/* Bits of the registers whose value is read later (before being written),
+ * after each instruction; the outputs are read at the end. */
+static void live_after(const uint32_t *words, size_t n_words, int n_outputs, uint8_t *live)
+{
+    unsigned l = (1u << n_outputs) - 1;
+    for (size_t i = n_words; i-- > 0;) {
+        uint32_t w = words[i];
+        live[i] = (uint8_t)l;
+        l &= ~(1u << CGPS_RD(w));
+        l |= 1u << CGPS_RS(w);
+        if (!CGPS_IMMFLAG(w))
+            l |= 1u << CGPS_X(w);
+    }
+}
+
 static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int k, int m)
 {
+    uint8_t live[CGPS_MAX_WORDS];
+    uint8_t map[CGPS_NREGS];      /* GP register -> the hardware register holding it now */
+    memcpy(map, gp_hw, sizeof map);
+    live_after(words, n_words, m, live);
+
     op_r64(e, K_PUSH, RBX);                   /* push rbx */
     op_r64(e, K_PUSH, RBP);                   /* push rbp */
     op_r64(e, K_PUSH, COUNT);                 /* push r12 */
@@ -510,14 +649,24 @@ static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int
         else
             zero(e, gp_hw[i]);                     /* xor r_i, r_i */
     }
+    /* Registers move between hardware registers as the body goes (a result
+     * computed in place of a dead operand); the map says where each is.  Any
+     * map is fine at the end: only the stores read it, and the next case
+     * starts again from gp_hw, setting every register it reads. */
     for (size_t i = 0; i < n_words; i++) {
         uint32_t w = words[i];
-        int is_imm = CGPS_IMMFLAG(w);
-        emit_gp(e, CGPS_OP(w), gp_hw[CGPS_RD(w)], gp_hw[CGPS_RS(w)], is_imm,
-                is_imm ? CGPS_X(w) : gp_hw[CGPS_X(w)]);
+        int rd = CGPS_RD(w), rs = CGPS_RS(w), is_imm = CGPS_IMMFLAG(w), rt = CGPS_X(w);
+        int s_dies = rs != rd && !(live[i] >> rs & 1);
+        int t_dies = !is_imm && rt != rd && !(live[i] >> rt & 1);
+        int where = emit_gp(e, CGPS_OP(w), map[rd], map[rs], is_imm,
+                            is_imm ? rt : map[rt], s_dies, t_dies);
+        int other = where == IN_S ? rs : where == IN_T ? rt : rd;
+        uint8_t tmp = map[rd];
+        map[rd] = map[other];
+        map[other] = tmp;
     }
     for (int i = 0; i < m; i++)
-        mov_mem(e, 1, gp_hw[i], Y_PTR, 4 * i);     /* mov [r11 + 4i], r_i */
+        mov_mem(e, 1, map[i], Y_PTR, 4 * i);       /* mov [r11 + 4i], r_i */
     op_ri(e, K_ADD, 1, X_PTR, 4 * k);         /* add r10, 4k */
     op_ri(e, K_ADD, 1, Y_PTR, 4 * m);         /* add r11, 4m */
     op_r64(e, K_DEC, COUNT);                  /* dec r12 */
@@ -526,6 +675,32 @@ static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int
     op_r64(e, K_POP, RBP);                    /* pop rbp */
     op_r64(e, K_POP, RBX);                    /* pop rbx */
     ret(e);                                   /* ret */
+}
+
+/* ---- CPU features ---- */
+
+static int cpu_bmi2(void)
+{
+#if defined(__x86_64__)
+    unsigned a, b, c, d;
+    if (__get_cpuid_count(7, 0, &a, &b, &c, &d))
+        return (b & bit_BMI2) != 0;
+#endif
+    return 0;
+}
+
+static int bmi2_mode = -1;  /* -1: use it when the CPU has it */
+
+int cgps_x64_set_bmi2(int mode)
+{
+    if (mode == 1 && !cpu_bmi2())
+        return cgps_fail(CGPS_ERR_UNSUPPORTED, "this CPU has no BMI2 (shlx/shrx)");
+    if (mode >= -1 && mode <= 1)
+        __atomic_store_n(&bmi2_mode, mode, __ATOMIC_RELAXED);
+    else if (mode != 2)
+        return cgps_fail(CGPS_ERR_ARG, "mode must be -1, 0, 1 or 2 (query), got %d", mode);
+    int m = __atomic_load_n(&bmi2_mode, __ATOMIC_RELAXED);
+    return m < 0 ? cpu_bmi2() : m;
 }
 
 static int emitter_status(const emitter *e)
@@ -558,6 +733,7 @@ static int x64_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
 
 /* What the program is, kept to emit it again for the listing. */
 struct x64_aux {
+    int bmi2;
     size_t n_words;
     uint32_t words[];
 };
@@ -568,6 +744,7 @@ int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     if (!aux)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     aux->n_words = n_words;
+    aux->bmi2 = cgps_x64_set_bmi2(2);
     if (n_words)
         memcpy(aux->words, words, n_words * sizeof *words);
     fn->aux = aux;
@@ -577,7 +754,7 @@ int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     int rc = cgps_xmem_reserve(cap, &p, &fn->slot);
     if (rc < 0)
         return rc;
-    emitter e = {.cb = {.p = p, .cap = cap}};
+    emitter e = {.cb = {.p = p, .cap = cap}, .bmi2 = aux->bmi2};
     emit_function(&e, words, n_words, fn->n_inputs, fn->n_outputs);
     if ((rc = emitter_status(&e)) < 0)
         return rc;
@@ -601,7 +778,7 @@ int cgps_fn_render_listing(cgps_fn *fn)
     uint8_t *scratch = malloc(cap);
     if (!scratch)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
-    emitter e = {.cb = {.p = scratch, .cap = cap}, .list = &fn->listing};
+    emitter e = {.cb = {.p = scratch, .cap = cap}, .list = &fn->listing, .bmi2 = aux->bmi2};
     emit_function(&e, aux->words, aux->n_words, fn->n_inputs, fn->n_outputs);
     int rc = emitter_status(&e);
     if (rc == CGPS_OK && fn->listing.oom)
@@ -646,8 +823,8 @@ int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x, uint8_t 
     if (is_imm && (x < 0 || x > CGPS_IMM_MAX))
         return cgps_fail(CGPS_ERR_ARG, "immediate %d is not 0..%d", x, CGPS_IMM_MAX);
     uint8_t tmp[64];
-    emitter e = {.cb = {.p = tmp, .cap = sizeof tmp}};
-    emit_gp(&e, op, hw_rd, hw_rs, is_imm, x);
+    emitter e = {.cb = {.p = tmp, .cap = sizeof tmp}, .bmi2 = cgps_x64_set_bmi2(2)};
+    emit_gp(&e, op, hw_rd, hw_rs, is_imm, x, 0, 0);  /* as when rs and rt live on */
     int rc = emitter_status(&e);
     if (rc < 0)
         return rc;
