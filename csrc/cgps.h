@@ -75,6 +75,22 @@ const char *cgps_fn_listing(const cgps_fn *fn);
 int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x,
                        uint8_t *buf, size_t cap);
 
+/* ---- scalar JIT extras (x64_emit.c; added with the scalar JIT) ----
+ * cgps_fn_render_listing: the scalar JIT emits without a listing (text costs
+ * far more than bytes); this emits the program again with the listing on
+ * and checks the bytes are the same; call it before cgps_fn_listing (a no-op
+ * for other targets and once done).
+ * cgps_x64_whitelist: the mnemonics the emitter can emit, space-separated,
+ * from its encoding table.  cgps_x64_gp_register: the hardware register
+ * that holds GP register r<gp> (negative error when gp is not 0..7). */
+int cgps_fn_render_listing(cgps_fn *fn);
+const char *cgps_x64_whitelist(void);
+int cgps_x64_gp_register(int gp);
+/* Shifts by a register: mode 1 BMI2 shlx/shrx, 0 mov ecx + shl/shr cl, -1
+ * (the default) BMI2 when the CPU has it, 2 only asks.  Applies to later
+ * compiles and to cgps_x64_encode_gp; returns the mode in effect (0/1). */
+int cgps_x64_set_bmi2(int mode);
+
 /* ---- the C interpreter (interp.c) ----
  * Applies each instruction to a block of cases at a time, with the vector
  * width chosen at run time from the CPU.  Same arguments and layout as
