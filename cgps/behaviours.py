@@ -63,7 +63,7 @@ AMB_BRIGHT, AMB_DARK = 50, 500
 
 #: A bump (a new collision) costs as much as this many units of pleasure; the
 #: "pain" of Nordin and Banzhaf's collision-avoidance fitness.
-BUMP_PAIN = 60.0
+BUMP_PAIN = 200.0
 
 
 @dataclass
@@ -216,7 +216,11 @@ PROX_SHIFT = 4
 #: Pain per unit of the summed proximity readings (8 sensors, 0..8184): a robot
 #: touching a wall with both front sensors (~2000) loses about 40, all its
 #: pleasure at full speed.
-PROX_PAIN = 1.0 / 50.0
+PROX_PAIN = 1.0 / 100.0
+#: Pain per unit by which the summed proximity grew during the evaluation:
+#: coming closer hurts whatever the situation was, which makes the contest
+#: between individuals evaluated in different places fairer.
+APPROACH_PAIN = 1.0 / 25.0
 
 
 def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
@@ -251,14 +255,16 @@ class AvoidObstacle(Primitive):
     """
 
     name = "avoid_obstacle"
-    input_names = ("free_right", "free_left", "free_front", "free_rear")
+    input_names = ("free_right", "free_left", "free_front", "free_rear", "speed")
 
     def inputs(self, frame):
         left, right, front, rear = free_space(frame)
-        return _i32(right, left, front, rear)
+        return _i32(right, left, front, rear, int(frame[SPEED_L]) + int(frame[SPEED_R]))
 
     def fitness(self, ev):
-        pain = float(np.sum(ev.after[PROX])) * PROX_PAIN + BUMP_PAIN * ev.bumps
+        near = float(np.sum(ev.after[PROX]))
+        closer = max(0.0, near - float(np.sum(ev.before[PROX])))
+        pain = near * PROX_PAIN + closer * APPROACH_PAIN + BUMP_PAIN * ev.bumps
         return speed_straight(ev.speeds) - pain
 
 

@@ -20,15 +20,21 @@ def _save(path: str, ctrl, arena: str) -> None:
 
 def load_run(path: str, render_mode=None):
     """(controller, arena) resumed from a ``cgps run`` checkpoint, env included."""
-    from .checkpoint import load_checkpoint
+    from .checkpoint import CheckpointError, load_checkpoint
     from .cli import UsageError
     from .controller import OnlineController, make_env
 
-    d = load_checkpoint(path)
+    try:
+        d = load_checkpoint(path)
+    except CheckpointError as e:
+        raise UsageError(str(e)) from None
     if not isinstance(d, dict) or d.get("kind") != CHECKPOINT_KIND:
         raise UsageError(f"{path}: not a 'cgps run' checkpoint")
     env = make_env(d["arena"], render_mode=render_mode)
-    return OnlineController.from_state_dict(env, d["controller"]), d["arena"]
+    try:
+        return OnlineController.from_state_dict(env, d["controller"]), d["arena"]
+    except (KeyError, ValueError, TypeError) as e:
+        raise UsageError(f"{path}: cannot resume this checkpoint: {e}") from None
 
 
 def _live_figure(ctrl, path: Path) -> None:

@@ -39,18 +39,11 @@ def show(ctrl) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .cli import UsageError
-    from .checkpoint import CheckpointError
     from .cli_run import load_run
     from .controller import OnlineController, make_env
 
     if args.checkpoint:
-        try:
-            ctrl, _ = load_run(args.checkpoint)
-        except FileNotFoundError:
-            raise UsageError(f"no such checkpoint: {args.checkpoint}") from None
-        except CheckpointError as e:
-            raise UsageError(str(e)) from None
+        ctrl, _ = load_run(args.checkpoint)
     else:
         print(f"# no checkpoint given: evolving {args.cycles} cycles of '{args.task}' "
               f"(seed {args.seed}) first")

@@ -52,6 +52,11 @@ WINDOW_CYCLES = 100
 TICK_S = 0.01
 #: One evaluation: 0.3 s = 30 ticks (DESIGN.md, "Time model").
 TICKS_PER_EVAL = 30
+#: Individuals per population.  Table 1 gives 36 as the maximum ("The
+#: controlling algorithm has a small population size, typically less than 40
+#: individuals"); with 20 the primitives learn faster on-line here (measured
+#: with cgps reproduce avoid: fewer lock-ups, earlier fall of collisions).
+POPULATION_SIZE = 20
 #: Checkpoint format of the controller's state.
 STATE_VERSION = 1
 
@@ -63,7 +68,7 @@ class ControllerConfig:
     primitives: tuple[str, ...] | None = None
     """Registry names of the action primitives SELECT ACTION chooses from
     (None: the task's own set, cgps.tasks; DEFAULT_PRIMITIVES: all four)."""
-    gp: GPConfig = field(default_factory=GPConfig)
+    gp: GPConfig = field(default_factory=lambda: GPConfig(size=POPULATION_SIZE))
     """Population size, variation rates, program lengths (Table 1)."""
     select_gp: GPConfig | None = None
     """SELECT ACTION's own settings (None: the same as ``gp``)."""
@@ -71,10 +76,15 @@ class ControllerConfig:
     """Evaluations that one SELECT ACTION individual stays in control."""
     window_cycles: int = WINDOW_CYCLES
     """Tournament cycles per measurement window."""
+    repick: bool = False
+    """True: the SELECT ACTION individual in control picks a primitive at every
+    evaluation; False: once, when it takes control (the paper: "Every chosen
+    individual selects one of the four action primitives")."""
 
     def to_dict(self) -> dict[str, Any]:
         return {"primitives": None if self.primitives is None else list(self.primitives), "gp": self.gp.to_dict(),
-                "slow_factor": self.slow_factor, "window_cycles": self.window_cycles}
+                "slow_factor": self.slow_factor, "window_cycles": self.window_cycles,
+                "repick": self.repick}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ControllerConfig":
@@ -83,7 +93,7 @@ class ControllerConfig:
         sgp = d.get("select_gp")
         return cls(primitives=None if prims is None else tuple(prims), gp=gp,
                    select_gp=None if sgp is None else GPConfig.from_dict(sgp), slow_factor=int(d["slow_factor"]),
-                   window_cycles=int(d["window_cycles"]))
+                   window_cycles=int(d["window_cycles"]), repick=bool(d.get("repick", False)))
 
 
 @dataclass
@@ -159,6 +169,7 @@ class OnlineController:
         self._sel_pending: _Pending | None = None
         self._sel_left = 0          # evaluations left for the SELECT ACTION individual in control
         self._sel_reward = 0.0
+        self._choice = 0            # the primitive in control
         self.last_fitness: list[float | None] = [None] * k
         self.evaluations = 0
         self.windows: list[Window] = []
@@ -193,15 +204,19 @@ class OnlineController:
     def step(self) -> Step:
         """Put the next individual in control for one evaluation period."""
         rng = self.rng
-        if self._sel_left == 0:
+        obs = self.obs
+        fresh = self._sel_left == 0
+        if fresh:
             if self._sel_pending is None:
                 self._sel_pending = _Pending(self.select_population.select(rng))
             self._sel_left = self.config.slow_factor
             self._sel_reward = 0.0
         sp = self._sel_pending
-        selector_ind = self.select_population.individuals[sp.idx[len(sp.fits)]]
-        obs = self.obs
-        p = self.selector.choose(selector_ind.fn(self.selector.inputs(obs, self.last_fitness)))
+        if fresh or self.config.repick:
+            selector_ind = self.select_population.individuals[sp.idx[len(sp.fits)]]
+            self._choice = self.selector.choose(
+                selector_ind.fn(self.selector.inputs(obs, self.last_fitness)))
+        p = self._choice
 
         prim = self.primitives[p]
         pend = self._pending[p]
@@ -322,6 +337,7 @@ class OnlineController:
             "select_pending": None if self._sel_pending is None else self._sel_pending.to_dict(),
             "select_left": self._sel_left,
             "select_reward": self._sel_reward,
+            "choice": self._choice,
             "last_fitness": list(self.last_fitness),
             "evaluations": self.evaluations,
             "windows": [dataclasses.asdict(w) for w in self.windows],
@@ -348,6 +364,7 @@ class OnlineController:
         self._sel_pending = None if sp is None else _Pending(sp["idx"], sp["fits"])
         self._sel_left = int(d["select_left"])
         self._sel_reward = float(d["select_reward"])
+        self._choice = int(d["choice"])
         self.last_fitness = list(d["last_fitness"])
         self.evaluations = int(d["evaluations"])
         self.windows = [Window(**w) for w in d["windows"]]
