@@ -131,7 +131,7 @@ class Behaviour:
     input_names: ClassVar[tuple[str, ...]] = ()
     n_outputs: ClassVar[int] = 2
     #: Multiplier of the fitness when it is fed to SELECT ACTION as an integer.
-    fitness_scale: ClassVar[float] = 10.0
+    fitness_scale: ClassVar[float] = 1.0
 
     @property
     def n_inputs(self) -> int:
@@ -193,8 +193,9 @@ class GoAhead(Primitive):
 
     Inputs (3): the measured wheel speeds left and right (units of 8 mm/s),
     and the front proximity (sensors 2 + 3, 0..2046).
-    Fitness: forward_straight(measured speeds), 0..40: the maximum needs both motors at
-    +MAX_SPEED.  No pain: this primitive does not care what it runs into.
+    Fitness: forward_straight(measured speeds), 0..40: the maximum needs
+    both wheels at +MAX_SPEED; minus BUMP_PAIN per new collision (every
+    primitive feels the pain of a collision, as the robot would).
     """
 
     name = "go_ahead"
@@ -204,7 +205,7 @@ class GoAhead(Primitive):
         return _i32(frame[SPEED_L], frame[SPEED_R], frame[8 + 2] + frame[8 + 3])
 
     def fitness(self, ev):
-        return forward_straight(ev.speeds)
+        return forward_straight(ev.speeds) - BUMP_PAIN * ev.bumps
 
 
 #: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:
@@ -341,13 +342,22 @@ DEFAULT_PRIMITIVES = ("go_ahead", "avoid_obstacle", "seek_obstacle", "find_dark"
 FITNESS_INPUT_MAX = 8191
 
 
+#: SELECT ACTION's sensor inputs are small numbers (summed front proximity
+#: 0..6138 >> 6, summed ambient 0..4000 >> 5), like its fitness inputs
+#: (round(fitness), about -100..40): a constant (0..8191) written to an output
+#: register then decides the choice, so that an individual's choice is a
+#: trait of its program more than of the moment's readings.
+SELECT_PROX_SHIFT = 6
+SELECT_AMB_SHIFT = 5
+
+
 class SelectAction(Behaviour):
     """SELECT ACTION: its programs choose the primitive in control.
 
     Inputs (k + 2, k the number of primitives, at most 6): the primitives'
     last fitness values (each round(fitness * its fitness_scale), clipped to
-    +-8191), the summed front proximity >> 4 (sensors 0-5) and the mean
-    ambient light (higher = darker).
+    +-8191), the summed front proximity >> 6 (sensors 0-5, 0..95) and the
+    summed ambient light >> 5 (0..125, higher = darker).
     Output: k registers r0..r(k-1); the primitive with the largest signed
     value is chosen (ties: the first).  The identity program therefore picks
     the primitive with the best last fitness, and "r1 = r4" style programs
@@ -374,8 +384,8 @@ class SelectAction(Behaviour):
                     v = round(f * p.fitness_scale)
                     x[i] = max(-FITNESS_INPUT_MAX, min(FITNESS_INPUT_MAX, v))
         fl = frame.tolist()
-        x[k] = sum(fl[8:14]) >> PROX_SHIFT
-        x[k + 1] = sum(fl[0:8]) >> 3
+        x[k] = sum(fl[8:14]) >> SELECT_PROX_SHIFT
+        x[k + 1] = sum(fl[0:8]) >> SELECT_AMB_SHIFT
         return np.array(x, dtype=np.int32)
 
     def choose(self, outputs: np.ndarray) -> int:

@@ -28,7 +28,7 @@ from .tasks import TASKS, get_task
 #: The arena the robot is lifted to in ``reproduce adapt``, and the obstacle
 #: moves made there afterwards (index, dx mm, dy mm).
 ADAPT_ARENA = "cluttered"
-ADAPT_MOVES = ((0, 120.0, 0.0), (1, 0.0, -120.0))
+ADAPT_MOVES = ((0, 0.0, 120.0), (1, 0.0, -100.0))
 #: Sliding-window step (cycles) when looking for the recovery after a change.
 ADAPT_STEP = 10
 #: After a change, at most this many cycles are run while waiting for recovery.
@@ -102,9 +102,15 @@ def _adapt(ctrl: OnlineController, spec: RunSpec, hook) -> dict[str, Any]:
     window = ctrl.config.window_cycles
     ctrl.run(spec.cycles, callback=record)
     events = [("lift to " + spec.adapt_arena, lambda: ctrl.lift_to(spec.adapt_arena))]
+    def move(i, x, y):
+        try:
+            ctrl.move_obstacle(i, x, y)
+        except ValueError:  # it would land on the robot: move it the other way
+            ctrl.move_obstacle(i, -x, -y)
+
     for idx, dx, dy in ADAPT_MOVES:
         events.append((f"move obstacle {idx} by ({dx:+.0f}, {dy:+.0f}) mm",
-                       lambda i=idx, x=dx, y=dy: ctrl.move_obstacle(i, x, y)))
+                       lambda i=idx, x=dx, y=dy: move(i, x, y)))
     # One baseline, the learned performance in the first arena; every change
     # after it is timed against that.
     baseline = float(np.sum(per_cycle[-3 * window:])) / 3.0
