@@ -12,9 +12,10 @@ control.  A behaviour here is three small functions, documented on each class:
   is better (what the tournaments of cgps.population expect).
 
 Output mapping of every primitive: two output registers, r0 the left motor
-and r1 the right motor, each a signed 32-bit value clipped to the Khepera's
-speed range +-MAX_SPEED (units of 8 mm/s).  A program therefore acts like a
-bang-bang controller for large values and a proportional one near zero.
+and r1 the right motor, each a signed 32-bit value >> 3 (divided by 8,
+rounded down) clipped to the Khepera's speed range +-MAX_SPEED (units of
+8 mm/s).  A program therefore acts like a bang-bang controller for large
+values and a proportional one for values within +-160.
 
 Extending the system (the paper's "extendable system ... new action
 primitives") needs no edit of this file: subclass ``Primitive``, decorate it
@@ -90,9 +91,17 @@ class Evaluation:
         return int(self.info.get("bumps", 0))
 
 
+#: A motor speed is an output register >> 3 (an arithmetic shift: divided by
+#: 8, rounded down), clipped to +-MAX_SPEED.  Without the shift almost every
+#: program would be bang-bang at +-20; with it ``r0 = r0 * 2`` of a free-space
+#: input (+-64) is a proportional controller at a moderate speed, so that a
+#: "learned maximum speed" (the paper's AVOID OBSTACLE) is easy to reach.
+OUTPUT_SHIFT = 3
+
+
 def motor_speeds(outputs: np.ndarray) -> np.ndarray:
-    """Two output registers (r0 left, r1 right) as motor speeds, clipped to +-MAX_SPEED."""
-    left, right = int(outputs[0]), int(outputs[1])
+    """Two output registers (r0 left, r1 right) >> 3 as motor speeds, clipped to +-MAX_SPEED."""
+    left, right = int(outputs[0]) >> OUTPUT_SHIFT, int(outputs[1]) >> OUTPUT_SHIFT
     return np.array((-MAX_SPEED if left < -MAX_SPEED else MAX_SPEED if left > MAX_SPEED else left,
                      -MAX_SPEED if right < -MAX_SPEED else MAX_SPEED if right > MAX_SPEED else right),
                     dtype=np.float32)

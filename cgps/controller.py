@@ -57,6 +57,11 @@ TICKS_PER_EVAL = 30
 #: individuals"); with 20 the primitives learn faster on-line here (measured
 #: with cgps reproduce avoid: fewer lock-ups, earlier fall of collisions).
 POPULATION_SIZE = 20
+#: Off by default: an individual that has won before may compete with a
+#: running average of its fitness (m * last + (1 - m) * now).  Measured with
+#: m = 0.5 on the avoid task: no better than the single evaluation the paper
+#: uses ("in the long term the better performing individuals survive").
+FITNESS_MEMORY = 0.0
 #: Checkpoint format of the controller's state.
 STATE_VERSION = 1
 
@@ -76,6 +81,9 @@ class ControllerConfig:
     """Evaluations that one SELECT ACTION individual stays in control."""
     window_cycles: int = WINDOW_CYCLES
     """Tournament cycles per measurement window."""
+    fitness_memory: float = FITNESS_MEMORY
+    """Weight of an individual's earlier fitness in the one it competes with:
+    f = m * last + (1 - m) * now (0: the evaluation alone)."""
     repick: bool = False
     """True: the SELECT ACTION individual in control picks a primitive at every
     evaluation; False: once, when it takes control (the paper: "Every chosen
@@ -84,7 +92,7 @@ class ControllerConfig:
     def to_dict(self) -> dict[str, Any]:
         return {"primitives": None if self.primitives is None else list(self.primitives), "gp": self.gp.to_dict(),
                 "slow_factor": self.slow_factor, "window_cycles": self.window_cycles,
-                "repick": self.repick}
+                "repick": self.repick, "fitness_memory": self.fitness_memory}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ControllerConfig":
@@ -93,7 +101,8 @@ class ControllerConfig:
         sgp = d.get("select_gp")
         return cls(primitives=None if prims is None else tuple(prims), gp=gp,
                    select_gp=None if sgp is None else GPConfig.from_dict(sgp), slow_factor=int(d["slow_factor"]),
-                   window_cycles=int(d["window_cycles"]), repick=bool(d.get("repick", False)))
+                   window_cycles=int(d["window_cycles"]), repick=bool(d.get("repick", False)),
+                   fitness_memory=float(d.get("fitness_memory", FITNESS_MEMORY)))
 
 
 @dataclass
@@ -229,7 +238,7 @@ class OnlineController:
         after = np.asarray(after, dtype=np.int32)
         ev = Evaluation(obs, after, action, info)
         fit = float(prim.fitness(ev))
-        pend.fits.append(fit)
+        pend.fits.append(self._remembered(ind, fit))
         self.last_fitness[p] = fit
         if len(pend.fits) == TOURNAMENT_SIZE:
             self.populations[p].replace(pend.idx, pend.fits, rng)
@@ -239,7 +248,8 @@ class OnlineController:
         self._sel_reward += reward
         self._sel_left -= 1
         if self._sel_left == 0:
-            sp.fits.append(self._sel_reward)
+            sp.fits.append(self._remembered(
+                self.select_population.individuals[sp.idx[len(sp.fits)]], self._sel_reward))
             if len(sp.fits) == TOURNAMENT_SIZE:
                 self.select_population.replace(sp.idx, sp.fits, rng)
                 self._sel_pending = None
@@ -271,6 +281,12 @@ class OnlineController:
             self._win = self._new_window_acc()
         return Step(self.evaluations, (self.evaluations - 1) // TOURNAMENT_SIZE, p, action, fit,
                     reward, measure, info)
+
+    def _remembered(self, ind, fit: float) -> float:
+        m = self.config.fitness_memory
+        if m and ind.fitness is not None and ind.fitness == ind.fitness:
+            return m * ind.fitness + (1.0 - m) * fit
+        return fit
 
     # ---- running -------------------------------------------------------
     def cycles(self) -> Iterator[int]:

@@ -35,9 +35,10 @@ def test_primitive_inputs_are_3_to_6_int32(name):
 
 
 def test_motor_speeds_clip_two_registers():
-    assert B.motor_speeds(np.array([5, -7], dtype=np.int32)).tolist() == [5, -7]
+    assert B.motor_speeds(np.array([40, -56], dtype=np.int32)).tolist() == [5, -7]
+    assert B.motor_speeds(np.array([7, -1], dtype=np.int32)).tolist() == [0, -1]  # >> 3 floors
     assert B.motor_speeds(np.array([2**31 - 1, -2**31], dtype=np.int32)).tolist() == [20, -20]
-    assert B.motor_speeds(np.array([21, -21, 99], dtype=np.int32)).tolist() == [20, -20]
+    assert B.motor_speeds(np.array([168, -168, 99], dtype=np.int32)).tolist() == [20, -20]
 
 
 def test_free_space_is_signed_and_crossed_for_avoid():
