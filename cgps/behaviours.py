@@ -62,8 +62,9 @@ PROX_MAX = 1023
 #: (Khepera manual; DESIGN.md).
 AMB_BRIGHT, AMB_DARK = 50, 500
 
-#: A bump (a new collision) costs as much as this many units of pleasure; the
-#: "pain" of Nordin and Banzhaf's collision-avoidance fitness.
+#: A bump (a new collision) costs as much as five evaluations of full pleasure
+#: (40 each): the "pain" of Nordin and Banzhaf's collision-avoidance fitness,
+#: felt by every primitive.
 BUMP_PAIN = 200.0
 
 
@@ -224,7 +225,7 @@ FREE_HALF = (PROX_MAX + 1) >> (FREE_SHIFT + 1)
 #: Proximity sums are divided by this before they become SELECT ACTION inputs.
 PROX_SHIFT = 4
 #: Pain per unit of the summed proximity readings (8 sensors, 0..8184): a robot
-#: touching a wall with both front sensors (~2000) loses about 40, all its
+#: touching a wall with both front sensors (~2000) loses about 20, half its
 #: pleasure at full speed.
 PROX_PAIN = 1.0 / 100.0
 #: Pain per unit by which the summed proximity grew during the evaluation:
@@ -254,13 +255,16 @@ def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
 class AvoidObstacle(Primitive):
     """AVOID OBSTACLE: avoid obstacles at a learned maximum speed.
 
-    Inputs (4), free space (see free_space: -64 touching .. +63 clear): r0 the
+    Inputs (5), free space (see free_space: -64 touching .. +63 clear): r0 the
     right side (sensors 3-5), r1 the left side (0-2), r2 the front (2-3), r3
-    the rear (6-7).  Crossed on purpose: the left motor should slow down
+    the rear (6-7); r4 the measured speed left + right (0 when stalled
+    against a wall, which the IR sensors do not always see).  Crossed on purpose: the left motor should slow down
     when the right side gets crowded, so ``r0 = r0 - c; r1 = r1 - c`` steers
     away from walls.
     Fitness (Nordin and Banzhaf's pain and pleasure): pleasure
-    speed_straight(measured speeds) (0..40: fast and straight, ahead or back) minus pain sum(proximity after) / 50
+    speed_straight(measured speeds) (0..40: fast and straight, ahead or back)
+    minus pain: sum(proximity after) * PROX_PAIN (1/100), plus its increase
+    during the evaluation * APPROACH_PAIN (1/25),
     minus BUMP_PAIN per new collision.
     """
 
@@ -292,7 +296,7 @@ class SeekObstacle(Primitive):
     slows the left motor when the left side gets crowded: it turns toward
     the obstacle).
     Fitness: the summed front proximity (sensors 0-5) capped at SEEK_CAP,
-    / 50 (0..30), plus half of speed_straight(measured speeds) (so it approaches
+    * PROX_PAIN (0..15), plus half of speed_straight(measured speeds) (so it approaches
     rather than waits), minus BUMP_PAIN per new collision (seek, not ram).
     """
 
