@@ -73,6 +73,10 @@ class Task:
 #: speed; a bump costs this many of them, being pressed against a wall one.
 SELECT_BUMP_COST = 30.0
 SELECT_CONTACT_COST = 3.0
+#: ... and standing (pleasure below IDLE_BELOW, out of 40) this much (off:
+#: measured with 2 and a bump cost of 100, more collisions than without).
+SELECT_IDLE_COST = 0.0
+IDLE_BELOW = 4.0
 
 
 def motion_units(ev: Evaluation) -> float:
@@ -95,7 +99,8 @@ class CollisionAvoidance(Task):
     primitives = ("go_ahead", "avoid_obstacle")
 
     def observe(self, ev):
-        reward = motion_units(ev) - SELECT_BUMP_COST * ev.bumps \
+        idle = speed_straight(ev.speeds) < IDLE_BELOW
+        reward = motion_units(ev) - SELECT_BUMP_COST * ev.bumps - SELECT_IDLE_COST * idle \
             - SELECT_CONTACT_COST * bool(ev.info.get("in_contact", False)) \
             - float(np.sum(ev.after[PROX])) / 8000.0
         return reward, float(ev.bumps), self.travelled_mm(ev)
