@@ -138,6 +138,23 @@ class DarkArea:
         pts = self.points
         return tuple((pts[i - 1][0], pts[i - 1][1], pts[i][0], pts[i][1]) for i in range(len(pts)))
 
+    def signed_distance_at(self, x: float, y: float) -> float:
+        """`signed_distance` for one point, in plain Python (used on every sensor reading)."""
+        if self.shape == "circle":
+            return math.hypot(x - self.center[0], y - self.center[1]) - self.radius
+        best = math.inf
+        for ax, ay, bx, by in self._edges:
+            ex, ey = bx - ax, by - ay
+            px, py = x - ax, y - ay
+            t = (px * ex + py * ey) / (ex * ex + ey * ey)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            dx, dy = px - t * ex, py - t * ey
+            d2 = dx * dx + dy * dy
+            if d2 < best:
+                best = d2
+        d = math.sqrt(best)
+        return -d if self.contains(x, y) else d
+
     def contains(self, x: float, y: float) -> bool:
         """Whether the point is inside (pure Python: called every tick)."""
         x0, y0, x1, y1 = self._bbox
@@ -231,6 +248,24 @@ class Arena:
                 continue  # every point is farther than the ramp
             u = np.clip(0.5 - area.signed_distance(pts) / g, 0.0, 1.0)
             out = np.maximum(out, u * u * (3.0 - 2.0 * u))  # smoothstep
+        return out
+
+    def darkness_at(self, x: float, y: float) -> float:
+        """`darkness` for one point, in plain Python."""
+        g = self.dark_gradient_mm
+        half = 0.5 * g
+        out = 0.0
+        for area in self.dark_areas:
+            x0, y0, x1, y1 = area._bbox
+            if x > x1 + half or x < x0 - half or y > y1 + half or y < y0 - half:
+                continue
+            u = 0.5 - area.signed_distance_at(x, y) / g
+            if u <= 0.0:
+                continue
+            u = 1.0 if u > 1.0 else u
+            u = u * u * (3.0 - 2.0 * u)
+            if u > out:
+                out = u
         return out
 
     def in_dark(self, x: float, y: float) -> bool:

@@ -13,8 +13,8 @@ from gymnasium import spaces
 from . import khepera as K
 from .arena import Arena, arena_to_dict, load_arena
 from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
-                      PROXIMITY_NOISE_REL, SensorModel, ambient_reading, ray_layout)
-from .world import StaticWorld
+                      PROXIMITY_NOISE_REL, SensorModel, ambient_reading_scalar, ray_layout)
+from .world import CLEARANCE_HORIZON_MM, MM, StaticWorld
 
 MODES = ("kinematic", "physics")
 # Wheel slip against the floor (relative s.d. of each wheel's travel, redrawn every
@@ -58,7 +58,8 @@ class KheperaEnv(gym.Env):
     def __init__(self, arena="default", mode: str = "kinematic", ticks_per_step: int = 1,
                  render_mode: str | None = None, seed: int | None = None, noise: bool = True,
                  max_steps: int | None = None, max_speed: int = K.MAX_SPEED_UNITS,
-                 sensor_model: SensorModel | None = None, physics_dt: float | None = None):
+                 sensor_model: SensorModel | None = None, physics_dt: float | None = None,
+                 physics_options: dict | None = None):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -93,15 +94,13 @@ class KheperaEnv(gym.Env):
         self._offsets: dict[str, list[float]] = {}
         self.arena = self._base_arena
         self.world = StaticWorld(self.arena, gui=(render_mode == "human"))
-        self._ray_o, self._ray_u, self._ray_t0 = ray_layout(self.sensor_model, self.spec_robot)
-        self._ray_shape = self._ray_o.shape[:2]
-        self._ray_o = self._ray_o.reshape(-1, 2)
-        self._ray_u = self._ray_u.reshape(-1, 2)
-        self._ray_t0 = self._ray_t0.reshape(-1)
+        self._lamp_pos = np.array([l.position for l in self.arena.lamps], dtype=float).reshape(-1, 2)
+        self._lamp_int = np.array([l.intensity for l in self.arena.lamps], dtype=float)[None, :]
+        self._prepare_sensors()
         self._physics = None
         if mode == "physics":
             from .physics import PhysicsRobot
-            self._physics = PhysicsRobot(self.world, self.spec_robot, dt=physics_dt)
+            self._physics = PhysicsRobot(self.world, self.spec_robot, dt=physics_dt, **(physics_options or {}))
         self._gui_robot = None
         self.np_random_init = False
         self._reset_counters()
@@ -118,6 +117,8 @@ class KheperaEnv(gym.Env):
             self._set_arena(load_arena(options["arena"]), offsets={})
         pose = options.get("pose")
         self._reset_counters()
+        if self._physics is not None:
+            self._physics.reset_counters()
         self._place(pose)
         self._trail = [(self.x, self.y)]
         self._trail_colors = []
@@ -268,6 +269,8 @@ class KheperaEnv(gym.Env):
         self._offsets = {k: list(v) for k, v in offsets.items()}
         self.arena = arena.with_offsets({k: tuple(v) for k, v in offsets.items()}) if offsets else arena
         self.world.set_arena(self.arena)
+        self._lamp_pos = np.array([l.position for l in self.arena.lamps], dtype=float).reshape(-1, 2)
+        self._lamp_int = np.array([l.intensity for l in self.arena.lamps], dtype=float)[None, :]
         self._clear, self._travel = -math.inf, 0.0
         if self._physics is not None:
             self._physics.on_world_rebuilt()
@@ -367,72 +370,105 @@ class KheperaEnv(gym.Env):
         self.ticks += self.ticks_per_step
         return bumps, dark_ticks
 
+    def _prepare_sensors(self):
+        """Robot-frame geometry of every ray and ambient sample point, as plain tuples:
+        a reading is a few hundred float operations, cheaper in Python than in numpy."""
+        spec, m = self.spec_robot, self.sensor_model
+        o, u, t0 = ray_layout(m, spec)
+        n_per = o.shape[1]
+        w = m.ray_weights()
+        self._rays_r = tuple((float(o[i, k, 0]), float(o[i, k, 1]), float(u[i, k, 0]), float(u[i, k, 1]),
+                              float(t0[i, k]), float(w[k]), i)
+                             for i in range(o.shape[0]) for k in range(n_per))
+        spos = np.asarray(spec.sensor_pos_mm, dtype=float)
+        sang = np.asarray(spec.sensor_angle_rad, dtype=float)
+        self._sensors_r = tuple((float(spos[i, 0]), float(spos[i, 1]), math.cos(sang[i]), math.sin(sang[i]))
+                                for i in range(len(spos)))
+
     def sensor_values(self, noise: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(ambient, proximity) float readings at the current pose (noise: default the env's)."""
+        """(ambient, proximity) float readings at the current pose (noise: default the env's).
+
+        Proximity: the rays of `SensorModel` cast in one `rayTestBatch`; ambient:
+        the room light dimmed by dark areas, sampled a little ahead of each
+        sensor, plus the lamps each sensor sees (one occlusion ray per lamp)."""
         m = self.sensor_model
-        c, s = math.cos(self.th), math.sin(self.th)
-        rot = np.array([[c, -s], [s, c]])
-        ctr = np.array([self.x, self.y])
-        o = self._ray_o @ rot.T + ctr
-        u = self._ray_u @ rot.T
-        ends = o + u * IR_RANGE_MM
-        spos = np.asarray(self.spec_robot.sensor_pos_mm) @ rot.T + ctr
-        sang = np.asarray(self.spec_robot.sensor_angle_rad) + self.th
-        sdir = np.stack([np.cos(sang), np.sin(sang)], axis=1)
+        x, y, th = self.x, self.y, self.th
+        c, s = math.cos(th), math.sin(th)
+        zh = K.SENSOR_HEIGHT_MM * MM
+        rng_mm = IR_RANGE_MM
+        fr, to, wdirs = [], [], []
+        for ox, oy, ux, uy, _t0, _w, _i in self._rays_r:
+            wx, wy = x + c * ox - s * oy, y + s * ox + c * oy
+            dx, dy = c * ux - s * uy, s * ux + c * uy
+            fr.append((wx * MM, wy * MM, zh))
+            to.append(((wx + dx * rng_mm) * MM, (wy + dy * rng_mm) * MM, zh))
+            wdirs.append((dx, dy))
         lamps = self.arena.lamps
-        n_ir = len(o)
-        if lamps:
-            L = np.array([l.position for l in lamps])  # (m, 2)
-            v = L[None, :, :] - spos[:, None, :]  # (8, m, 2)
-            d = np.linalg.norm(v, axis=-1)
-            vu = v / np.maximum(d, 1e-9)[..., None]
-            # lamp rays start just outside the body, like the proximity rays
-            rel = spos - ctr
-            b = (rel[:, None, :] * vu).sum(-1)
-            cc = (rel * rel).sum(-1)[:, None] - (self.spec_robot.body_radius_mm + 0.5) ** 2
-            t0 = np.maximum(-b + np.sqrt(np.maximum(b * b - cc, 0.0)), 0.0)
-            lo = spos[:, None, :] + vu * t0[..., None]
-            origins = np.vstack([o, lo.reshape(-1, 2)])
-            targets = np.vstack([ends, np.broadcast_to(L[None], v.shape).reshape(-1, 2)])
-        else:
-            origins, targets = o, ends
-        frac, idx, nrm = self.world.cast(origins, targets, K.SENSOR_HEIGHT_MM)
-        # proximity
-        hit = idx[:n_ir] >= 0
-        t = np.where(hit, self._ray_t0 + frac[:n_ir] * IR_RANGE_MM, np.inf)
-        cos_inc = -(u * nrm[:n_ir]).sum(-1)
-        refl = self.world.reflectivity[np.maximum(idx[:n_ir], 0)]
-        prox = m.ir_reading(t.reshape(self._ray_shape), cos_inc.reshape(self._ray_shape),
-                            refl.reshape(self._ray_shape))
-        # ambient
-        look = spos + sdir * AMBIENT_LOOKAHEAD_MM
-        light = self.arena.ambient_light * (1.0 - self.arena.darkness(look))
-        if lamps:
-            visible = (idx[n_ir:] < 0).reshape(d.shape)
-            cos_psi = (vu * sdir[:, None, :]).sum(-1)
-            inten = np.array([l.intensity for l in lamps])[None, :]
-            light = light + (m.lamp_light(d, cos_psi, inten) * visible).sum(axis=1)
-        amb = ambient_reading(light)
+        r_edge = self.spec_robot.body_radius_mm + 0.5
+        for lamp in lamps:
+            lx, ly = lamp.position
+            vx, vy = lx - x, ly - y
+            d = math.hypot(vx, vy) or 1e-9
+            fr.append(((x + vx / d * r_edge) * MM, (y + vy / d * r_edge) * MM, zh))
+            to.append((lx * MM, ly * MM, zh))
+        res = self.world.client.rayTestBatch(fr, to) if self.world.body >= 0 else [(-1,)] * len(fr)
+        body = self.world.body
+        refl = self.world.reflectivity_ext
+        acc = [0.0] * K.N_SENSORS
+        t50, scale, p = m.ir_t50_mm, m.ir_scale_mm, m.ir_cos_power
+        exp = math.exp
+        for j, (_ox, _oy, _ux, _uy, t0, wk, i) in enumerate(self._rays_r):
+            r = res[j]
+            if r[0] != body:
+                continue
+            nrm = r[4]
+            dx, dy = wdirs[j]
+            ci = -(dx * nrm[0] + dy * nrm[1])
+            if ci <= 0.0:
+                continue
+            z = (t0 + r[2] * rng_mm - t50) / scale
+            if z > 60.0:
+                continue
+            acc[i] += wk * refl[r[1] + 1] * (ci ** p) / (1.0 + exp(z))
+        gain, off, pmax = m.ir_gain, m.ir_offset, float(K.PROXIMITY_MAX)
+        prox = [min(pmax, pmax * min(1.0, gain * a) + off) for a in acc]
+        # ambient light
+        arena = self.arena
+        room = arena.ambient_light
+        look = AMBIENT_LOOKAHEAD_MM
+        n_ir = len(self._rays_r)
+        visible = [res[n_ir + k][0] != body for k in range(len(lamps))]
+        amb = []
+        for sx, sy, ux, uy in self._sensors_r:
+            px, py = x + c * sx - s * sy, y + s * sx + c * sy
+            dx, dy = c * ux - s * uy, s * ux + c * uy
+            light = room * (1.0 - arena.darkness_at(px + dx * look, py + dy * look)) if arena.dark_areas else room
+            for k, lamp in enumerate(lamps):
+                if visible[k]:
+                    vx, vy = lamp.position[0] - px, lamp.position[1] - py
+                    d = math.hypot(vx, vy) or 1e-9
+                    light += m.lamp_light_scalar(d, (vx * dx + vy * dy) / d, lamp.intensity)
+            amb.append(ambient_reading_scalar(light))
         if self.noise if noise is None else noise:
-            z = self.np_random.normal(size=24)
-            prox = prox * (1.0 + PROXIMITY_NOISE_REL * z[:8]) + PROXIMITY_NOISE_ABS * z[8:16]
-            amb = amb * (1.0 + AMBIENT_NOISE_REL * z[16:24])
+            z = self.np_random.normal(size=24).tolist()
+            prox = [v * (1.0 + PROXIMITY_NOISE_REL * z[k]) + PROXIMITY_NOISE_ABS * z[8 + k] for k, v in enumerate(prox)]
+            amb = [v * (1.0 + AMBIENT_NOISE_REL * z[16 + k]) for k, v in enumerate(amb)]
         return amb, prox
 
     def _read_sensors(self) -> np.ndarray:
         amb, prox = self.sensor_values()
-        obs = np.empty(K.FRAME_SIZE, dtype=np.int32)
-        obs[K.AMBIENT] = np.clip(np.rint(amb), 0, K.AMBIENT_MAX)
-        obs[K.PROXIMITY] = np.clip(np.rint(prox), 0, K.PROXIMITY_MAX)
-        obs[K.SPEED_LEFT] = self.speed_l
-        obs[K.SPEED_RIGHT] = self.speed_r
-        obs[K.DISTANCE_LEFT] = K.wrap_int32(self.enc_l)
-        obs[K.DISTANCE_RIGHT] = K.wrap_int32(self.enc_r)
-        return obs
+        amax, pmax = K.AMBIENT_MAX, K.PROXIMITY_MAX
+        frame = [min(amax, max(0, round(v))) for v in amb] + [min(pmax, max(0, round(v))) for v in prox]
+        frame += [self.speed_l, self.speed_r, K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r)]
+        return np.array(frame, dtype=np.int32)
 
     def _info(self, bumps: int, dark_ticks: int) -> dict[str, Any]:
-        R = self.spec_robot.body_radius_mm
-        wd = self.world.clearance(self.x, self.y, horizon_mm=max(self.arena.size) * 2) - R
+        if self._travel == 0.0 and self._clear > -math.inf and self._clear < CLEARANCE_HORIZON_MM - 30.0:
+            wd = self._clear  # measured exactly at this very pose
+        else:
+            wd = self.world.clearance(self.x, self.y, horizon_mm=2.0 * max(self.arena.size)) - self.spec_robot.body_radius_mm
+            if self._physics is None:
+                self._clear, self._travel = wd, 0.0
         return {
             "bumps": int(bumps), "collisions": int(self.collisions), "in_contact": bool(self.in_contact),
             "pose": (float(self.x), float(self.y), float(self.th)),

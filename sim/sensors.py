@@ -88,7 +88,7 @@ class SensorModel:
         return w / w.sum()
 
     def ir_distance_response(self, t_mm) -> np.ndarray:
-        z = np.clip((np.asarray(t_mm, dtype=float) - self.ir_t50_mm) / self.ir_scale_mm, -60.0, 60.0)
+        z = np.minimum((np.asarray(t_mm, dtype=float) - self.ir_t50_mm) / self.ir_scale_mm, 60.0)
         return 1.0 / (1.0 + np.exp(z))
 
     def ir_reading(self, t_mm, cos_inc, reflectivity) -> np.ndarray:
@@ -107,6 +107,21 @@ class SensorModel:
         c = np.asarray(cos_psi, dtype=float)
         ang = np.where(c > cmin, np.clip((c - cmin) / (1.0 - cmin), 0.0, 1.0) ** self.light_cos_power, 0.0)
         return intensity * self.light_gain * ang / (1.0 + np.exp(z))
+
+    def lamp_light_scalar(self, d_mm: float, cos_psi: float, intensity: float = 1.0) -> float:
+        """`lamp_light` for one sensor and lamp, in plain Python."""
+        cmin = math.cos(math.radians(self.light_half_fov_deg))
+        if cos_psi <= cmin:
+            return 0.0
+        a = min(1.0, (cos_psi - cmin) / (1.0 - cmin)) ** self.light_cos_power
+        z = min((d_mm - self.light_d50_mm) / self.light_scale_mm, 60.0)
+        return intensity * self.light_gain * a / (1.0 + math.exp(z))
+
+
+def ambient_reading_scalar(light: float) -> float:
+    """`ambient_reading` for one light level."""
+    light = 0.0 if light < 0.0 else (1.0 if light > 1.0 else light)
+    return AMBIENT_DARK - (AMBIENT_DARK - AMBIENT_BRIGHT) * light
 
 
 def ambient_reading(light) -> np.ndarray:

@@ -54,7 +54,9 @@ class StaticWorld:
             self.body = -1
         self.arena = arena
         solids = arena.solids
-        self.reflectivity = np.array([s.reflectivity for s in solids] or [0.0])
+        self.reflectivity = np.array([s.reflectivity for s in solids])
+        # indexed by a ray's solid index; the extra last entry (index -1) is "no hit"
+        self.reflectivity_ext = np.append(self.reflectivity, 0.0)
         if not solids:
             return
         cols, viss, poss, orns = [], [], [], []
@@ -107,12 +109,17 @@ class StaticWorld:
         n = len(origins_mm)
         if self.body < 0 or n == 0:
             return np.ones(n), -np.ones(n, dtype=int), np.zeros((n, 2))
-        z = np.full((n, 1), z_mm * MM)
-        fr = np.hstack([origins_mm * MM, z]).tolist()
-        to = np.hstack([ends_mm * MM, z]).tolist()
-        res = self.client.rayTestBatch(fr, to)
-        mine = np.array([r[0] for r in res]) == self.body
-        frac = np.where(mine, [r[2] for r in res], 1.0)
-        idx = np.where(mine, [r[1] + 1 for r in res], -1)
-        nrm = np.array([r[4][:2] for r in res]) * mine[:, None]
+        fr = np.empty((n, 3))
+        fr[:, :2] = origins_mm
+        fr[:, 2] = z_mm
+        fr *= MM
+        to = np.empty((n, 3))
+        to[:, :2] = ends_mm
+        to[:, 2] = z_mm
+        to *= MM
+        res = self.client.rayTestBatch(fr.tolist(), to.tolist())
+        body = self.body
+        frac = np.array([r[2] if r[0] == body else 1.0 for r in res])
+        idx = np.array([r[1] + 1 if r[0] == body else -1 for r in res])
+        nrm = np.array([r[4][:2] if r[0] == body else (0.0, 0.0) for r in res])
         return frac, idx, nrm
