@@ -250,6 +250,15 @@ class Arena:
             out = np.maximum(out, u * u * (3.0 - 2.0 * u))  # smoothstep
         return out
 
+    def darkness_may_reach(self, x: float, y: float, r: float) -> bool:
+        """Whether some point within r of (x, y) may be darkened at all (bounding boxes)."""
+        half = 0.5 * self.dark_gradient_mm + r
+        for area in self.dark_areas:
+            x0, y0, x1, y1 = area._bbox
+            if x0 - half <= x <= x1 + half and y0 - half <= y <= y1 + half:
+                return True
+        return False
+
     def darkness_at(self, x: float, y: float) -> float:
         """`darkness` for one point, in plain Python."""
         g = self.dark_gradient_mm

@@ -11,10 +11,11 @@ import numpy as np
 from gymnasium import spaces
 
 from . import khepera as K
-from .arena import Arena, arena_to_dict, load_arena
+from .arena import Arena, arena_to_dict, load_arena, point_clearance_2d
 from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
-                      PROXIMITY_NOISE_REL, SensorModel, ambient_reading_scalar, ray_layout)
-from .world import CLEARANCE_HORIZON_MM, MM, StaticWorld
+                      PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, SensorModel, ambient_reading_scalar,
+                      ray_layout)
+from .world import CLEARANCE_HORIZON_MM, MM, RAY_MASK, StaticWorld
 
 MODES = ("kinematic", "physics")
 # Wheel slip against the floor (relative s.d. of each wheel's travel, redrawn every
@@ -59,7 +60,7 @@ class KheperaEnv(gym.Env):
                  render_mode: str | None = None, seed: int | None = None, noise: bool = True,
                  max_steps: int | None = None, max_speed: int = K.MAX_SPEED_UNITS,
                  sensor_model: SensorModel | None = None, physics_dt: float | None = None,
-                 physics_options: dict | None = None):
+                 physics_options: dict | None = None, clearance_cache: bool = True):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -82,6 +83,10 @@ class KheperaEnv(gym.Env):
         self.spec_robot = K.RobotSpec(max_speed=int(max_speed))
         self.sensor_model = sensor_model or SensorModel.load()
         self._init_seed = seed
+        # Kinematic mode: skip a tick's pybullet overlap test when the distance moved since
+        # the last exact clearance cannot have closed it (the outcome is identical; off: test every tick).
+        self.clearance_cache = bool(clearance_cache)
+        self.exact_checks = 0  # pybullet overlap tests done (for the benchmark)
         self._seeded_once = False
 
         self.action_space = spaces.Box(-float(max_speed), float(max_speed), shape=(2,), dtype=np.float32)
@@ -195,7 +200,7 @@ class KheperaEnv(gym.Env):
         new_offsets[name] = [old[0] + float(dx_mm), old[1] + float(dy_mm)]
         prev = (self.arena, dict(self._offsets))
         self._set_arena(self._base_arena, new_offsets)
-        if self._clearance_exact(self.x, self.y) < 0.0:
+        if self._overlaps(self.x, self.y):
             self._set_arena(self._base_arena, prev[1])
             raise ValueError(f"moving {name!r} by ({dx_mm}, {dy_mm}) mm would put it on the robot")
 
@@ -281,7 +286,7 @@ class KheperaEnv(gym.Env):
             th = self.arena.start_heading
         else:
             x, y, th = (float(v) for v in pose)
-        if self._clearance_exact(x, y) < 0.0:
+        if self._overlaps(x, y):
             raise ValueError(f"pose ({x:.1f}, {y:.1f}) mm puts the robot inside a solid of arena {self.arena.name!r}")
         self.x, self.y, self.th = x, y, K.wrap_angle(th)
         self._clear, self._travel = -math.inf, 0.0
@@ -289,8 +294,11 @@ class KheperaEnv(gym.Env):
         if self._physics is not None:
             self._physics.place(self.x, self.y, self.th)
 
-    def _clearance_exact(self, x, y):
-        return self.world.clearance(x, y) - self.spec_robot.body_radius_mm
+    def _overlaps(self, x, y) -> bool:
+        """Whether the body's disc at (x, y) overlaps a solid (also when its centre is inside
+        one, which the hollow meshes' distance query cannot tell)."""
+        R = self.spec_robot.body_radius_mm
+        return self.world.clearance(x, y) - R < 0.0 or point_clearance_2d(self.arena, (x, y)) - R < 0.0
 
     def _run_kinematic(self, cl: int, cr: int, slip_l: float, slip_r: float):
         spec = self.spec_robot
@@ -311,6 +319,8 @@ class KheperaEnv(gym.Env):
         has_dark = bool(arena.dark_areas)
         enc_l, enc_r = self.enc_l, self.enc_r
         sl = sr = 0
+        cache = self.clearance_cache
+        checks = 0
         cos, sin = math.cos, math.sin
         for _ in range(self.ticks_per_step):
             nx, ny, nth = x, y, th
@@ -319,9 +329,10 @@ class KheperaEnv(gym.Env):
                 c, s = cos(nth), sin(nth)
                 nx, ny, nth = nx + c * lx - s * ly, ny + s * lx + c * ly, nth + dth
                 if sub_travel > 0.0:
-                    if acc + sub_travel < clear - _EPS_MM:
+                    if cache and acc + sub_travel < clear - _EPS_MM:
                         acc += sub_travel
                     else:
+                        checks += 1
                         q = world.clearance(nx, ny) - R
                         if q < 0.0:
                             blocked = True
@@ -330,6 +341,7 @@ class KheperaEnv(gym.Env):
             if blocked:
                 # the pose is reverted; the wheels stall against the obstacle
                 sl = sr = 0
+                clear, acc = -math.inf, 0.0
                 if not in_contact:
                     bumps += 1
                     in_contact = True
@@ -339,7 +351,8 @@ class KheperaEnv(gym.Env):
                 enc_r += cr
                 sl, sr = cl, cr
                 if in_contact:
-                    if acc > 0.0:
+                    if acc > 0.0 or clear == -math.inf:
+                        checks += 1
                         clear, acc = world.clearance(x, y) - R, 0.0
                     in_contact = clear < CONTACT_RELEASE_MM
             if has_dark and arena.in_dark(x, y):
@@ -351,6 +364,7 @@ class KheperaEnv(gym.Env):
         self.speed_l, self.speed_r = sl, sr
         self.collisions += bumps
         self.ticks += self.ticks_per_step
+        self.exact_checks += checks
         return bumps, dark_ticks
 
     def _run_physics(self, cl, cr, slip_l, slip_r):
@@ -371,21 +385,32 @@ class KheperaEnv(gym.Env):
         return bumps, dark_ticks
 
     def _prepare_sensors(self):
-        """Robot-frame geometry of every ray and ambient sample point, as plain tuples:
-        a reading is a few hundred float operations, cheaper in Python than in numpy."""
+        """Robot-frame geometry of the rays (stacked so that one product places them all)
+        and of the ambient sensors; per-reading work is then a few array operations and
+        plain-Python arithmetic for the rays that hit something."""
         spec, m = self.spec_robot, self.sensor_model
         o, u, t0 = ray_layout(m, spec)
         n_per = o.shape[1]
+        o, u = o.reshape(-1, 2), u.reshape(-1, 2)
+        n = len(o)
+        self._n_ir = n
+        pts = np.zeros((2 * n, 3))
+        pts[:n, :2] = o * MM
+        pts[n:, :2] = (o + u * IR_RANGE_MM) * MM
+        pts[:, 2] = K.SENSOR_HEIGHT_MM * MM
+        self._ray_pts_r = pts
         w = m.ray_weights()
-        self._rays_r = tuple((float(o[i, k, 0]), float(o[i, k, 1]), float(u[i, k, 0]), float(u[i, k, 1]),
-                              float(t0[i, k]), float(w[k]), i)
-                             for i in range(o.shape[0]) for k in range(n_per))
+        self._ray_info = tuple((float(u[j, 0]), float(u[j, 1]), float(t0.reshape(-1)[j]), float(w[j % n_per]),
+                                j // n_per) for j in range(n))
         spos = np.asarray(spec.sensor_pos_mm, dtype=float)
         sang = np.asarray(spec.sensor_angle_rad, dtype=float)
         self._sensors_r = tuple((float(spos[i, 0]), float(spos[i, 1]), math.cos(sang[i]), math.sin(sang[i]))
                                 for i in range(len(spos)))
+        # beyond this distance a lamp adds less than 1e-4 of full light (and needs no ray)
+        self._lamp_reach_mm = m.light_d50_mm + m.light_scale_mm * math.log(max(m.light_gain, 1e-3) / 1e-4) \
+            + spec.body_radius_mm
 
-    def sensor_values(self, noise: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def sensor_values(self, noise: bool | None = None) -> tuple[list, list]:
         """(ambient, proximity) float readings at the current pose (noise: default the env's).
 
         Proximity: the rays of `SensorModel` cast in one `rayTestBatch`; ambient:
@@ -394,61 +419,66 @@ class KheperaEnv(gym.Env):
         m = self.sensor_model
         x, y, th = self.x, self.y, self.th
         c, s = math.cos(th), math.sin(th)
-        zh = K.SENSOR_HEIGHT_MM * MM
-        rng_mm = IR_RANGE_MM
-        fr, to, wdirs = [], [], []
-        for ox, oy, ux, uy, _t0, _w, _i in self._rays_r:
-            wx, wy = x + c * ox - s * oy, y + s * ox + c * oy
-            dx, dy = c * ux - s * uy, s * ux + c * uy
-            fr.append((wx * MM, wy * MM, zh))
-            to.append(((wx + dx * rng_mm) * MM, (wy + dy * rng_mm) * MM, zh))
-            wdirs.append((dx, dy))
-        lamps = self.arena.lamps
-        r_edge = self.spec_robot.body_radius_mm + 0.5
-        for lamp in lamps:
-            lx, ly = lamp.position
-            vx, vy = lx - x, ly - y
-            d = math.hypot(vx, vy) or 1e-9
-            fr.append(((x + vx / d * r_edge) * MM, (y + vy / d * r_edge) * MM, zh))
-            to.append((lx * MM, ly * MM, zh))
-        res = self.world.client.rayTestBatch(fr, to) if self.world.body >= 0 else [(-1,)] * len(fr)
-        body = self.world.body
-        refl = self.world.reflectivity_ext
-        acc = [0.0] * K.N_SENSORS
-        t50, scale, p = m.ir_t50_mm, m.ir_scale_mm, m.ir_cos_power
-        exp = math.exp
-        for j, (_ox, _oy, _ux, _uy, t0, wk, i) in enumerate(self._rays_r):
-            r = res[j]
-            if r[0] != body:
-                continue
-            nrm = r[4]
-            dx, dy = wdirs[j]
-            ci = -(dx * nrm[0] + dy * nrm[1])
-            if ci <= 0.0:
-                continue
-            z = (t0 + r[2] * rng_mm - t50) / scale
-            if z > 60.0:
-                continue
-            acc[i] += wk * refl[r[1] + 1] * (ci ** p) / (1.0 + exp(z))
-        gain, off, pmax = m.ir_gain, m.ir_offset, float(K.PROXIMITY_MAX)
-        prox = [min(pmax, pmax * min(1.0, gain * a) + off) for a in acc]
-        # ambient light
+        n = self._n_ir
+        rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        P = self._ray_pts_r @ rot
+        P[:, 0] += x * MM
+        P[:, 1] += y * MM
+        fr, to = P[:n], P[n:]
         arena = self.arena
+        lamps = [lp for lp in arena.lamps
+                 if math.hypot(lp.position[0] - x, lp.position[1] - y) < self._lamp_reach_mm * max(lp.intensity, 1.0)]
+        if lamps:
+            r_edge = self.spec_robot.body_radius_mm - RAY_START_INSIDE_MM
+            lf, lt = [], []
+            zh = K.SENSOR_HEIGHT_MM * MM
+            for lamp in lamps:
+                lx, ly = lamp.position
+                vx, vy = lx - x, ly - y
+                d = math.hypot(vx, vy) or 1e-9
+                lf.append(((x + vx / d * r_edge) * MM, (y + vy / d * r_edge) * MM, zh))
+                lt.append((lx * MM, ly * MM, zh))
+            fr, to = np.vstack([fr, lf]), np.vstack([to, lt])
+        body = self.world.body
+        res = self.world.client.rayTestBatch(fr, to, collisionFilterMask=RAY_MASK) if body >= 0 else []
+        acc = [0.0] * K.N_SENSORS
+        if res:
+            refl = self.world.reflectivity_ext
+            t50, scale, p = m.ir_t50_mm, m.ir_scale_mm, m.ir_cos_power
+            info = self._ray_info
+            for j in range(n):
+                r = res[j]
+                if r[0] != body:
+                    continue
+                ux, uy, t0, wk, i = info[j]
+                nrm = r[4]
+                ci = -((c * ux - s * uy) * nrm[0] + (s * ux + c * uy) * nrm[1])
+                if ci <= 0.0:
+                    continue
+                z = (t0 + r[2] * IR_RANGE_MM - t50) / scale
+                if z < 60.0:
+                    acc[i] += wk * refl[r[1] + 1] * (ci ** p) / (1.0 + math.exp(z))
+        gain, off, pmax = m.ir_gain, m.ir_offset, float(K.PROXIMITY_MAX)
+        prox = [min(pmax, pmax * min(1.0, gain * a_) + off) for a_ in acc]
+        # ambient light
         room = arena.ambient_light
         look = AMBIENT_LOOKAHEAD_MM
-        n_ir = len(self._rays_r)
-        visible = [res[n_ir + k][0] != body for k in range(len(lamps))]
-        amb = []
-        for sx, sy, ux, uy in self._sensors_r:
-            px, py = x + c * sx - s * sy, y + s * sx + c * sy
-            dx, dy = c * ux - s * uy, s * ux + c * uy
-            light = room * (1.0 - arena.darkness_at(px + dx * look, py + dy * look)) if arena.dark_areas else room
-            for k, lamp in enumerate(lamps):
-                if visible[k]:
-                    vx, vy = lamp.position[0] - px, lamp.position[1] - py
-                    d = math.hypot(vx, vy) or 1e-9
-                    light += m.lamp_light_scalar(d, (vx * dx + vy * dy) / d, lamp.intensity)
-            amb.append(ambient_reading_scalar(light))
+        visible = [bool(res) and res[n + k][0] != body for k in range(len(lamps))] if res else [True] * len(lamps)
+        dark_near = arena.dark_areas and arena.darkness_may_reach(x, y, self.spec_robot.body_radius_mm + look)
+        if not dark_near and not lamps:
+            amb = [ambient_reading_scalar(room)] * K.N_SENSORS
+        else:
+            amb = []
+            for sx, sy, ux, uy in self._sensors_r:
+                px, py = x + c * sx - s * sy, y + s * sx + c * sy
+                dx, dy = c * ux - s * uy, s * ux + c * uy
+                light = room * (1.0 - arena.darkness_at(px + dx * look, py + dy * look)) if dark_near else room
+                for k, lamp in enumerate(lamps):
+                    if visible[k]:
+                        vx, vy = lamp.position[0] - px, lamp.position[1] - py
+                        d = math.hypot(vx, vy) or 1e-9
+                        light += m.lamp_light_scalar(d, (vx * dx + vy * dy) / d, lamp.intensity)
+                amb.append(ambient_reading_scalar(light))
         if self.noise if noise is None else noise:
             z = self.np_random.normal(size=24).tolist()
             prox = [v * (1.0 + PROXIMITY_NOISE_REL * z[k]) + PROXIMITY_NOISE_ABS * z[8 + k] for k, v in enumerate(prox)]
@@ -463,12 +493,17 @@ class KheperaEnv(gym.Env):
         return np.array(frame, dtype=np.int32)
 
     def _info(self, bumps: int, dark_ticks: int) -> dict[str, Any]:
-        if self._travel == 0.0 and self._clear > -math.inf and self._clear < CLEARANCE_HORIZON_MM - 30.0:
+        R = self.spec_robot.body_radius_mm
+        if self._travel == 0.0 and -math.inf < self._clear < CLEARANCE_HORIZON_MM - R - 1.0:
             wd = self._clear  # measured exactly at this very pose
         else:
-            wd = self.world.clearance(self.x, self.y, horizon_mm=2.0 * max(self.arena.size)) - self.spec_robot.body_radius_mm
+            c = self.world.clearance(self.x, self.y)
+            if c < CLEARANCE_HORIZON_MM:
+                wd = c - R
+            else:  # nothing within the query's reach: the exact 2D distance (cheaper than a wide query)
+                wd = point_clearance_2d(self.arena, (self.x, self.y)) - R
             if self._physics is None:
-                self._clear, self._travel = wd, 0.0
+                self._clear, self._travel = min(wd, CLEARANCE_HORIZON_MM - R), 0.0
         return {
             "bumps": int(bumps), "collisions": int(self.collisions), "in_contact": bool(self.in_contact),
             "pose": (float(self.x), float(self.y), float(self.th)),

@@ -8,7 +8,7 @@ import tempfile
 import pybullet as p
 
 from . import khepera as K
-from .world import MM, StaticWorld
+from .world import GROUP_FLOOR, GROUP_ROBOT, GROUP_SOLIDS, MM, StaticWorld
 
 # Physics step (s). At 30 ms the 70 g robot bounces on its wheels and casters;
 # 5 ms (2 steps per 10 ms tick) rolls smoothly (axle height steady to 0.06 mm).
@@ -34,7 +34,7 @@ PHYSICS_SOLVER_ITERATIONS = 10
 
 def khepera_urdf(spec: K.RobotSpec, margin_mm: float = URDF_COLLISION_MARGIN_MM) -> str:
     """The robot's URDF text (metres): a cylinder body, two wheels, two sliders."""
-    R = spec.body_radius_mm * MM
+    R = (spec.body_radius_mm - margin_mm) * MM  # the margin puts the surface back at the body radius
     r_col = (spec.wheel_radius_mm - margin_mm) * MM
     h = (spec.body_height_mm - CHASSIS_CLEARANCE_MM) * MM
     zc = (CHASSIS_CLEARANCE_MM * MM + h / 2) - spec.wheel_radius_mm * MM  # chassis centre relative to axle
@@ -97,6 +97,8 @@ class PhysicsRobot:
                 f.write(khepera_urdf(spec, margin_compensation_mm))
             self.body = c.loadURDF(path, basePosition=[0, 0, spec.wheel_radius_mm * MM])
         self.joints = [0, 1]  # wheel_left, wheel_right (URDF order)
+        for link in range(-1, 4):
+            c.setCollisionFilterGroupMask(self.body, link, GROUP_ROBOT, GROUP_SOLIDS | GROUP_FLOOR)
         for j in self.joints:
             c.changeDynamics(self.body, j, lateralFriction=WHEEL_FRICTION)
             c.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0, force=WHEEL_MAX_TORQUE_NM)

@@ -23,10 +23,12 @@ AMBIENT_NOISE_REL = 0.05
 PROXIMITY_NOISE_ABS = 3.0
 # How far a proximity ray reaches (beyond ~45 mm the real sensors read ~0).
 IR_RANGE_MM = 60.0
-# Rays start this far outside the body's disc, so that they never start inside
-# a robot body (in physics mode the robot is one; rays starting inside a body
-# also cost ~2.5 x more in Bullet).
-RAY_START_OUTSIDE_MM = 0.5
+# Rays start this far inside the body's disc (on the ray through the sensor), so
+# that they never start inside a wall the body touches (the Webots sensors sit up
+# to 0.5 mm outside a 55 mm disc). The robot itself is never hit: in kinematic
+# mode it is no pybullet body at all, in physics mode rays skip its collision
+# group (rays starting inside a body it could hit cost ~2.5 x more in Bullet).
+RAY_START_INSIDE_MM = 0.5
 # The ambient sensors look at the light a little ahead of themselves: sampling the
 # room light there turns the light field into a gradient across the body.
 AMBIENT_LOOKAHEAD_MM = 30.0
@@ -130,17 +132,17 @@ def ambient_reading(light) -> np.ndarray:
 
 
 def ray_layout(model: SensorModel, spec: K.RobotSpec | None = None):
-    """Per-ray origins and directions in the robot frame, and the distance from each
-    sensor to its ray's origin: arrays (8, n, 2), (8, n, 2), (8, n)."""
+    """Per-ray origins and directions in the robot frame, and the signed distance from
+    each sensor to its ray's origin along the ray: arrays (8, n, 2), (8, n, 2), (8, n)."""
     spec = spec or K.RobotSpec()
     pos = np.asarray(spec.sensor_pos_mm, dtype=float)
     ang = np.asarray(spec.sensor_angle_rad, dtype=float)[:, None] + model.ray_offsets()[None, :]
     u = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
     p = np.broadcast_to(pos[:, None, :], u.shape)
-    r_out = spec.body_radius_mm + RAY_START_OUTSIDE_MM
-    # solve |p + t u| = r_out for t >= 0
+    r_start = spec.body_radius_mm - RAY_START_INSIDE_MM
+    # the ray leaves the disc of radius r_start at p + t0 u (t0 < 0: behind the sensor)
     b = (p * u).sum(-1)
-    c = (p * p).sum(-1) - r_out ** 2
-    t0 = -b + np.sqrt(np.maximum(b * b - c, 0.0))
-    t0 = np.maximum(t0, 0.0)
+    c = (p * p).sum(-1) - r_start ** 2
+    disc = b * b - c
+    t0 = np.where(disc >= 0.0, -b + np.sqrt(np.maximum(disc, 0.0)), 0.0)
     return p + t0[..., None] * u, u, t0

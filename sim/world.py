@@ -14,8 +14,40 @@ MM = 0.001  # pybullet works in metres, the rest of sim in mm
 COLLISION_Z_MM = 15.0
 # Radius of the probe sphere used for point clearances (mm); subtracted back.
 PROBE_RADIUS_MM = 0.01
+# Collision groups: the arena's solids, the robot (physics mode), the floor.
+# Sensor rays hit only the solids.
+GROUP_SOLIDS, GROUP_ROBOT, GROUP_FLOOR = 1, 2, 4
+RAY_MASK = GROUP_SOLIDS
 # Clearance queries look this far (mm); beyond it they give a lower bound.
-CLEARANCE_HORIZON_MM = 150.0
+CLEARANCE_HORIZON_MM = 60.0
+
+
+# A cylinder's outline as a polygon of this many sides (radius error +-r (1 - cos(pi/n)) / 2:
+# 0.03 mm for a 30 mm post; more sides make distance queries near posts slower).
+CYLINDER_SIDES = 48
+
+
+def _prism(s) -> tuple[list, list]:
+    """Vertices (m, in the solid's own frame centred at half height) and triangle indices
+    of a solid's upright prism."""
+    if s.shape == "box":
+        hx, hy = s.size[0] / 2.0, s.size[1] / 2.0
+        ring = [(-hx, -hy), (hx, -hy), (hx, hy), (-hx, hy)]
+    else:
+        # vertices a little outside the circle, edges' midpoints a little inside: +-r (1 - cos(pi/n)) / 2
+        rv = s.radius * 2.0 / (1.0 + math.cos(math.pi / CYLINDER_SIDES))
+        ring = [(rv * math.cos(2 * math.pi * k / CYLINDER_SIDES), rv * math.sin(2 * math.pi * k / CYLINDER_SIDES))
+                for k in range(CYLINDER_SIDES)]
+    n = len(ring)
+    hz = s.height / 2.0
+    verts = [[x * MM, y * MM, -hz * MM] for x, y in ring] + [[x * MM, y * MM, hz * MM] for x, y in ring]
+    tris = []
+    for k in range(n):
+        a, b = k, (k + 1) % n
+        tris += [a, b, n + b, a, n + b, n + a]  # side, outward (counter-clockwise ring)
+    for k in range(1, n - 1):
+        tris += [0, k + 1, k, n, n + k, n + k + 1]  # bottom (facing down), top (facing up)
+    return verts, tris
 
 
 class StaticWorld:
@@ -34,6 +66,7 @@ class StaticWorld:
         self._probe = c.createCollisionShape(p.GEOM_SPHERE, radius=PROBE_RADIUS_MM * MM)
         plane = c.createCollisionShape(p.GEOM_PLANE)
         self.floor = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=plane)
+        c.setCollisionFilterGroupMask(self.floor, -1, GROUP_FLOOR, GROUP_ROBOT)
         if gui:
             c.changeVisualShape(self.floor, -1, rgbaColor=[0.05, 0.05, 0.05, 1])
         self.body = -1
@@ -62,15 +95,17 @@ class StaticWorld:
         cols, viss, poss, orns = [], [], [], []
         for s in solids:
             z = s.height / 2.0
-            if s.shape == "box":
-                he = [s.size[0] / 2 * MM, s.size[1] / 2 * MM, z * MM]
-                cols.append(c.createCollisionShape(p.GEOM_BOX, halfExtents=he))
-                viss.append(c.createVisualShape(p.GEOM_BOX, halfExtents=he, rgbaColor=[0.95, 0.95, 0.95, 1])
-                            if self.gui else -1)
+            # Solids are static triangle-mesh prisms: Bullet's ray and distance queries
+            # against triangles are exact, while its convex box and cylinder queries
+            # (GJK with rounded margins) are off by up to 0.7 mm (boxes, near corners)
+            # and 1.8 mm (cylinders).
+            verts, tris = _prism(s)
+            cols.append(c.createCollisionShape(p.GEOM_MESH, vertices=verts, indices=tris))
+            if self.gui:
+                viss.append(c.createVisualShape(p.GEOM_MESH, vertices=verts, indices=tris,
+                                                rgbaColor=[0.95, 0.95, 0.95, 1] if s.kind == "wall" else [0.9, 0.9, 0.8, 1]))
             else:
-                cols.append(c.createCollisionShape(p.GEOM_CYLINDER, radius=s.radius * MM, height=s.height * MM))
-                viss.append(c.createVisualShape(p.GEOM_CYLINDER, radius=s.radius * MM, length=s.height * MM,
-                                                rgbaColor=[0.9, 0.9, 0.8, 1]) if self.gui else -1)
+                viss.append(-1)
             poss.append([s.center[0] * MM, s.center[1] * MM, z * MM])
             orns.append(list(p.getQuaternionFromEuler([0, 0, s.angle])))
         base_pos = poss[0]
@@ -89,6 +124,8 @@ class StaticWorld:
             linkPositions=lpos, linkOrientations=lorn,
             linkInertialFramePositions=[[0, 0, 0]] * n, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
             linkParentIndices=[0] * n, linkJointTypes=[p.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n)
+        for link in range(-1, n):
+            c.setCollisionFilterGroupMask(self.body, link, GROUP_SOLIDS, GROUP_ROBOT | GROUP_SOLIDS)
 
     # --- queries (mm in, mm out) ---
     def clearance(self, x_mm: float, y_mm: float, horizon_mm: float = CLEARANCE_HORIZON_MM) -> float:
@@ -117,7 +154,7 @@ class StaticWorld:
         to[:, :2] = ends_mm
         to[:, 2] = z_mm
         to *= MM
-        res = self.client.rayTestBatch(fr.tolist(), to.tolist())
+        res = self.client.rayTestBatch(fr.tolist(), to.tolist(), collisionFilterMask=RAY_MASK)
         body = self.body
         frac = np.array([r[2] if r[0] == body else 1.0 for r in res])
         idx = np.array([r[1] + 1 if r[0] == body else -1 for r in res])
