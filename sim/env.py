@@ -123,6 +123,9 @@ class KheperaEnv(gym.Env):
         pose = options.get("pose")
         self._reset_counters()
         if self._physics is not None:
+            # fresh bodies: no contact caches from before, so a seeded reset replays exactly
+            self._set_arena(self._base_arena, self._offsets)
+            self._physics.rebuild()
             self._physics.reset_counters()
         self._place(pose)
         self._trail = [(self.x, self.y)]

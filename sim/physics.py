@@ -91,11 +91,26 @@ class PhysicsRobot:
         c = world.client
         c.setGravity(0, 0, -9.81)
         c.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0, numSolverIterations=PHYSICS_SOLVER_ITERATIONS)
+        self._urdf = khepera_urdf(spec, margin_compensation_mm)
+        self.body = -1
+        self.rebuild()
+        self.enc_f = [0.0, 0.0]
+        self.enc_l = self.enc_r = 0
+        self.speed_l = self.speed_r = 0
+        self._angles = [0.0, 0.0]
+        self.x = self.y = self.th = 0.0
+
+    def rebuild(self):
+        """(Re)load the robot body: a fresh body has no contact history, so that a
+        reset replays exactly."""
+        c = self.world.client
+        if self.body >= 0:
+            c.removeBody(self.body)
         with tempfile.TemporaryDirectory() as d:
             path = os.path.join(d, "khepera1.urdf")
             with open(path, "w") as f:
-                f.write(khepera_urdf(spec, margin_compensation_mm))
-            self.body = c.loadURDF(path, basePosition=[0, 0, spec.wheel_radius_mm * MM])
+                f.write(self._urdf)
+            self.body = c.loadURDF(path, basePosition=[0, 0, self.spec.wheel_radius_mm * MM])
         self.joints = [0, 1]  # wheel_left, wheel_right (URDF order)
         for link in range(-1, 4):
             c.setCollisionFilterGroupMask(self.body, link, GROUP_ROBOT, GROUP_SOLIDS | GROUP_FLOOR)
@@ -104,12 +119,7 @@ class PhysicsRobot:
             c.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0, force=WHEEL_MAX_TORQUE_NM)
         for link in (-1, 2, 3):
             c.changeDynamics(self.body, link, lateralFriction=0.0, rollingFriction=0.0, spinningFriction=0.0)
-        c.changeDynamics(world.floor, -1, lateralFriction=1.0)
-        self.enc_f = [0.0, 0.0]
-        self.enc_l = self.enc_r = 0
-        self.speed_l = self.speed_r = 0
-        self._angles = [0.0, 0.0]
-        self.x = self.y = self.th = 0.0
+        c.changeDynamics(self.world.floor, -1, lateralFriction=1.0)
 
     def reset_counters(self):
         self.enc_f = [0.0, 0.0]

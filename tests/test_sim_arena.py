@@ -1,0 +1,91 @@
+"""Arena files: the built-ins load, bad files name their problem."""
+import copy
+import json
+
+import numpy as np
+import pytest
+
+import sim
+from sim.arena import ArenaError, arena_from_dict, load_arena
+
+GOOD = {"name": "t", "size": [500, 400],
+        "walls": [{"from": [5, 5], "to": [495, 5]}],
+        "obstacles": [{"name": "b", "shape": "box", "center": [200, 200], "size": [40, 40]},
+                      {"name": "c", "shape": "cylinder", "center": [300, 200], "radius": 20}],
+        "lamps": [{"position": [100, 100]}],
+        "dark_areas": [{"shape": "circle", "center": [400, 300], "radius": 50},
+                       {"shape": "polygon", "points": [[10, 300], [100, 300], [100, 390]]}],
+        "start": {"position": [250, 100], "heading": 45}}
+
+
+def test_builtins():
+    names = sim.list_arenas()
+    assert {"default", "empty", "cluttered"} <= set(names)
+    for n in names:
+        a = load_arena(n)
+        assert a.name == n and a.walls
+    d = load_arena("default")
+    assert len(d.dark_areas) == 2 and d.start_radius > 0  # Figure 3: a round start spot, two dark places
+    assert all(w.reflectivity == 1.0 for w in d.walls)  # white walls
+
+
+def test_file_path_and_arena_object(tmp_path):
+    p = tmp_path / "mine.json"
+    p.write_text(json.dumps(GOOD))
+    a = load_arena(str(p))
+    assert a.name == "t" and a.source == str(p)
+    assert load_arena(a) is a
+    env = sim.KheperaEnv(arena=a)
+    _, info = env.reset(seed=0)
+    assert info["arena"] == "t"
+    env2 = sim.KheperaEnv(arena=p)
+    assert env2.reset(seed=0)[1]["arena"] == "t"
+
+
+def _bad(mutate):
+    d = copy.deepcopy(GOOD)
+    mutate(d)
+    return d
+
+
+@pytest.mark.parametrize("mutate,match", [
+    (lambda d: d.pop("size"), "missing field 'size'"),
+    (lambda d: d.update(colour="red"), "unknown field 'colour'"),
+    (lambda d: d["walls"][0].update(thickness=-3), r"walls\[0\].thickness: must be >= 2"),
+    (lambda d: d["walls"][0].update(to=[5, 5]), r"walls\[0\]: 'from' and 'to' are the same point"),
+    (lambda d: d["walls"][0].update({"from": [1, "x"]}), r"walls\[0\].from\[1\]: expected a finite number"),
+    (lambda d: d["obstacles"][0].update(shape="cone"), r"obstacles\[0\].shape"),
+    (lambda d: d["obstacles"][1].pop("radius"), r"obstacles\[1\]: missing field 'radius'"),
+    (lambda d: d["obstacles"][1].update(name="b"), r"obstacles\[1\].name: duplicate name 'b'"),
+    (lambda d: d["dark_areas"][1].update(points=[[0, 0], [1, 1]]), r"dark_areas\[1\].points: a polygon needs at least 3"),
+    (lambda d: d["dark_areas"][0].update(radius=0), r"dark_areas\[0\].radius: must be > 0"),
+    (lambda d: d["start"].update(position=[900, 10]), r"start.position: \[900.0, 10.0\] is outside the floor"),
+    (lambda d: d.update(ambient_light=1.5), "ambient_light: must be <= 1"),
+    (lambda d: d["walls"][0].update(reflectivity=float("nan")), r"walls\[0\].reflectivity: expected a finite number"),
+    (lambda d: d.update(walls={"from": 1}), "walls: expected a list"),
+])
+def test_bad_arenas_name_the_problem(mutate, match):
+    with pytest.raises(ArenaError, match=match):
+        arena_from_dict(_bad(mutate), source="bad.json")
+
+
+def test_bad_files(tmp_path):
+    p = tmp_path / "broken.json"
+    p.write_text("{not json")
+    with pytest.raises(ArenaError, match="broken.json: not valid JSON"):
+        load_arena(str(p))
+    with pytest.raises(ArenaError, match="no arena 'nowhere'"):
+        load_arena("nowhere")
+    with pytest.raises(TypeError):
+        load_arena(42)
+
+
+def test_darkness_field():
+    a = arena_from_dict(dict(GOOD, dark_gradient_mm=40))
+    pts = np.array([[400, 300], [400, 349], [400, 351], [400, 420], [80, 320], [250, 100]], float)
+    dk = a.darkness(pts)
+    assert dk[0] == 1.0 and dk[-1] == 0.0
+    assert 0.5 < dk[1] < 1.0 and 0.0 < dk[2] < 0.5 and dk[3] == 0.0
+    assert dk[4] == 1.0
+    assert np.allclose(dk, [a.darkness_at(*p) for p in pts])
+    assert [a.in_dark(*p) for p in pts] == [True, True, False, False, True, False]
