@@ -13,8 +13,8 @@ from gymnasium import spaces
 from . import khepera as K
 from .arena import Arena, arena_to_dict, load_arena, point_clearance_2d
 from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
-                      PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, SensorModel, ambient_reading_scalar,
-                      ray_layout)
+                      PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, AMBIENT_BRIGHT, AMBIENT_DARK, SensorModel,
+                      ambient_reading_scalar, ray_layout)
 from .world import CLEARANCE_HORIZON_MM, MM, RAY_MASK, StaticWorld
 
 MODES = ("kinematic", "physics")
@@ -228,6 +228,9 @@ class KheperaEnv(gym.Env):
             "arena": arena_to_dict(self._base_arena), "arena_name": self._base_arena.name,
             "obstacle_offsets": {k: list(v) for k, v in self._offsets.items()},
             "trail_color": list(self._trail_color),
+            # the clearance cache decides only which ticks are tested; kept so that a
+            # resumed run takes the very same (floating-point) path
+            "clearance_cache": [None if self._clear == -math.inf else self._clear, self._travel],
         }
         if self._physics is not None:
             st["physics"] = self._physics.get_state()
@@ -251,7 +254,8 @@ class KheperaEnv(gym.Env):
         self._trail_color = tuple(state.get("trail_color", self._trail_color))
         self._trail = [(self.x, self.y)]
         self._trail_colors = []
-        self._clear, self._travel = -math.inf, 0.0
+        clear, travel = state.get("clearance_cache", [None, 0.0])
+        self._clear, self._travel = (-math.inf if clear is None else float(clear)), float(travel)
         if self._physics is not None:
             self._physics.set_state(state["physics"])
 
@@ -325,7 +329,21 @@ class KheperaEnv(gym.Env):
         cache = self.clearance_cache
         checks = 0
         cos, sin = math.cos, math.sin
-        for _ in range(self.ticks_per_step):
+        n = self.ticks_per_step
+        total = travel * n
+        if (cache and n > 1 and n_sub == 1 and not in_contact and acc + total < clear - _EPS_MM
+                and not (has_dark and arena.darkness_may_reach(x, y, total))):
+            # free running: no tick can touch a solid or enter a dark area, so the n
+            # identical arcs are one arc (closed form), with the same outcome per tick
+            lx, ly, dth = K.arc_chord(dl * n, dr * n, spec.wheel_base_mm)
+            c, s = cos(th), sin(th)
+            self.x, self.y, self.th = x + c * lx - s * ly, y + s * lx + c * ly, th + dth
+            self._travel = acc + total
+            self.enc_l, self.enc_r = enc_l + n * cl, enc_r + n * cr
+            self.speed_l, self.speed_r = cl, cr
+            self.ticks += n
+            return 0, 0
+        for _ in range(n):
             nx, ny, nth = x, y, th
             blocked = False
             for _s in range(n_sub):
@@ -373,12 +391,16 @@ class KheperaEnv(gym.Env):
     def _run_physics(self, cl, cr, slip_l, slip_r):
         ph = self._physics
         bumps = dark_ticks = 0
-        for _ in range(self.ticks_per_step):
-            contact = ph.tick(cl, cr)
+        ph.set_speeds(cl, cr)
+        n = self.ticks_per_step
+        dark = bool(self.arena.dark_areas)
+        for k in range(n):
+            # the measured speed is the last tick's: read the encoders before and after it
+            contact = ph.tick(read_encoders=k >= n - 2, read_pose=dark or k == n - 1)
             if contact and not self.in_contact:
                 bumps += 1
             self.in_contact = contact
-            if self.arena.dark_areas and self.arena.in_dark(ph.x, ph.y):
+            if dark and self.arena.in_dark(ph.x, ph.y):
                 dark_ticks += 1
         self.x, self.y, self.th = ph.x, ph.y, ph.th
         self.enc_l, self.enc_r = ph.enc_l, ph.enc_r
@@ -409,9 +431,11 @@ class KheperaEnv(gym.Env):
         sang = np.asarray(spec.sensor_angle_rad, dtype=float)
         self._sensors_r = tuple((float(spos[i, 0]), float(spos[i, 1]), math.cos(sang[i]), math.sin(sang[i]))
                                 for i in range(len(spos)))
-        # beyond this distance a lamp adds less than 1e-4 of full light (and needs no ray)
-        self._lamp_reach_mm = m.light_d50_mm + m.light_scale_mm * math.log(max(m.light_gain, 1e-3) / 1e-4) \
+        # beyond this distance a lamp adds less than 1e-3 of full light (under half a unit
+        # of ambient reading) and needs no ray
+        self._lamp_reach_mm = m.light_d50_mm + m.light_scale_mm * math.log(max(m.light_gain, 1e-3) / 1e-3) \
             + spec.body_radius_mm
+        self._lamp_cmin = math.cos(math.radians(m.light_half_fov_deg))
 
     def sensor_values(self, noise: bool | None = None) -> tuple[list, list]:
         """(ambient, proximity) float readings at the current pose (noise: default the env's).
@@ -443,7 +467,7 @@ class KheperaEnv(gym.Env):
                 lt.append((lx * MM, ly * MM, zh))
             fr, to = np.vstack([fr, lf]), np.vstack([to, lt])
         body = self.world.body
-        res = self.world.client.rayTestBatch(fr, to, collisionFilterMask=RAY_MASK) if body >= 0 else []
+        res = self.world.ray_test_batch(fr, to) if body >= 0 else []
         acc = [0.0] * K.N_SENSORS
         if res:
             refl = self.world.reflectivity_ext
@@ -472,16 +496,24 @@ class KheperaEnv(gym.Env):
             amb = [ambient_reading_scalar(room)] * K.N_SENSORS
         else:
             amb = []
+            lit = [(lp.position[0], lp.position[1], lp.intensity * m.light_gain)
+                   for k, lp in enumerate(lamps) if visible[k]]
+            cmin, cpow = self._lamp_cmin, m.light_cos_power
+            d50, lscale = m.light_d50_mm, m.light_scale_mm
+            dark, span = float(AMBIENT_DARK), float(AMBIENT_DARK - AMBIENT_BRIGHT)
             for sx, sy, ux, uy in self._sensors_r:
                 px, py = x + c * sx - s * sy, y + s * sx + c * sy
                 dx, dy = c * ux - s * uy, s * ux + c * uy
                 light = room * (1.0 - arena.darkness_at(px + dx * look, py + dy * look)) if dark_near else room
-                for k, lamp in enumerate(lamps):
-                    if visible[k]:
-                        vx, vy = lamp.position[0] - px, lamp.position[1] - py
-                        d = math.hypot(vx, vy) or 1e-9
-                        light += m.lamp_light_scalar(d, (vx * dx + vy * dy) / d, lamp.intensity)
-                amb.append(ambient_reading_scalar(light))
+                for lx, ly, gain_i in lit:  # SensorModel.lamp_light, inlined
+                    vx, vy = lx - px, ly - py
+                    d = math.hypot(vx, vy) or 1e-9
+                    cp = (vx * dx + vy * dy) / d
+                    if cp > cmin:
+                        z = (d - d50) / lscale
+                        if z < 60.0:
+                            light += gain_i * min(1.0, (cp - cmin) / (1.0 - cmin)) ** cpow / (1.0 + math.exp(z))
+                amb.append(dark - span * (0.0 if light < 0.0 else (1.0 if light > 1.0 else light)))
         if self.noise if noise is None else noise:
             z = self.np_random.normal(size=24).tolist()
             prox = [v * (1.0 + PROXIMITY_NOISE_REL * z[k]) + PROXIMITY_NOISE_ABS * z[8 + k] for k, v in enumerate(prox)]

@@ -139,29 +139,42 @@ class PhysicsRobot:
         self._angles = [0.0, 0.0]
         self.x, self.y, self.th = x, y, th
 
-    def tick(self, cl: int, cr: int) -> bool:
-        """Drive one 10 ms tick at speeds (units); returns whether the body touches a solid."""
-        c = self.world.client
+    def set_speeds(self, cl: int, cr: int):
+        """Command the wheels (units); the velocity motors hold it like the Khepera's 10 ms PID."""
         r = self.spec.wheel_radius_mm
-        w = [v * K.SPEED_UNIT_MM_S / r for v in (cl, cr)]
-        c.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL, targetVelocities=w,
-                                    forces=[WHEEL_MAX_TORQUE_NM] * 2)
+        self.world.client.setJointMotorControlArray(
+            self.body, self.joints, p.VELOCITY_CONTROL, targetVelocities=[v * K.SPEED_UNIT_MM_S / r for v in (cl, cr)],
+            forces=[WHEEL_MAX_TORQUE_NM] * 2)
+
+    def tick(self, read_encoders: bool = True, read_pose: bool = True) -> bool:
+        """One 10 ms tick; returns whether the body touches a solid. Encoders and pose are
+        read only when asked (they are needed at the end of a step, the pose every tick
+        only where there are dark areas to time)."""
+        c = self.world.client
         for _ in range(self.substeps):
             c.stepSimulation()
-        states = c.getJointStates(self.body, self.joints)
-        ppr = r / self.spec.mm_per_pulse  # pulses per radian
+        if read_encoders:
+            self.read_encoders()
+        if read_pose:
+            self.read_pose()
+        if self.world.body < 0:
+            return False
+        return len(c.getContactPoints(bodyA=self.body, bodyB=self.world.body)) > 0
+
+    def read_encoders(self):
+        states = self.world.client.getJointStates(self.body, self.joints)
+        ppr = self.spec.wheel_radius_mm / self.spec.mm_per_pulse  # pulses per radian
         old = (self.enc_l, self.enc_r)
         for i, s in enumerate(states):
             self.enc_f[i] += (s[0] - self._angles[i]) * ppr
             self._angles[i] = s[0]
         self.enc_l, self.enc_r = int(round(self.enc_f[0])), int(round(self.enc_f[1]))
         self.speed_l, self.speed_r = self.enc_l - old[0], self.enc_r - old[1]
-        pos, orn = c.getBasePositionAndOrientation(self.body)
+
+    def read_pose(self):
+        pos, orn = self.world.client.getBasePositionAndOrientation(self.body)
         self.x, self.y = pos[0] / MM, pos[1] / MM
         self.th = p.getEulerFromQuaternion(orn)[2]
-        if self.world.body < 0:
-            return False
-        return len(c.getContactPoints(bodyA=self.body, bodyB=self.world.body)) > 0
 
     def get_state(self) -> dict:
         c = self.world.client

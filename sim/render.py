@@ -88,3 +88,42 @@ def render_top_view(arena: Arena, pose=None, trail=None, trail_colors=None, body
     canvas.draw()
     img = np.asarray(canvas.buffer_rgba())[..., :3].copy()
     return img
+
+
+def _demo_drive(env, steps: int, seed: int = 0):
+    """Drive a simple obstacle avoider (trail coloured by what it does) for the picture."""
+    from . import khepera as K
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    u = env.unwrapped
+    for _ in range(steps):
+        prox = obs[K.PROXIMITY].astype(float) / 1023.0
+        left, right = prox[0:3].sum(), prox[3:6].sum()
+        if max(left, right) > 0.15:
+            u.set_trail_color((1.0, 0.45, 0.1))  # avoiding
+            act = [12 + 30 * left, 12 - 30 * left] if left > right else [12 - 30 * right, 12 + 30 * right]
+        else:
+            u.set_trail_color((0.2, 0.75, 1.0))  # going ahead
+            act = [16 + rng.normal(0, 3), 16 + rng.normal(0, 3)]
+        obs, *_ = env.step(np.clip(act, -20, 20))
+
+
+def main(argv=None):
+    """python -m sim.render [ARENA] [OUT.png] [STEPS]: a top view after a short scripted drive."""
+    import sys
+
+    import matplotlib.pyplot as plt
+
+    from .env import KheperaEnv
+    args = list(sys.argv[1:] if argv is None else argv)
+    arena = args[0] if args else "default"
+    out = args[1] if len(args) > 1 else f"arena_{arena}.png"
+    steps = int(args[2]) if len(args) > 2 else 400
+    env = KheperaEnv(arena=arena, ticks_per_step=30, render_mode="rgb_array")
+    _demo_drive(env, steps)
+    plt.imsave(out, env.render())
+    print(out)
+
+
+if __name__ == "__main__":
+    main()

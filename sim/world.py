@@ -1,6 +1,7 @@
 """The pybullet world: one static body of walls and obstacles, and the geometry queries (rays, clearances) the robot needs."""
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -62,6 +63,10 @@ class StaticWorld:
         self.client = bullet_client.BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
         self.gui = gui
         c = self.client
+        # hot calls bound once (BulletClient builds a new partial on every attribute access)
+        cid = c._client
+        self.ray_test_batch = functools.partial(p.rayTestBatch, physicsClientId=cid, collisionFilterMask=RAY_MASK)
+        self._closest_points = functools.partial(p.getClosestPoints, physicsClientId=cid)
         c.setPhysicsEngineParameter(enableFileCaching=0)
         self._probe = c.createCollisionShape(p.GEOM_SPHERE, radius=PROBE_RADIUS_MM * MM)
         plane = c.createCollisionShape(p.GEOM_PLANE)
@@ -133,7 +138,7 @@ class StaticWorld:
         if none is nearer (a lower bound then). Negative: the point is inside a solid."""
         if self.body < 0:
             return horizon_mm
-        pts = self.client.getClosestPoints(bodyA=-1, bodyB=self.body, distance=horizon_mm * MM,
+        pts = self._closest_points(bodyA=-1, bodyB=self.body, distance=horizon_mm * MM,
                                            collisionShapeA=self._probe,
                                            collisionShapePositionA=(x_mm * MM, y_mm * MM, COLLISION_Z_MM * MM))
         if not pts:
@@ -154,7 +159,7 @@ class StaticWorld:
         to[:, :2] = ends_mm
         to[:, 2] = z_mm
         to *= MM
-        res = self.client.rayTestBatch(fr.tolist(), to.tolist(), collisionFilterMask=RAY_MASK)
+        res = self.ray_test_batch(fr, to)
         body = self.body
         frac = np.array([r[2] if r[0] == body else 1.0 for r in res])
         idx = np.array([r[1] + 1 if r[0] == body else -1 for r in res])
