@@ -160,7 +160,7 @@ def errors(m: SensorModel, d: Path) -> dict:
     }
 
 
-def fit(d: Path, rays: int = 5, half_fov: float = 45.0) -> SensorModel:
+def fit(d: Path, rays: int = 3, half_fov: float = 30.0) -> SensorModel:
     wall, wd, wh = load_sample(d / WALL_FILE)
     light, ld, lh = load_sample(d / LIGHT_FILE)
     real_wall = wall * K.PROXIMITY_MAX
@@ -174,8 +174,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--check", action="store_true", help="only report the committed fit's errors")
     ap.add_argument("--out", type=Path, default=FIT_FILE)
-    ap.add_argument("--rays", type=int, default=5, help="rays per proximity sensor")
-    ap.add_argument("--half-fov", type=float, default=45.0, help="half field of view of the rays (deg)")
+    ap.add_argument("--rays", type=int, default=3, help="rays per proximity sensor")
+    ap.add_argument("--half-fov", type=float, default=30.0, help="half field of view of the rays (deg)")
     args = ap.parse_args(argv)
     d = data_dir()
     if d is None:

@@ -204,6 +204,12 @@ class Arena:
     def solids(self) -> tuple[Solid, ...]:
         return self.walls + self.obstacles
 
+    @cached_property
+    def _solid_params(self):
+        """Per solid (is_cylinder, cx, cy, cos, sin, half-size x or radius, half-size y)."""
+        return tuple((s.shape == "cylinder", s.center[0], s.center[1], math.cos(s.angle), math.sin(s.angle),
+                      s.radius if s.shape == "cylinder" else s.size[0] / 2.0, s.size[1] / 2.0) for s in self.solids)
+
     def solid_index(self, name_or_index) -> int:
         """Index into `obstacles` by name or position; walls by name (offset by len(obstacles))."""
         if isinstance(name_or_index, (int, np.integer)) and not isinstance(name_or_index, bool):
@@ -499,14 +505,17 @@ def point_clearance_2d(arena: Arena, p) -> float:
     """Exact 2D distance from a point to the nearest solid (0 inside one)."""
     px, py = float(p[0]), float(p[1])
     best = math.inf
-    for s in arena.solids:
-        if s.shape == "cylinder":
-            d = math.hypot(px - s.center[0], py - s.center[1]) - s.radius
+    for cyl, cx, cy, c, sn, hx, hy in arena._solid_params:
+        dx, dy = px - cx, py - cy
+        if cyl:
+            d = math.sqrt(dx * dx + dy * dy) - hx
         else:
-            c, sn = math.cos(-s.angle), math.sin(-s.angle)
-            lx = c * (px - s.center[0]) - sn * (py - s.center[1])
-            ly = sn * (px - s.center[0]) + c * (py - s.center[1])
-            qx, qy = abs(lx) - s.size[0] / 2, abs(ly) - s.size[1] / 2
-            d = math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
-        best = min(best, d)
-    return max(best, 0.0)
+            qx = abs(c * dx + sn * dy) - hx
+            qy = abs(c * dy - sn * dx) - hy
+            if qx > 0.0 and qy > 0.0:
+                d = math.sqrt(qx * qx + qy * qy)
+            else:
+                d = qx if qx > qy else qy
+        if d < best:
+            best = d
+    return best if best > 0.0 else 0.0

@@ -1,7 +1,7 @@
 """The gymnasium environment `KheperaEnv`: a simulated Khepera I in an arena, stepped in 10 ms ticks."""
 from __future__ import annotations
 
-import copy
+import collections
 import math
 import os
 from typing import Any
@@ -15,7 +15,7 @@ from .arena import Arena, arena_to_dict, load_arena, point_clearance_2d
 from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
                       PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, AMBIENT_BRIGHT, AMBIENT_DARK, SensorModel,
                       ambient_reading_scalar, ray_layout)
-from .world import CLEARANCE_HORIZON_MM, MM, RAY_MASK, StaticWorld
+from .world import CLEARANCE_HORIZON_MM, MESH_TOLERANCE_MM, MM, StaticWorld
 
 MODES = ("kinematic", "physics")
 # Wheel slip against the floor (relative s.d. of each wheel's travel, redrawn every
@@ -128,22 +128,28 @@ class KheperaEnv(gym.Env):
             self._physics.rebuild()
             self._physics.reset_counters()
         self._place(pose)
-        self._trail = [(self.x, self.y)]
-        self._trail_colors = []
+        self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
+        self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
         obs = self._read_sensors()
         return obs, self._info(0, 0)
 
     def step(self, action):
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (2,):
-            raise ValueError(f"action must be two motor speeds, got shape {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a.tolist()}")
+        try:
+            a0, a1 = action
+            a0, a1 = float(a0), float(a1)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be two motor speeds, got {action!r}") from None
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            raise ValueError(f"action must be finite, got {[a0, a1]}")
         ms = self.spec_robot.max_speed
-        cl, cr = (int(v) for v in np.rint(np.clip(a, -ms, ms)))
+        # clipped, then rounded half to even like np.rint: the speed controller takes integers
+        cl, cr = round(min(ms, max(-ms, a0))), round(min(ms, max(-ms, a1)))
         if self.noise:
-            slip = self.np_random.normal(0.0, WHEEL_SLIP_SD, 2)
+            # one draw per step: 2 wheel slips, then the 24 sensor noises
+            z = self.np_random.normal(size=26).tolist()
+            slip = (WHEEL_SLIP_SD * z[0], WHEEL_SLIP_SD * z[1])
         else:
+            z = None
             slip = (0.0, 0.0)
         if self._physics is None:
             bumps, dark_ticks = self._run_kinematic(cl, cr, float(slip[0]), float(slip[1]))
@@ -153,10 +159,7 @@ class KheperaEnv(gym.Env):
         self.steps += 1
         self._trail.append((self.x, self.y))
         self._trail_colors.append(self._trail_color)
-        if len(self._trail) > TRAIL_MAX_POINTS:
-            del self._trail[0]
-            del self._trail_colors[0]
-        obs = self._read_sensors()
+        obs = self._read_sensors(z)
         truncated = self.max_steps is not None and self.steps >= self.max_steps
         if self.render_mode == "human":
             self._update_gui()
@@ -252,8 +255,8 @@ class KheperaEnv(gym.Env):
         self.np_random = np.random.Generator(getattr(np.random, state["rng"]["bit_generator"])())
         self.np_random.bit_generator.state = state["rng"]
         self._trail_color = tuple(state.get("trail_color", self._trail_color))
-        self._trail = [(self.x, self.y)]
-        self._trail_colors = []
+        self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
+        self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
         clear, travel = state.get("clearance_cache", [None, 0.0])
         self._clear, self._travel = (-math.inf if clear is None else float(clear)), float(travel)
         if self._physics is not None:
@@ -273,14 +276,16 @@ class KheperaEnv(gym.Env):
         self.ticks = 0
         self.steps = 0
         self._clear, self._travel = -math.inf, 0.0
-        self._trail = []
-        self._trail_colors = []
+        self._blocked_key = None
+        self._trail = collections.deque(maxlen=TRAIL_MAX_POINTS)
+        self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
 
     def _set_arena(self, arena: Arena, offsets: dict):
         self._base_arena = arena
         self._offsets = {k: list(v) for k, v in offsets.items()}
         self.arena = arena.with_offsets({k: tuple(v) for k, v in offsets.items()}) if offsets else arena
         self.world.set_arena(self.arena)
+        self._blocked_key = None
         self._lamp_pos = np.array([l.position for l in self.arena.lamps], dtype=float).reshape(-1, 2)
         self._lamp_int = np.array([l.intensity for l in self.arena.lamps], dtype=float)[None, :]
         self._clear, self._travel = -math.inf, 0.0
@@ -343,10 +348,16 @@ class KheperaEnv(gym.Env):
             self.speed_l, self.speed_r = cl, cr
             self.ticks += n
             return 0, 0
+        blocked_key = self._blocked_key
         for _ in range(n):
             nx, ny, nth = x, y, th
             blocked = False
-            for _s in range(n_sub):
+            if cache and blocked_key is not None and blocked_key == (x, y, th, lx, ly, dth, n_sub):
+                # the same move from the same pose was just refused: it is refused again
+                blocked, n_sub_run = True, 0
+            else:
+                n_sub_run = n_sub
+            for _s in range(n_sub_run):
                 c, s = cos(nth), sin(nth)
                 nx, ny, nth = nx + c * lx - s * ly, ny + s * lx + c * ly, nth + dth
                 if sub_travel > 0.0:
@@ -357,6 +368,7 @@ class KheperaEnv(gym.Env):
                         q = world.clearance(nx, ny) - R
                         if q < 0.0:
                             blocked = True
+                            blocked_key = (x, y, th, lx, ly, dth, n_sub)
                             break
                         clear, acc = q, 0.0
             if blocked:
@@ -380,6 +392,7 @@ class KheperaEnv(gym.Env):
                 dark_ticks += 1
         self.x, self.y, self.th = x, y, th
         self._clear, self._travel = clear, acc
+        self._blocked_key = blocked_key
         self.in_contact = in_contact
         self.enc_l, self.enc_r = enc_l, enc_r
         self.speed_l, self.speed_r = sl, sr
@@ -437,8 +450,9 @@ class KheperaEnv(gym.Env):
             + spec.body_radius_mm
         self._lamp_cmin = math.cos(math.radians(m.light_half_fov_deg))
 
-    def sensor_values(self, noise: bool | None = None) -> tuple[list, list]:
-        """(ambient, proximity) float readings at the current pose (noise: default the env's).
+    def sensor_values(self, noise: bool | None = None, noise_z: list | None = None) -> tuple[list, list]:
+        """(ambient, proximity) float readings at the current pose (noise: default the env's;
+        noise_z: the standard normal draws to use for it (the last 24), drawn here if None).
 
         Proximity: the rays of `SensorModel` cast in one `rayTestBatch`; ambient:
         the room light dimmed by dark areas, sampled a little ahead of each
@@ -515,30 +529,30 @@ class KheperaEnv(gym.Env):
                             light += gain_i * min(1.0, (cp - cmin) / (1.0 - cmin)) ** cpow / (1.0 + math.exp(z))
                 amb.append(dark - span * (0.0 if light < 0.0 else (1.0 if light > 1.0 else light)))
         if self.noise if noise is None else noise:
-            z = self.np_random.normal(size=24).tolist()
+            z = self.np_random.normal(size=24).tolist() if noise_z is None else noise_z[-24:]
             prox = [v * (1.0 + PROXIMITY_NOISE_REL * z[k]) + PROXIMITY_NOISE_ABS * z[8 + k] for k, v in enumerate(prox)]
             amb = [v * (1.0 + AMBIENT_NOISE_REL * z[16 + k]) for k, v in enumerate(amb)]
         return amb, prox
 
-    def _read_sensors(self) -> np.ndarray:
-        amb, prox = self.sensor_values()
+    def _read_sensors(self, z: list | None = None) -> np.ndarray:
+        amb, prox = self.sensor_values(noise_z=z)
         amax, pmax = K.AMBIENT_MAX, K.PROXIMITY_MAX
-        frame = [min(amax, max(0, round(v))) for v in amb] + [min(pmax, max(0, round(v))) for v in prox]
-        frame += [self.speed_l, self.speed_r, K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r)]
+        frame = [min(amax, max(0, round(v))) for v in amb]
+        frame += [min(pmax, max(0, round(v))) for v in prox]
+        frame += (self.speed_l, self.speed_r, K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r))
         return np.array(frame, dtype=np.int32)
 
     def _info(self, bumps: int, dark_ticks: int) -> dict[str, Any]:
         R = self.spec_robot.body_radius_mm
         if self._travel == 0.0 and -math.inf < self._clear < CLEARANCE_HORIZON_MM - R - 1.0:
-            wd = self._clear  # measured exactly at this very pose
+            wd = self._clear  # pybullet's, measured at this very pose
         else:
-            c = self.world.clearance(self.x, self.y)
-            if c < CLEARANCE_HORIZON_MM:
-                wd = c - R
-            else:  # nothing within the query's reach: the exact 2D distance (cheaper than a wide query)
-                wd = point_clearance_2d(self.arena, (self.x, self.y)) - R
-            if self._physics is None:
-                self._clear, self._travel = min(wd, CLEARANCE_HORIZON_MM - R), 0.0
+            # the exact 2D distance (plain Python, cheaper than a pybullet query); as a
+            # bound for skipping overlap tests it is shrunk by more than the meshes'
+            # polygon error, so it never skips a test pybullet would fail
+            wd = point_clearance_2d(self.arena, (self.x, self.y)) - R
+            if self._physics is None and self.clearance_cache:
+                self._clear, self._travel = wd - MESH_TOLERANCE_MM, 0.0
         return {
             "bumps": int(bumps), "collisions": int(self.collisions), "in_contact": bool(self.in_contact),
             "pose": (float(self.x), float(self.y), float(self.th)),

@@ -50,8 +50,8 @@ class SensorModel:
     where room is the arena's ambient light dimmed by its dark areas.
     """
 
-    ir_rays: int = 5
-    ir_half_fov_deg: float = 40.0
+    ir_rays: int = 3
+    ir_half_fov_deg: float = 30.0
     ir_sigma_deg: float = 20.0
     ir_t50_mm: float = 26.0
     ir_scale_mm: float = 3.0

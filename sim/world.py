@@ -26,6 +26,9 @@ CLEARANCE_HORIZON_MM = 60.0
 # A cylinder's outline as a polygon of this many sides (radius error +-r (1 - cos(pi/n)) / 2:
 # 0.03 mm for a 30 mm post; more sides make distance queries near posts slower).
 CYLINDER_SIDES = 48
+# Bound on |mesh distance - exact distance| (mm) for the solids above (posts up to ~70 mm
+# radius: r (1 - cos(pi/48)) / 2 = 0.075 mm), used to keep exact-2D bounds conservative.
+MESH_TOLERANCE_MM = 0.1
 
 
 def _prism(s) -> tuple[list, list]:
