@@ -50,6 +50,8 @@ DEFAULT_HEIGHT_MM = 50.0
 # Walls must be thick enough that a robot moving at most a few mm per tick
 # cannot skip over one between two overlap tests.
 MIN_THICKNESS_MM = 2.0
+# Solids must stand above the robot's collision height and its sensors (15 mm).
+MIN_HEIGHT_MM = 20.0
 DEFAULT_AMBIENT_LIGHT = 0.9
 DEFAULT_DARK_GRADIENT_MM = 120.0
 
@@ -383,7 +385,7 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
         _keys(src, where, w, ["from", "to"], ["thickness", "height", "reflectivity", "name"])
         a, b = _point(src, where + ".from", w["from"]), _point(src, where + ".to", w["to"])
         t = _num(src, where + ".thickness", w.get("thickness", DEFAULT_WALL_THICKNESS_MM), MIN_THICKNESS_MM)
-        h = _num(src, where + ".height", w.get("height", DEFAULT_HEIGHT_MM), 0.0, lo_open=True)
+        h = _num(src, where + ".height", w.get("height", DEFAULT_HEIGHT_MM), MIN_HEIGHT_MM)
         r = _num(src, where + ".reflectivity", w.get("reflectivity", 1.0), 0.0, 1.0)
         length = math.hypot(b[0] - a[0], b[1] - a[1])
         if length <= 0:
@@ -407,7 +409,7 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
             solid_kw = dict(radius=_num(src, where + ".radius", o["radius"], MIN_THICKNESS_MM))
         obstacles.append(Solid(_name(where, o, f"obstacle{i}"), "obstacle", o["shape"],
                                _point(src, where + ".center", o["center"]),
-                               height=_num(src, where + ".height", o.get("height", DEFAULT_HEIGHT_MM), 0.0, lo_open=True),
+                               height=_num(src, where + ".height", o.get("height", DEFAULT_HEIGHT_MM), MIN_HEIGHT_MM),
                                reflectivity=_num(src, where + ".reflectivity", o.get("reflectivity", 1.0), 0.0, 1.0),
                                **solid_kw))
     lamps = []

@@ -15,7 +15,7 @@ from .arena import Arena, arena_to_dict, load_arena, point_clearance_2d
 from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
                       PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, AMBIENT_BRIGHT, AMBIENT_DARK, SensorModel,
                       ambient_reading_scalar, ray_layout)
-from .world import CLEARANCE_HORIZON_MM, MESH_TOLERANCE_MM, MM, StaticWorld
+from .world import CLEARANCE_HORIZON_MM, MM, StaticWorld
 
 MODES = ("kinematic", "physics")
 # Wheel slip against the floor (relative s.d. of each wheel's travel, redrawn every
@@ -332,6 +332,8 @@ class KheperaEnv(gym.Env):
         enc_l, enc_r = self.enc_l, self.enc_r
         sl = sr = 0
         cache = self.clearance_cache
+        tol = self.world.mesh_tolerance_mm
+        clearance_2d = point_clearance_2d
         checks = 0
         cos, sin = math.cos, math.sin
         n = self.ticks_per_step
@@ -363,14 +365,20 @@ class KheperaEnv(gym.Env):
                 if sub_travel > 0.0:
                     if cache and acc + sub_travel < clear - _EPS_MM:
                         acc += sub_travel
-                    else:
-                        checks += 1
-                        q = world.clearance(nx, ny) - R
-                        if q < 0.0:
-                            blocked = True
-                            blocked_key = (x, y, th, lx, ly, dth, n_sub)
-                            break
-                        clear, acc = q, 0.0
+                        continue
+                    if cache:
+                        # the exact 2D distance settles every case but a near touch
+                        q2 = clearance_2d(arena, (nx, ny)) - R
+                        if q2 > tol:
+                            clear, acc = q2 - tol, 0.0
+                            continue
+                    checks += 1  # pybullet decides
+                    q = world.clearance(nx, ny) - R
+                    if q < 0.0:
+                        blocked = True
+                        blocked_key = (x, y, th, lx, ly, dth, n_sub)
+                        break
+                    clear, acc = q, 0.0
             if blocked:
                 # the pose is reverted; the wheels stall against the obstacle
                 sl = sr = 0
@@ -383,11 +391,17 @@ class KheperaEnv(gym.Env):
                 enc_l += cl
                 enc_r += cr
                 sl, sr = cl, cr
-                if in_contact:
-                    if acc > 0.0 or clear == -math.inf:
+                if in_contact:  # released once CONTACT_RELEASE_MM clear, as pybullet measures it
+                    q2 = clearance_2d(arena, (x, y)) - R if cache else 0.0
+                    if cache and q2 - tol >= CONTACT_RELEASE_MM:
+                        in_contact = False
+                        clear, acc = q2 - tol, 0.0
+                    elif cache and q2 + tol < CONTACT_RELEASE_MM:
+                        clear, acc = q2 - tol, 0.0  # a lower bound (maybe negative)
+                    else:
                         checks += 1
                         clear, acc = world.clearance(x, y) - R, 0.0
-                    in_contact = clear < CONTACT_RELEASE_MM
+                        in_contact = clear < CONTACT_RELEASE_MM
             if has_dark and arena.in_dark(x, y):
                 dark_ticks += 1
         self.x, self.y, self.th = x, y, th
@@ -552,7 +566,7 @@ class KheperaEnv(gym.Env):
             # polygon error, so it never skips a test pybullet would fail
             wd = point_clearance_2d(self.arena, (self.x, self.y)) - R
             if self._physics is None and self.clearance_cache:
-                self._clear, self._travel = wd - MESH_TOLERANCE_MM, 0.0
+                self._clear, self._travel = wd - self.world.mesh_tolerance_mm, 0.0
         return {
             "bumps": int(bumps), "collisions": int(self.collisions), "in_contact": bool(self.in_contact),
             "pose": (float(self.x), float(self.y), float(self.th)),

@@ -26,9 +26,6 @@ CLEARANCE_HORIZON_MM = 60.0
 # A cylinder's outline as a polygon of this many sides (radius error +-r (1 - cos(pi/n)) / 2:
 # 0.03 mm for a 30 mm post; more sides make distance queries near posts slower).
 CYLINDER_SIDES = 48
-# Bound on |mesh distance - exact distance| (mm) for the solids above (posts up to ~70 mm
-# radius: r (1 - cos(pi/48)) / 2 = 0.075 mm), used to keep exact-2D bounds conservative.
-MESH_TOLERANCE_MM = 0.1
 
 
 def _prism(s) -> tuple[list, list]:
@@ -95,6 +92,10 @@ class StaticWorld:
             self.body = -1
         self.arena = arena
         solids = arena.solids
+        # bound on |mesh distance - exact 2D distance|: the posts' polygon error plus float
+        # slack; exact-2D bounds shrunk by it never skip a test pybullet would fail
+        r_max = max([s.radius for s in solids if s.shape == "cylinder"], default=0.0)
+        self.mesh_tolerance_mm = r_max * (1.0 - math.cos(math.pi / CYLINDER_SIDES)) / 2.0 + 1e-3
         self.reflectivity = np.array([s.reflectivity for s in solids])
         # indexed by a ray's solid index; the extra last entry (index -1) is "no hit"
         self.reflectivity_ext = np.append(self.reflectivity, 0.0)

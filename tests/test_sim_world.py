@@ -146,3 +146,24 @@ def test_physics_bumps_on_a_wall():
     assert env.unwrapped.pose[0] == pytest.approx(590.0 - R, abs=1.0)
     x, y, th = info["pose"]
     assert abs(y - 300.0) < 10 and abs(th) < 0.2  # drove straight, did not bounce off
+
+
+def test_clearance_cache_changes_nothing_but_speed():
+    """With or without the cache (which only skips overlap tests that cannot fail) the
+    robot meets the same walls at the same ticks."""
+    runs = []
+    for cache in (True, False):
+        env = sim.KheperaEnv(arena="cluttered", ticks_per_step=30, seed=3, clearance_cache=cache)
+        env.reset()
+        rng = np.random.default_rng(3)
+        out = []
+        for _ in range(60):
+            fwd, turn = rng.uniform(5, 20), rng.uniform(-10, 10)
+            obs, _, _, _, info = env.step([fwd + turn, fwd - turn])
+            out.append((obs.copy(), info))
+        runs.append(out)
+    for (oa, ia), (ob, ib) in zip(*runs):
+        assert ia["collisions"] == ib["collisions"] and ia["in_contact"] == ib["in_contact"]
+        assert np.allclose(ia["pose"], ib["pose"], atol=1e-6)
+        assert np.abs(oa.astype(int) - ob.astype(int)).max() <= 1
+    assert runs[0][-1][1]["collisions"] > 0
