@@ -7,34 +7,34 @@ from dataclasses import dataclass, field
 import numpy as np
 
 # --- Geometry and drive -------------------------------------------------------
-# K-Team, "Khepera User Manual" v5.02 (1999), section 2 "The Khepera robot":
-# diameter 55 mm, height 30 mm (base and CPU boards, no turret), weight ~70 g.
+# Sources: K-Team, "Khepera User Manual" (v5.02, 1999; "The Khepera robot",
+# "Motors and motor control", "Infra-red proximity sensors"), as summarised in
+# DESIGN.md "The robot" and issue 5. Body: 55 mm across, 30 mm high (base and
+# CPU boards, no turret), about 70 g.
 BODY_DIAMETER_MM = 55.0
 BODY_RADIUS_MM = BODY_DIAMETER_MM / 2.0
 BODY_HEIGHT_MM = 30.0
 BODY_MASS_KG = 0.070
-# Khepera User Manual, section 2.2 / 5.2: the two wheels are 53 mm apart
-# (distance between the wheels' contact points).
+# User Manual: the two wheels are 53 mm apart (between their contact points).
 WHEEL_BASE_MM = 53.0
-# Khepera User Manual, section 5.2 "Motors and motor control": one pulse of the
-# incremental encoder is 0.08 mm of wheel travel; 600 pulses per wheel turn
-# (wheel diameter ~15.3 mm, so radius 48 mm / 2 pi = 7.64 mm).
+# User Manual, "Motors and motor control": one pulse of the incremental encoder
+# is 0.08 mm of wheel travel, 600 pulses per wheel turn (so the wheel radius is
+# 48 mm / 2 pi = 7.64 mm, the "7.65 mm wheel" of issue 5).
 ENCODER_MM_PER_PULSE = 0.08
 ENCODER_PULSES_PER_TURN = 600
 WHEEL_RADIUS_MM = ENCODER_PULSES_PER_TURN * ENCODER_MM_PER_PULSE / (2.0 * math.pi)
-# Khepera User Manual, section 5.2: the PID speed controller runs every 10 ms;
-# speeds are given in pulses per 10 ms, so one speed unit is 0.08 mm / 10 ms
-# = 8 mm/s.
+# User Manual, "Motors and motor control": the PID speed controller runs every
+# 10 ms and speeds are given in pulses per 10 ms, so one speed unit is
+# 0.08 mm / 10 ms = 8 mm/s.
 SPEED_REGULATION_S = 0.010
 SPEED_UNIT_MM_S = ENCODER_MM_PER_PULSE / SPEED_REGULATION_S  # 8 mm/s
-# The paper's experiments drive with commands in -20..20 (DESIGN.md "The robot";
-# 20 units = 160 mm/s, a usual maximum for on-line learning on the Khepera).
+# DESIGN.md "The robot": commands are clipped to +-20 units by default (160 mm/s).
 MAX_SPEED_UNITS = 20
-# The real robot's position counters are 32-bit signed (User Manual, command "H").
+# The real robot's wheel position counters are 32-bit signed (User Manual).
 INT32_MIN, INT32_MAX = -(2 ** 31), 2 ** 31 - 1
 
 # --- Sensors -------------------------------------------------------------------
-# Eight SFH900 IR proximity/ambient sensors (User Manual, section 5.3); positions
+# Eight SFH900 IR proximity/ambient sensors (User Manual); positions
 # and orientations from Cyberbotics' Webots model Khepera1.proto
 # (projects/robots/k-team/khepera1/protos/Khepera1.proto, DistanceSensor ds0..ds7 /
 # LightSensor ls0..ls7), converted from Webots' frame (y up, forward = -z,
@@ -71,7 +71,7 @@ FRAME_SIZE = 20
 AMBIENT = slice(0, 8)
 PROXIMITY = slice(8, 16)
 SPEED_LEFT, SPEED_RIGHT, DISTANCE_LEFT, DISTANCE_RIGHT = 16, 17, 18, 19
-# Reading ranges (User Manual, section 5.3): 10-bit A/D converter.
+# Reading ranges (User Manual, "Infra-red proximity sensors"): 10-bit A/D values.
 PROXIMITY_MAX = 1023
 AMBIENT_MAX = 1023
 
