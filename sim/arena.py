@@ -39,7 +39,6 @@ import os
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -257,6 +256,15 @@ class Arena:
             u = np.clip(0.5 - area.signed_distance(pts) / g, 0.0, 1.0)
             out = np.maximum(out, u * u * (3.0 - 2.0 * u))  # smoothstep
         return out
+
+    def dark_area_near(self, x: float, y: float, r: float) -> bool:
+        """Whether a dark area's bounding box comes within r of (x, y): if not, no point
+        within r of it is in the dark."""
+        for area in self.dark_areas:
+            x0, y0, x1, y1 = area._bbox
+            if x0 - r <= x <= x1 + r and y0 - r <= y <= y1 + r:
+                return True
+        return False
 
     def darkness_may_reach(self, x: float, y: float, r: float) -> bool:
         """Whether some point within r of (x, y) may be darkened at all (bounding boxes)."""

@@ -107,7 +107,6 @@ class KheperaEnv(gym.Env):
             from .physics import PhysicsRobot
             self._physics = PhysicsRobot(self.world, self.spec_robot, dt=physics_dt, **(physics_options or {}))
         self._gui_robot = None
-        self.np_random_init = False
         self._reset_counters()
         self._trail_color = (0.2, 0.7, 1.0)
 
@@ -338,8 +337,10 @@ class KheperaEnv(gym.Env):
         cos, sin = math.cos, math.sin
         n = self.ticks_per_step
         total = travel * n
+        # the centre stays within `total` of where it is: no dark area that far, no dark ticks
+        has_dark = has_dark and arena.dark_area_near(x, y, total)
         if (cache and n > 1 and n_sub == 1 and not in_contact and acc + total < clear - _EPS_MM
-                and not (has_dark and arena.darkness_may_reach(x, y, total))):
+                and not has_dark):
             # free running: no tick can touch a solid or enter a dark area, so the n
             # identical arcs are one arc (closed form), with the same outcome per tick
             lx, ly, dth = K.arc_chord(dl * n, dr * n, spec.wheel_base_mm)

@@ -1,7 +1,6 @@
 """Physics mode: the Khepera as a pybullet multibody with two velocity-controlled wheel joints (for validating the kinematic mode)."""
 from __future__ import annotations
 
-import math
 import os
 import tempfile
 

@@ -44,7 +44,6 @@ def render_top_view(arena: Arena, pose=None, trail=None, trail_colors=None, body
     fig.patch.set_facecolor((0.3, 0.3, 0.3))
     ax.add_patch(Polygon([[0, 0], [w, 0], [w, h], [0, h]], closed=True, color=FLOOR, zorder=0))
     # dark areas with their gradient (a few translucent rings outwards)
-    g = arena.dark_gradient_mm
     res = max(w, h) / 300.0
     xs = np.arange(0, w, res) + res / 2
     ys = np.arange(0, h, res) + res / 2

@@ -1,6 +1,5 @@
 """The gymnasium environment: API contract, check_env, determinism, checkpoints, rendering."""
 import json
-import os
 
 import gymnasium as gym
 import numpy as np
