@@ -167,3 +167,18 @@ def test_clearance_cache_changes_nothing_but_speed():
         assert np.allclose(ia["pose"], ib["pose"], atol=1e-6)
         assert np.abs(oa.astype(int) - ob.astype(int)).max() <= 1
     assert runs[0][-1][1]["collisions"] > 0
+
+
+def test_physics_robot_rolls_without_bouncing():
+    """At the default 5 ms physics step the body stays level (at 10 ms its height
+    jitters ~0.7 mm, and the robot bounces at 30 ms)."""
+    env = sim.KheperaEnv(arena="empty", mode="physics", ticks_per_step=1, noise=False)
+    env.reset(seed=0, options={"pose": (100.0, 300.0, 0.0)})
+    c, body = env.unwrapped.world.client, env.unwrapped._physics.body
+    for _ in range(30):
+        env.step([0, 0])
+    zs = []
+    for k in range(150):
+        env.step([15, 15] if k < 75 else [20, 5])
+        zs.append(c.getBasePositionAndOrientation(body)[0][2] * 1000.0)
+    assert np.ptp(zs) < 0.2
