@@ -464,6 +464,8 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
 
 def arena_to_dict(arena: Arena) -> dict:
     """The JSON description an arena was built from (a deep copy)."""
+    if not arena.data:
+        raise ValueError(f"arena {arena.name!r} was not built from a description (use load_arena or arena_from_dict)")
     return copy.deepcopy(arena.data)
 
 

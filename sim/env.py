@@ -214,10 +214,9 @@ class KheperaEnv(gym.Env):
         (x_mm, y_mm, theta_rad; None: the arena's start pose); counters are kept."""
         self._set_arena(load_arena(arena), offsets={})
         self._place(pose)
-        self._trail.append((math.nan, math.nan))
-        self._trail_colors.append(self._trail_color)
-        self._trail.append((self.x, self.y))
-        self._trail_colors.append(self._trail_color)
+        # a new arena, a new trail (the old one's coordinates mean nothing here)
+        self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
+        self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
 
     def get_state(self) -> dict:
         """Everything needed to resume this run exactly, JSON-serialisable."""
