@@ -212,8 +212,18 @@ class KheperaEnv(gym.Env):
     def lift_to(self, arena, pose=None):
         """Put the robot into another arena (a name, path, dict or Arena) at `pose`
         (x_mm, y_mm, theta_rad; None: the arena's start pose); counters are kept."""
-        self._set_arena(load_arena(arena), offsets={})
-        self._place(pose)
+        new = load_arena(arena)
+        old = (self._base_arena, dict(self._offsets), self.pose, self.in_contact)
+        self._set_arena(new, offsets={})
+        try:
+            self._place(pose)
+        except ValueError:
+            self._set_arena(old[0], old[1])  # refused: everything stays as it was
+            self.x, self.y, self.th = old[2]
+            self.in_contact = old[3]
+            if self._physics is not None:
+                self._physics.place(self.x, self.y, self.th)
+            raise
         # a new arena, a new trail (the old one's coordinates mean nothing here)
         self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
         self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)

@@ -104,8 +104,10 @@ def test_move_obstacle_and_lift_to_keep_counters():
     _, _, _, _, info = env.step([0, 0])
     assert info["arena"] == "cluttered" and info["collisions"] == n and info["ticks"] == 110
     assert info["pose"][:2] == pytest.approx(sim.load_arena("cluttered").start_position)
+    pose = u.pose
     with pytest.raises(ValueError, match="inside a solid"):
         u.lift_to("empty", pose=(5.0, 300.0, 0.0))
+    assert u.arena.name == "cluttered" and u.pose == pose  # refused: nothing changed
 
 
 def test_dark_time_and_in_dark():
