@@ -17,6 +17,9 @@ DEFAULT_DT_S = 0.005
 # 7.64 mm wheel roll like an 8.64 mm one, 13 % too far; the URDF's cylinder is
 # made that much smaller so that the rolling radius is the real one.
 URDF_COLLISION_MARGIN_MM = 1.0
+# Against the walls' meshes the body's cylinder (a convex hull once imported) touches
+# two margins outside its radius (measured with getClosestPoints; see the tests).
+CHASSIS_MARGINS = 2.0
 WHEEL_WIDTH_MM = 2.0
 # Chassis clearance above the floor and the two frictionless sliders under it.
 CHASSIS_CLEARANCE_MM = 3.0
@@ -33,7 +36,9 @@ PHYSICS_SOLVER_ITERATIONS = 10
 
 def khepera_urdf(spec: K.RobotSpec, margin_mm: float = URDF_COLLISION_MARGIN_MM) -> str:
     """The robot's URDF text (metres): a cylinder body, two wheels, two sliders."""
-    R = (spec.body_radius_mm - margin_mm) * MM  # the margin puts the surface back at the body radius
+    # the body's convex hull meets walls CHASSIS_MARGINS margins further out (measured:
+    # 2 mm with Bullet's 1 mm margin), so it is made that much smaller
+    R = (spec.body_radius_mm - CHASSIS_MARGINS * margin_mm) * MM
     r_col = (spec.wheel_radius_mm - margin_mm) * MM
     h = (spec.body_height_mm - CHASSIS_CLEARANCE_MM) * MM
     zc = (CHASSIS_CLEARANCE_MM * MM + h / 2) - spec.wheel_radius_mm * MM  # chassis centre relative to axle

@@ -145,9 +145,9 @@ def test_physics_bumps_on_a_wall():
     for _ in range(20):
         _, _, _, _, info = env.step([20, 20])
     assert info["collisions"] == 1 and info["in_contact"]
-    assert env.unwrapped.pose[0] == pytest.approx(590.0 - R, abs=1.0)
+    assert env.unwrapped.pose[0] == pytest.approx(590.0 - R, abs=0.3)
     x, y, th = info["pose"]
-    assert abs(y - 300.0) < 10 and abs(th) < 0.2  # drove straight, did not bounce off
+    assert abs(y - 300.0) < 25 and abs(th) < 0.2  # pressed on (sliding a little along it), no bounce
 
 
 def test_clearance_cache_changes_nothing_but_speed():
@@ -184,3 +184,16 @@ def test_physics_robot_rolls_without_bouncing():
         env.step([15, 15] if k < 75 else [20, 5])
         zs.append(c.getBasePositionAndOrientation(body)[0][2] * 1000.0)
     assert np.ptp(zs) < 0.2
+
+
+def test_physics_body_is_55_mm_against_walls():
+    """The imported cylinder's margins are compensated: the body meets a wall at its radius."""
+    env = sim.KheperaEnv(arena="empty", mode="physics", noise=False)
+    env.reset(seed=0)
+    u = env.unwrapped
+    c, body = u.world.client, u._physics.body
+    for gap in (5.0, 1.0, 0.3):
+        c.resetBasePositionAndOrientation(body, [(590.0 - R - gap) / 1000, 0.3, K.WHEEL_RADIUS_MM / 1000],
+                                          [0, 0, 0, 1])
+        d = min(q[8] for q in c.getClosestPoints(body, u.world.body, 0.02, linkIndexA=-1)) * 1000
+        assert d == pytest.approx(gap, abs=0.15)
