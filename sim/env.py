@@ -456,10 +456,11 @@ class KheperaEnv(gym.Env):
         o, u = o.reshape(-1, 2), u.reshape(-1, 2)
         n = len(o)
         self._n_ir = n
-        pts = np.zeros((2 * n, 3))
+        # homogeneous robot-frame points (x, y, 1): one product with
+        # [[c, s, 0], [-s, c, 0], [X, Y, Z]] places them in the world at sensor height
+        pts = np.ones((2 * n, 3))
         pts[:n, :2] = o * MM
         pts[n:, :2] = (o + u * IR_RANGE_MM) * MM
-        pts[:, 2] = K.SENSOR_HEIGHT_MM * MM
         self._ray_pts_r = pts
         w = m.ray_weights()
         self._ray_info = tuple((float(u[j, 0]), float(u[j, 1]), float(t0.reshape(-1)[j]), float(w[j % n_per]),
@@ -485,10 +486,8 @@ class KheperaEnv(gym.Env):
         x, y, th = self.x, self.y, self.th
         c, s = math.cos(th), math.sin(th)
         n = self._n_ir
-        rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        P = self._ray_pts_r @ rot
-        P[:, 0] += x * MM
-        P[:, 1] += y * MM
+        zh = K.SENSOR_HEIGHT_MM * MM
+        P = self._ray_pts_r @ np.array([[c, s, 0.0], [-s, c, 0.0], [x * MM, y * MM, zh]])
         fr, to = P[:n], P[n:]
         arena = self.arena
         lamps = [lp for lp in arena.lamps
@@ -496,14 +495,13 @@ class KheperaEnv(gym.Env):
         if lamps:
             r_edge = self.spec_robot.body_radius_mm - RAY_START_INSIDE_MM
             lf, lt = [], []
-            zh = K.SENSOR_HEIGHT_MM * MM
             for lamp in lamps:
                 lx, ly = lamp.position
                 vx, vy = lx - x, ly - y
                 d = math.hypot(vx, vy) or 1e-9
                 lf.append(((x + vx / d * r_edge) * MM, (y + vy / d * r_edge) * MM, zh))
                 lt.append((lx * MM, ly * MM, zh))
-            fr, to = np.vstack([fr, lf]), np.vstack([to, lt])
+            fr, to = fr.tolist() + lf, to.tolist() + lt
         body = self.world.body
         res = self.world.ray_test_batch(fr, to) if body >= 0 else []
         acc = [0.0] * K.N_SENSORS
@@ -511,11 +509,9 @@ class KheperaEnv(gym.Env):
             refl = self.world.reflectivity_ext
             t50, scale, p = m.ir_t50_mm, m.ir_scale_mm, m.ir_cos_power
             info = self._ray_info
-            for j in range(n):
-                r = res[j]
+            for r, (ux, uy, t0, wk, i) in zip(res, info):  # the first n results are the IR rays
                 if r[0] != body:
                     continue
-                ux, uy, t0, wk, i = info[j]
                 nrm = r[4]
                 ci = -((c * ux - s * uy) * nrm[0] + (s * ux + c * uy) * nrm[1])
                 if ci <= 0.0:
@@ -554,15 +550,16 @@ class KheperaEnv(gym.Env):
                 amb.append(dark - span * (0.0 if light < 0.0 else (1.0 if light > 1.0 else light)))
         if self.noise if noise is None else noise:
             z = self.np_random.normal(size=24).tolist() if noise_z is None else noise_z[-24:]
-            prox = [v * (1.0 + PROXIMITY_NOISE_REL * z[k]) + PROXIMITY_NOISE_ABS * z[8 + k] for k, v in enumerate(prox)]
-            amb = [v * (1.0 + AMBIENT_NOISE_REL * z[16 + k]) for k, v in enumerate(amb)]
+            pr, pa, ar = PROXIMITY_NOISE_REL, PROXIMITY_NOISE_ABS, AMBIENT_NOISE_REL
+            prox = [v * (1.0 + pr * zr) + pa * za for v, zr, za in zip(prox, z[:8], z[8:16])]
+            amb = [v * (1.0 + ar * zr) for v, zr in zip(amb, z[16:24])]
         return amb, prox
 
     def _read_sensors(self, z: list | None = None) -> np.ndarray:
         amb, prox = self.sensor_values(noise_z=z)
         amax, pmax = K.AMBIENT_MAX, K.PROXIMITY_MAX
-        frame = [min(amax, max(0, round(v))) for v in amb]
-        frame += [min(pmax, max(0, round(v))) for v in prox]
+        frame = [0 if v < 0.5 else (amax if v >= amax else round(v)) for v in amb]
+        frame += [0 if v < 0.5 else (pmax if v >= pmax else round(v)) for v in prox]
         frame += (self.speed_l, self.speed_r, K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r))
         return np.array(frame, dtype=np.int32)
 
