@@ -17,7 +17,6 @@ import numpy as np
 
 import sim
 from sim import khepera as K
-from sim.world import RAY_MASK
 
 EVAL_TICKS = 30  # DESIGN.md "Time model": an evaluation is 0.3 s, 30 ticks
 
@@ -51,18 +50,36 @@ def _record(benchmark, name, elapsed, sim_s, extra):
     print(f"\n{name}: real-time factor median {statistics.median(rtf):.0f} x over {len(rtf)} runs; {extra}")
 
 
+def _bare_ray_loop(env, ticks: int) -> float:
+    """Seconds for the issue's yardstick: a bare loop casting 8 rays every 10 ms tick."""
+    cast = env.unwrapped.world.ray_test_batch
+    fr = [(0.4 + 0.001 * i, 0.4, 0.0145) for i in range(8)]
+    to = [(0.45 + 0.001 * i, 0.4, 0.0145) for i in range(8)]
+    t0 = time.perf_counter()
+    for _ in range(ticks):
+        cast(fr, to)
+    return time.perf_counter() - t0
+
+
 def _bench_mode(benchmark, name, steps, **kw):
     env = sim.KheperaEnv(arena=kw.pop("arena", "default"), ticks_per_step=EVAL_TICKS, **kw)
-    elapsed, infos = [], []
+    elapsed, infos, bare = [], [], []
 
     def run():
+        b = _bare_ray_loop(env, 1500)  # the machine's speed right now, before and after
         e, info = _roam(env, steps)
+        b += _bare_ray_loop(env, 1500)
+        bare.append(3000 * K.SPEED_REGULATION_S / b)
         elapsed.append(e)
         infos.append(info)
 
     benchmark.pedantic(run, rounds=1 if benchmark.disabled else 5, iterations=1)
     ticks = env.unwrapped.ticks
-    extra = {"simulated_s_per_run": steps * EVAL_TICKS * K.SPEED_REGULATION_S, "collisions": infos[-1]["collisions"]}
+    sim_s = steps * EVAL_TICKS * K.SPEED_REGULATION_S
+    extra = {"simulated_s_per_run": sim_s, "collisions": infos[-1]["collisions"],
+             "bare_8_ray_loop_rtf": round(statistics.median(bare)),
+             # issue 5 measured the bare loop at about 590 x: this run's factor scaled to that machine
+             "rtf_scaled_to_bare_590": round(statistics.median([sim_s / e / b * 590 for e, b in zip(elapsed, bare)]))}
     if env.unwrapped.mode == "kinematic":
         extra["overlap_queries_per_tick"] = round(env.unwrapped.exact_checks / max(ticks, 1) / len(elapsed), 3)
     _record(benchmark, name, elapsed, steps * EVAL_TICKS * K.SPEED_REGULATION_S, extra)
@@ -91,17 +108,11 @@ def test_physics_real_time_factor(benchmark):
 def test_reference_bare_ray_loop(benchmark):
     """The yardstick of issue 5: a bare loop casting 8 rays every 10 ms tick (about 590 x there)."""
     env = sim.KheperaEnv(arena="default")
-    c = env.unwrapped.world.client
-    fr = [(0.4 + 0.001 * i, 0.4, 0.0145) for i in range(8)]
-    to = [(0.45 + 0.001 * i, 0.4, 0.0145) for i in range(8)]
     ticks = 1000
     elapsed = []
 
     def run():
-        t0 = time.perf_counter()
-        for _ in range(ticks):
-            c.rayTestBatch(fr, to, collisionFilterMask=RAY_MASK)
-        elapsed.append(time.perf_counter() - t0)
+        elapsed.append(_bare_ray_loop(env, ticks))
 
     benchmark.pedantic(run, rounds=1 if benchmark.disabled else 5, iterations=1)
     _record(benchmark, "bare 8-ray loop", elapsed, ticks * K.SPEED_REGULATION_S, {})

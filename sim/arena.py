@@ -139,10 +139,28 @@ class DarkArea:
         pts = self.points
         return tuple((pts[i - 1][0], pts[i - 1][1], pts[i][0], pts[i][1]) for i in range(len(pts)))
 
+    @cached_property
+    def _rect(self):
+        """(cx, cy, hx, hy) if the polygon is an axis-aligned rectangle, else None."""
+        if self.shape != "polygon" or len(self.points) != 4:
+            return None
+        xs = sorted({p[0] for p in self.points})
+        ys = sorted({p[1] for p in self.points})
+        if len(xs) != 2 or len(ys) != 2 or {(p[0], p[1]) for p in self.points} != {(a, b) for a in xs for b in ys}:
+            return None
+        return ((xs[0] + xs[1]) / 2, (ys[0] + ys[1]) / 2, (xs[1] - xs[0]) / 2, (ys[1] - ys[0]) / 2)
+
     def signed_distance_at(self, x: float, y: float) -> float:
         """`signed_distance` for one point, in plain Python (used on every sensor reading)."""
         if self.shape == "circle":
             return math.hypot(x - self.center[0], y - self.center[1]) - self.radius
+        rect = self._rect
+        if rect is not None:
+            qx = abs(x - rect[0]) - rect[2]
+            qy = abs(y - rect[1]) - rect[3]
+            if qx > 0.0 and qy > 0.0:
+                return math.sqrt(qx * qx + qy * qy)
+            return qx if qx > qy else qy
         best = math.inf
         for ax, ay, bx, by in self._edges:
             ex, ey = bx - ax, by - ay

@@ -89,3 +89,16 @@ def test_darkness_field():
     assert dk[4] == 1.0
     assert np.allclose(dk, [a.darkness_at(*p) for p in pts])
     assert [a.in_dark(*p) for p in pts] == [True, True, False, False, True, False]
+
+
+def test_rectangle_fast_path_matches_the_polygon_rule():
+    rect = {"shape": "polygon", "points": [[100, 50], [300, 50], [300, 150], [100, 150]]}
+    quad = {"shape": "polygon", "points": [[100, 50], [300, 50], [300, 150], [100, 151]]}  # not a rectangle
+    a = arena_from_dict(dict(GOOD, dark_areas=[rect, quad]))
+    r, q = a.dark_areas
+    assert r._rect is not None and q._rect is None
+    rng = np.random.default_rng(1)
+    pts = rng.uniform(0, 400, size=(300, 2))
+    vec = r.signed_distance(pts)
+    assert np.allclose([r.signed_distance_at(*p) for p in pts], vec, atol=1e-9)
+    assert np.allclose([q.signed_distance_at(*p) for p in pts], q.signed_distance(pts), atol=1e-9)
