@@ -83,8 +83,8 @@ class KheperaEnv(gym.Env):
         self.spec_robot = K.RobotSpec(max_speed=int(max_speed))
         self.sensor_model = sensor_model or SensorModel.load()
         self._init_seed = seed
-        # Kinematic mode: skip a tick's pybullet overlap test when the distance moved since
-        # the last exact clearance cannot have closed it (the outcome is identical; off: test every tick).
+        # Kinematic mode: skip a tick's pybullet overlap test when it cannot fail (see
+        # _run_kinematic); the outcome is identical, off: a pybullet test every tick.
         self.clearance_cache = bool(clearance_cache)
         self.exact_checks = 0  # pybullet overlap tests done (for the benchmark)
         self._seeded_once = False
@@ -99,8 +99,6 @@ class KheperaEnv(gym.Env):
         self._offsets: dict[str, list[float]] = {}
         self.arena = self._base_arena
         self.world = StaticWorld(self.arena, gui=(render_mode == "human"))
-        self._lamp_pos = np.array([l.position for l in self.arena.lamps], dtype=float).reshape(-1, 2)
-        self._lamp_int = np.array([l.intensity for l in self.arena.lamps], dtype=float)[None, :]
         self._prepare_sensors()
         self._physics = None
         if mode == "physics":
@@ -112,6 +110,11 @@ class KheperaEnv(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start again at the arena's start pose with zeroed counters and trail.
+
+        options: "arena" (a name, path, dict or Arena to switch to), "pose"
+        (x_mm, y_mm, theta_rad instead of the start pose). Obstacles moved with
+        `move_obstacle` stay where they are (a new arena has none moved)."""
         if seed is None and not self._seeded_once:
             seed = self._init_seed
         super().reset(seed=seed)
@@ -294,8 +297,6 @@ class KheperaEnv(gym.Env):
         self.arena = arena.with_offsets({k: tuple(v) for k, v in offsets.items()}) if offsets else arena
         self.world.set_arena(self.arena)
         self._blocked_key = None
-        self._lamp_pos = np.array([l.position for l in self.arena.lamps], dtype=float).reshape(-1, 2)
-        self._lamp_int = np.array([l.intensity for l in self.arena.lamps], dtype=float)[None, :]
         self._clear, self._travel = -math.inf, 0.0
         if self._physics is not None:
             self._physics.on_world_rebuilt()
@@ -321,6 +322,17 @@ class KheperaEnv(gym.Env):
         return self.world.clearance(x, y) - R < 0.0 or point_clearance_2d(self.arena, (x, y)) - R < 0.0
 
     def _run_kinematic(self, cl: int, cr: int, slip_l: float, slip_r: float):
+        """One step of exact arcs, tick by tick; returns (bumps, ticks in the dark).
+
+        Every tick's new pose is tested for overlap with the arena's static body; on
+        overlap the pose is reverted (the wheels stall) and a bump counted if the robot
+        was not already in contact. pybullet decides every test that could fail; a
+        test that cannot is skipped: while the distance moved since a known clearance
+        is below it (a conservative-advancement bound), or when the exact 2D distance
+        to the solids exceeds the meshes' tolerance. A move refused from the same pose
+        is refused again without asking. A step that cannot touch anything nor enter
+        a dark area is one closed-form arc. Off (`clearance_cache=False`), pybullet
+        tests every tick; outcomes are the same (tests/test_sim_world.py)."""
         spec = self.spec_robot
         R = spec.body_radius_mm
         world = self.world
