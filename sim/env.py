@@ -360,20 +360,24 @@ class KheperaEnv(gym.Env):
         total = travel * n
         # the centre stays within `total` of where it is: no dark area that far, no dark ticks
         has_dark = has_dark and arena.dark_area_near(x, y, total)
-        if (cache and n > 1 and n_sub == 1 and not in_contact and acc + total < clear - _EPS_MM
-                and not has_dark):
-            # free running: no tick can touch a solid or enter a dark area, so the n
-            # identical arcs are one arc (closed form), with the same outcome per tick
-            lx, ly, dth = K.arc_chord(dl * n, dr * n, spec.wheel_base_mm)
-            c, s = cos(th), sin(th)
-            self.x, self.y, self.th = x + c * lx - s * ly, y + s * lx + c * ly, th + dth
-            self._travel = acc + total
-            self.enc_l, self.enc_r = enc_l + n * cl, enc_r + n * cr
-            self.speed_l, self.speed_r = cl, cr
-            self.ticks += n
-            return 0, 0
         blocked_key = self._blocked_key
-        for _ in range(n):
+        remaining = n
+        while remaining > 0:
+            if cache and n_sub == 1 and not in_contact and not has_dark and clear > -math.inf:
+                # free running: ticks that cannot touch a solid (nor enter a dark area) are
+                # identical arcs, composed in closed form
+                k = remaining if travel == 0.0 else min(remaining, math.ceil((clear - _EPS_MM - acc) / travel) - 1)
+                if k >= 2 or (k >= 1 and travel == 0.0):
+                    fx, fy, fth = K.arc_chord(dl * k, dr * k, spec.wheel_base_mm)
+                    c, s = cos(th), sin(th)
+                    x, y, th = x + c * fx - s * fy, y + s * fx + c * fy, th + fth
+                    acc += k * travel
+                    enc_l += k * cl
+                    enc_r += k * cr
+                    sl, sr = cl, cr
+                    remaining -= k
+                    continue
+            remaining -= 1
             nx, ny, nth = x, y, th
             blocked = False
             if cache and blocked_key is not None and blocked_key == (x, y, th, lx, ly, dth, n_sub):
@@ -433,7 +437,7 @@ class KheperaEnv(gym.Env):
         self.enc_l, self.enc_r = enc_l, enc_r
         self.speed_l, self.speed_r = sl, sr
         self.collisions += bumps
-        self.ticks += self.ticks_per_step
+        self.ticks += n
         self.exact_checks += checks
         return bumps, dark_ticks
 
