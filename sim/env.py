@@ -99,6 +99,8 @@ class KheperaEnv(gym.Env):
         self._offsets: dict[str, list[float]] = {}
         self.arena = self._base_arena
         self.world = StaticWorld(self.arena, gui=(render_mode == "human"))
+        self._world_version = 0  # bumped whenever the solids change
+        self._sensor_cache = None
         self._prepare_sensors()
         self._physics = None
         if mode == "physics":
@@ -296,6 +298,7 @@ class KheperaEnv(gym.Env):
         self._offsets = {k: list(v) for k, v in offsets.items()}
         self.arena = arena.with_offsets({k: tuple(v) for k, v in offsets.items()}) if offsets else arena
         self.world.set_arena(self.arena)
+        self._world_version += 1
         self._blocked_key = None
         self._clear, self._travel = -math.inf, 0.0
         if self._physics is not None:
@@ -498,8 +501,22 @@ class KheperaEnv(gym.Env):
         Proximity: the rays of `SensorModel` cast in one `rayTestBatch`; ambient:
         the room light dimmed by dark areas, sampled a little ahead of each
         sensor, plus the lamps each sensor sees (one occlusion ray per lamp)."""
-        m = self.sensor_model
         x, y, th = self.x, self.y, self.th
+        key = (x, y, th, self._world_version)
+        if self._sensor_cache is not None and self._sensor_cache[0] == key:
+            amb, prox = self._sensor_cache[1]  # same pose, same world (a stalled robot): same light
+        else:
+            amb, prox = self._clean_sensor_values(x, y, th)
+            self._sensor_cache = (key, (amb, prox))
+        if self.noise if noise is None else noise:
+            z = self.np_random.normal(size=24).tolist() if noise_z is None else noise_z[-24:]
+            pr, pa, ar = PROXIMITY_NOISE_REL, PROXIMITY_NOISE_ABS, AMBIENT_NOISE_REL
+            prox = [v * (1.0 + pr * zr) + pa * za for v, zr, za in zip(prox, z[:8], z[8:16])]
+            amb = [v * (1.0 + ar * zr) for v, zr in zip(amb, z[16:24])]
+        return list(amb), list(prox)
+
+    def _clean_sensor_values(self, x: float, y: float, th: float) -> tuple[list, list]:
+        m = self.sensor_model
         c, s = math.cos(th), math.sin(th)
         n = self._n_ir
         zh = K.SENSOR_HEIGHT_MM * MM
@@ -564,11 +581,6 @@ class KheperaEnv(gym.Env):
                         if z < 60.0:
                             light += gain_i * min(1.0, (cp - cmin) / (1.0 - cmin)) ** cpow / (1.0 + math.exp(z))
                 amb.append(dark - span * (0.0 if light < 0.0 else (1.0 if light > 1.0 else light)))
-        if self.noise if noise is None else noise:
-            z = self.np_random.normal(size=24).tolist() if noise_z is None else noise_z[-24:]
-            pr, pa, ar = PROXIMITY_NOISE_REL, PROXIMITY_NOISE_ABS, AMBIENT_NOISE_REL
-            prox = [v * (1.0 + pr * zr) + pa * za for v, zr, za in zip(prox, z[:8], z[8:16])]
-            amb = [v * (1.0 + ar * zr) for v, zr in zip(amb, z[16:24])]
         return amb, prox
 
     def _read_sensors(self, z: list | None = None) -> np.ndarray:
