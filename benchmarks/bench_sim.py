@@ -63,12 +63,13 @@ def _bare_ray_loop(env, ticks: int) -> float:
 
 def _bench_mode(benchmark, name, steps, **kw):
     env = sim.KheperaEnv(arena=kw.pop("arena", "default"), ticks_per_step=EVAL_TICKS, **kw)
+    yardstick = sim.KheperaEnv(arena="default")  # always the same world for the bare loop
     elapsed, infos, bare = [], [], []
 
     def run():
-        b = _bare_ray_loop(env, 1500)  # the machine's speed right now, before and after
+        b = _bare_ray_loop(yardstick, 1500)  # the machine's speed right now, before and after
         e, info = _roam(env, steps)
-        b += _bare_ray_loop(env, 1500)
+        b += _bare_ray_loop(yardstick, 1500)
         bare.append(3000 * K.SPEED_REGULATION_S / b)
         elapsed.append(e)
         infos.append(info)
@@ -84,6 +85,7 @@ def _bench_mode(benchmark, name, steps, **kw):
         extra["overlap_queries_per_tick"] = round(env.unwrapped.exact_checks / max(ticks, 1) / len(elapsed), 3)
     _record(benchmark, name, elapsed, steps * EVAL_TICKS * K.SPEED_REGULATION_S, extra)
     env.close()
+    yardstick.close()
 
 
 def test_kinematic_real_time_factor(benchmark):
