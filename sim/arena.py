@@ -39,7 +39,6 @@ import os
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -50,6 +49,8 @@ DEFAULT_HEIGHT_MM = 50.0
 # Walls must be thick enough that a robot moving at most a few mm per tick
 # cannot skip over one between two overlap tests.
 MIN_THICKNESS_MM = 2.0
+# Solids must stand above the robot's collision height and its sensors (15 mm).
+MIN_HEIGHT_MM = 20.0
 DEFAULT_AMBIENT_LIGHT = 0.9
 DEFAULT_DARK_GRADIENT_MM = 120.0
 
@@ -138,6 +139,41 @@ class DarkArea:
         pts = self.points
         return tuple((pts[i - 1][0], pts[i - 1][1], pts[i][0], pts[i][1]) for i in range(len(pts)))
 
+    @cached_property
+    def _rect(self):
+        """(cx, cy, hx, hy) if the polygon is an axis-aligned rectangle, else None."""
+        if self.shape != "polygon" or len(self.points) != 4:
+            return None
+        xs = sorted({p[0] for p in self.points})
+        ys = sorted({p[1] for p in self.points})
+        if len(xs) != 2 or len(ys) != 2 or {(p[0], p[1]) for p in self.points} != {(a, b) for a in xs for b in ys}:
+            return None
+        return ((xs[0] + xs[1]) / 2, (ys[0] + ys[1]) / 2, (xs[1] - xs[0]) / 2, (ys[1] - ys[0]) / 2)
+
+    def signed_distance_at(self, x: float, y: float) -> float:
+        """`signed_distance` for one point, in plain Python (used on every sensor reading)."""
+        if self.shape == "circle":
+            return math.hypot(x - self.center[0], y - self.center[1]) - self.radius
+        rect = self._rect
+        if rect is not None:
+            qx = abs(x - rect[0]) - rect[2]
+            qy = abs(y - rect[1]) - rect[3]
+            if qx > 0.0 and qy > 0.0:
+                return math.sqrt(qx * qx + qy * qy)
+            return qx if qx > qy else qy
+        best = math.inf
+        for ax, ay, bx, by in self._edges:
+            ex, ey = bx - ax, by - ay
+            px, py = x - ax, y - ay
+            t = (px * ex + py * ey) / (ex * ex + ey * ey)
+            t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+            dx, dy = px - t * ex, py - t * ey
+            d2 = dx * dx + dy * dy
+            if d2 < best:
+                best = d2
+        d = math.sqrt(best)
+        return -d if self.contains(x, y) else d
+
     def contains(self, x: float, y: float) -> bool:
         """Whether the point is inside (pure Python: called every tick)."""
         x0, y0, x1, y1 = self._bbox
@@ -187,6 +223,12 @@ class Arena:
     def solids(self) -> tuple[Solid, ...]:
         return self.walls + self.obstacles
 
+    @cached_property
+    def _solid_params(self):
+        """Per solid (is_cylinder, cx, cy, cos, sin, half-size x or radius, half-size y)."""
+        return tuple((s.shape == "cylinder", s.center[0], s.center[1], math.cos(s.angle), math.sin(s.angle),
+                      s.radius if s.shape == "cylinder" else s.size[0] / 2.0, s.size[1] / 2.0) for s in self.solids)
+
     def solid_index(self, name_or_index) -> int:
         """Index into `obstacles` by name or position; walls by name (offset by len(obstacles))."""
         if isinstance(name_or_index, (int, np.integer)) and not isinstance(name_or_index, bool):
@@ -231,6 +273,42 @@ class Arena:
                 continue  # every point is farther than the ramp
             u = np.clip(0.5 - area.signed_distance(pts) / g, 0.0, 1.0)
             out = np.maximum(out, u * u * (3.0 - 2.0 * u))  # smoothstep
+        return out
+
+    def dark_area_near(self, x: float, y: float, r: float) -> bool:
+        """Whether a dark area's bounding box comes within r of (x, y): if not, no point
+        within r of it is in the dark."""
+        for area in self.dark_areas:
+            x0, y0, x1, y1 = area._bbox
+            if x0 - r <= x <= x1 + r and y0 - r <= y <= y1 + r:
+                return True
+        return False
+
+    def darkness_may_reach(self, x: float, y: float, r: float) -> bool:
+        """Whether some point within r of (x, y) may be darkened at all (bounding boxes)."""
+        half = 0.5 * self.dark_gradient_mm + r
+        for area in self.dark_areas:
+            x0, y0, x1, y1 = area._bbox
+            if x0 - half <= x <= x1 + half and y0 - half <= y <= y1 + half:
+                return True
+        return False
+
+    def darkness_at(self, x: float, y: float) -> float:
+        """`darkness` for one point, in plain Python."""
+        g = self.dark_gradient_mm
+        half = 0.5 * g
+        out = 0.0
+        for area in self.dark_areas:
+            x0, y0, x1, y1 = area._bbox
+            if x > x1 + half or x < x0 - half or y > y1 + half or y < y0 - half:
+                continue
+            u = 0.5 - area.signed_distance_at(x, y) / g
+            if u <= 0.0:
+                continue
+            u = 1.0 if u > 1.0 else u
+            u = u * u * (3.0 - 2.0 * u)
+            if u > out:
+                out = u
         return out
 
     def in_dark(self, x: float, y: float) -> bool:
@@ -333,7 +411,7 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
         _keys(src, where, w, ["from", "to"], ["thickness", "height", "reflectivity", "name"])
         a, b = _point(src, where + ".from", w["from"]), _point(src, where + ".to", w["to"])
         t = _num(src, where + ".thickness", w.get("thickness", DEFAULT_WALL_THICKNESS_MM), MIN_THICKNESS_MM)
-        h = _num(src, where + ".height", w.get("height", DEFAULT_HEIGHT_MM), 0.0, lo_open=True)
+        h = _num(src, where + ".height", w.get("height", DEFAULT_HEIGHT_MM), MIN_HEIGHT_MM)
         r = _num(src, where + ".reflectivity", w.get("reflectivity", 1.0), 0.0, 1.0)
         length = math.hypot(b[0] - a[0], b[1] - a[1])
         if length <= 0:
@@ -357,7 +435,7 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
             solid_kw = dict(radius=_num(src, where + ".radius", o["radius"], MIN_THICKNESS_MM))
         obstacles.append(Solid(_name(where, o, f"obstacle{i}"), "obstacle", o["shape"],
                                _point(src, where + ".center", o["center"]),
-                               height=_num(src, where + ".height", o.get("height", DEFAULT_HEIGHT_MM), 0.0, lo_open=True),
+                               height=_num(src, where + ".height", o.get("height", DEFAULT_HEIGHT_MM), MIN_HEIGHT_MM),
                                reflectivity=_num(src, where + ".reflectivity", o.get("reflectivity", 1.0), 0.0, 1.0),
                                **solid_kw))
     lamps = []
@@ -404,6 +482,8 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
 
 def arena_to_dict(arena: Arena) -> dict:
     """The JSON description an arena was built from (a deep copy)."""
+    if not arena.data:
+        raise ValueError(f"arena {arena.name!r} was not built from a description (use load_arena or arena_from_dict)")
     return copy.deepcopy(arena.data)
 
 
@@ -455,14 +535,17 @@ def point_clearance_2d(arena: Arena, p) -> float:
     """Exact 2D distance from a point to the nearest solid (0 inside one)."""
     px, py = float(p[0]), float(p[1])
     best = math.inf
-    for s in arena.solids:
-        if s.shape == "cylinder":
-            d = math.hypot(px - s.center[0], py - s.center[1]) - s.radius
+    for cyl, cx, cy, c, sn, hx, hy in arena._solid_params:
+        dx, dy = px - cx, py - cy
+        if cyl:
+            d = math.sqrt(dx * dx + dy * dy) - hx
         else:
-            c, sn = math.cos(-s.angle), math.sin(-s.angle)
-            lx = c * (px - s.center[0]) - sn * (py - s.center[1])
-            ly = sn * (px - s.center[0]) + c * (py - s.center[1])
-            qx, qy = abs(lx) - s.size[0] / 2, abs(ly) - s.size[1] / 2
-            d = math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
-        best = min(best, d)
-    return max(best, 0.0)
+            qx = abs(c * dx + sn * dy) - hx
+            qy = abs(c * dy - sn * dx) - hy
+            if qx > 0.0 and qy > 0.0:
+                d = math.sqrt(qx * qx + qy * qy)
+            else:
+                d = qx if qx > qy else qy
+        if d < best:
+            best = d
+    return best if best > 0.0 else 0.0

@@ -23,10 +23,12 @@ AMBIENT_NOISE_REL = 0.05
 PROXIMITY_NOISE_ABS = 3.0
 # How far a proximity ray reaches (beyond ~45 mm the real sensors read ~0).
 IR_RANGE_MM = 60.0
-# Rays start this far outside the body's disc, so that they never start inside
-# a robot body (in physics mode the robot is one; rays starting inside a body
-# also cost ~2.5 x more in Bullet).
-RAY_START_OUTSIDE_MM = 0.5
+# Rays start this far inside the body's disc (on the ray through the sensor), so
+# that they never start inside a wall the body touches (the Webots sensors sit up
+# to 0.5 mm outside a 55 mm disc). The robot itself is never hit: in kinematic
+# mode it is no pybullet body at all, in physics mode rays skip its collision
+# group (rays starting inside a body it could hit cost ~2.5 x more in Bullet).
+RAY_START_INSIDE_MM = 0.5
 # The ambient sensors look at the light a little ahead of themselves: sampling the
 # room light there turns the light field into a gradient across the body.
 AMBIENT_LOOKAHEAD_MM = 30.0
@@ -48,8 +50,8 @@ class SensorModel:
     where room is the arena's ambient light dimmed by its dark areas.
     """
 
-    ir_rays: int = 5
-    ir_half_fov_deg: float = 40.0
+    ir_rays: int = 3
+    ir_half_fov_deg: float = 30.0
     ir_sigma_deg: float = 20.0
     ir_t50_mm: float = 26.0
     ir_scale_mm: float = 3.0
@@ -88,7 +90,7 @@ class SensorModel:
         return w / w.sum()
 
     def ir_distance_response(self, t_mm) -> np.ndarray:
-        z = np.clip((np.asarray(t_mm, dtype=float) - self.ir_t50_mm) / self.ir_scale_mm, -60.0, 60.0)
+        z = np.minimum((np.asarray(t_mm, dtype=float) - self.ir_t50_mm) / self.ir_scale_mm, 60.0)
         return 1.0 / (1.0 + np.exp(z))
 
     def ir_reading(self, t_mm, cos_inc, reflectivity) -> np.ndarray:
@@ -108,6 +110,21 @@ class SensorModel:
         ang = np.where(c > cmin, np.clip((c - cmin) / (1.0 - cmin), 0.0, 1.0) ** self.light_cos_power, 0.0)
         return intensity * self.light_gain * ang / (1.0 + np.exp(z))
 
+    def lamp_light_scalar(self, d_mm: float, cos_psi: float, intensity: float = 1.0) -> float:
+        """`lamp_light` for one sensor and lamp, in plain Python."""
+        cmin = math.cos(math.radians(self.light_half_fov_deg))
+        if cos_psi <= cmin:
+            return 0.0
+        a = min(1.0, (cos_psi - cmin) / (1.0 - cmin)) ** self.light_cos_power
+        z = min((d_mm - self.light_d50_mm) / self.light_scale_mm, 60.0)
+        return intensity * self.light_gain * a / (1.0 + math.exp(z))
+
+
+def ambient_reading_scalar(light: float) -> float:
+    """`ambient_reading` for one light level."""
+    light = 0.0 if light < 0.0 else (1.0 if light > 1.0 else light)
+    return AMBIENT_DARK - (AMBIENT_DARK - AMBIENT_BRIGHT) * light
+
 
 def ambient_reading(light) -> np.ndarray:
     """Noise-free ambient readings from a light level (0 dark .. 1 bright)."""
@@ -115,17 +132,17 @@ def ambient_reading(light) -> np.ndarray:
 
 
 def ray_layout(model: SensorModel, spec: K.RobotSpec | None = None):
-    """Per-ray origins and directions in the robot frame, and the distance from each
-    sensor to its ray's origin: arrays (8, n, 2), (8, n, 2), (8, n)."""
+    """Per-ray origins and directions in the robot frame, and the signed distance from
+    each sensor to its ray's origin along the ray: arrays (8, n, 2), (8, n, 2), (8, n)."""
     spec = spec or K.RobotSpec()
     pos = np.asarray(spec.sensor_pos_mm, dtype=float)
     ang = np.asarray(spec.sensor_angle_rad, dtype=float)[:, None] + model.ray_offsets()[None, :]
     u = np.stack([np.cos(ang), np.sin(ang)], axis=-1)
     p = np.broadcast_to(pos[:, None, :], u.shape)
-    r_out = spec.body_radius_mm + RAY_START_OUTSIDE_MM
-    # solve |p + t u| = r_out for t >= 0
+    r_start = spec.body_radius_mm - RAY_START_INSIDE_MM
+    # the ray leaves the disc of radius r_start at p + t0 u (t0 < 0: behind the sensor)
     b = (p * u).sum(-1)
-    c = (p * p).sum(-1) - r_out ** 2
-    t0 = -b + np.sqrt(np.maximum(b * b - c, 0.0))
-    t0 = np.maximum(t0, 0.0)
+    c = (p * p).sum(-1) - r_start ** 2
+    disc = b * b - c
+    t0 = np.where(disc >= 0.0, -b + np.sqrt(np.maximum(disc, 0.0)), 0.0)
     return p + t0[..., None] * u, u, t0
