@@ -66,6 +66,9 @@ ERRORS: dict[str, ErrorFn] = {"sad": sad, "sse": sse, "max": max_abs, "misses": 
 #: which search this kind of target faster (the longest allowed stays a parameter).
 FIT_CONFIG = GPConfig(max_length=64)
 
+#: Errors remembered by effective code before the memory starts afresh.
+_SEEN_MAX = 200_000
+
 #: The most input columns a program can take (registers r0..r7).
 MAX_INPUTS = isa.N_REGISTERS
 
@@ -83,7 +86,8 @@ class FitResult:
     tournaments: int
     """Tournaments run in total (over resumptions)."""
     evaluations: int
-    """Programs evaluated on all the cases."""
+    """Individuals evaluated on all the cases (one whose effective code was seen before is
+    not run again: its error is remembered)."""
     restarts: int
     """Populations restarted for lack of progress."""
     seconds: float
@@ -184,6 +188,7 @@ class Fitter:
         self.best_program: Program | None = None
         self.history: list[tuple[int, float]] = []
         self.populations: list[Population] = []
+        self._seen: dict[bytes, float] = {}  # effective code -> error
         self.last_improved: list[int] = []  # per population: tournament of its last improvement
         self.pop_best: list[float] = []  # per population: the best error it has seen since (re)start
         if _init:
@@ -197,10 +202,18 @@ class Fitter:
         """The individual's error on all the cases (measured once: the cases never change)."""
         if ind.fitness is not None:
             return -ind.fitness
-        pred = ind.fn(self.X)[:, 0].astype(np.int64)
-        e = float(self.error_fn(pred, self.y))
-        if e != e:  # NaN: the worst
-            e = math.inf
+        # most children differ from a parent only in code that cannot reach
+        # the output: the same effective code has the same error
+        key = ind.fn.words.tobytes() if self.config.effective else ind.program.words.tobytes()
+        e = self._seen.get(key)
+        if e is None:
+            pred = ind.fn(self.X)[:, 0].astype(np.int64)
+            e = float(self.error_fn(pred, self.y))
+            if e != e:  # NaN: the worst
+                e = math.inf
+            if len(self._seen) >= _SEEN_MAX:
+                self._seen.clear()
+            self._seen[key] = e
         self.evaluations += 1
         ind.fitness = -e
         return e
