@@ -7,10 +7,13 @@ as x86-64 machine code, evolved on-line by steady-state tournaments.
 
 from .backends import CompiledProgram, available_backends, compile
 from .native import BackendUnavailable
+from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from .fit import FitResult, fit
 from .population import GPConfig, Individual, Population, TournamentResult
 from .program import Program
 
 __version__ = "0.1.0"
 
 __all__ = ["Program", "compile", "available_backends", "CompiledProgram", "BackendUnavailable",
-           "GPConfig", "Individual", "Population", "TournamentResult", "__version__"]
+           "GPConfig", "Individual", "Population", "TournamentResult", "fit", "FitResult",
+           "save_checkpoint", "load_checkpoint", "CheckpointError", "__version__"]

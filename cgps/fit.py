@@ -14,6 +14,9 @@ improved for a while (``restart_after``): cheap insurance against a
 population of 36 converging on a wrong program.  Everything random comes
 from one ``np.random.Generator`` seeded by ``seed``, and a run can be
 checkpointed and resumed bit for bit.
+
+``cgps.fit`` is the function (the package exports it under the module's
+name); reach the rest with ``from cgps.fit import Fitter, ERRORS, ...``.
 """
 
 from __future__ import annotations
@@ -62,9 +65,21 @@ def misses(pred: np.ndarray, y: np.ndarray) -> float:
 #: that is 0 exactly when every case is hit.
 ERRORS: dict[str, ErrorFn] = {"sad": sad, "sse": sse, "max": max_abs, "misses": misses}
 
-#: Default population parameters for fitting: Table 1 except shorter programs,
-#: which search this kind of target faster (the longest allowed stays a parameter).
-FIT_CONFIG = GPConfig(max_length=64)
+#: Default population parameters for batch fitting.  The robot's Table 1
+#: values (36 individuals, crossover 100 %, mutation 5 %, 256 instructions,
+#: half the operands constants) lose their diversity within a few hundred
+#: tournaments on a fixed data set: the population fills with copies of a
+#: trivial program such as ``r0 = x0``.  Measured on 3*x0 + x1*x1 (see
+#: benchmarks/bench_engine.py), these find exact programs far more often:
+#: a larger population, every child mutated and in its effective code,
+#: crossover on one pair in five, short programs, few constants.
+FIT_CONFIG = GPConfig(size=100, p_crossover=0.2, p_mutation=1.0, init_length=(2, 12),
+                      max_length=32, p_immediate=0.1, effective_mutation=True)
+
+#: Restart a population whose best error has not improved for this many
+#: tournaments (measured: 15 of 20 seeds exact within 20000 tournaments with
+#: it, 11 of 20 without).
+RESTART_AFTER = 3000
 
 #: Errors remembered by effective code before the memory starts afresh.
 _SEEN_MAX = 200_000
@@ -154,7 +169,7 @@ class Fitter:
 
     def __init__(self, X, y, *, seed: int | None = 0, config: GPConfig | None = None,
                  error: str | ErrorFn = "sad", backend: str | None = None, n_populations: int = 1,
-                 restart_after: int | None = None, migrate_every: int = 500,
+                 restart_after: int | None = RESTART_AFTER, migrate_every: int = 500,
                  rng: np.random.Generator | None = None, _init: bool = True):
         self.X, self.y = check_data(X, y)
         cfg = config if config is not None else FIT_CONFIG
@@ -322,7 +337,7 @@ class Fitter:
 
 def fit(X, y, *, tournaments: int | None = None, generations: int | None = None, seed: int | None = 0,
         error: str | ErrorFn = "sad", backend: str = "auto", config: GPConfig | None = None,
-        n_populations: int = 1, restart_after: int | None = None, migrate_every: int = 500,
+        n_populations: int = 1, restart_after: int | None = RESTART_AFTER, migrate_every: int = 500,
         progress: bool = True, checkpoint: str | Path | None = None, checkpoint_every: int = 5000,
         resume: bool = False) -> FitResult:
     """Evolve a program mapping the integer columns of X (at most 8) to the integer target y.
@@ -333,6 +348,11 @@ def fit(X, y, *, tournaments: int | None = None, generations: int | None = None,
     included.  ``error`` is "sad" (sum of absolute differences, the default),
     "sse", "max", "misses" or a function (pred, y) -> float >= 0, both int64.
     The search stops early when the error is 0.
+
+    ``config`` defaults to FIT_CONFIG (``backend`` overrides its backend);
+    ``restart_after`` tournaments without improvement restart a population
+    (None: never); ``n_populations`` populations take turns, the best of
+    each moving to the next every ``migrate_every`` tournaments.
 
     With ``checkpoint`` the run's state is saved there every
     ``checkpoint_every`` tournaments and at the end; with ``resume=True`` and

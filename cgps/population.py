@@ -240,22 +240,20 @@ class Population:
         """Four distinct indices, uniformly at random, for one tournament."""
         n = len(self.individuals)
         u0, u1, u2, u3 = rng.random(TOURNAMENT_SIZE).tolist()
-        # the k-th draw is uniform over the n-k positions left: skip over
+        # the k-th draw is uniform over the n-k positions left: it skips over
         # those already taken, in increasing order (int(u*m) < m for u < 1)
         i0 = int(u0 * n)
         i1 = int(u1 * (n - 1))
-        if i1 >= i0:
-            i1 += 1
+        i1 += i1 >= i0
         lo, hi = (i0, i1) if i0 < i1 else (i1, i0)
         i2 = int(u2 * (n - 2))
-        if i2 >= lo:
-            i2 += 1
-        if i2 >= hi:
-            i2 += 1
+        i2 += i2 >= lo
+        i2 += i2 >= hi
+        a, b, c = sorted((i0, i1, i2))
         i3 = int(u3 * (n - 3))
-        for c in sorted((i0, i1, i2)):
-            if i3 >= c:
-                i3 += 1
+        i3 += i3 >= a
+        i3 += i3 >= b
+        i3 += i3 >= c
         return i0, i1, i2, i3
 
     def replace(self, indices: Sequence[int], fitnesses: Sequence[float],
@@ -270,11 +268,12 @@ class Population:
         """
         ind = self.individuals
         n = len(ind)
-        if len(indices) != TOURNAMENT_SIZE or len(fitnesses) != TOURNAMENT_SIZE:
-            raise ValueError(f"a tournament has {TOURNAMENT_SIZE} contestants: got "
-                             f"{len(indices)} indices and {len(fitnesses)} fitnesses")
-        a, b, c, d = indices
-        fa, fb, fc, fd = fitnesses
+        try:
+            a, b, c, d = indices
+            fa, fb, fc, fd = fitnesses
+        except (TypeError, ValueError):
+            raise ValueError(f"a tournament has {TOURNAMENT_SIZE} contestants: got {indices!r} "
+                             f"and fitnesses {fitnesses!r}") from None
         if (a == b or a == c or a == d or b == c or b == d or c == d
                 or not (0 <= a < n and 0 <= b < n and 0 <= c < n and 0 <= d < n)):
             raise ValueError(f"indices must be 4 distinct positions in 0..{n - 1}, got {tuple(indices)}")

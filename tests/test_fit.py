@@ -31,7 +31,7 @@ def test_finds_3x0_plus_x1_squared_for_most_seeds():
 
 
 #: Tournaments allowed per seed in the test above.
-TEST_BUDGET = 12000
+TEST_BUDGET = 10000
 
 
 def test_stops_at_the_budget_and_reports():
