@@ -13,15 +13,19 @@ batch fitting finds ``3*x0 + x1*x1`` exactly across seeds.
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import sys
 import time
 import warnings
+from pathlib import Path
+
+if __name__ == "__main__":  # run as a script: use this checkout's cgps
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
 import pytest
 
 import cgps
-from cgps.fit import FIT_CONFIG, Fitter
+from cgps.fit import Fitter
 from cgps.population import GPConfig, Population
 
 #: Programs of the paper's maximum length (Table 1: 256 instructions).

@@ -283,7 +283,9 @@ class Population:
         # one draw for the whole tournament: 2 coins for ties, the crossover
         # coin, 2 mutation coins, 4 crossover points
         u = rng.random(9).tolist()
-        ka, kb, kc, kd = _key(fa), _key(fb), _key(fc), _key(fd)
+        ka, kb, kc, kd = fa, fb, fc, fd
+        if ka != ka or kb != kb or kc != kc or kd != kd:  # some NaN: it never wins
+            ka, kb, kc, kd = _key(fa), _key(fb), _key(fc), _key(fd)
         if ka > kb or (ka == kb and u[0] < 0.5):
             w1, l1, f1 = a, b, fa
         else:
@@ -315,14 +317,23 @@ class Population:
         if u[4] < cfg.p_mutation:
             k2 = mutate(x2 if k2 is None else k2, rng, n_registers=cfg.n_registers,
                         imm_max=cfg.imm_max, ops=cfg.ops, effective_outputs=self._eff_out)
-        # an unchanged clone shares its parent's program and compiled code
-        c1 = self._birth(p1.program, parents, p1.fn) if k1 is None else \
-            self._birth(Program._trusted(k1), parents)
-        c2 = self._birth(p2.program, parents, p2.fn) if k2 is None else \
-            self._birth(Program._trusted(k2), parents)
-        ind[l1] = c1
-        ind[l2] = c2
-        return TournamentResult((a, b, c, d), (fa, fb, fc, fd), (w1, w2), (l1, l2), (c1.id, c2.id))
+        # the births (inline: this is the hot path); an unchanged clone shares
+        # its parent's program and compiled code
+        t, nid = self.tournaments, self.next_id
+        if k1 is None:
+            q1, fn1 = p1.program, p1.fn
+        else:
+            q1 = Program._trusted(k1)
+            fn1 = compile(q1, self.n_inputs, self.n_outputs, self._backend, effective=self._effective)
+        if k2 is None:
+            q2, fn2 = p2.program, p2.fn
+        else:
+            q2 = Program._trusted(k2)
+            fn2 = compile(q2, self.n_inputs, self.n_outputs, self._backend, effective=self._effective)
+        ind[l1] = Individual(q1, fn1, nid, t, None, parents)
+        ind[l2] = Individual(q2, fn2, nid + 1, t, None, parents)
+        self.next_id = nid + 2
+        return TournamentResult((a, b, c, d), (fa, fb, fc, fd), (w1, w2), (l1, l2), (nid, nid + 1))
 
     def tournament(self, evaluate: Callable[[Individual], float],
                    rng: np.random.Generator) -> TournamentResult:
