@@ -108,7 +108,7 @@ class GPConfig:
         return cls(**d)
 
 
-@dataclass(eq=False, slots=True)
+@dataclass(eq=False)
 class Individual:
     """One member of a population: its program, its code compiled at birth, its last fitness."""
 
