@@ -30,6 +30,9 @@ TOURNAMENT_SIZE = 4
 
 _U32 = np.dtype(np.uint32)
 
+#: Uniforms one replace() uses: 2 tie coins, crossover, 2 mutation coins, 4 crossover points.
+_REPLACE_DRAWS = 9
+
 #: Version of the layout of ``Population.state_dict()``.
 STATE_VERSION = 1
 
@@ -174,6 +177,7 @@ class Population:
         self.next_id = 0
         """The id the next individual born gets."""
         self.individuals: list[Individual] = []
+        self._prefetch: tuple[tuple[int, ...], list[float]] | None = None  # select()'s draws for replace()
         cfg = self.config
         self._backend, self._effective = cfg.backend, cfg.effective
         self._eff_out = self.n_outputs if cfg.effective_mutation else None
@@ -237,9 +241,15 @@ class Population:
 
     # ---- the tournament -----------------------------------------------
     def select(self, rng: np.random.Generator) -> tuple[int, int, int, int]:
-        """Four distinct indices, uniformly at random, for one tournament."""
+        """Four distinct indices, uniformly at random, for one tournament.
+
+        One draw from rng serves the whole tournament: the 4 uniforms of the
+        selection and the 9 that ``replace`` uses when it is called next with
+        these indices (kept in the population, and in its state_dict).
+        """
         n = len(self.individuals)
-        u0, u1, u2, u3 = rng.random(TOURNAMENT_SIZE).tolist()
+        u = rng.random(TOURNAMENT_SIZE + _REPLACE_DRAWS).tolist()
+        u0, u1, u2, u3 = u[:TOURNAMENT_SIZE]
         # the k-th draw is uniform over the n-k positions left: it skips over
         # those already taken, in increasing order (int(u*m) < m for u < 1)
         i0 = int(u0 * n)
@@ -254,7 +264,9 @@ class Population:
         i3 += i3 >= a
         i3 += i3 >= b
         i3 += i3 >= c
-        return i0, i1, i2, i3
+        idx = (i0, i1, i2, i3)
+        self._prefetch = (idx, u[TOURNAMENT_SIZE:])
+        return idx
 
     def replace(self, indices: Sequence[int], fitnesses: Sequence[float],
                 rng: np.random.Generator) -> TournamentResult:
@@ -280,9 +292,14 @@ class Population:
         a, b, c, d = int(a), int(b), int(c), int(d)
         fa, fb, fc, fd = float(fa), float(fb), float(fc), float(fd)
         cfg = self.config
-        # one draw for the whole tournament: 2 coins for ties, the crossover
-        # coin, 2 mutation coins, 4 crossover points
-        u = rng.random(9).tolist()
+        # 2 coins for ties, the crossover coin, 2 mutation coins, 4 crossover
+        # points: drawn by select() for this tournament, or drawn now
+        pf = self._prefetch
+        self._prefetch = None
+        if pf is not None and pf[0] == (a, b, c, d):
+            u = pf[1]
+        else:
+            u = rng.random(_REPLACE_DRAWS).tolist()
         ka, kb, kc, kd = fa, fb, fc, fd
         if ka != ka or kb != kb or kc != kc or kd != kd:  # some NaN: it never wins
             ka, kb, kc, kd = _key(fa), _key(fb), _key(fc), _key(fd)
@@ -305,10 +322,12 @@ class Population:
             i0, i1, j0, j1 = crossover_points(x1.shape[0], x2.shape[0], u[5:9], cfg.max_length)
             # bytes slicing is a memcpy and frombuffer makes no copy: cheaper
             # than numpy slicing and concatenate for arrays this small
+            # (both children in one buffer, seen through two read-only views)
             b1, b2 = x1.tobytes(), x2.tobytes()
+            n1 = x1.shape[0] - (i1 - i0) + (j1 - j0)
             i0, i1, j0, j1 = 4 * i0, 4 * i1, 4 * j0, 4 * j1
-            k1 = np.frombuffer(b1[:i0] + b2[j0:j1] + b1[i1:], _U32)
-            k2 = np.frombuffer(b2[:j0] + b1[i0:i1] + b2[j1:], _U32)
+            both = np.frombuffer(b"".join((b1[:i0], b2[j0:j1], b1[i1:], b2[:j0], b1[i0:i1], b2[j1:])), _U32)
+            k1, k2 = both[:n1], both[n1:]
         else:
             k1 = k2 = None  # clones of the winners, unless mutated below
         if u[3] < cfg.p_mutation:
@@ -353,6 +372,8 @@ class Population:
             "config": self.config.to_dict(),
             "tournaments": self.tournaments,
             "next_id": self.next_id,
+            "prefetch": None if self._prefetch is None else
+            {"indices": list(self._prefetch[0]), "u": list(self._prefetch[1])},
             "individuals": [
                 {"words": ind.program.words.tolist(), "fitness": ind.fitness, "id": ind.id,
                  "born": ind.born, "parents": list(ind.parents)}
@@ -386,4 +407,7 @@ class Population:
             ind.parents = tuple(int(p) for p in e.get("parents", ()))
         pop.tournaments = int(d["tournaments"])
         pop.next_id = int(d["next_id"])
+        pf = d.get("prefetch")
+        if pf is not None:
+            pop._prefetch = (tuple(int(i) for i in pf["indices"]), [float(v) for v in pf["u"]])
         return pop

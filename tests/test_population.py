@@ -280,3 +280,31 @@ def test_from_state_dict_refuses_other_things():
     d["individuals"][0]["words"] = [0xFFFFFFFF]
     with pytest.raises(ValueError, match="word 0"):
         Population.from_state_dict(d)
+
+
+def test_checkpoint_between_select_and_replace_resumes_exactly():
+    """The on-line controller evaluates the four over time: a stop may come in between."""
+    from cgps.checkpoint import rng_from_state, rng_state
+
+    rng = np.random.default_rng(15)
+    pop = Population(2, 1, NP, rng)
+    _run(pop, rng, 50)
+    idx = pop.select(rng)
+    saved = json.loads(json.dumps({"pop": pop.state_dict(), "rng": rng_state(rng)}))
+    pop.replace(idx, [1.0, 2.0, 3.0, 4.0], rng)
+    _run(pop, rng, 50)
+    pop2 = Population.from_state_dict(saved["pop"])
+    rng2 = rng_from_state(saved["rng"])
+    pop2.replace(idx, [1.0, 2.0, 3.0, 4.0], rng2)
+    _run(pop2, rng2, 50)
+    assert pop2.state_dict() == pop.state_dict()
+
+
+def test_replace_without_select_draws_for_itself():
+    rng = np.random.default_rng(16)
+    pop = Population(2, 1, NP, rng)
+    pop.select(rng)
+    res = pop.replace((3, 2, 1, 0), [0.0, 1.0, 0.0, 1.0], rng)  # not the selected four
+    assert res.winners == (2, 0) and pop.tournaments == 1
+    res = pop.replace((4, 5, 6, 7), [1.0, 0.0, 1.0, 0.0], rng)  # no select at all
+    assert res.winners == (4, 6) and pop.tournaments == 2
