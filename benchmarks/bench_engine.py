@@ -7,7 +7,9 @@ Medians, side by side in one run:
 
 In the normal test run (``--benchmark-disable``) each case runs once, cheaply.
 ``python benchmarks/bench_engine.py success --seeds 20`` counts how often
-batch fitting finds ``3*x0 + x1*x1`` exactly across seeds.
+batch fitting finds ``3*x0 + x1*x1`` exactly across seeds;
+``python benchmarks/bench_engine.py throughput --tournaments 5000`` gives
+whole-run batch-fitting speed on 1024 cases.
 """
 
 from __future__ import annotations
@@ -17,6 +19,22 @@ import sys
 import time
 import warnings
 from pathlib import Path
+
+def throughput(tournaments: int, backend: str, cases: int, seeds: int = 3) -> None:
+    """Whole-run batch-fitting speed on a target not found within the budget."""
+    rng = np.random.default_rng(7)
+    X = rng.integers(-100, 101, size=(cases, 3))
+    y = X[:, 0] * X[:, 1] * X[:, 2] + 7 * X[:, 1] * X[:, 1] - 5 * X[:, 2] + 1234
+    rates = []
+    for seed in range(seeds):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = cgps.fit(X, y, seed=seed, tournaments=tournaments, backend=backend, progress=False)
+        rates.append(r.tournaments / r.seconds)
+        print(f"seed {seed}: {r.tournaments} tournaments in {r.seconds:.2f} s = {rates[-1]:.0f}/s "
+              f"(error {r.error:g})", flush=True)
+    print(f"median {np.median(rates):.0f} tournaments/s on {cases} cases, backend {backend}")
+
 
 if __name__ == "__main__":  # run as a script: use this checkout's cgps
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -141,12 +159,31 @@ def success(seeds: int, tournaments: int, backend: str, cases: int) -> None:
           f"{cases} cases, backend {backend}, {time.perf_counter() - t0:.0f} s)")
 
 
+def throughput(tournaments: int, backend: str, cases: int, seeds: int = 3) -> None:
+    """Whole-run batch-fitting speed on a target not found within the budget."""
+    rng = np.random.default_rng(7)
+    X = rng.integers(-100, 101, size=(cases, 3))
+    y = X[:, 0] * X[:, 1] * X[:, 2] + 7 * X[:, 1] * X[:, 1] - 5 * X[:, 2] + 1234
+    rates = []
+    for seed in range(seeds):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            r = cgps.fit(X, y, seed=seed, tournaments=tournaments, backend=backend, progress=False)
+        rates.append(r.tournaments / r.seconds)
+        print(f"seed {seed}: {r.tournaments} tournaments in {r.seconds:.2f} s = {rates[-1]:.0f}/s "
+              f"(error {r.error:g})", flush=True)
+    print(f"median {np.median(rates):.0f} tournaments/s on {cases} cases, backend {backend}")
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["success"])
+    ap.add_argument("what", choices=["success", "throughput"])
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--tournaments", type=int, default=20000)
     ap.add_argument("--backend", default="auto")
-    ap.add_argument("--cases", type=int, default=300)
+    ap.add_argument("--cases", type=int, default=None, help="300 for success, 1024 for throughput")
     a = ap.parse_args()
-    success(a.seeds, a.tournaments, a.backend, a.cases)
+    if a.what == "success":
+        success(a.seeds, a.tournaments, a.backend, a.cases or 300)
+    else:
+        throughput(a.tournaments, a.backend, a.cases or FIT_CASES, seeds=min(a.seeds, 3))
