@@ -95,8 +95,9 @@ def run(args: argparse.Namespace) -> int:
     prog = res.program
     mask = prog.effective_mask(1)
     print(f"# inputs: {', '.join(f'r{i} = {n}' for i, n in enumerate(names))}; output: r0 -> {args.target}")
+    hidden = not args.full and not mask.all()
     print(f"# {int(mask.sum())} effective of {len(prog)} instructions"
-          f"{'' if args.full else ' (the others are not shown: --full shows them)'}")
+          f"{' (the others are not shown: --full shows them)' if hidden else ''}")
     if not mask.any():
         print(f"# (no effective instruction: the output is r0 = {names[0]} as given)")
     for ins, eff in zip(prog, mask):

@@ -372,8 +372,11 @@ def fit(X, y, *, tournaments: int | None = None, generations: int | None = None,
         raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
     fitter = None
     if resume and checkpoint is not None and Path(checkpoint).exists():
-        fitter = Fitter.from_state_dict(load_checkpoint(checkpoint), X, y,
-                                        error=None if isinstance(error, str) else error, backend=backend)
+        state = load_checkpoint(checkpoint)
+        if isinstance(error, str) and state.get("error") != error:
+            raise CheckpointError(f"the checkpointed run minimises {state.get('error')!r}, not {error!r}")
+        fitter = Fitter.from_state_dict(state, X, y, error=None if isinstance(error, str) else error,
+                                        backend=backend)
     if fitter is None:
         fitter = Fitter(X, y, seed=seed, config=cfg, error=error, backend=backend,
                         n_populations=n_populations, restart_after=restart_after,

@@ -79,6 +79,8 @@ def test_resume_refuses_other_data(tmp_path):
     fit(X, y, tournaments=20, checkpoint=ck, backend=BACKEND, progress=False)
     with pytest.raises(CheckpointError, match="other data"):
         fit(X, y + 1, tournaments=40, checkpoint=ck, resume=True, backend=BACKEND, progress=False)
+    with pytest.raises(CheckpointError, match="minimises 'sad', not 'sse'"):
+        fit(X, y, tournaments=40, checkpoint=ck, resume=True, error="sse", backend=BACKEND, progress=False)
 
 
 def test_errors_and_custom_error():
