@@ -20,22 +20,6 @@ import time
 import warnings
 from pathlib import Path
 
-def throughput(tournaments: int, backend: str, cases: int, seeds: int = 3) -> None:
-    """Whole-run batch-fitting speed on a target not found within the budget."""
-    rng = np.random.default_rng(7)
-    X = rng.integers(-100, 101, size=(cases, 3))
-    y = X[:, 0] * X[:, 1] * X[:, 2] + 7 * X[:, 1] * X[:, 1] - 5 * X[:, 2] + 1234
-    rates = []
-    for seed in range(seeds):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            r = cgps.fit(X, y, seed=seed, tournaments=tournaments, backend=backend, progress=False)
-        rates.append(r.tournaments / r.seconds)
-        print(f"seed {seed}: {r.tournaments} tournaments in {r.seconds:.2f} s = {rates[-1]:.0f}/s "
-              f"(error {r.error:g})", flush=True)
-    print(f"median {np.median(rates):.0f} tournaments/s on {cases} cases, backend {backend}")
-
-
 if __name__ == "__main__":  # run as a script: use this checkout's cgps
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 

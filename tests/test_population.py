@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import cgps
-from cgps import Program, isa
+from cgps import Program
 from cgps import population as P
 from cgps.population import GPConfig, Individual, Population, TournamentResult
 
