@@ -30,6 +30,9 @@ TOURNAMENT_SIZE = 4
 
 _U32 = np.dtype(np.uint32)
 
+#: Uniforms one replace() uses: 2 tie coins, crossover, 2 mutation coins, 4 crossover points.
+_REPLACE_DRAWS = 9
+
 #: Version of the layout of ``Population.state_dict()``.
 STATE_VERSION = 1
 
@@ -108,7 +111,7 @@ class GPConfig:
         return cls(**d)
 
 
-@dataclass(eq=False, slots=True)
+@dataclass(eq=False)
 class Individual:
     """One member of a population: its program, its code compiled at birth, its last fitness."""
 
@@ -174,6 +177,7 @@ class Population:
         self.next_id = 0
         """The id the next individual born gets."""
         self.individuals: list[Individual] = []
+        self._prefetch: tuple[tuple[int, ...], list[float]] | None = None  # select()'s draws for replace()
         cfg = self.config
         self._backend, self._effective = cfg.backend, cfg.effective
         self._eff_out = self.n_outputs if cfg.effective_mutation else None
@@ -237,26 +241,32 @@ class Population:
 
     # ---- the tournament -----------------------------------------------
     def select(self, rng: np.random.Generator) -> tuple[int, int, int, int]:
-        """Four distinct indices, uniformly at random, for one tournament."""
+        """Four distinct indices, uniformly at random, for one tournament.
+
+        One draw from rng serves the whole tournament: the 4 uniforms of the
+        selection and the 9 that ``replace`` uses when it is called next with
+        these indices (kept in the population, and in its state_dict).
+        """
         n = len(self.individuals)
-        u0, u1, u2, u3 = rng.random(TOURNAMENT_SIZE).tolist()
-        # the k-th draw is uniform over the n-k positions left: skip over
+        u = rng.random(TOURNAMENT_SIZE + _REPLACE_DRAWS).tolist()
+        u0, u1, u2, u3 = u[:TOURNAMENT_SIZE]
+        # the k-th draw is uniform over the n-k positions left: it skips over
         # those already taken, in increasing order (int(u*m) < m for u < 1)
         i0 = int(u0 * n)
         i1 = int(u1 * (n - 1))
-        if i1 >= i0:
-            i1 += 1
+        i1 += i1 >= i0
         lo, hi = (i0, i1) if i0 < i1 else (i1, i0)
         i2 = int(u2 * (n - 2))
-        if i2 >= lo:
-            i2 += 1
-        if i2 >= hi:
-            i2 += 1
+        i2 += i2 >= lo
+        i2 += i2 >= hi
+        a, b, c = sorted((i0, i1, i2))
         i3 = int(u3 * (n - 3))
-        for c in sorted((i0, i1, i2)):
-            if i3 >= c:
-                i3 += 1
-        return i0, i1, i2, i3
+        i3 += i3 >= a
+        i3 += i3 >= b
+        i3 += i3 >= c
+        idx = (i0, i1, i2, i3)
+        self._prefetch = (idx, u[TOURNAMENT_SIZE:])
+        return idx
 
     def replace(self, indices: Sequence[int], fitnesses: Sequence[float],
                 rng: np.random.Generator) -> TournamentResult:
@@ -270,21 +280,29 @@ class Population:
         """
         ind = self.individuals
         n = len(ind)
-        if len(indices) != TOURNAMENT_SIZE or len(fitnesses) != TOURNAMENT_SIZE:
-            raise ValueError(f"a tournament has {TOURNAMENT_SIZE} contestants: got "
-                             f"{len(indices)} indices and {len(fitnesses)} fitnesses")
-        a, b, c, d = indices
-        fa, fb, fc, fd = fitnesses
+        try:
+            a, b, c, d = indices
+            fa, fb, fc, fd = fitnesses
+        except (TypeError, ValueError):
+            raise ValueError(f"a tournament has {TOURNAMENT_SIZE} contestants: got {indices!r} "
+                             f"and fitnesses {fitnesses!r}") from None
         if (a == b or a == c or a == d or b == c or b == d or c == d
                 or not (0 <= a < n and 0 <= b < n and 0 <= c < n and 0 <= d < n)):
             raise ValueError(f"indices must be 4 distinct positions in 0..{n - 1}, got {tuple(indices)}")
         a, b, c, d = int(a), int(b), int(c), int(d)
         fa, fb, fc, fd = float(fa), float(fb), float(fc), float(fd)
         cfg = self.config
-        # one draw for the whole tournament: 2 coins for ties, the crossover
-        # coin, 2 mutation coins, 4 crossover points
-        u = rng.random(9).tolist()
-        ka, kb, kc, kd = _key(fa), _key(fb), _key(fc), _key(fd)
+        # 2 coins for ties, the crossover coin, 2 mutation coins, 4 crossover
+        # points: drawn by select() for this tournament, or drawn now
+        pf = self._prefetch
+        self._prefetch = None
+        if pf is not None and pf[0] == (a, b, c, d):
+            u = pf[1]
+        else:
+            u = rng.random(_REPLACE_DRAWS).tolist()
+        ka, kb, kc, kd = fa, fb, fc, fd
+        if ka != ka or kb != kb or kc != kc or kd != kd:  # some NaN: it never wins
+            ka, kb, kc, kd = _key(fa), _key(fb), _key(fc), _key(fd)
         if ka > kb or (ka == kb and u[0] < 0.5):
             w1, l1, f1 = a, b, fa
         else:
@@ -304,10 +322,12 @@ class Population:
             i0, i1, j0, j1 = crossover_points(x1.shape[0], x2.shape[0], u[5:9], cfg.max_length)
             # bytes slicing is a memcpy and frombuffer makes no copy: cheaper
             # than numpy slicing and concatenate for arrays this small
+            # (both children in one buffer, seen through two read-only views)
             b1, b2 = x1.tobytes(), x2.tobytes()
+            n1 = x1.shape[0] - (i1 - i0) + (j1 - j0)
             i0, i1, j0, j1 = 4 * i0, 4 * i1, 4 * j0, 4 * j1
-            k1 = np.frombuffer(b1[:i0] + b2[j0:j1] + b1[i1:], _U32)
-            k2 = np.frombuffer(b2[:j0] + b1[i0:i1] + b2[j1:], _U32)
+            both = np.frombuffer(b"".join((b1[:i0], b2[j0:j1], b1[i1:], b2[:j0], b1[i0:i1], b2[j1:])), _U32)
+            k1, k2 = both[:n1], both[n1:]
         else:
             k1 = k2 = None  # clones of the winners, unless mutated below
         if u[3] < cfg.p_mutation:
@@ -316,14 +336,23 @@ class Population:
         if u[4] < cfg.p_mutation:
             k2 = mutate(x2 if k2 is None else k2, rng, n_registers=cfg.n_registers,
                         imm_max=cfg.imm_max, ops=cfg.ops, effective_outputs=self._eff_out)
-        # an unchanged clone shares its parent's program and compiled code
-        c1 = self._birth(p1.program, parents, p1.fn) if k1 is None else \
-            self._birth(Program._trusted(k1), parents)
-        c2 = self._birth(p2.program, parents, p2.fn) if k2 is None else \
-            self._birth(Program._trusted(k2), parents)
-        ind[l1] = c1
-        ind[l2] = c2
-        return TournamentResult((a, b, c, d), (fa, fb, fc, fd), (w1, w2), (l1, l2), (c1.id, c2.id))
+        # the births (inline: this is the hot path); an unchanged clone shares
+        # its parent's program and compiled code
+        t, nid = self.tournaments, self.next_id
+        if k1 is None:
+            q1, fn1 = p1.program, p1.fn
+        else:
+            q1 = Program._trusted(k1)
+            fn1 = compile(q1, self.n_inputs, self.n_outputs, self._backend, effective=self._effective)
+        if k2 is None:
+            q2, fn2 = p2.program, p2.fn
+        else:
+            q2 = Program._trusted(k2)
+            fn2 = compile(q2, self.n_inputs, self.n_outputs, self._backend, effective=self._effective)
+        ind[l1] = Individual(q1, fn1, nid, t, None, parents)
+        ind[l2] = Individual(q2, fn2, nid + 1, t, None, parents)
+        self.next_id = nid + 2
+        return TournamentResult((a, b, c, d), (fa, fb, fc, fd), (w1, w2), (l1, l2), (nid, nid + 1))
 
     def tournament(self, evaluate: Callable[[Individual], float],
                    rng: np.random.Generator) -> TournamentResult:
@@ -343,6 +372,8 @@ class Population:
             "config": self.config.to_dict(),
             "tournaments": self.tournaments,
             "next_id": self.next_id,
+            "prefetch": None if self._prefetch is None else
+            {"indices": list(self._prefetch[0]), "u": list(self._prefetch[1])},
             "individuals": [
                 {"words": ind.program.words.tolist(), "fitness": ind.fitness, "id": ind.id,
                  "born": ind.born, "parents": list(ind.parents)}
@@ -376,4 +407,7 @@ class Population:
             ind.parents = tuple(int(p) for p in e.get("parents", ()))
         pop.tournaments = int(d["tournaments"])
         pop.next_id = int(d["next_id"])
+        pf = d.get("prefetch")
+        if pf is not None:
+            pop._prefetch = (tuple(int(i) for i in pf["indices"]), [float(v) for v in pf["u"]])
         return pop
