@@ -63,6 +63,13 @@ def _words_buffer(words: np.ndarray):
     return w, ffi.from_buffer("uint32_t[]", w)
 
 
+# The per-call path is hot (an on-line robot calls a program once a tick):
+# look the cffi pieces up once.
+if ffi is not None:
+    _from_buffer = ffi.from_buffer
+    _I32_ARRAY = ffi.typeof("int32_t[]")
+
+
 class NativeCode:
     """A program compiled to machine code by csrc/ (freed when this object goes)."""
 
@@ -84,10 +91,13 @@ class NativeCode:
         self.target = target
 
     def run(self, x: np.ndarray, y: np.ndarray, n: int) -> None:
-        """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m)."""
-        rc = self._cfn(self._fn, ffi.from_buffer("int32_t[]", x),
-                       ffi.from_buffer("int32_t[]", y, require_writable=True), n)
-        if rc < 0:
+        """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m).
+
+        The caller has checked the arrays (backends.as_cases); cffi still
+        refuses anything that is not a buffer.
+        """
+        rc = self._cfn(self._fn, _from_buffer(_I32_ARRAY, x), _from_buffer(_I32_ARRAY, y), n)
+        if rc:
             _raise(rc)
 
     @property

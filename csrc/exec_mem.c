@@ -89,25 +89,24 @@ int cgps_exec_available(void)
 
 /* ---- chunks (called with lock held) ---- */
 
-static struct chunk *chunk_new(size_t size)
+static int chunk_new(size_t size, struct chunk **out)
 {
     struct chunk *c = calloc(1, sizeof *c);
-    if (!c) {
-        cgps_fail(CGPS_ERR_NOMEM, "out of memory for a code chunk");
-        return NULL;
-    }
+    if (!c)
+        return cgps_fail(CGPS_ERR_NOMEM, "out of memory for a code chunk");
     /* Read-write, never executable here.  Pre-faulted: one populate is about
      * half the cost of faulting the pages one by one. */
     void *p = mmap(NULL, size, PROT_READ | PROT_WRITE,
                    MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
     if (p == MAP_FAILED) {
-        cgps_fail_os("mmap of code memory");
+        int rc = cgps_fail_os("mmap of code memory");
         free(c);
-        return NULL;
+        return rc;
     }
     c->base = p;
     c->size = size;
-    return c;
+    *out = c;
+    return CGPS_OK;
 }
 
 static void chunk_free(struct chunk *c)
@@ -178,11 +177,12 @@ int cgps_xmem_reserve(size_t max_bytes, uint8_t **write_ptr, cgps_xslot **slot)
             else if (c->writers == 0)
                 chunk_seal(c);  /* a failure shows again at the first run */
         }
-        c = chunk_new(max_bytes > CHUNK_BYTES ? round_up(max_bytes, page_size) : CHUNK_BYTES);
-        if (!c) {
+        int rc = chunk_new(max_bytes > CHUNK_BYTES ? round_up(max_bytes, page_size) : CHUNK_BYTES,
+                           &c);
+        if (rc < 0) {
             pthread_mutex_unlock(&lock);
             free(s);
-            return CGPS_ERR_NOMEM;  /* message set by chunk_new */
+            return rc;
         }
         open_chunk = c;
         off = 0;

@@ -153,24 +153,34 @@ static inline int allowed(emitter *e, int k, unsigned form)
     return room(e);
 }
 
-#define B(v) (e->cb.p[e->cb.len++] = (uint8_t)(v))
+/* Encoders write through a local cursor q (begun by AT(), ended by DONE())
+ * so that the compiler keeps it in a register: byte stores may alias the
+ * emitter, and going through e->cb.len for each byte costs a store-to-load
+ * round trip per byte. */
+#define B(v) (*q++ = (uint8_t)(v))
+#define AT() uint8_t *q = e->cb.p + e->cb.len
+#define DONE() (e->cb.len = (size_t)(q - e->cb.p))
 
-static inline void put32(emitter *e, uint32_t v)
+static inline uint8_t *put32(uint8_t *q, uint32_t v)
 {
-    B(v); B(v >> 8); B(v >> 16); B(v >> 24);
+    memcpy(q, &v, 4);  /* little-endian, like x86 */
+    return q + 4;
 }
 
-/* REX prefix, only when a bit is set: W (64-bit), R (ModRM.reg), B (ModRM.rm). */
-static inline void rex(emitter *e, int w, int reg, int rm)
+/* REX prefix, only when a bit is set: W (64-bit), R (ModRM.reg), B (ModRM.rm).
+ * Written always, kept when needed: random programs make the branch
+ * unpredictable. */
+static inline uint8_t *rex(uint8_t *q, int w, int reg, int rm)
 {
     int v = w << 3 | REX_B(reg) << 2 | REX_B(rm);
-    if (v)
-        B(0x40 | v);
+    *q = (uint8_t)(0x40 | v);
+    return q + (v != 0);
 }
 
-static inline void modrm(emitter *e, int mod, int reg, int rm)
+static inline uint8_t *modrm(uint8_t *q, int mod, int reg, int rm)
 {
-    B(mod << 6 | LOW3(reg) << 3 | LOW3(rm));
+    *q = (uint8_t)(mod << 6 | LOW3(reg) << 3 | LOW3(rm));
+    return q + 1;
 }
 
 /* Capstone's way of printing an immediate: decimal up to 9, else hex. */
@@ -203,9 +213,11 @@ static void op_rr(emitter *e, int k, int w, int dst, int src)
     size_t at = e->cb.len;
     if (!allowed(e, k, w ? F_RR64 : F_RR))
         return;
-    rex(e, w, src, dst);          /* REX.W/R/B */
+    AT();
+    q = rex(q, w, src, dst);          /* REX.W/R/B */
     B(enc[k].mr);                 /* add/or/and/sub/xor/mov r/m, r */
-    modrm(e, 3, src, dst);        /* dst, src */
+    q = modrm(q, 3, src, dst);        /* dst, src */
+    DONE();
     if (e->list)
         list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst],
                   (w ? name64 : name32)[src]);
@@ -217,21 +229,23 @@ static void op_ri(emitter *e, int k, int w, int dst, int32_t imm)
     size_t at = e->cb.len;
     if (!allowed(e, k, w ? F_RI64 : F_RI))
         return;
+    AT();
     if (imm >= -128 && imm <= 127) {
-        rex(e, w, 0, dst);        /* REX.W/B */
+        q = rex(q, w, 0, dst);        /* REX.W/B */
         B(0x83);                  /* op r/m, imm8 (sign-extended) */
-        modrm(e, 3, enc[k].digit, dst);
+        q = modrm(q, 3, enc[k].digit, dst);
         B(imm);                   /* ib */
     } else if (dst == RAX) {
-        rex(e, w, 0, 0);          /* REX.W */
+        q = rex(q, w, 0, 0);          /* REX.W */
         B(enc[k].acc);            /* op eax, imm32 */
-        put32(e, (uint32_t)imm);  /* id */
+        q = put32(q, (uint32_t)imm);  /* id */
     } else {
-        rex(e, w, 0, dst);        /* REX.W/B */
+        q = rex(q, w, 0, dst);        /* REX.W/B */
         B(0x81);                  /* op r/m, imm32 */
-        modrm(e, 3, enc[k].digit, dst);
-        put32(e, (uint32_t)imm);  /* id */
+        q = modrm(q, 3, enc[k].digit, dst);
+        q = put32(q, (uint32_t)imm);  /* id */
     }
+    DONE();
     if (e->list) {
         char s[24];
         imm_text(s, sizeof s, imm);
@@ -250,14 +264,16 @@ static void mov_mem(emitter *e, int store, int r, int base, int disp)
         e->refused = 1;
         return;
     }
-    rex(e, 0, r, base);           /* REX.R/B */
+    AT();
+    q = rex(q, 0, r, base);           /* REX.R/B */
     B(store ? 0x89 : 0x8B);       /* mov r/m32, r32 / mov r32, r/m32 */
     if (disp) {
-        modrm(e, 1, r, base);     /* [base + disp8] */
+        q = modrm(q, 1, r, base);     /* [base + disp8] */
         B(disp);
     } else {
-        modrm(e, 0, r, base);     /* [base] */
+        q = modrm(q, 0, r, base);     /* [base] */
     }
+    DONE();
     if (e->list) {
         char m[40], s[24];
         imm_text(s, sizeof s, disp);
@@ -278,9 +294,11 @@ static void imul_rr(emitter *e, int dst, int src)
     size_t at = e->cb.len;
     if (!allowed(e, K_IMUL, F_IMUL))
         return;
-    rex(e, 0, dst, src);          /* REX.R/B */
+    AT();
+    q = rex(q, 0, dst, src);          /* REX.R/B */
     B(0x0F); B(0xAF);             /* imul r32, r/m32 */
-    modrm(e, 3, dst, src);
+    q = modrm(q, 3, dst, src);
+    DONE();
     if (e->list)
         list_line(e, at, "imul %s, %s", name32[dst], name32[src]);
 }
@@ -291,16 +309,18 @@ static void imul_rri(emitter *e, int dst, int src, int32_t imm)
     size_t at = e->cb.len;
     if (!allowed(e, K_IMUL, F_IMUL))
         return;
-    rex(e, 0, dst, src);          /* REX.R/B */
+    AT();
+    q = rex(q, 0, dst, src);          /* REX.R/B */
     if (imm >= -128 && imm <= 127) {
         B(0x6B);                  /* imul r32, r/m32, imm8 */
-        modrm(e, 3, dst, src);
+        q = modrm(q, 3, dst, src);
         B(imm);                   /* ib */
     } else {
         B(0x69);                  /* imul r32, r/m32, imm32 */
-        modrm(e, 3, dst, src);
-        put32(e, (uint32_t)imm);  /* id */
+        q = modrm(q, 3, dst, src);
+        q = put32(q, (uint32_t)imm);  /* id */
     }
+    DONE();
     if (e->list) {
         char s[24];
         imm_text(s, sizeof s, imm);
@@ -314,18 +334,20 @@ static void shift(emitter *e, int k, int dst, int count)
     size_t at = e->cb.len;
     if (!allowed(e, k, F_SHIFT))
         return;
-    rex(e, 0, 0, dst);            /* REX.B */
+    AT();
+    q = rex(q, 0, 0, dst);            /* REX.B */
     if (count < 0) {
         B(0xD3);                  /* shl/shr r/m32, cl */
-        modrm(e, 3, enc[k].digit, dst);
+        q = modrm(q, 3, enc[k].digit, dst);
     } else if (count == 1) {
         B(0xD1);                  /* shl/shr r/m32, 1 */
-        modrm(e, 3, enc[k].digit, dst);
+        q = modrm(q, 3, enc[k].digit, dst);
     } else {
         B(0xC1);                  /* shl/shr r/m32, imm8 */
-        modrm(e, 3, enc[k].digit, dst);
+        q = modrm(q, 3, enc[k].digit, dst);
         B(count);                 /* ib */
     }
+    DONE();
     if (e->list) {
         char s[24];
         imm_text(s, sizeof s, count);
@@ -341,14 +363,16 @@ static void op_r64(emitter *e, int k, int r)
         e->refused = 1;
         return;
     }
+    AT();
     if (k == K_DEC) {
-        rex(e, 1, 0, r);          /* REX.W/B */
+        q = rex(q, 1, 0, r);          /* REX.W/B */
         B(0xFF);                  /* dec r/m64 */
-        modrm(e, 3, enc[k].digit, r);
+        q = modrm(q, 3, enc[k].digit, r);
     } else {
-        rex(e, 0, 0, r);          /* REX.B */
+        q = rex(q, 0, 0, r);          /* REX.B */
         B(enc[k].mr + LOW3(r));   /* push r64 / pop r64 */
     }
+    DONE();
     if (e->list)
         list_line(e, at, "%s %s", enc[k].name, name64[r]);
 }
@@ -359,14 +383,16 @@ static void jne_back(emitter *e, size_t target)
     size_t at = e->cb.len;
     if (!allowed(e, K_JNE, F_ONE))
         return;
+    AT();
     long rel8 = (long)target - (long)(at + 2);
     if (rel8 >= -128) {
         B(0x75);                  /* jne rel8 */
         B(rel8);
     } else {
         B(0x0F); B(0x85);         /* jne rel32 */
-        put32(e, (uint32_t)(int32_t)((long)target - (long)(at + 6)));
+        q = put32(q, (uint32_t)(int32_t)((long)target - (long)(at + 6)));
     }
+    DONE();
     if (e->list) {
         char s[24];
         imm_text(s, sizeof s, (long)target);
@@ -379,7 +405,9 @@ static void ret(emitter *e)
     size_t at = e->cb.len;
     if (!allowed(e, K_RET, F_ONE))
         return;
+    AT();
     B(0xC3);                      /* ret */
+    DONE();
     if (e->list)
         list_line(e, at, "ret");
 }
@@ -394,24 +422,26 @@ static void lea(emitter *e, int d, int base, int index, int32_t disp)
         e->refused = 1;
         return;
     }
+    AT();
     /* [rbp]/[r13] has no mod=00 form: those bases take a zero disp8 */
     int mod = disp == 0 && LOW3(base) != LOW3(RBP) ? 0 : disp >= -128 && disp <= 127 ? 1 : 2;
     if (index >= 0) {
         int v = REX_B(d) << 2 | REX_B(index) << 1 | REX_B(base);
-        if (v)
-            B(0x40 | v);          /* REX.R/X/B */
+        *q = (uint8_t)(0x40 | v); /* REX.R/X/B, kept when needed */
+        q += v != 0;
         B(0x8D);                  /* lea r32, m */
-        modrm(e, mod, d, 4);      /* SIB follows */
+        q = modrm(q, mod, d, 4);      /* SIB follows */
         B(LOW3(index) << 3 | LOW3(base));  /* SIB: scale 1, index, base */
     } else {
-        rex(e, 0, d, base);       /* REX.R/B */
+        q = rex(q, 0, d, base);       /* REX.R/B */
         B(0x8D);                  /* lea r32, m */
-        modrm(e, mod, d, base);
+        q = modrm(q, mod, d, base);
     }
     if (mod == 1)
         B(disp);                  /* disp8 */
     else if (mod == 2)
-        put32(e, (uint32_t)disp); /* disp32 */
+        q = put32(q, (uint32_t)disp); /* disp32 */
+    DONE();
     if (e->list) {
         char m[48], s[24];
         imm_text(s, sizeof s, disp < 0 ? -(long)disp : disp);
@@ -430,11 +460,13 @@ static void shiftx(emitter *e, int k, int d, int s, int t)
     int kx = k == K_SHL ? K_SHLX : K_SHRX;
     if (!allowed(e, kx, F_VEX))
         return;
+    AT();
     B(0xC4);                                  /* 3-byte VEX */
     B((!REX_B(d)) << 7 | 1 << 6 | (!REX_B(s)) << 5 | 0x02);  /* ~R ~X ~B, map 0F38 */
     B((~t & 15) << 3 | enc[kx].digit);        /* W0, ~vvvv = t, L0, pp (66: shlx, F2: shrx) */
     B(0xF7);                                  /* shlx/shrx r32, r/m32, r32 */
-    modrm(e, 3, d, s);
+    q = modrm(q, 3, d, s);
+    DONE();
     if (e->list)
         list_line(e, at, "%s %s, %s, %s", enc[kx].name, name32[d], name32[s], name32[t]);
 }
@@ -445,9 +477,11 @@ static void neg(emitter *e, int d)
     size_t at = e->cb.len;
     if (!allowed(e, K_NEG, F_ONE))
         return;
-    rex(e, 0, 0, d);              /* REX.B */
+    AT();
+    q = rex(q, 0, 0, d);              /* REX.B */
     B(0xF7);                      /* neg r/m32 */
-    modrm(e, 3, enc[K_NEG].digit, d);
+    q = modrm(q, 3, enc[K_NEG].digit, d);
+    DONE();
     if (e->list)
         list_line(e, at, "neg %s", name32[d]);
 }
@@ -679,14 +713,21 @@ static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int
 
 /* ---- CPU features ---- */
 
+/* cpuid traps to the hypervisor in a VM (tens of microseconds): ask once. */
 static int cpu_bmi2(void)
 {
+    static int has = -1;
+    int h = __atomic_load_n(&has, __ATOMIC_RELAXED);
+    if (h < 0) {
+        h = 0;
 #if defined(__x86_64__)
-    unsigned a, b, c, d;
-    if (__get_cpuid_count(7, 0, &a, &b, &c, &d))
-        return (b & bit_BMI2) != 0;
+        unsigned a, b, c, d;
+        if (__get_cpuid_count(7, 0, &a, &b, &c, &d))
+            h = (b & bit_BMI2) != 0;
 #endif
-    return 0;
+        __atomic_store_n(&has, h, __ATOMIC_RELAXED);
+    }
+    return h;
 }
 
 static int bmi2_mode = -1;  /* -1: use it when the CPU has it */
