@@ -100,6 +100,17 @@ class NativeCode:
         if rc:
             _raise(rc)
 
+    @staticmethod
+    def compile_many(words: np.ndarray, n_inputs: int, n_outputs: int, count: int,
+                     batch: int) -> None:
+        """Benchmark support: compile ``words`` count times for the scalar JIT, sealing
+        each batch of ``batch`` programs ready to run, then freeing it (all in C)."""
+        _require()
+        w, buf = _words_buffer(words)
+        rc = lib.cgps_x64_compile_many(buf, len(w), n_inputs, n_outputs, count, batch)
+        if rc < 0:
+            _raise(rc)
+
     @property
     def machine_code(self) -> bytes:
         size = ffi.new("size_t *")

@@ -874,3 +874,34 @@ int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x, uint8_t 
     memcpy(buf, tmp, e.cb.len);
     return (int)e.cb.len;
 }
+
+/* ---- benchmark support: many compiles in one call ---- */
+
+#define COMPILE_MANY_MAX_BATCH 1024
+
+int cgps_x64_compile_many(const uint32_t *words, size_t n_words, int n_inputs, int n_outputs,
+                          size_t count, size_t batch)
+{
+    cgps_fn *fns[COMPILE_MANY_MAX_BATCH];
+    if (batch < 1 || batch > COMPILE_MANY_MAX_BATCH)
+        return cgps_fail(CGPS_ERR_ARG, "batch must be 1..%d, got %zu", COMPILE_MANY_MAX_BATCH,
+                         batch);
+    for (size_t done = 0; done < count;) {
+        size_t b = count - done < batch ? count - done : batch, made = 0;
+        int rc = CGPS_OK;
+        for (; made < b && rc == CGPS_OK; made++)
+            rc = cgps_compile(words, n_words, n_inputs, n_outputs, CGPS_TARGET_SCALAR, &fns[made]);
+        if (rc < 0)
+            made--;  /* the failed one holds nothing */
+        /* seal as a first run would: one mprotect covers the batch */
+        for (size_t i = 0; i < made && rc == CGPS_OK; i++)
+            if (!cgps_xmem_is_exec(fns[i]->slot))
+                rc = cgps_xmem_make_exec(fns[i]->slot);
+        for (size_t i = 0; i < made; i++)
+            cgps_fn_free(fns[i]);
+        if (rc < 0)
+            return rc;
+        done += b;
+    }
+    return CGPS_OK;
+}
