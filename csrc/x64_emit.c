@@ -125,7 +125,6 @@ const char *cgps_x64_whitelist(void)
 }
 
 /* ---- the emitter state ---- */
-#define MAX_INS_BYTES 15  /* the longest x86 instruction */
 
 typedef struct {
     cgps_codebuf cb;
@@ -134,32 +133,22 @@ typedef struct {
     int bmi2;         /* shifts by register with shlx/shrx */
 } emitter;
 
-/* One bounds check per instruction: room for the longest one. */
-static inline int room(emitter *e)
-{
-    if (e->cb.cap - e->cb.len < MAX_INS_BYTES) {
-        e->cb.overflow = 1;
-        return 0;
-    }
-    return 1;
-}
-
 static inline int allowed(emitter *e, int k, unsigned form)
 {
     if (k < 0 || k >= N_KINDS || !(enc[k].forms & form)) {
         e->refused = 1;
         return 0;
     }
-    return room(e);
+    return 1;
 }
 
-/* Encoders write through a local cursor q (begun by AT(), ended by DONE())
- * so that the compiler keeps it in a register: byte stores may alias the
- * emitter, and going through e->cb.len for each byte costs a store-to-load
- * round trip per byte. */
+/* Encoders take the write cursor q and return it moved past what they
+ * wrote, so that it stays in a register: kept in e->cb.len, every byte store
+ * (which may alias the emitter) would force a store-to-load round trip, and
+ * those chain from one instruction to the next.  Bounds: emit_function
+ * checks the room once per GP instruction (GP_MAX_BYTES), before the frame
+ * (FRAME_MAX_BYTES) and encode_gp its buffer. */
 #define B(v) (*q++ = (uint8_t)(v))
-#define AT() uint8_t *q = e->cb.p + e->cb.len
-#define DONE() (e->cb.len = (size_t)(q - e->cb.p))
 
 static inline uint8_t *put32(uint8_t *q, uint32_t v)
 {
@@ -195,7 +184,7 @@ static void imm_text(char *s, size_t n, long v)
 static void list_line(emitter *e, size_t at, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 
-static void list_line(emitter *e, size_t at, const char *fmt, ...)
+static void __attribute__((noinline, cold)) list_line(emitter *e, size_t at, const char *fmt, ...)
 {
     char ops[96];
     va_list ap;
@@ -208,28 +197,39 @@ static void list_line(emitter *e, size_t at, const char *fmt, ...)
 /* ---- instructions, one encoder per form of the table ---- */
 
 /* op dst, src (32 or 64 bits): ADD OR AND SUB XOR MOV */
-static void op_rr(emitter *e, int k, int w, int dst, int src)
+static void __attribute__((noinline, cold)) list_op_rr(emitter *e, size_t at, int k, int w, int dst, int src)
 {
-    size_t at = e->cb.len;
+    list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst],
+              (w ? name64 : name32)[src]);
+}
+
+static inline uint8_t *op_rr(emitter *e, uint8_t *q, int k, int w, int dst, int src)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, w ? F_RR64 : F_RR))
-        return;
-    AT();
+        return q;
     q = rex(q, w, src, dst);          /* REX.W/R/B */
     B(enc[k].mr);                 /* add/or/and/sub/xor/mov r/m, r */
     q = modrm(q, 3, src, dst);        /* dst, src */
-    DONE();
-    if (e->list)
-        list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst],
-                  (w ? name64 : name32)[src]);
+    if (__builtin_expect(e->list != NULL, 0))
+        list_op_rr(e, at, k, w, dst, src);
+    return q;
 }
 
 /* op dst, imm (32 or 64 bits): ADD OR AND SUB XOR, the short forms GNU as picks */
-static void op_ri(emitter *e, int k, int w, int dst, int32_t imm)
+static void __attribute__((noinline, cold)) list_op_ri(emitter *e, size_t at, int k, int w, int dst, int32_t imm)
 {
-    size_t at = e->cb.len;
+
+    char s[24];
+    imm_text(s, sizeof s, imm);
+    list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst], s);
+}
+
+static inline uint8_t *op_ri(emitter *e, uint8_t *q, int k, int w, int dst, int32_t imm)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, w ? F_RI64 : F_RI))
-        return;
-    AT();
+        return q;
     if (imm >= -128 && imm <= 127) {
         q = rex(q, w, 0, dst);        /* REX.W/B */
         B(0x83);                  /* op r/m, imm8 (sign-extended) */
@@ -245,26 +245,37 @@ static void op_ri(emitter *e, int k, int w, int dst, int32_t imm)
         q = modrm(q, 3, enc[k].digit, dst);
         q = put32(q, (uint32_t)imm);  /* id */
     }
-    DONE();
-    if (e->list) {
-        char s[24];
-        imm_text(s, sizeof s, imm);
-        list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst], s);
-    }
+    if (__builtin_expect(e->list != NULL, 0))
+        list_op_ri(e, at, k, w, dst, imm);
+    return q;
 }
 
 /* mov dst32, dword ptr [base + disp] / mov dword ptr [base + disp], src32.
  * base is r10 or r11 here: no SIB byte, and disp 0 needs no displacement. */
-static void mov_mem(emitter *e, int store, int r, int base, int disp)
+static void __attribute__((noinline, cold)) list_mov_mem(emitter *e, size_t at, int store, int r, int base, int disp)
 {
-    size_t at = e->cb.len;
+
+    char m[40], s[24];
+    imm_text(s, sizeof s, disp);
+    if (disp)
+        snprintf(m, sizeof m, "dword ptr [%s + %s]", name64[base], s);
+    else
+        snprintf(m, sizeof m, "dword ptr [%s]", name64[base]);
+    if (store)
+        list_line(e, at, "mov %s, %s", m, name32[r]);
+    else
+        list_line(e, at, "mov %s, %s", name32[r], m);
+}
+
+static inline uint8_t *mov_mem(emitter *e, uint8_t *q, int store, int r, int base, int disp)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_MOV, store ? F_STORE : F_LOAD))
-        return;
+        return q;
     if (LOW3(base) == LOW3(RSP) || LOW3(base) == LOW3(RBP) || disp < 0 || disp > 127) {
         e->refused = 1;
-        return;
+        return q;
     }
-    AT();
     q = rex(q, 0, r, base);           /* REX.R/B */
     B(store ? 0x89 : 0x8B);       /* mov r/m32, r32 / mov r32, r/m32 */
     if (disp) {
@@ -273,43 +284,44 @@ static void mov_mem(emitter *e, int store, int r, int base, int disp)
     } else {
         q = modrm(q, 0, r, base);     /* [base] */
     }
-    DONE();
-    if (e->list) {
-        char m[40], s[24];
-        imm_text(s, sizeof s, disp);
-        if (disp)
-            snprintf(m, sizeof m, "dword ptr [%s + %s]", name64[base], s);
-        else
-            snprintf(m, sizeof m, "dword ptr [%s]", name64[base]);
-        if (store)
-            list_line(e, at, "mov %s, %s", m, name32[r]);
-        else
-            list_line(e, at, "mov %s, %s", name32[r], m);
-    }
+    if (__builtin_expect(e->list != NULL, 0))
+        list_mov_mem(e, at, store, r, base, disp);
+    return q;
 }
 
 /* imul dst, src */
-static void imul_rr(emitter *e, int dst, int src)
+static void __attribute__((noinline, cold)) list_imul_rr(emitter *e, size_t at, int dst, int src)
 {
-    size_t at = e->cb.len;
+    list_line(e, at, "imul %s, %s", name32[dst], name32[src]);
+}
+
+static inline uint8_t *imul_rr(emitter *e, uint8_t *q, int dst, int src)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_IMUL, F_IMUL))
-        return;
-    AT();
+        return q;
     q = rex(q, 0, dst, src);          /* REX.R/B */
     B(0x0F); B(0xAF);             /* imul r32, r/m32 */
     q = modrm(q, 3, dst, src);
-    DONE();
-    if (e->list)
-        list_line(e, at, "imul %s, %s", name32[dst], name32[src]);
+    if (__builtin_expect(e->list != NULL, 0))
+        list_imul_rr(e, at, dst, src);
+    return q;
 }
 
 /* imul dst, src, imm */
-static void imul_rri(emitter *e, int dst, int src, int32_t imm)
+static void __attribute__((noinline, cold)) list_imul_rri(emitter *e, size_t at, int dst, int src, int32_t imm)
 {
-    size_t at = e->cb.len;
+
+    char s[24];
+    imm_text(s, sizeof s, imm);
+    list_line(e, at, "imul %s, %s, %s", name32[dst], name32[src], s);
+}
+
+static inline uint8_t *imul_rri(emitter *e, uint8_t *q, int dst, int src, int32_t imm)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_IMUL, F_IMUL))
-        return;
-    AT();
+        return q;
     q = rex(q, 0, dst, src);          /* REX.R/B */
     if (imm >= -128 && imm <= 127) {
         B(0x6B);                  /* imul r32, r/m32, imm8 */
@@ -320,21 +332,25 @@ static void imul_rri(emitter *e, int dst, int src, int32_t imm)
         q = modrm(q, 3, dst, src);
         q = put32(q, (uint32_t)imm);  /* id */
     }
-    DONE();
-    if (e->list) {
-        char s[24];
-        imm_text(s, sizeof s, imm);
-        list_line(e, at, "imul %s, %s, %s", name32[dst], name32[src], s);
-    }
+    if (__builtin_expect(e->list != NULL, 0))
+        list_imul_rri(e, at, dst, src, imm);
+    return q;
 }
 
 /* shl/shr dst, cl (count < 0) or dst, count */
-static void shift(emitter *e, int k, int dst, int count)
+static void __attribute__((noinline, cold)) list_shift(emitter *e, size_t at, int k, int dst, int count)
 {
-    size_t at = e->cb.len;
+
+    char s[24];
+    imm_text(s, sizeof s, count);
+    list_line(e, at, "%s %s, %s", enc[k].name, name32[dst], count < 0 ? "cl" : s);
+}
+
+static inline uint8_t *shift(emitter *e, uint8_t *q, int k, int dst, int count)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, F_SHIFT))
-        return;
-    AT();
+        return q;
     q = rex(q, 0, 0, dst);            /* REX.B */
     if (count < 0) {
         B(0xD3);                  /* shl/shr r/m32, cl */
@@ -347,23 +363,24 @@ static void shift(emitter *e, int k, int dst, int count)
         q = modrm(q, 3, enc[k].digit, dst);
         B(count);                 /* ib */
     }
-    DONE();
-    if (e->list) {
-        char s[24];
-        imm_text(s, sizeof s, count);
-        list_line(e, at, "%s %s, %s", enc[k].name, name32[dst], count < 0 ? "cl" : s);
-    }
+    if (__builtin_expect(e->list != NULL, 0))
+        list_shift(e, at, k, dst, count);
+    return q;
 }
 
 /* push r64 / pop r64 / dec r64 */
-static void op_r64(emitter *e, int k, int r)
+static void __attribute__((noinline, cold)) list_op_r64(emitter *e, size_t at, int k, int r)
 {
-    size_t at = e->cb.len;
+    list_line(e, at, "%s %s", enc[k].name, name64[r]);
+}
+
+static inline uint8_t *op_r64(emitter *e, uint8_t *q, int k, int r)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, F_ONE) || (k != K_PUSH && k != K_POP && k != K_DEC)) {
         e->refused = 1;
-        return;
+        return q;
     }
-    AT();
     if (k == K_DEC) {
         q = rex(q, 1, 0, r);          /* REX.W/B */
         B(0xFF);                  /* dec r/m64 */
@@ -372,18 +389,25 @@ static void op_r64(emitter *e, int k, int r)
         q = rex(q, 0, 0, r);          /* REX.B */
         B(enc[k].mr + LOW3(r));   /* push r64 / pop r64 */
     }
-    DONE();
-    if (e->list)
-        list_line(e, at, "%s %s", enc[k].name, name64[r]);
+    if (__builtin_expect(e->list != NULL, 0))
+        list_op_r64(e, at, k, r);
+    return q;
 }
 
 /* jne target (backward, already emitted) */
-static void jne_back(emitter *e, size_t target)
+static void __attribute__((noinline, cold)) list_jne_back(emitter *e, size_t at, size_t target)
 {
-    size_t at = e->cb.len;
+
+    char s[24];
+    imm_text(s, sizeof s, (long)target);
+    list_line(e, at, "jne %s", s);
+}
+
+static inline uint8_t *jne_back(emitter *e, uint8_t *q, size_t target)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_JNE, F_ONE))
-        return;
-    AT();
+        return q;
     long rel8 = (long)target - (long)(at + 2);
     if (rel8 >= -128) {
         B(0x75);                  /* jne rel8 */
@@ -392,37 +416,49 @@ static void jne_back(emitter *e, size_t target)
         B(0x0F); B(0x85);         /* jne rel32 */
         q = put32(q, (uint32_t)(int32_t)((long)target - (long)(at + 6)));
     }
-    DONE();
-    if (e->list) {
-        char s[24];
-        imm_text(s, sizeof s, (long)target);
-        list_line(e, at, "jne %s", s);
-    }
+    if (__builtin_expect(e->list != NULL, 0))
+        list_jne_back(e, at, target);
+    return q;
 }
 
-static void ret(emitter *e)
+static void __attribute__((noinline, cold)) list_ret(emitter *e, size_t at)
 {
-    size_t at = e->cb.len;
+    list_line(e, at, "ret");
+}
+
+static inline uint8_t *ret(emitter *e, uint8_t *q)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_RET, F_ONE))
-        return;
-    AT();
+        return q;
     B(0xC3);                      /* ret */
-    DONE();
-    if (e->list)
-        list_line(e, at, "ret");
+    if (__builtin_expect(e->list != NULL, 0))
+        list_ret(e, at);
+    return q;
 }
 
 /* lea d32, [base + index] (index >= 0) or [base + disp]: the 3-operand add */
-static void lea(emitter *e, int d, int base, int index, int32_t disp)
+static void __attribute__((noinline, cold)) list_lea(emitter *e, size_t at, int d, int base, int index, int32_t disp)
 {
-    size_t at = e->cb.len;
+
+    char m[48], s[24];
+    imm_text(s, sizeof s, disp < 0 ? -(long)disp : disp);
+    if (index >= 0)
+        snprintf(m, sizeof m, "[%s + %s]", name64[base], name64[index]);
+    else
+        snprintf(m, sizeof m, "[%s %c %s]", name64[base], disp < 0 ? '-' : '+', s);
+    list_line(e, at, "lea %s, %s", name32[d], m);
+}
+
+static inline uint8_t *lea(emitter *e, uint8_t *q, int d, int base, int index, int32_t disp)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_LEA, F_LEA))
-        return;
+        return q;
     if (LOW3(base) == LOW3(RSP) || index == RSP) {  /* would need another SIB form */
         e->refused = 1;
-        return;
+        return q;
     }
-    AT();
     /* [rbp]/[r13] has no mod=00 form: those bases take a zero disp8 */
     int mod = disp == 0 && LOW3(base) != LOW3(RBP) ? 0 : disp >= -128 && disp <= 127 ? 1 : 2;
     if (index >= 0) {
@@ -441,63 +477,69 @@ static void lea(emitter *e, int d, int base, int index, int32_t disp)
         B(disp);                  /* disp8 */
     else if (mod == 2)
         q = put32(q, (uint32_t)disp); /* disp32 */
-    DONE();
-    if (e->list) {
-        char m[48], s[24];
-        imm_text(s, sizeof s, disp < 0 ? -(long)disp : disp);
-        if (index >= 0)
-            snprintf(m, sizeof m, "[%s + %s]", name64[base], name64[index]);
-        else
-            snprintf(m, sizeof m, "[%s %c %s]", name64[base], disp < 0 ? '-' : '+', s);
-        list_line(e, at, "lea %s, %s", name32[d], m);
-    }
+    if (__builtin_expect(e->list != NULL, 0))
+        list_lea(e, at, d, base, index, disp);
+    return q;
 }
 
 /* shlx/shrx d, s, t (BMI2): the 3-operand shift by any register, count & 31 */
-static void shiftx(emitter *e, int k, int d, int s, int t)
+static void __attribute__((noinline, cold)) list_shiftx(emitter *e, size_t at, int k, int d, int s, int t)
 {
-    size_t at = e->cb.len;
+    int kx = k == K_SHL ? K_SHLX : K_SHRX;
+    list_line(e, at, "%s %s, %s, %s", enc[kx].name, name32[d], name32[s], name32[t]);
+}
+
+static inline uint8_t *shiftx(emitter *e, uint8_t *q, int k, int d, int s, int t)
+{
+    size_t at = (size_t)(q - e->cb.p);
     int kx = k == K_SHL ? K_SHLX : K_SHRX;
     if (!allowed(e, kx, F_VEX))
-        return;
-    AT();
+        return q;
     B(0xC4);                                  /* 3-byte VEX */
     B((!REX_B(d)) << 7 | 1 << 6 | (!REX_B(s)) << 5 | 0x02);  /* ~R ~X ~B, map 0F38 */
     B((~t & 15) << 3 | enc[kx].digit);        /* W0, ~vvvv = t, L0, pp (66: shlx, F2: shrx) */
     B(0xF7);                                  /* shlx/shrx r32, r/m32, r32 */
     q = modrm(q, 3, d, s);
-    DONE();
-    if (e->list)
-        list_line(e, at, "%s %s, %s, %s", enc[kx].name, name32[d], name32[s], name32[t]);
+    if (__builtin_expect(e->list != NULL, 0))
+        list_shiftx(e, at, k, d, s, t);
+    return q;
 }
 
 /* neg d32 */
-static void neg(emitter *e, int d)
+static void __attribute__((noinline, cold)) list_neg(emitter *e, size_t at, int d)
 {
-    size_t at = e->cb.len;
+    list_line(e, at, "neg %s", name32[d]);
+}
+
+static inline uint8_t *neg(emitter *e, uint8_t *q, int d)
+{
+    size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_NEG, F_ONE))
-        return;
-    AT();
+        return q;
     q = rex(q, 0, 0, d);              /* REX.B */
     B(0xF7);                      /* neg r/m32 */
     q = modrm(q, 3, enc[K_NEG].digit, d);
-    DONE();
-    if (e->list)
-        list_line(e, at, "neg %s", name32[d]);
+    if (__builtin_expect(e->list != NULL, 0))
+        list_neg(e, at, d);
+    return q;
 }
 
 /* ---- one GP instruction: rd = rs OP x on hardware registers ---- */
 
-static void copy(emitter *e, int d, int s)
+static inline uint8_t *copy(emitter *e, uint8_t *q, int d, int s)
 {
     if (d != s)
-        op_rr(e, K_MOV, 0, d, s);             /* mov d, s */
+        q = op_rr(e, q, K_MOV, 0, d, s);             /* mov d, s */
+    return q;
 }
 
-static void zero(emitter *e, int d)
+static inline uint8_t *zero(emitter *e, uint8_t *q, int d)
 {
-    op_rr(e, K_XOR, 0, d, d);                 /* xor d, d: 0, and no dependency */
+    q = op_rr(e, q, K_XOR, 0, d, d);                 /* xor d, d: 0, and no dependency */
+    return q;
 }
+
+#define RETURN(where) do { *qp = q; return (where); } while (0)
 
 /* Where the result of emit_gp is: in d, or in the register of rs or rt,
  * whose value died there (the caller then swaps the two in its map). */
@@ -506,27 +548,28 @@ enum { IN_D = 0, IN_S, IN_T };
 /* rd = rs OP x with d, s (and t = x unless is_imm) hardware registers.
  * s_dies / t_dies: the value of rs / rt is not read again (and rs, rt are
  * not rd); the result may then be computed in place, which saves the mov. */
-static int emit_gp(emitter *e, int op, int d, int s, int is_imm, int x, int s_dies, int t_dies)
+static inline int emit_gp(emitter *e, uint8_t **qp, int op, int d, int s, int is_imm, int x, int s_dies, int t_dies)
 {
+    uint8_t *q = *qp;
     int k = gp_kind[op];
     if (is_imm) {
         int identity = 0;
         switch (op) {
         case OP_MUL:
             if (x == 0) {
-                zero(e, d);
-                return IN_D;
+                q = zero(e, q, d);
+                RETURN(IN_D);
             }
             if (x != 1) {
-                imul_rri(e, d, s, x);         /* imul d, s, x */
-                return IN_D;
+                q = imul_rri(e, q, d, s, x);         /* imul d, s, x */
+                RETURN(IN_D);
             }
             identity = 1;
             break;
         case OP_AND:
             if (x == 0) {
-                zero(e, d);
-                return IN_D;
+                q = zero(e, q, d);
+                RETURN(IN_D);
             }
             break;
         case OP_SHL:
@@ -539,64 +582,64 @@ static int emit_gp(emitter *e, int op, int d, int s, int is_imm, int x, int s_di
         }
         if (identity) {
             if (d == s || !s_dies) {
-                copy(e, d, s);
-                return IN_D;
+                q = copy(e, q, d, s);
+                RETURN(IN_D);
             }
-            return IN_S;                      /* rd is now where rs was */
+            RETURN(IN_S);                      /* rd is now where rs was */
         }
         int at = d;
         if (d != s && s_dies) {
             at = s;
         } else if (d != s && (op == OP_ADD || op == OP_SUB)) {
-            lea(e, d, s, -1, op == OP_SUB ? -x : x);   /* lea d, [s +- x] */
-            return IN_D;
+            q = lea(e, q, d, s, -1, op == OP_SUB ? -x : x);   /* lea d, [s +- x] */
+            RETURN(IN_D);
         } else {
-            copy(e, d, s);
+            q = copy(e, q, d, s);
         }
         if (op == OP_SHL || op == OP_SHR)
-            shift(e, k, at, x);               /* shl/shr at, x & 31 */
+            q = shift(e, q, k, at, x);               /* shl/shr at, x & 31 */
         else
-            op_ri(e, k, 0, at, x);            /* op at, x */
-        return at == d ? IN_D : IN_S;
+            q = op_ri(e, q, k, 0, at, x);            /* op at, x */
+        RETURN(at == d ? IN_D : IN_S);
     }
 
     int t = x;
     if ((op == OP_SUB || op == OP_XOR) && s == t) {
-        zero(e, d);
-        return IN_D;
+        q = zero(e, q, d);
+        RETURN(IN_D);
     }
     if ((op == OP_AND || op == OP_OR) && s == t) {
         if (d == s || !s_dies) {
-            copy(e, d, s);
-            return IN_D;
+            q = copy(e, q, d, s);
+            RETURN(IN_D);
         }
-        return IN_S;
+        RETURN(IN_S);
     }
     if (op == OP_SHL || op == OP_SHR) {
         if (e->bmi2) {
-            shiftx(e, k, d, s, t);            /* shlx/shrx d, s, t */
-            return IN_D;
+            q = shiftx(e, q, k, d, s, t);            /* shlx/shrx d, s, t */
+            RETURN(IN_D);
         }
-        op_rr(e, K_MOV, 0, SCRATCH, t);       /* mov ecx, t (before d changes) */
+        q = op_rr(e, q, K_MOV, 0, SCRATCH, t);       /* mov ecx, t (before d changes) */
         int at = d != s && s_dies ? s : d;
-        copy(e, at, s);
-        shift(e, k, at, -1);                  /* shl/shr at, cl */
-        return at == d ? IN_D : IN_S;
+        q = copy(e, q, at, s);
+        q = shift(e, q, k, at, -1);                  /* shl/shr at, cl */
+        RETURN(at == d ? IN_D : IN_S);
     }
     if (op == OP_SUB) {
         if (d == s) {
-            op_rr(e, K_SUB, 0, d, t);         /* sub d, t */
+            q = op_rr(e, q, K_SUB, 0, d, t);         /* sub d, t */
         } else if (s_dies) {
-            op_rr(e, K_SUB, 0, s, t);         /* sub s, t */
-            return IN_S;
+            q = op_rr(e, q, K_SUB, 0, s, t);         /* sub s, t */
+            RETURN(IN_S);
         } else if (d == t) {
-            neg(e, d);                        /* neg d: -t */
-            op_rr(e, K_ADD, 0, d, s);         /* add d, s: s - t */
+            q = neg(e, q, d);                        /* neg d: -t */
+            q = op_rr(e, q, K_ADD, 0, d, s);         /* add d, s: s - t */
         } else {
-            copy(e, d, s);
-            op_rr(e, K_SUB, 0, d, t);         /* sub d, t */
+            q = copy(e, q, d, s);
+            q = op_rr(e, q, K_SUB, 0, d, t);         /* sub d, t */
         }
-        return IN_D;
+        RETURN(IN_D);
     }
     /* ADD MUL XOR OR AND commute: d = s op t = t op s */
     int at = d, other = t, where = IN_D;
@@ -609,26 +652,27 @@ static int emit_gp(emitter *e, int op, int d, int s, int is_imm, int x, int s_di
     } else if (t_dies) {
         at = t, other = s, where = IN_T;
     } else if (op == OP_ADD) {
-        lea(e, d, s, t, 0);                   /* lea d, [s + t] */
-        return IN_D;
+        q = lea(e, q, d, s, t, 0);                   /* lea d, [s + t] */
+        RETURN(IN_D);
     } else {
-        copy(e, d, s);
+        q = copy(e, q, d, s);
     }
     if (op == OP_MUL)
-        imul_rr(e, at, other);                /* imul at, other */
+        q = imul_rr(e, q, at, other);                /* imul at, other */
     else
-        op_rr(e, k, 0, at, other);            /* op at, other */
-    return where;
+        q = op_rr(e, q, k, 0, at, other);            /* op at, other */
+    RETURN(where);
 }
 
 /* ---- the whole function ---- */
 
-/* Bytes the code of n_words instructions may take, at most: 10 for a GP
- * instruction (mov + op with imm32), 32 each for loads and stores, and the
- * loop around them. */
+/* Bytes of code, at most: a GP instruction takes up to 10 (mov + op with
+ * imm32), the frame around the body 123 (pushes 4, movs 9, loads 32, zeroing
+ * 24, stores 32, adds 8, dec 3, jne 6, pops 4, ret 1). */
 #define GP_MAX_BYTES 16
 #define FRAME_MAX_BYTES 160
-static size_t max_code_bytes(size_t n_words) { return FRAME_MAX_BYTES + 64 + n_words * GP_MAX_BYTES; }
+#define TAIL_MAX_BYTES 64   /* stores 32, adds 8, dec 3, jne 6, pops 4, ret 1 */
+static size_t max_code_bytes(size_t n_words) { return FRAME_MAX_BYTES + n_words * GP_MAX_BYTES; }
 
 /* Which registers must be set before the body: those read before they are
  * written, and outputs that are never written. */
@@ -666,22 +710,28 @@ static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int
     uint8_t map[CGPS_NREGS];      /* GP register -> the hardware register holding it now */
     memcpy(map, gp_hw, sizeof map);
     live_after(words, n_words, m, live);
+    uint8_t *q = e->cb.p + e->cb.len;
+    const uint8_t *end = e->cb.p + e->cb.cap;
+    if (end - q < FRAME_MAX_BYTES) {
+        e->cb.overflow = 1;
+        return;
+    }
 
-    op_r64(e, K_PUSH, RBX);                   /* push rbx */
-    op_r64(e, K_PUSH, RBP);                   /* push rbp */
-    op_r64(e, K_PUSH, COUNT);                 /* push r12 */
-    op_rr(e, K_MOV, 1, X_PTR, RDI);           /* mov r10, rdi: x */
-    op_rr(e, K_MOV, 1, Y_PTR, RSI);           /* mov r11, rsi: y */
-    op_rr(e, K_MOV, 1, COUNT, RDX);           /* mov r12, rdx: n (>= 1) */
-    size_t loop = e->cb.len;
+    q = op_r64(e, q, K_PUSH, RBX);                   /* push rbx */
+    q = op_r64(e, q, K_PUSH, RBP);                   /* push rbp */
+    q = op_r64(e, q, K_PUSH, COUNT);                 /* push r12 */
+    q = op_rr(e, q, K_MOV, 1, X_PTR, RDI);           /* mov r10, rdi: x */
+    q = op_rr(e, q, K_MOV, 1, Y_PTR, RSI);           /* mov r11, rsi: y */
+    q = op_rr(e, q, K_MOV, 1, COUNT, RDX);           /* mov r12, rdx: n (>= 1) */
+    size_t loop = (size_t)(q - e->cb.p);
     unsigned need = live_in(words, n_words, m);
     for (int i = 0; i < CGPS_NREGS; i++) {
         if (!(need >> i & 1))
             continue;
         if (i < k)
-            mov_mem(e, 0, gp_hw[i], X_PTR, 4 * i);   /* mov r_i, [r10 + 4i] */
+            q = mov_mem(e, q, 0, gp_hw[i], X_PTR, 4 * i);   /* mov r_i, [r10 + 4i] */
         else
-            zero(e, gp_hw[i]);                     /* xor r_i, r_i */
+            q = zero(e, q, gp_hw[i]);                     /* xor r_i, r_i */
     }
     /* Registers move between hardware registers as the body goes (a result
      * computed in place of a dead operand); the map says where each is.  Any
@@ -692,7 +742,11 @@ static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int
         int rd = CGPS_RD(w), rs = CGPS_RS(w), is_imm = CGPS_IMMFLAG(w), rt = CGPS_X(w);
         int s_dies = rs != rd && !(live[i] >> rs & 1);
         int t_dies = !is_imm && rt != rd && !(live[i] >> rt & 1);
-        int where = emit_gp(e, CGPS_OP(w), map[rd], map[rs], is_imm,
+        if (end - q < GP_MAX_BYTES + TAIL_MAX_BYTES) {
+            e->cb.overflow = 1;
+            return;
+        }
+        int where = emit_gp(e, &q, CGPS_OP(w), map[rd], map[rs], is_imm,
                             is_imm ? rt : map[rt], s_dies, t_dies);
         int other = where == IN_S ? rs : where == IN_T ? rt : rd;
         uint8_t tmp = map[rd];
@@ -700,15 +754,16 @@ static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int
         map[other] = tmp;
     }
     for (int i = 0; i < m; i++)
-        mov_mem(e, 1, map[i], Y_PTR, 4 * i);       /* mov [r11 + 4i], r_i */
-    op_ri(e, K_ADD, 1, X_PTR, 4 * k);         /* add r10, 4k */
-    op_ri(e, K_ADD, 1, Y_PTR, 4 * m);         /* add r11, 4m */
-    op_r64(e, K_DEC, COUNT);                  /* dec r12 */
-    jne_back(e, loop);                        /* jne loop */
-    op_r64(e, K_POP, COUNT);                  /* pop r12 */
-    op_r64(e, K_POP, RBP);                    /* pop rbp */
-    op_r64(e, K_POP, RBX);                    /* pop rbx */
-    ret(e);                                   /* ret */
+        q = mov_mem(e, q, 1, map[i], Y_PTR, 4 * i);       /* mov [r11 + 4i], r_i */
+    q = op_ri(e, q, K_ADD, 1, X_PTR, 4 * k);         /* add r10, 4k */
+    q = op_ri(e, q, K_ADD, 1, Y_PTR, 4 * m);         /* add r11, 4m */
+    q = op_r64(e, q, K_DEC, COUNT);                  /* dec r12 */
+    q = jne_back(e, q, loop);                        /* jne loop */
+    q = op_r64(e, q, K_POP, COUNT);                  /* pop r12 */
+    q = op_r64(e, q, K_POP, RBP);                    /* pop rbp */
+    q = op_r64(e, q, K_POP, RBX);                    /* pop rbx */
+    q = ret(e, q);                                   /* ret */
+    e->cb.len = (size_t)(q - e->cb.p);
 }
 
 /* ---- CPU features ---- */
@@ -863,9 +918,10 @@ int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x, uint8_t 
                          bad[1] == 'd' ? hw_rd : bad[1] == 's' ? hw_rs : x);
     if (is_imm && (x < 0 || x > CGPS_IMM_MAX))
         return cgps_fail(CGPS_ERR_ARG, "immediate %d is not 0..%d", x, CGPS_IMM_MAX);
-    uint8_t tmp[64];
+    uint8_t tmp[64], *q = tmp;   /* room for GP_MAX_BYTES */
     emitter e = {.cb = {.p = tmp, .cap = sizeof tmp}, .bmi2 = cgps_x64_set_bmi2(2)};
-    emit_gp(&e, op, hw_rd, hw_rs, is_imm, x, 0, 0);  /* as when rs and rt live on */
+    emit_gp(&e, &q, op, hw_rd, hw_rs, is_imm, x, 0, 0);  /* as when rs and rt live on */
+    e.cb.len = (size_t)(q - tmp);
     int rc = emitter_status(&e);
     if (rc < 0)
         return rc;
