@@ -213,8 +213,8 @@ class MachineCodeProgram(CompiledProgram):
         self.target = target
         self._code = native.NativeCode(words, n_inputs, n_outputs, target)
         self._run_native = self._code.run
+        self._run_one = self._code.run_one
         self._one_case = (n_inputs,)
-        self._one_out = (n_outputs,)
 
     def __call__(self, x) -> np.ndarray:
         # Fast path for what a controller passes every tick: an int32
@@ -223,9 +223,7 @@ class MachineCodeProgram(CompiledProgram):
         if type(x) is np.ndarray and x.dtype is _I32 and x.flags.c_contiguous:
             shape = x.shape
             if shape == self._one_case:
-                y = np.empty(self._one_out, _I32)
-                self._run_native(x, y, 1)
-                return y
+                return self._run_one(x)
             if len(shape) == 2 and shape[1] == self.n_inputs:
                 y = np.empty((shape[0], self.n_outputs), _I32)
                 self._run_native(x, y, shape[0])

@@ -6,6 +6,8 @@ through the functions and the class here.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 try:  # the module csrc/build_ffi.py builds at install time
@@ -73,7 +75,8 @@ if ffi is not None:
 class NativeCode:
     """A program compiled to machine code by csrc/ (freed when this object goes)."""
 
-    __slots__ = ("_fn", "_cfn", "n_inputs", "n_outputs", "target", "__weakref__")
+    __slots__ = ("_fn", "_cfn", "n_inputs", "n_outputs", "target", "_y1", "_y1_c", "_y1_lock",
+                 "__weakref__")
 
     def __init__(self, words: np.ndarray, n_inputs: int, n_outputs: int, target: str):
         _require()
@@ -89,6 +92,11 @@ class NativeCode:
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
         self.target = target
+        # run_one's output: one buffer made once (its cffi pointer too), used by
+        # one thread at a time (cffi releases the GIL during the call).
+        self._y1 = np.empty(n_outputs, np.int32)
+        self._y1_c = _from_buffer(_I32_ARRAY, self._y1)
+        self._y1_lock = threading.Lock()
 
     def run(self, x: np.ndarray, y: np.ndarray, n: int) -> None:
         """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m).
@@ -99,6 +107,21 @@ class NativeCode:
         rc = self._cfn(self._fn, _from_buffer(_I32_ARRAY, x), _from_buffer(_I32_ARRAY, y), n)
         if rc:
             _raise(rc)
+
+    def run_one(self, x: np.ndarray) -> np.ndarray:
+        """One case: x C-contiguous int32 (k,) -> a new int32 array (m,)."""
+        lock = self._y1_lock
+        if not lock.acquire(False):  # another thread is in it: take the general path
+            y = np.empty(self.n_outputs, np.int32)
+            self.run(x, y, 1)
+            return y
+        try:
+            rc = self._cfn(self._fn, _from_buffer(_I32_ARRAY, x), self._y1_c, 1)
+            if rc:
+                _raise(rc)
+            return self._y1.copy()
+        finally:
+            lock.release()
 
     @staticmethod
     def compile_many(words: np.ndarray, n_inputs: int, n_outputs: int, count: int,

@@ -21,10 +21,24 @@
  *     add r10, 4k; add r11, 4m; dec r12; jne loop
  *     pop r12; pop rbp; pop rbx; ret
  *
- * ecx is the scratch register: shift counts must be in cl, and SUB with
- * rd == rt (not rs) computes in ecx.  x86 masks a 32-bit shift count by 31,
- * which is the machine's `x & 31` (DESIGN.md); 32-bit operations wrap and
- * imul r32 keeps the low 32 bits, which are ADD, SUB, MUL of the machine.
+ Semantics: 32-bit operations wrap and imul r32 keeps the low 32 bits (the
+ * machine's ADD, SUB, MUL); x86 masks a 32-bit shift count by 31, which is
+ * the machine's `x & 31` (DESIGN.md), for shl/shr and for BMI2 shlx/shrx.
+ * Without BMI2, a shift by a register moves the count to ecx first (ecx holds
+ * no GP register), before rd may be overwritten.  SUB with rd == rt != rs is
+ * neg rd; add rd, rs.
+ *
+ * Instruction selection (emit_gp) in the few-instructions order: in place
+ * when rd == rs (or rd == rt for the commutative ops); 3-operand forms where
+ * x86 has them (lea for ADD and SUB of an immediate and ADD of registers,
+ * imul r, r, imm, shlx/shrx); and register renaming: when rs (or rt of a
+ * commutative op) is read for the last time, the result is computed in its
+ * hardware register, which from then on holds rd (the map in
+ * emit_function), saving the mov.  Liveness is one backward pass.  Zero and
+ * identity cases (x ^ x, x - x, AND 0, MUL 0 -> xor r, r; +0, <<0, MUL 1,
+ * x | x, x & x -> a copy or a rename) cost at most one mov.  Every
+ * instruction is still executed: no dead-code elimination, so that the
+ * "jit" backend measures the program it was given.
  *
  * The listing is produced by the same emitting code, one line per
  * instruction as it is emitted.  Formatting text costs far more than
