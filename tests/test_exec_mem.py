@@ -95,22 +95,30 @@ def test_compile_and_drop_many_programs_leaves_rss_flat():
 
 
 def test_mmap_failure_is_an_oserror_with_errno():
-    """Out of address space: the error carries ENOMEM up from mmap."""
+    """Out of address space: the error carries ENOMEM up from mmap (in a subprocess)."""
     script = textwrap.dedent("""
-        import errno, resource
-        import numpy as np, cgps
-        prog = cgps.Program.from_text("r0 = r0 + 1")
-        keep = [cgps.compile(prog, 1, 1, backend="jit") for _ in range(10)]
+        import ctypes, errno, resource
+        import cgps
+        from cgps import native
+        words = cgps.Program.random(__import__("numpy").random.default_rng(1), length=256).words
+        native.NativeCode.compile_many(words, 1, 1, 10, 10)      # warm up
+        # Let malloc (the small allocations of each program) grow its heap now,
+        # by a lot and for good, so that under the limit only mmap of code fails.
+        libc = ctypes.CDLL(None)
+        libc.malloc.restype = ctypes.c_void_p
+        libc.free.argtypes = [ctypes.c_void_p]
+        libc.mallopt(-1, 1 << 30)   # M_TRIM_THRESHOLD: never give the heap back
+        libc.mallopt(-2, 64 << 20)  # M_TOP_PAD: grow it 64 MiB at a time
+        libc.mallopt(-3, 32 << 20)  # M_MMAP_THRESHOLD: big blocks from the heap too
+        libc.free(libc.malloc(8 << 20))
         with open("/proc/self/statm") as f:
             vm = int(f.read().split()[0]) * resource.getpagesize()
-        resource.setrlimit(resource.RLIMIT_AS, (vm + (16 << 20), resource.RLIM_INFINITY))
+        resource.setrlimit(resource.RLIMIT_AS, (vm + (1 << 20), resource.RLIM_INFINITY))
         try:
-            while True:
-                keep.append(cgps.compile(cgps.Program.random(np.random.default_rng(1), length=256),
-                                         1, 1, backend="jit"))
+            native.NativeCode.compile_many(words, 1, 1, 100_000, 1024)  # 1024 live at once
         except OSError as e:
             assert e.errno == errno.ENOMEM and "mmap" in str(e), e
-            print("ok", len(keep))
+            print("ok")
     """)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          timeout=120, cwd=os.path.dirname(os.path.dirname(__file__)))
