@@ -46,6 +46,7 @@
  * emits the program again with the listing on, into scratch memory, and
  * checks that the bytes are identical to the ones that run.
  */
+#include <pthread.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -877,10 +878,23 @@ int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     return CGPS_OK;
 }
 
+static pthread_mutex_t listing_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static int render_listing(cgps_fn *fn);
+
 int cgps_fn_render_listing(cgps_fn *fn)
 {
     if (!fn)
         return cgps_fail(CGPS_ERR_ARG, "fn is NULL");
+    /* two threads may ask for the same listing at once (cffi drops the GIL) */
+    pthread_mutex_lock(&listing_lock);
+    int rc = render_listing(fn);
+    pthread_mutex_unlock(&listing_lock);
+    return rc;
+}
+
+static int render_listing(cgps_fn *fn)
+{
     if (fn->listing.s || fn->target != CGPS_TARGET_SCALAR || !fn->aux)
         return CGPS_OK;  /* already there, or made by another back end */
     const struct x64_aux *aux = fn->aux;
