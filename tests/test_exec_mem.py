@@ -77,21 +77,25 @@ def rss_bytes() -> int:
 
 
 def test_compile_and_drop_many_programs_leaves_rss_flat():
+    """100,000 programs compiled, sealed and freed in C, and 10,000 more through the
+    Python API (run once, dropped): resident memory stays where it was after a warm-up."""
     rng = np.random.default_rng(7)
     progs = [cgps.Program.random(rng, length=int(rng.integers(1, 257))) for _ in range(50)]
     x = np.ones(3, np.int32)
 
-    def cycle(n):
-        for i in range(n):
+    def cycle(n_c, n_py):
+        for p in progs[:10]:
+            native.NativeCode.compile_many(p.words, 3, 1, n_c // 10, 64)
+        for i in range(n_py):
             fn = cgps.compile(progs[i % 50], 3, 1, backend="jit")
             if i % 2:
-                fn(x)  # half of them run, so their pages get sealed
+                fn(x)  # sealed, then freed with the object
 
-    cycle(5_000)  # warm-up: allocator arenas, caches
+    cycle(10_000, 2_000)  # warm-up: allocator arenas, caches
     before = rss_bytes()
-    cycle(100_000)
+    cycle(100_000, 10_000)
     grown = rss_bytes() - before
-    assert grown < 4 * 2**20, f"RSS grew by {grown / 2**20:.1f} MiB over 100,000 programs"
+    assert grown < 2 * 2**20, f"RSS grew by {grown / 2**20:.1f} MiB over 110,000 programs"
 
 
 def test_mmap_failure_is_an_oserror_with_errno():

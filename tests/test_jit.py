@@ -17,7 +17,7 @@ pytestmark = pytest.mark.skipif(not native.target_supported("scalar"),
 GOLDEN = Path(__file__).parent / "golden" / "x64_gp.txt"
 #: The hardware registers the JIT holds r0..r7 in (csrc/x64_emit.c).
 GP_HW = [0, 2, 3, 5, 6, 7, 8, 9]
-HAS_BMI2 = native.available() and native.lib.cgps_x64_set_bmi2(2) == 1 if native.available() else False
+HAS_BMI2 = native.available() and native.lib.cgps_x64_set_bmi2(2) == 1
 BMI2_MODES = [0, 1] if HAS_BMI2 else [0]
 
 
