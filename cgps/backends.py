@@ -217,14 +217,16 @@ class MachineCodeProgram(CompiledProgram):
         self._one_case = (n_inputs,)
 
     def __call__(self, x) -> np.ndarray:
-        # Fast path for what a controller passes every tick: an int32
-        # C-contiguous array of one case (k,) or of cases (n, k).  Anything
-        # else takes the checked path of as_cases, with its clear errors.
-        if type(x) is np.ndarray and x.dtype is _I32 and x.flags.c_contiguous:
+        # Fast path for what a controller passes every tick: an int32 array of
+        # one case (k,) (contiguous: else run_one says None) or C-contiguous
+        # cases (n, k).  Anything else takes the checked path of as_cases.
+        if type(x) is np.ndarray and x.dtype is _I32:
             shape = x.shape
             if shape == self._one_case:
-                return self._run_one(x)
-            if len(shape) == 2 and shape[1] == self.n_inputs:
+                y = self._run_one(x)
+                if y is not None:
+                    return y
+            elif len(shape) == 2 and shape[1] == self.n_inputs and x.flags.c_contiguous:
                 y = np.empty((shape[0], self.n_outputs), _I32)
                 self._run_native(x, y, shape[0])
                 return y

@@ -67,6 +67,7 @@ def _words_buffer(words: np.ndarray):
 
 # The per-call path is hot (an on-line robot calls a program once a tick):
 # look the cffi pieces up once.
+_get_ident = threading.get_ident
 if ffi is not None:
     _from_buffer = ffi.from_buffer
     _I32_ARRAY = ffi.typeof("int32_t[]")
@@ -75,7 +76,7 @@ if ffi is not None:
 class NativeCode:
     """A program compiled to machine code by csrc/ (freed when this object goes)."""
 
-    __slots__ = ("_fn", "_cfn", "n_inputs", "n_outputs", "target", "_y1", "_y1_c", "_y1_lock",
+    __slots__ = ("_fn", "_cfn", "n_inputs", "n_outputs", "target", "_y1", "_y1_c", "_y1_owner",
                  "__weakref__")
 
     def __init__(self, words: np.ndarray, n_inputs: int, n_outputs: int, target: str):
@@ -92,11 +93,12 @@ class NativeCode:
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
         self.target = target
-        # run_one's output: one buffer made once (its cffi pointer too), used by
-        # one thread at a time (cffi releases the GIL during the call).
+        # run_one's output: one buffer made once (its cffi pointer too), used
+        # only by the thread that compiled the program: a thread is in one call
+        # at a time, while cffi lets other threads run during it.
         self._y1 = np.empty(n_outputs, np.int32)
         self._y1_c = _from_buffer(_I32_ARRAY, self._y1)
-        self._y1_lock = threading.Lock()
+        self._y1_owner = _get_ident()
 
     def run(self, x: np.ndarray, y: np.ndarray, n: int) -> None:
         """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m).
@@ -108,20 +110,20 @@ class NativeCode:
         if rc:
             _raise(rc)
 
-    def run_one(self, x: np.ndarray) -> np.ndarray:
-        """One case: x C-contiguous int32 (k,) -> a new int32 array (m,)."""
-        lock = self._y1_lock
-        if not lock.acquire(False):  # another thread is in it: take the general path
+    def run_one(self, x: np.ndarray) -> np.ndarray | None:
+        """One case: x int32 (k,) -> a new int32 array (m,); None if x is not contiguous."""
+        try:
+            xb = _from_buffer(_I32_ARRAY, x)
+        except ValueError:  # "ndarray is not C-contiguous": the caller copies it
+            return None
+        if _get_ident() != self._y1_owner:  # another thread: a fresh output
             y = np.empty(self.n_outputs, np.int32)
             self.run(x, y, 1)
             return y
-        try:
-            rc = self._cfn(self._fn, _from_buffer(_I32_ARRAY, x), self._y1_c, 1)
-            if rc:
-                _raise(rc)
-            return self._y1.copy()
-        finally:
-            lock.release()
+        rc = self._cfn(self._fn, xb, self._y1_c, 1)
+        if rc:
+            _raise(rc)
+        return self._y1.copy()
 
     @staticmethod
     def compile_many(words: np.ndarray, n_inputs: int, n_outputs: int, count: int,

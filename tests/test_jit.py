@@ -200,6 +200,33 @@ def test_threads_compile_and_run_at_once():
     assert not errors, errors
 
 
+def test_one_program_called_from_several_threads():
+    """The one-case fast path keeps one output buffer per program: other threads must not share it."""
+    prog = cgps.Program.random(np.random.default_rng(8), length=200)
+    fn = cgps.compile(prog, 3, 2, backend="jit")
+    ref = cgps.compile(prog, 3, 2, backend="numpy")
+    rng = np.random.default_rng(9)
+    xs = rng.integers(-(2**31), 2**31, size=(400, 3), dtype=np.int64).astype(np.int32)
+    want = ref(xs)
+    results, errors = {}, []
+
+    def work(t):
+        try:
+            results[t] = np.array([fn(x) for x in xs])
+        except Exception as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    threads = [threading.Thread(target=work, args=(t,)) for t in range(4)]
+    for t in threads:
+        t.start()
+    work("main")
+    for t in threads:
+        t.join()
+    assert not errors, errors
+    for got in results.values():
+        np.testing.assert_array_equal(got, want)
+
+
 # ---------------------------------------------------------------------------
 # Clear errors.
 # ---------------------------------------------------------------------------
