@@ -218,7 +218,7 @@ static void __attribute__((noinline, cold)) list_op_rr(emitter *e, size_t at, in
               (w ? name64 : name32)[src]);
 }
 
-static inline uint8_t *op_rr(emitter *e, uint8_t *q, int k, int w, int dst, int src)
+static inline __attribute__((always_inline)) uint8_t *op_rr(emitter *e, uint8_t *q, int k, int w, int dst, int src)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, w ? F_RR64 : F_RR))
@@ -240,7 +240,7 @@ static void __attribute__((noinline, cold)) list_op_ri(emitter *e, size_t at, in
     list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst], s);
 }
 
-static inline uint8_t *op_ri(emitter *e, uint8_t *q, int k, int w, int dst, int32_t imm)
+static inline __attribute__((always_inline)) uint8_t *op_ri(emitter *e, uint8_t *q, int k, int w, int dst, int32_t imm)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, w ? F_RI64 : F_RI))
@@ -282,7 +282,7 @@ static void __attribute__((noinline, cold)) list_mov_mem(emitter *e, size_t at, 
         list_line(e, at, "mov %s, %s", name32[r], m);
 }
 
-static inline uint8_t *mov_mem(emitter *e, uint8_t *q, int store, int r, int base, int disp)
+static inline __attribute__((always_inline)) uint8_t *mov_mem(emitter *e, uint8_t *q, int store, int r, int base, int disp)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_MOV, store ? F_STORE : F_LOAD))
@@ -310,7 +310,7 @@ static void __attribute__((noinline, cold)) list_imul_rr(emitter *e, size_t at, 
     list_line(e, at, "imul %s, %s", name32[dst], name32[src]);
 }
 
-static inline uint8_t *imul_rr(emitter *e, uint8_t *q, int dst, int src)
+static inline __attribute__((always_inline)) uint8_t *imul_rr(emitter *e, uint8_t *q, int dst, int src)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_IMUL, F_IMUL))
@@ -332,7 +332,7 @@ static void __attribute__((noinline, cold)) list_imul_rri(emitter *e, size_t at,
     list_line(e, at, "imul %s, %s, %s", name32[dst], name32[src], s);
 }
 
-static inline uint8_t *imul_rri(emitter *e, uint8_t *q, int dst, int src, int32_t imm)
+static inline __attribute__((always_inline)) uint8_t *imul_rri(emitter *e, uint8_t *q, int dst, int src, int32_t imm)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_IMUL, F_IMUL))
@@ -361,7 +361,7 @@ static void __attribute__((noinline, cold)) list_shift(emitter *e, size_t at, in
     list_line(e, at, "%s %s, %s", enc[k].name, name32[dst], count < 0 ? "cl" : s);
 }
 
-static inline uint8_t *shift(emitter *e, uint8_t *q, int k, int dst, int count)
+static inline __attribute__((always_inline)) uint8_t *shift(emitter *e, uint8_t *q, int k, int dst, int count)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, F_SHIFT))
@@ -389,7 +389,7 @@ static void __attribute__((noinline, cold)) list_op_r64(emitter *e, size_t at, i
     list_line(e, at, "%s %s", enc[k].name, name64[r]);
 }
 
-static inline uint8_t *op_r64(emitter *e, uint8_t *q, int k, int r)
+static inline __attribute__((always_inline)) uint8_t *op_r64(emitter *e, uint8_t *q, int k, int r)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, F_ONE) || (k != K_PUSH && k != K_POP && k != K_DEC)) {
@@ -418,7 +418,7 @@ static void __attribute__((noinline, cold)) list_jne_back(emitter *e, size_t at,
     list_line(e, at, "jne %s", s);
 }
 
-static inline uint8_t *jne_back(emitter *e, uint8_t *q, size_t target)
+static inline __attribute__((always_inline)) uint8_t *jne_back(emitter *e, uint8_t *q, size_t target)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_JNE, F_ONE))
@@ -441,7 +441,7 @@ static void __attribute__((noinline, cold)) list_ret(emitter *e, size_t at)
     list_line(e, at, "ret");
 }
 
-static inline uint8_t *ret(emitter *e, uint8_t *q)
+static inline __attribute__((always_inline)) uint8_t *ret(emitter *e, uint8_t *q)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_RET, F_ONE))
@@ -465,7 +465,7 @@ static void __attribute__((noinline, cold)) list_lea(emitter *e, size_t at, int 
     list_line(e, at, "lea %s, %s", name32[d], m);
 }
 
-static inline uint8_t *lea(emitter *e, uint8_t *q, int d, int base, int index, int32_t disp)
+static inline __attribute__((always_inline)) uint8_t *lea(emitter *e, uint8_t *q, int d, int base, int index, int32_t disp)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_LEA, F_LEA))
@@ -504,7 +504,7 @@ static void __attribute__((noinline, cold)) list_shiftx(emitter *e, size_t at, i
     list_line(e, at, "%s %s, %s, %s", enc[kx].name, name32[d], name32[s], name32[t]);
 }
 
-static inline uint8_t *shiftx(emitter *e, uint8_t *q, int k, int d, int s, int t)
+static inline __attribute__((always_inline)) uint8_t *shiftx(emitter *e, uint8_t *q, int k, int d, int s, int t)
 {
     size_t at = (size_t)(q - e->cb.p);
     int kx = k == K_SHL ? K_SHLX : K_SHRX;
@@ -526,7 +526,7 @@ static void __attribute__((noinline, cold)) list_neg(emitter *e, size_t at, int 
     list_line(e, at, "neg %s", name32[d]);
 }
 
-static inline uint8_t *neg(emitter *e, uint8_t *q, int d)
+static inline __attribute__((always_inline)) uint8_t *neg(emitter *e, uint8_t *q, int d)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_NEG, F_ONE))
@@ -541,14 +541,14 @@ static inline uint8_t *neg(emitter *e, uint8_t *q, int d)
 
 /* ---- one GP instruction: rd = rs OP x on hardware registers ---- */
 
-static inline uint8_t *copy(emitter *e, uint8_t *q, int d, int s)
+static inline __attribute__((always_inline)) uint8_t *copy(emitter *e, uint8_t *q, int d, int s)
 {
     if (d != s)
         q = op_rr(e, q, K_MOV, 0, d, s);             /* mov d, s */
     return q;
 }
 
-static inline uint8_t *zero(emitter *e, uint8_t *q, int d)
+static inline __attribute__((always_inline)) uint8_t *zero(emitter *e, uint8_t *q, int d)
 {
     q = op_rr(e, q, K_XOR, 0, d, d);                 /* xor d, d: 0, and no dependency */
     return q;
@@ -563,7 +563,7 @@ enum { IN_D = 0, IN_S, IN_T };
 /* rd = rs OP x with d, s (and t = x unless is_imm) hardware registers.
  * s_dies / t_dies: the value of rs / rt is not read again (and rs, rt are
  * not rd); the result may then be computed in place, which saves the mov. */
-static inline int emit_gp(emitter *e, uint8_t **qp, int op, int d, int s, int is_imm, int x, int s_dies, int t_dies)
+static inline __attribute__((always_inline)) int emit_gp(emitter *e, uint8_t **qp, int op, int d, int s, int is_imm, int x, int s_dies, int t_dies)
 {
     uint8_t *q = *qp;
     int k = gp_kind[op];
@@ -689,24 +689,11 @@ static inline int emit_gp(emitter *e, uint8_t **qp, int op, int d, int s, int is
 #define TAIL_MAX_BYTES 64   /* stores 32, adds 8, dec 3, jne 6, pops 4, ret 1 */
 static size_t max_code_bytes(size_t n_words) { return FRAME_MAX_BYTES + n_words * GP_MAX_BYTES; }
 
-/* Which registers must be set before the body: those read before they are
- * written, and outputs that are never written. */
-static unsigned live_in(const uint32_t *words, size_t n_words, int n_outputs)
-{
-    unsigned need = 0, written = 0;
-    for (size_t i = 0; i < n_words; i++) {
-        uint32_t w = words[i];
-        unsigned rs = 1u << CGPS_RS(w);
-        unsigned rt = CGPS_IMMFLAG(w) ? 0 : 1u << CGPS_X(w);
-        need |= (rs | rt) & ~written;
-        written |= 1u << CGPS_RD(w);
-    }
-    return need | (((1u << n_outputs) - 1) & ~written);
-}
-
 /* Bits of the registers whose value is read later (before being written),
- * after each instruction; the outputs are read at the end. */
-static void live_after(const uint32_t *words, size_t n_words, int n_outputs, uint8_t *live)
+ * after each instruction; the outputs are read at the end.  Returns those
+ * live before the first: the registers to set before the body (inputs it
+ * reads, zeros it reads, outputs it never writes). */
+static unsigned live_after(const uint32_t *words, size_t n_words, int n_outputs, uint8_t *live)
 {
     unsigned l = (1u << n_outputs) - 1;
     for (size_t i = n_words; i-- > 0;) {
@@ -717,6 +704,7 @@ static void live_after(const uint32_t *words, size_t n_words, int n_outputs, uin
         if (!CGPS_IMMFLAG(w))
             l |= 1u << CGPS_X(w);
     }
+    return l;
 }
 
 static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int k, int m)
@@ -724,7 +712,7 @@ static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int
     uint8_t live[CGPS_MAX_WORDS];
     uint8_t map[CGPS_NREGS];      /* GP register -> the hardware register holding it now */
     memcpy(map, gp_hw, sizeof map);
-    live_after(words, n_words, m, live);
+    unsigned need = live_after(words, n_words, m, live);
     uint8_t *q = e->cb.p + e->cb.len;
     const uint8_t *end = e->cb.p + e->cb.cap;
     if (end - q < FRAME_MAX_BYTES) {
@@ -739,7 +727,6 @@ static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int
     q = op_rr(e, q, K_MOV, 1, Y_PTR, RSI);           /* mov r11, rsi: y */
     q = op_rr(e, q, K_MOV, 1, COUNT, RDX);           /* mov r12, rdx: n (>= 1) */
     size_t loop = (size_t)(q - e->cb.p);
-    unsigned need = live_in(words, n_words, m);
     for (int i = 0; i < CGPS_NREGS; i++) {
         if (!(need >> i & 1))
             continue;
