@@ -35,6 +35,10 @@
 
 #include "internal.h"
 
+#ifndef MAP_POPULATE  /* Linux only: elsewhere pages fault in as they are written */
+#define MAP_POPULATE 0
+#endif
+
 #define CHUNK_BYTES (64u * 1024u)  /* a chunk: 16 pages of 4 KiB */
 #define SLOT_ALIGN 64u             /* each program starts on a cache line */
 
