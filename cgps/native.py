@@ -68,6 +68,7 @@ def _words_buffer(words: np.ndarray):
 # The per-call path is hot (an on-line robot calls a program once a tick):
 # look the cffi pieces up once.
 _get_ident = threading.get_ident
+_CLAIM_LOCK = threading.Lock()
 if ffi is not None:
     _from_buffer = ffi.from_buffer
     _I32_ARRAY = ffi.typeof("int32_t[]")
@@ -93,12 +94,10 @@ class NativeCode:
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
         self.target = target
-        # run_one's output: one buffer made once (its cffi pointer too), used
-        # only by the thread that compiled the program: a thread is in one call
+        # run_one's output: one buffer made at the first call (its cffi pointer
+        # too), used only by the thread that made it: a thread is in one call
         # at a time, while cffi lets other threads run during it.
-        self._y1 = np.empty(n_outputs, np.int32)
-        self._y1_c = _from_buffer(_I32_ARRAY, self._y1)
-        self._y1_owner = _get_ident()
+        self._y1 = self._y1_c = self._y1_owner = None
 
     def run(self, x: np.ndarray, y: np.ndarray, n: int) -> None:
         """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m).
@@ -116,14 +115,25 @@ class NativeCode:
             xb = _from_buffer(_I32_ARRAY, x)
         except ValueError:  # "ndarray is not C-contiguous": the caller copies it
             return None
-        if _get_ident() != self._y1_owner:  # another thread: a fresh output
-            y = np.empty(self.n_outputs, np.int32)
+        ident = _get_ident()
+        if ident != self._y1_owner and (self._y1_owner is not None or not self._claim_y1(ident)):
+            y = np.empty(self.n_outputs, np.int32)  # another thread's: a fresh output
             self.run(x, y, 1)
             return y
         rc = self._cfn(self._fn, xb, self._y1_c, 1)
         if rc:
             _raise(rc)
         return self._y1.copy()
+
+    def _claim_y1(self, ident: int) -> bool:
+        y1 = np.empty(self.n_outputs, np.int32)
+        y1_c = _from_buffer(_I32_ARRAY, y1)
+        with _CLAIM_LOCK:
+            if self._y1_owner is not None:
+                return False
+            self._y1, self._y1_c = y1, y1_c
+            self._y1_owner = ident
+        return True
 
     @staticmethod
     def compile_many(words: np.ndarray, n_inputs: int, n_outputs: int, count: int,
