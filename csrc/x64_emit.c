@@ -164,6 +164,10 @@ static inline int allowed(emitter *e, int k, unsigned form)
  * checks the room once per GP instruction (GP_MAX_BYTES), before the frame
  * (FRAME_MAX_BYTES) and encode_gp its buffer. */
 #define B(v) (*q++ = (uint8_t)(v))
+/* Encoders are inlined into the emitter loop; their listing halves stay out
+ * of the way (the listing is made only on request, see the top). */
+#define ENCODER static inline __attribute__((always_inline))
+#define LISTING static void __attribute__((noinline, cold))
 
 static inline uint8_t *put32(uint8_t *q, uint32_t v)
 {
@@ -199,7 +203,7 @@ static void imm_text(char *s, size_t n, long v)
 static void list_line(emitter *e, size_t at, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)));
 
-static void __attribute__((noinline, cold)) list_line(emitter *e, size_t at, const char *fmt, ...)
+LISTING list_line(emitter *e, size_t at, const char *fmt, ...)
 {
     char ops[96];
     va_list ap;
@@ -212,13 +216,13 @@ static void __attribute__((noinline, cold)) list_line(emitter *e, size_t at, con
 /* ---- instructions, one encoder per form of the table ---- */
 
 /* op dst, src (32 or 64 bits): ADD OR AND SUB XOR MOV */
-static void __attribute__((noinline, cold)) list_op_rr(emitter *e, size_t at, int k, int w, int dst, int src)
+LISTING list_op_rr(emitter *e, size_t at, int k, int w, int dst, int src)
 {
     list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst],
               (w ? name64 : name32)[src]);
 }
 
-static inline __attribute__((always_inline)) uint8_t *op_rr(emitter *e, uint8_t *q, int k, int w, int dst, int src)
+ENCODER uint8_t *op_rr(emitter *e, uint8_t *q, int k, int w, int dst, int src)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, w ? F_RR64 : F_RR))
@@ -232,15 +236,14 @@ static inline __attribute__((always_inline)) uint8_t *op_rr(emitter *e, uint8_t 
 }
 
 /* op dst, imm (32 or 64 bits): ADD OR AND SUB XOR, the short forms GNU as picks */
-static void __attribute__((noinline, cold)) list_op_ri(emitter *e, size_t at, int k, int w, int dst, int32_t imm)
+LISTING list_op_ri(emitter *e, size_t at, int k, int w, int dst, int32_t imm)
 {
-
     char s[24];
     imm_text(s, sizeof s, imm);
     list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst], s);
 }
 
-static inline __attribute__((always_inline)) uint8_t *op_ri(emitter *e, uint8_t *q, int k, int w, int dst, int32_t imm)
+ENCODER uint8_t *op_ri(emitter *e, uint8_t *q, int k, int w, int dst, int32_t imm)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, w ? F_RI64 : F_RI))
@@ -248,7 +251,7 @@ static inline __attribute__((always_inline)) uint8_t *op_ri(emitter *e, uint8_t 
     if (imm >= -128 && imm <= 127) {
         q = rex(q, w, 0, dst);        /* REX.W/B */
         B(0x83);                  /* op r/m, imm8 (sign-extended) */
-        q = modrm(q, 3, enc[k].digit, dst);
+        q = modrm(q, 3, enc[k].digit, dst);  /* ModRM: /digit, register */
         B(imm);                   /* ib */
     } else if (dst == RAX) {
         q = rex(q, w, 0, 0);          /* REX.W */
@@ -257,7 +260,7 @@ static inline __attribute__((always_inline)) uint8_t *op_ri(emitter *e, uint8_t 
     } else {
         q = rex(q, w, 0, dst);        /* REX.W/B */
         B(0x81);                  /* op r/m, imm32 */
-        q = modrm(q, 3, enc[k].digit, dst);
+        q = modrm(q, 3, enc[k].digit, dst);  /* ModRM: /digit, register */
         q = put32(q, (uint32_t)imm);  /* id */
     }
     if (__builtin_expect(e->list != NULL, 0))
@@ -267,9 +270,8 @@ static inline __attribute__((always_inline)) uint8_t *op_ri(emitter *e, uint8_t 
 
 /* mov dst32, dword ptr [base + disp] / mov dword ptr [base + disp], src32.
  * base is r10 or r11 here: no SIB byte, and disp 0 needs no displacement. */
-static void __attribute__((noinline, cold)) list_mov_mem(emitter *e, size_t at, int store, int r, int base, int disp)
+LISTING list_mov_mem(emitter *e, size_t at, int store, int r, int base, int disp)
 {
-
     char m[40], s[24];
     imm_text(s, sizeof s, disp);
     if (disp)
@@ -282,7 +284,7 @@ static void __attribute__((noinline, cold)) list_mov_mem(emitter *e, size_t at, 
         list_line(e, at, "mov %s, %s", name32[r], m);
 }
 
-static inline __attribute__((always_inline)) uint8_t *mov_mem(emitter *e, uint8_t *q, int store, int r, int base, int disp)
+ENCODER uint8_t *mov_mem(emitter *e, uint8_t *q, int store, int r, int base, int disp)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_MOV, store ? F_STORE : F_LOAD))
@@ -295,7 +297,7 @@ static inline __attribute__((always_inline)) uint8_t *mov_mem(emitter *e, uint8_
     B(store ? 0x89 : 0x8B);       /* mov r/m32, r32 / mov r32, r/m32 */
     if (disp) {
         q = modrm(q, 1, r, base);     /* [base + disp8] */
-        B(disp);
+        B(disp);  /* disp8 */
     } else {
         q = modrm(q, 0, r, base);     /* [base] */
     }
@@ -305,34 +307,33 @@ static inline __attribute__((always_inline)) uint8_t *mov_mem(emitter *e, uint8_
 }
 
 /* imul dst, src */
-static void __attribute__((noinline, cold)) list_imul_rr(emitter *e, size_t at, int dst, int src)
+LISTING list_imul_rr(emitter *e, size_t at, int dst, int src)
 {
     list_line(e, at, "imul %s, %s", name32[dst], name32[src]);
 }
 
-static inline __attribute__((always_inline)) uint8_t *imul_rr(emitter *e, uint8_t *q, int dst, int src)
+ENCODER uint8_t *imul_rr(emitter *e, uint8_t *q, int dst, int src)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_IMUL, F_IMUL))
         return q;
     q = rex(q, 0, dst, src);          /* REX.R/B */
     B(0x0F); B(0xAF);             /* imul r32, r/m32 */
-    q = modrm(q, 3, dst, src);
+    q = modrm(q, 3, dst, src);  /* ModRM: dst, src */
     if (__builtin_expect(e->list != NULL, 0))
         list_imul_rr(e, at, dst, src);
     return q;
 }
 
 /* imul dst, src, imm */
-static void __attribute__((noinline, cold)) list_imul_rri(emitter *e, size_t at, int dst, int src, int32_t imm)
+LISTING list_imul_rri(emitter *e, size_t at, int dst, int src, int32_t imm)
 {
-
     char s[24];
     imm_text(s, sizeof s, imm);
     list_line(e, at, "imul %s, %s, %s", name32[dst], name32[src], s);
 }
 
-static inline __attribute__((always_inline)) uint8_t *imul_rri(emitter *e, uint8_t *q, int dst, int src, int32_t imm)
+ENCODER uint8_t *imul_rri(emitter *e, uint8_t *q, int dst, int src, int32_t imm)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_IMUL, F_IMUL))
@@ -340,11 +341,11 @@ static inline __attribute__((always_inline)) uint8_t *imul_rri(emitter *e, uint8
     q = rex(q, 0, dst, src);          /* REX.R/B */
     if (imm >= -128 && imm <= 127) {
         B(0x6B);                  /* imul r32, r/m32, imm8 */
-        q = modrm(q, 3, dst, src);
+        q = modrm(q, 3, dst, src);  /* ModRM: dst, src */
         B(imm);                   /* ib */
     } else {
         B(0x69);                  /* imul r32, r/m32, imm32 */
-        q = modrm(q, 3, dst, src);
+        q = modrm(q, 3, dst, src);  /* ModRM: dst, src */
         q = put32(q, (uint32_t)imm);  /* id */
     }
     if (__builtin_expect(e->list != NULL, 0))
@@ -353,15 +354,14 @@ static inline __attribute__((always_inline)) uint8_t *imul_rri(emitter *e, uint8
 }
 
 /* shl/shr dst, cl (count < 0) or dst, count */
-static void __attribute__((noinline, cold)) list_shift(emitter *e, size_t at, int k, int dst, int count)
+LISTING list_shift(emitter *e, size_t at, int k, int dst, int count)
 {
-
     char s[24];
     imm_text(s, sizeof s, count);
     list_line(e, at, "%s %s, %s", enc[k].name, name32[dst], count < 0 ? "cl" : s);
 }
 
-static inline __attribute__((always_inline)) uint8_t *shift(emitter *e, uint8_t *q, int k, int dst, int count)
+ENCODER uint8_t *shift(emitter *e, uint8_t *q, int k, int dst, int count)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, F_SHIFT))
@@ -369,13 +369,13 @@ static inline __attribute__((always_inline)) uint8_t *shift(emitter *e, uint8_t 
     q = rex(q, 0, 0, dst);            /* REX.B */
     if (count < 0) {
         B(0xD3);                  /* shl/shr r/m32, cl */
-        q = modrm(q, 3, enc[k].digit, dst);
+        q = modrm(q, 3, enc[k].digit, dst);  /* ModRM: /digit, register */
     } else if (count == 1) {
         B(0xD1);                  /* shl/shr r/m32, 1 */
-        q = modrm(q, 3, enc[k].digit, dst);
+        q = modrm(q, 3, enc[k].digit, dst);  /* ModRM: /digit, register */
     } else {
         B(0xC1);                  /* shl/shr r/m32, imm8 */
-        q = modrm(q, 3, enc[k].digit, dst);
+        q = modrm(q, 3, enc[k].digit, dst);  /* ModRM: /digit, register */
         B(count);                 /* ib */
     }
     if (__builtin_expect(e->list != NULL, 0))
@@ -384,12 +384,12 @@ static inline __attribute__((always_inline)) uint8_t *shift(emitter *e, uint8_t 
 }
 
 /* push r64 / pop r64 / dec r64 */
-static void __attribute__((noinline, cold)) list_op_r64(emitter *e, size_t at, int k, int r)
+LISTING list_op_r64(emitter *e, size_t at, int k, int r)
 {
     list_line(e, at, "%s %s", enc[k].name, name64[r]);
 }
 
-static inline __attribute__((always_inline)) uint8_t *op_r64(emitter *e, uint8_t *q, int k, int r)
+ENCODER uint8_t *op_r64(emitter *e, uint8_t *q, int k, int r)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, k, F_ONE) || (k != K_PUSH && k != K_POP && k != K_DEC)) {
@@ -399,7 +399,7 @@ static inline __attribute__((always_inline)) uint8_t *op_r64(emitter *e, uint8_t
     if (k == K_DEC) {
         q = rex(q, 1, 0, r);          /* REX.W/B */
         B(0xFF);                  /* dec r/m64 */
-        q = modrm(q, 3, enc[k].digit, r);
+        q = modrm(q, 3, enc[k].digit, r);  /* ModRM: /digit, register */
     } else {
         q = rex(q, 0, 0, r);          /* REX.B */
         B(enc[k].mr + LOW3(r));   /* push r64 / pop r64 */
@@ -410,15 +410,14 @@ static inline __attribute__((always_inline)) uint8_t *op_r64(emitter *e, uint8_t
 }
 
 /* jne target (backward, already emitted) */
-static void __attribute__((noinline, cold)) list_jne_back(emitter *e, size_t at, size_t target)
+LISTING list_jne_back(emitter *e, size_t at, size_t target)
 {
-
     char s[24];
     imm_text(s, sizeof s, (long)target);
     list_line(e, at, "jne %s", s);
 }
 
-static inline __attribute__((always_inline)) uint8_t *jne_back(emitter *e, uint8_t *q, size_t target)
+ENCODER uint8_t *jne_back(emitter *e, uint8_t *q, size_t target)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_JNE, F_ONE))
@@ -426,22 +425,22 @@ static inline __attribute__((always_inline)) uint8_t *jne_back(emitter *e, uint8
     long rel8 = (long)target - (long)(at + 2);
     if (rel8 >= -128) {
         B(0x75);                  /* jne rel8 */
-        B(rel8);
+        B(rel8);  /* rel8 */
     } else {
         B(0x0F); B(0x85);         /* jne rel32 */
-        q = put32(q, (uint32_t)(int32_t)((long)target - (long)(at + 6)));
+        q = put32(q, (uint32_t)(int32_t)((long)target - (long)(at + 6)));  /* ModRM */
     }
     if (__builtin_expect(e->list != NULL, 0))
         list_jne_back(e, at, target);
     return q;
 }
 
-static void __attribute__((noinline, cold)) list_ret(emitter *e, size_t at)
+LISTING list_ret(emitter *e, size_t at)
 {
     list_line(e, at, "ret");
 }
 
-static inline __attribute__((always_inline)) uint8_t *ret(emitter *e, uint8_t *q)
+ENCODER uint8_t *ret(emitter *e, uint8_t *q)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_RET, F_ONE))
@@ -453,9 +452,8 @@ static inline __attribute__((always_inline)) uint8_t *ret(emitter *e, uint8_t *q
 }
 
 /* lea d32, [base + index] (index >= 0) or [base + disp]: the 3-operand add */
-static void __attribute__((noinline, cold)) list_lea(emitter *e, size_t at, int d, int base, int index, int32_t disp)
+LISTING list_lea(emitter *e, size_t at, int d, int base, int index, int32_t disp)
 {
-
     char m[48], s[24];
     imm_text(s, sizeof s, disp < 0 ? -(long)disp : disp);
     if (index >= 0)
@@ -465,7 +463,7 @@ static void __attribute__((noinline, cold)) list_lea(emitter *e, size_t at, int 
     list_line(e, at, "lea %s, %s", name32[d], m);
 }
 
-static inline __attribute__((always_inline)) uint8_t *lea(emitter *e, uint8_t *q, int d, int base, int index, int32_t disp)
+ENCODER uint8_t *lea(emitter *e, uint8_t *q, int d, int base, int index, int32_t disp)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_LEA, F_LEA))
@@ -486,7 +484,7 @@ static inline __attribute__((always_inline)) uint8_t *lea(emitter *e, uint8_t *q
     } else {
         q = rex(q, 0, d, base);       /* REX.R/B */
         B(0x8D);                  /* lea r32, m */
-        q = modrm(q, mod, d, base);
+        q = modrm(q, mod, d, base);  /* ModRM: d, [base + disp] */
     }
     if (mod == 1)
         B(disp);                  /* disp8 */
@@ -498,13 +496,13 @@ static inline __attribute__((always_inline)) uint8_t *lea(emitter *e, uint8_t *q
 }
 
 /* shlx/shrx d, s, t (BMI2): the 3-operand shift by any register, count & 31 */
-static void __attribute__((noinline, cold)) list_shiftx(emitter *e, size_t at, int k, int d, int s, int t)
+LISTING list_shiftx(emitter *e, size_t at, int k, int d, int s, int t)
 {
     int kx = k == K_SHL ? K_SHLX : K_SHRX;
     list_line(e, at, "%s %s, %s, %s", enc[kx].name, name32[d], name32[s], name32[t]);
 }
 
-static inline __attribute__((always_inline)) uint8_t *shiftx(emitter *e, uint8_t *q, int k, int d, int s, int t)
+ENCODER uint8_t *shiftx(emitter *e, uint8_t *q, int k, int d, int s, int t)
 {
     size_t at = (size_t)(q - e->cb.p);
     int kx = k == K_SHL ? K_SHLX : K_SHRX;
@@ -514,26 +512,26 @@ static inline __attribute__((always_inline)) uint8_t *shiftx(emitter *e, uint8_t
     B((!REX_B(d)) << 7 | 1 << 6 | (!REX_B(s)) << 5 | 0x02);  /* ~R ~X ~B, map 0F38 */
     B((~t & 15) << 3 | enc[kx].digit);        /* W0, ~vvvv = t, L0, pp (66: shlx, F2: shrx) */
     B(0xF7);                                  /* shlx/shrx r32, r/m32, r32 */
-    q = modrm(q, 3, d, s);
+    q = modrm(q, 3, d, s);  /* ModRM: d, s */
     if (__builtin_expect(e->list != NULL, 0))
         list_shiftx(e, at, k, d, s, t);
     return q;
 }
 
 /* neg d32 */
-static void __attribute__((noinline, cold)) list_neg(emitter *e, size_t at, int d)
+LISTING list_neg(emitter *e, size_t at, int d)
 {
     list_line(e, at, "neg %s", name32[d]);
 }
 
-static inline __attribute__((always_inline)) uint8_t *neg(emitter *e, uint8_t *q, int d)
+ENCODER uint8_t *neg(emitter *e, uint8_t *q, int d)
 {
     size_t at = (size_t)(q - e->cb.p);
     if (!allowed(e, K_NEG, F_ONE))
         return q;
     q = rex(q, 0, 0, d);              /* REX.B */
     B(0xF7);                      /* neg r/m32 */
-    q = modrm(q, 3, enc[K_NEG].digit, d);
+    q = modrm(q, 3, enc[K_NEG].digit, d);  /* ModRM: /3, d */
     if (__builtin_expect(e->list != NULL, 0))
         list_neg(e, at, d);
     return q;
@@ -541,14 +539,14 @@ static inline __attribute__((always_inline)) uint8_t *neg(emitter *e, uint8_t *q
 
 /* ---- one GP instruction: rd = rs OP x on hardware registers ---- */
 
-static inline __attribute__((always_inline)) uint8_t *copy(emitter *e, uint8_t *q, int d, int s)
+ENCODER uint8_t *copy(emitter *e, uint8_t *q, int d, int s)
 {
     if (d != s)
         q = op_rr(e, q, K_MOV, 0, d, s);             /* mov d, s */
     return q;
 }
 
-static inline __attribute__((always_inline)) uint8_t *zero(emitter *e, uint8_t *q, int d)
+ENCODER uint8_t *zero(emitter *e, uint8_t *q, int d)
 {
     q = op_rr(e, q, K_XOR, 0, d, d);                 /* xor d, d: 0, and no dependency */
     return q;
@@ -563,7 +561,7 @@ enum { IN_D = 0, IN_S, IN_T };
 /* rd = rs OP x with d, s (and t = x unless is_imm) hardware registers.
  * s_dies / t_dies: the value of rs / rt is not read again (and rs, rt are
  * not rd); the result may then be computed in place, which saves the mov. */
-static inline __attribute__((always_inline)) int emit_gp(emitter *e, uint8_t **qp, int op, int d, int s, int is_imm, int x, int s_dies, int t_dies)
+ENCODER int emit_gp(emitter *e, uint8_t **qp, int op, int d, int s, int is_imm, int x, int s_dies, int t_dies)
 {
     uint8_t *q = *qp;
     int k = gp_kind[op];
