@@ -85,3 +85,20 @@ int cgps_interp_run(const uint32_t *words, size_t n_words, int n_inputs,
 /* The code path the interpreter chose on this CPU: "avx512", "avx2", "sse2"
  * or "generic". */
 const char *cgps_interp_variant(void);
+
+/* ---- SIMD back end extras (simd_emit.c; block owned by the simd work) ----
+ * cgps_simd_emit_only: emit AVX2 or AVX-512 code for a program into plain
+ * (never executable) memory, for inspection: cgps_fn_code and
+ * cgps_fn_listing work, cgps_run refuses.  Works whatever the CPU, so the
+ * tests can decode AVX-512 code on a machine that cannot run it.
+ * cgps_simd_whitelist: the mnemonics the emitter may ever emit for a target,
+ * space-separated (the emitter refuses any other).
+ * cgps_simd_ceiling: run `iterations` loops of a kernel of the programs'
+ * instruction mix without long dependency chains, in the same instruction
+ * forms; *seconds is the time, *gp_ops the GP operations (instructions x
+ * cases) it did: the machine's ceiling for generated code. */
+int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs,
+                        int n_outputs, int target, cgps_fn **out);
+const char *cgps_simd_whitelist(int target);
+int cgps_simd_ceiling(int target, uint64_t iterations, uint32_t seed,
+                      double *seconds, uint64_t *gp_ops);
