@@ -510,15 +510,15 @@ typedef void (*simd_kernel)(const int32_t *xs, int32_t *ys, size_t n_groups);
     static void tin_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)           \
     {                                                                                    \
         for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K)              \
-            for (int l = 0; l < L; l++)                                                  \
-                for (int r = 0; r < K; r++)                                              \
+            _Pragma("GCC unroll 16") for (int l = 0; l < L; l++)                         \
+                _Pragma("GCC unroll 8") for (int r = 0; r < K; r++)                      \
                     dst[r * L + l] = src[l * K + r];                                     \
     }                                                                                    \
     static void tout_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)          \
     {                                                                                    \
         for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K)              \
-            for (int l = 0; l < L; l++)                                                  \
-                for (int r = 0; r < K; r++)                                              \
+            _Pragma("GCC unroll 16") for (int l = 0; l < L; l++)                         \
+                _Pragma("GCC unroll 8") for (int r = 0; r < K; r++)                      \
                     dst[l * K + r] = src[r * L + l];                                     \
     }
 #define TRANSPOSES(L) TRANSPOSE(L, 1) TRANSPOSE(L, 2) TRANSPOSE(L, 3) TRANSPOSE(L, 4) \

@@ -1,0 +1,34 @@
+"""The machine's ceiling for generated vector code of the GP instruction mix, measured here.
+
+The kernel (``cgps_simd_ceiling`` in csrc/simd_emit.c) is built from the
+same instruction forms the "simd" back end emits (same registers, same
+constant pool, the same masked variable shifts), in the mix of a random
+program (each operator equally often, half with an immediate), but arranged
+so that no dependency chain limits it: what is left is the processor's
+throughput for that mix.  Benchmarks divide a backend's G GP-ops/s by it.
+"""
+
+from __future__ import annotations
+
+import statistics
+
+from . import native_simd
+
+#: Loop iterations of the 256-instruction kernel per timed run: at 2 blocks
+#: x 8 lanes that is about 82 M GP operations, a few ms on a 2017 core.
+DEFAULT_ITERATIONS = 20_000
+
+
+def measure(isa: str = "avx2", *, repeats: int = 5, iterations: int = DEFAULT_ITERATIONS) -> float:
+    """The median over ``repeats`` runs of the ceiling, in G GP-ops/s (10^9 instructions x cases).
+
+    Raises BackendUnavailable when this machine cannot run ``isa``.
+    """
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, got {repeats}")
+    native_simd.ceiling_run(isa, max(1, iterations // 10))   # warm up (clocks, caches)
+    rates = []
+    for _ in range(repeats):
+        secs, ops = native_simd.ceiling_run(isa, iterations, seed=1)
+        rates.append(ops / secs / 1e9)
+    return statistics.median(rates)

@@ -1,0 +1,261 @@
+"""The "simd" backend: tails, awkward input arrays, big batches, and its vector code decoded by capstone."""
+
+import ctypes
+import mmap
+import threading
+
+import capstone
+import numpy as np
+import pytest
+
+import cgps
+from cgps import isa, native, native_simd
+from cgps.backends import reference_run
+
+ISAS = [t for t in ("avx2", "avx512") if native.target_supported(t)]
+pytestmark = pytest.mark.skipif(not ISAS, reason="this machine runs no SIMD code from cgps")
+PROT_NONE = 0  # <sys/mman.h>; the mmap module does not export it
+EDGE = [0, 1, -1, -(2**31), 2**31 - 1, 31, 32, 33, 63, 64, 8191]
+
+
+def rand_cases(rng, n, k):
+    x = rng.integers(-(2**31), 2**31, size=(n, k), dtype=np.int64).astype(np.int32)
+    x.flat[: min(x.size, len(EDGE))] = EDGE[: min(x.size, len(EDGE))]
+    return x
+
+
+def numpy_of(prog, k, m, x):
+    return cgps.compile(prog, k, m, backend="numpy")(x)
+
+
+@pytest.mark.parametrize("simd_isa", ISAS)
+def test_tails_1_to_40(simd_isa):
+    rng = np.random.default_rng(1)
+    for n in range(1, 41):
+        k, m = int(rng.integers(1, 9)), int(rng.integers(1, 9))
+        prog = cgps.Program.random(rng, length=int(rng.integers(1, 40)))
+        x = rand_cases(rng, n, k)
+        want = reference_run(prog.words, k, m, x.tolist())
+        got = cgps.compile(prog, k, m, backend="simd", simd_isa=simd_isa)(x)
+        assert got.tolist() == want, f"n={n} k={k} m={m}\n{prog}"
+
+
+@pytest.mark.parametrize("simd_isa", ISAS)
+@pytest.mark.parametrize("n", [511, 512, 513, 1000, 4099, 16384 + 5, 65536 + 17])
+def test_large_non_multiples(simd_isa, n):
+    rng = np.random.default_rng(n)
+    for k, m in ((1, 1), (3, 2), (8, 8)):
+        prog = cgps.Program.random(rng, length=64)
+        x = rand_cases(rng, n, k)
+        got = cgps.compile(prog, k, m, backend="simd", simd_isa=simd_isa)(x)
+        np.testing.assert_array_equal(got, numpy_of(prog, k, m, x))
+
+
+@pytest.mark.parametrize("simd_isa", ISAS)
+def test_a_million_cases(simd_isa):
+    rng = np.random.default_rng(2)
+    prog = cgps.Program.random(rng, length=48)
+    x = rand_cases(rng, 1_000_000, 3)
+    fn = cgps.compile(prog, 3, 1, backend="simd", simd_isa=simd_isa)
+    np.testing.assert_array_equal(fn(x), numpy_of(prog, 3, 1, x))
+
+
+def test_strided_and_unaligned_inputs():
+    rng = np.random.default_rng(3)
+    prog = cgps.Program.random(rng, length=100)
+    fn = cgps.compile(prog, 3, 2, backend="simd")
+    base = rand_cases(rng, 2 * 777, 6)
+    strided = base[::2, ::2]                       # non-contiguous in both axes
+    assert not strided.flags.c_contiguous
+    np.testing.assert_array_equal(fn(strided), numpy_of(prog, 3, 2, np.ascontiguousarray(strided)))
+    raw = bytearray(777 * 3 * 4 + 1)
+    odd = np.frombuffer(raw, dtype=np.int32, count=777 * 3, offset=1).reshape(777, 3)
+    assert odd.ctypes.data % 4 == 1                # misaligned for int32
+    odd_w = np.frombuffer(memoryview(raw), dtype=np.uint8)
+    odd_w[1:] = rng.integers(0, 256, size=len(raw) - 1, dtype=np.uint8)
+    np.testing.assert_array_equal(fn(odd), numpy_of(prog, 3, 2, odd.copy()))
+    fortran = np.asfortranarray(base[:100, :3])
+    np.testing.assert_array_equal(fn(fortran), numpy_of(prog, 3, 2, np.ascontiguousarray(fortran)))
+
+
+def test_bad_inputs_are_clear_errors():
+    fn = cgps.compile(cgps.Program.from_text("r0 = r0 + r1"), 2, 1, backend="simd")
+    with pytest.raises(TypeError, match="integer"):
+        fn(np.zeros((4, 2), dtype=np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        fn(np.zeros((4, 3), dtype=np.int32))
+    with pytest.raises(ValueError, match="fit in int32"):
+        fn(np.full((4, 2), 2**40, dtype=np.int64))
+
+
+class _Guarded:
+    """DATA pages between two PROT_NONE pages: touching those is a segfault."""
+
+    PAGE = mmap.PAGESIZE
+    DATA = 16
+
+    def __init__(self):
+        total = (self.DATA + 2) * self.PAGE
+        self.mm = mmap.mmap(-1, total, prot=mmap.PROT_READ | mmap.PROT_WRITE)
+        self.buf = (ctypes.c_char * total).from_buffer(self.mm)
+        addr = ctypes.addressof(self.buf)
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.mprotect.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int]
+        for page in (0, self.DATA + 1):
+            assert libc.mprotect(addr + page * self.PAGE, self.PAGE, PROT_NONE) == 0
+
+    def array(self, n, k, at_end):
+        count = n * k
+        assert 4 * count <= self.DATA * self.PAGE
+        off = self.PAGE + (self.DATA * self.PAGE - 4 * count if at_end else 0)
+        return np.frombuffer(self.mm, dtype=np.int32, count=count, offset=off).reshape(n, k)
+
+
+@pytest.mark.parametrize("simd_isa", ISAS)
+def test_never_reads_or_writes_out_of_bounds(simd_isa):
+    """Inputs and outputs flush against PROT_NONE pages on either side."""
+    rng = np.random.default_rng(4)
+    g_in, g_out = _Guarded(), _Guarded()
+    prog = cgps.Program.random(rng, length=30)
+    for n in (1, 7, 8, 9, 15, 16, 17, 47, 48, 49, 100, 480, 512, 513, 1000, 2065):
+        for k, m in ((1, 1), (3, 2), (5, 7)):
+            code = native.NativeCode(prog.words, k, m, simd_isa)
+            for at_end in (True, False):
+                x = g_in.array(n, k, at_end)
+                x[:] = rand_cases(rng, n, k)
+                y = g_out.array(n, m, at_end)
+                code.run(x, y, n)
+                np.testing.assert_array_equal(y, numpy_of(prog, k, m, np.array(x)))
+
+
+@pytest.mark.parametrize("simd_isa", ISAS)
+def test_shift_counts_are_masked(simd_isa):
+    counts = np.array([0, 1, 31, 32, 33, 63, 64, -1, -(2**31), 2**31 - 1], dtype=np.int32)
+    x = np.stack([np.full(len(counts), -7, dtype=np.int32), counts], axis=1)
+    for text in ("r0 = r0 << r1", "r0 = r0 >> r1", "r1 = r1 >> r1\nr0 = r1 + 0",
+                 "r0 = r0 << r0", "r2 = r0 >> r1\nr0 = r2 | 0"):
+        prog = cgps.Program.from_text(text)
+        got = cgps.compile(prog, 2, 1, backend="simd", simd_isa=simd_isa)(x)
+        assert got.tolist() == reference_run(prog.words, 2, 1, x.tolist()), text
+
+
+@pytest.mark.parametrize("simd_isa", ISAS)
+def test_register_shift_with_rd_equal_rs_and_all_registers_live(simd_isa):
+    """AVX2 has no spare ymm: rd == rs borrows a register through the red zone."""
+    rng = np.random.default_rng(5)
+    lines = [f"r{r} = r{r} + {r * 1000 + 1}" for r in range(8)]
+    lines += ["r3 = r3 << r4", "r4 = r4 >> r4", "r0 = r0 << r1", "r1 = r1 >> r0", "r2 = r2 << r3"]
+    lines += [f"r0 = r0 ^ r{r}" for r in range(1, 8)]
+    prog = cgps.Program.from_text("\n".join(lines))
+    x = rand_cases(rng, 100, 8)
+    fn = cgps.compile(prog, 8, 8, backend="simd", simd_isa=simd_isa)
+    assert fn(x).tolist() == reference_run(prog.words, 8, 8, x.tolist())
+    if simd_isa == "avx2":
+        assert "[rsp - 0x20]" in fn.listing
+
+
+def test_empty_effective_program_copies_inputs():
+    prog = cgps.Program.from_text("r5 = r1 + 1")
+    fn = cgps.compile(prog, 2, 1, backend="simd", effective=True)
+    assert len(fn.words) == 0
+    x = np.array([[3, 4], [-5, 6]], dtype=np.int32)
+    assert fn(x).tolist() == [[3], [-5]]
+
+
+def test_threads_share_a_compiled_program():
+    rng = np.random.default_rng(6)
+    prog = cgps.Program.random(rng, length=128)
+    fn = cgps.compile(prog, 4, 2, backend="simd")
+    xs = [rand_cases(rng, 3001, 4) for _ in range(4)]
+    outs = [None] * 4
+
+    def work(i):
+        for _ in range(5):
+            outs[i] = fn(xs[i])
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for x, y in zip(xs, outs):
+        np.testing.assert_array_equal(y, numpy_of(prog, 4, 2, x))
+
+
+def test_avx512_refused_where_the_cpu_lacks_it():
+    if native.target_supported("avx512"):
+        pytest.skip("this machine runs AVX-512")
+    prog = cgps.Program.from_text("r0 = r0 + 1")
+    with pytest.raises(cgps.BackendUnavailable, match="avx512|AVX-512"):
+        cgps.compile(prog, 1, backend="simd", simd_isa="avx512")
+    with pytest.raises(cgps.BackendUnavailable, match="AVX-512"):
+        native.NativeCode(prog.words, 1, 1, "avx512")     # cgps_compile itself refuses
+
+
+def test_unknown_simd_isa():
+    with pytest.raises(ValueError, match="simd_isa"):
+        cgps.compile(cgps.Program.from_text("r0 = r0 + 1"), 1, backend="simd", simd_isa="sse9")
+
+
+# ---------------------------------------------------------------------------
+# The emitted bytes, decoded by an independent disassembler.
+# ---------------------------------------------------------------------------
+
+def _programs(rng):
+    """Random programs plus ones that force every instruction form."""
+    every = [isa.encode(op, rd, rs, x, imm) for op in range(8)
+             for rd, rs, x, imm in ((1, 2, 3, False), (4, 4, 5, False), (6, 6, 6, False),
+                                    (7, 0, 8191, True), (0, 0, 33, True), (2, 5, 0, True))]
+    yield cgps.Program(every), 3, 2
+    for length, k, m in ((256, 8, 8), (200, 1, 1), (64, 4, 3), (1, 2, 1)):
+        yield cgps.Program.random(rng, length=length), k, m
+
+
+def _decode(code: bytes):
+    md = capstone.Cs(capstone.CS_ARCH_X86, capstone.CS_MODE_64)
+    return list(md.disasm(code, 0))
+
+
+@pytest.mark.parametrize("which", ["avx2", "avx512"])
+def test_emitted_code_decodes_to_the_listing_and_whitelist(which):
+    """Every byte decodes; each instruction is whitelisted and is the listing's line."""
+    allowed = native_simd.whitelist(which)
+    assert allowed and "vpsllvd" in allowed
+    rng = np.random.default_rng(8)
+    for prog, k, m in _programs(rng):
+        code = native_simd.emit_only(prog.words, k, m, which)
+        mc = code.machine_code
+        insns = _decode(mc)
+        assert sum(i.size for i in insns) == len(mc), "bytes capstone could not decode"
+        decoded = [f"{i.address:x}\t{i.mnemonic} {i.op_str}".rstrip() for i in insns]
+        assert decoded == code.listing.splitlines()
+        assert {i.mnemonic for i in insns} <= allowed
+        reg = "zmm" if which == "avx512" else "ymm"
+        assert reg in code.listing and ("ymm" if which == "avx512" else "zmm") not in code.listing
+
+
+def test_avx512_uses_the_high_registers_and_broadcast():
+    """zmm16..zmm24 need EVEX.R'/V'/X: capstone must read them back as written."""
+    rng = np.random.default_rng(9)
+    prog = cgps.Program.random(rng, length=256)
+    text = native_simd.emit_only(prog.words, 8, 8, "avx512").listing
+    for r in (16, 20, 23, 24):
+        assert f"zmm{r}" in text
+    assert "{1to16}" in text
+    avx2 = native_simd.emit_only(prog.words, 8, 8, "avx2").listing
+    assert "ymm15" in avx2 and "ymm16" not in avx2
+
+
+def test_emit_only_checks_its_arguments():
+    with pytest.raises(ValueError, match="word 0"):
+        native_simd.emit_only([1 << 30], 1, 1, "avx2")
+    with pytest.raises(ValueError, match="n_inputs"):
+        native_simd.emit_only([0], 0, 1, "avx512")
+    with pytest.raises(ValueError, match="isa"):
+        native_simd.emit_only([0], 1, 1, "mmx")
+
+
+def test_ceiling_measures_something():
+    from cgps import ceiling
+    rate = ceiling.measure(ISAS[0], repeats=1, iterations=2000)
+    assert rate > 0
