@@ -15,11 +15,13 @@ import statistics
 from . import native_simd
 
 #: Loop iterations of the 256-instruction kernel per timed run: at 2 blocks
-#: x 8 lanes that is about 82 M GP operations, a few ms on a 2017 core.
-DEFAULT_ITERATIONS = 20_000
+#: x 8 lanes about 8 M GP operations, a third of a millisecond on a 2017
+#: core: short enough to fit between the time slices of a shared machine
+#: (runs ten times longer were measured at half the rate there).
+DEFAULT_ITERATIONS = 2_000
 
 
-def measure(isa: str = "avx2", *, repeats: int = 5, iterations: int = DEFAULT_ITERATIONS) -> float:
+def measure(isa: str = "avx2", *, repeats: int = 21, iterations: int = DEFAULT_ITERATIONS) -> float:
     """The median over ``repeats`` runs of the ceiling, in G GP-ops/s (10^9 instructions x cases).
 
     Raises BackendUnavailable when this machine cannot run ``isa``.

@@ -505,22 +505,103 @@ typedef void (*simd_kernel)(const int32_t *xs, int32_t *ys, size_t n_groups);
 #define CHUNK_CASES 512
 
 /* dst[(c / L) * K * L + r * L + c % L] = src[c * K + r] for whole blocks of
- * L cases: compiled once per (L, K) so the loops have constant bounds. */
+ * L cases, and back.  With SSE2 (every x86-64) in 4 x 4 tiles: 4 loads, 8
+ * unpacks, 4 stores per 16 values instead of 16 scalar loads and stores.  A
+ * tile's row of 4 may pass the end of a row of K < 4g+4 values into the
+ * rows after it: inside the block that is harmless (a store there is
+ * overwritten later, in order), and the rows that would pass the end of the
+ * block go through a small buffer, so no byte outside the caller's arrays
+ * is touched.  Compiled per (L, K) so every bound is a constant. */
+#if defined(__SSE2__)
+#include <emmintrin.h>
+
+static inline __attribute__((always_inline)) void tr4(__m128i *a)
+{
+    __m128i t0 = _mm_unpacklo_epi32(a[0], a[1]), t1 = _mm_unpackhi_epi32(a[0], a[1]);
+    __m128i t2 = _mm_unpacklo_epi32(a[2], a[3]), t3 = _mm_unpackhi_epi32(a[2], a[3]);
+    a[0] = _mm_unpacklo_epi64(t0, t2);
+    a[1] = _mm_unpackhi_epi64(t0, t2);
+    a[2] = _mm_unpacklo_epi64(t1, t3);
+    a[3] = _mm_unpackhi_epi64(t1, t3);
+}
+
+static inline __attribute__((always_inline)) void
+tin_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const int K)
+{
+    for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K) {
+        _Pragma("GCC unroll 4") for (int t = 0; t < L / 4; t++) {
+            /* descending g: a partial group's spill into the next row lands
+             * before that row's own group 0 is written */
+            _Pragma("GCC unroll 2") for (int g = (K - 1) / 4; g >= 0; g--) {
+                __m128i a[4];
+                for (int i = 0; i < 4; i++) {
+                    const uint32_t *p = src + (4 * t + i) * K + 4 * g;
+                    if ((4 * t + i) * K + 4 * g + 4 > L * K) {   /* would pass the block */
+                        uint32_t tmp[4] = {0, 0, 0, 0};
+                        memcpy(tmp, p, (size_t)(K - 4 * g) * 4);
+                        a[i] = _mm_loadu_si128((const __m128i *)tmp);
+                    } else {
+                        a[i] = _mm_loadu_si128((const __m128i *)p);
+                    }
+                }
+                tr4(a);
+                for (int j = 0; j < 4; j++)
+                    if (4 * g + j < K)
+                        _mm_storeu_si128((__m128i *)(dst + (4 * g + j) * L + 4 * t), a[j]);
+            }
+        }
+    }
+}
+
+static inline __attribute__((always_inline)) void
+tout_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const int K)
+{
+    for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K) {
+        _Pragma("GCC unroll 4") for (int t = 0; t < L / 4; t++) {
+            _Pragma("GCC unroll 2") for (int g = (K - 1) / 4; g >= 0; g--) {
+                __m128i a[4];
+                for (int j = 0; j < 4; j++)
+                    a[j] = 4 * g + j < K
+                        ? _mm_loadu_si128((const __m128i *)(src + (4 * g + j) * L + 4 * t))
+                        : _mm_setzero_si128();
+                tr4(a);
+                for (int i = 0; i < 4; i++) {
+                    uint32_t *p = dst + (4 * t + i) * K + 4 * g;
+                    if ((4 * t + i) * K + 4 * g + 4 > L * K) {   /* would pass the block */
+                        uint32_t tmp[4];
+                        _mm_storeu_si128((__m128i *)tmp, a[i]);
+                        memcpy(p, tmp, (size_t)(K - 4 * g) * 4);
+                    } else {
+                        _mm_storeu_si128((__m128i *)p, a[i]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+#define TRANSPOSE(L, K)                                                                  \
+    static void tin_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)           \
+    { tin_tiles(src, dst, nblk, L, K); }                                                 \
+    static void tout_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)          \
+    { tout_tiles(src, dst, nblk, L, K); }
+#else
 #define TRANSPOSE(L, K)                                                                  \
     static void tin_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)           \
     {                                                                                    \
         for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K)              \
-            _Pragma("GCC unroll 16") for (int l = 0; l < L; l++)                         \
-                _Pragma("GCC unroll 8") for (int r = 0; r < K; r++)                      \
+            for (int l = 0; l < L; l++)                                                  \
+                for (int r = 0; r < K; r++)                                              \
                     dst[r * L + l] = src[l * K + r];                                     \
     }                                                                                    \
     static void tout_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)          \
     {                                                                                    \
         for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K)              \
-            _Pragma("GCC unroll 16") for (int l = 0; l < L; l++)                         \
-                _Pragma("GCC unroll 8") for (int r = 0; r < K; r++)                      \
+            for (int l = 0; l < L; l++)                                                  \
+                for (int r = 0; r < K; r++)                                              \
                     dst[l * K + r] = src[r * L + l];                                     \
     }
+#endif
 #define TRANSPOSES(L) TRANSPOSE(L, 1) TRANSPOSE(L, 2) TRANSPOSE(L, 3) TRANSPOSE(L, 4) \
     TRANSPOSE(L, 5) TRANSPOSE(L, 6) TRANSPOSE(L, 7) TRANSPOSE(L, 8)
 TRANSPOSES(8)
