@@ -23,9 +23,23 @@ _I32 = np.dtype(np.int32)
 _U32 = np.dtype(np.uint32)
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 
-#: With at least this many cases "auto" runs SIMD code, below it scalar code
-#: (measured crossover: see benchmarks/bench_backends.py).
-AUTO_SIMD_MIN_CASES = 32
+#: With at least this many cases "auto" runs SIMD code, below it scalar code.
+#: Measured crossover of one cgps_run call, scalar "jit" vs AVX2 "simd", on
+#: the 2-core Zen 1 EPYC (benchmarks/bench_simd.py --crossover, and in C
+#: without the ~5 us of a Python call): at 256 instructions simd wins from 8
+#: cases, at 64 from 8, at 16 from 16-24, at 4 from about 48 (the vector
+#: runner's fixed cost, ~40 ns, against the work it saves).
+AUTO_SIMD_MIN_CASES = 16
+#: The crossover by program length: (fewer than this many instructions, min cases).
+AUTO_SIMD_MIN_CASES_BY_LENGTH = ((8, 48), (32, AUTO_SIMD_MIN_CASES), (isa.MAX_LENGTH + 1, 8))
+
+
+def auto_simd_min_cases(n_words: int) -> int:
+    """The batch size from which "auto" prefers SIMD code for a program of n_words."""
+    for below, cases in AUTO_SIMD_MIN_CASES_BY_LENGTH:
+        if n_words < below:
+            return cases
+    return AUTO_SIMD_MIN_CASES
 
 BACKENDS = ("python", "numpy", "interp", "jit", "simd")
 
@@ -246,6 +260,7 @@ class AutoProgram(CompiledProgram):
         super().__init__(program, n_inputs, n_outputs, words)
         self._small = self._large = None
         self._simd_target = best_simd_target()
+        self.simd_min_cases = auto_simd_min_cases(len(words))
         if not native.target_supported("scalar"):
             _warn_no_jit()
             self._fallback = InterpProgram(program, n_inputs, n_outputs, words) \
@@ -256,14 +271,14 @@ class AutoProgram(CompiledProgram):
     def chosen(self, n: int) -> str:
         if self._fallback is not None:
             return self._fallback.backend
-        if self._simd_target and n >= AUTO_SIMD_MIN_CASES:
+        if self._simd_target and n >= self.simd_min_cases:
             return f"simd ({self._simd_target})"
         return "jit"
 
     def _impl(self, n: int) -> CompiledProgram:
         if self._fallback is not None:
             return self._fallback
-        if self._simd_target and n >= AUTO_SIMD_MIN_CASES:
+        if self._simd_target and n >= self.simd_min_cases:
             if self._large is None:
                 self._large = MachineCodeProgram(self.program, self.n_inputs, self.n_outputs,
                                                  self.words, self._simd_target)

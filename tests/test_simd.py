@@ -259,3 +259,22 @@ def test_ceiling_measures_something():
     from cgps import ceiling
     rate = ceiling.measure(ISAS[0], repeats=1, iterations=2000)
     assert rate > 0
+
+
+def test_auto_picks_scalar_for_few_cases_and_simd_for_many(caplog):
+    if "jit" not in cgps.available_backends():
+        pytest.skip("no scalar JIT here")
+    from cgps.backends import auto_simd_min_cases
+    rng = np.random.default_rng(10)
+    prog = cgps.Program.random(rng, length=200)
+    fn = cgps.compile(prog, 3, 1, backend="auto", effective=False)
+    threshold = auto_simd_min_cases(len(fn.words))
+    assert fn.chosen(1) == "jit" and fn.chosen(threshold - 1) == "jit"
+    assert fn.chosen(threshold) == f"simd ({ISAS[-1]})"
+    with caplog.at_level("INFO", logger="cgps"):
+        for n in (1, threshold, 5000):
+            x = rand_cases(rng, n, 3)
+            np.testing.assert_array_equal(fn(x), numpy_of(prog, 3, 1, x))
+    said = " ".join(r.getMessage() for r in caplog.records)
+    assert "-> jit" in said and "-> simd" in said
+    assert auto_simd_min_cases(4) > auto_simd_min_cases(20) > auto_simd_min_cases(256)
