@@ -99,6 +99,8 @@ typedef struct {
     uint32_t pool[POOL_MAX];
     int npool;
     int16_t hash[POOL_HASH]; /* value -> pool index + 1 */
+    const char *approved[32];/* mnemonics already found in the whitelist (by address) */
+    int n_approved;
     int err;
 } emitter;
 
@@ -120,21 +122,51 @@ static int pool_index(emitter *e, uint32_t v)
     }
 }
 
-/* capstone's number spelling: decimal below 10, hex above. */
-static const char *num(char *buf, long v)
+/* ---- listing text: built by hand, not printf (a compile makes ~1500 lines,
+ * and vsnprintf took a millisecond of them); only in the listing pass ---- */
+typedef struct {
+    char s[128];
+    size_t n;
+} tline;
+
+static void t_str(tline *t, const char *str)
 {
-    if (v < 0)
-        snprintf(buf, 24, v > -10 ? "-%ld" : "-0x%lx", -v);
-    else
-        snprintf(buf, 24, v < 10 ? "%ld" : "0x%lx", v);
-    return buf;
+    size_t n = strlen(str), room = sizeof t->s - 1 - t->n;
+    n = n < room ? n : room;
+    memcpy(t->s + t->n, str, n);
+    t->n += n;
 }
 
-static const char *vname(const emitter *e, char *buf, int r)
+/* capstone's number spelling: decimal below 10, hex (0x..) from 10. */
+static void t_num(tline *t, long v)
 {
-    snprintf(buf, 8, "%cmm%d", e->sh->evex ? 'z' : 'y', r);
-    return buf;
+    char buf[24];
+    int n = 0;
+    unsigned long u = v < 0 ? (unsigned long)-v : (unsigned long)v;
+    if (v < 0)
+        t_str(t, "-");
+    if (u < 10) {
+        buf[n++] = (char)('0' + u);
+    } else {
+        do {
+            buf[n++] = "0123456789abcdef"[u & 15];
+            u >>= 4;
+        } while (u);
+        buf[n++] = 'x';
+        buf[n++] = '0';
+    }
+    while (n && t->n < sizeof t->s - 1)
+        t->s[t->n++] = buf[--n];
 }
+
+static void t_vreg(tline *t, const emitter *e, int r)
+{
+    char name[4] = {(char)('0' + r / 10), (char)('0' + r % 10), 0, 0};
+    t_str(t, e->sh->evex ? "zmm" : "ymm");
+    t_str(t, r < 10 ? name + 1 : name);   /* register numbers are decimal */
+}
+
+static const char *const GP64[8] = {"rax", "rcx", "rdx", "rbx", "rsp", "rbp", "rsi", "rdi"};
 
 /* A vector operand in ModRM.rm: a register, or memory. */
 typedef struct {
@@ -147,52 +179,92 @@ enum { RM_REG, RM_RIP, RM_BASE };
 
 static rmop R(int r) { return (rmop){RM_REG, r, 0, 0}; }
 
+static void t_rm(tline *t, const emitter *e, const rmop *rm, long ripdisp)
+{
+    if (rm->kind == RM_REG) {
+        t_vreg(t, e, rm->reg);
+        return;
+    }
+    t_str(t, rm->bcst ? "dword ptr [" : e->sh->evex ? "zmmword ptr [" : "ymmword ptr [");
+    long d = rm->kind == RM_RIP ? ripdisp : rm->disp;
+    t_str(t, rm->kind == RM_RIP ? "rip" : GP64[rm->reg]);
+    if (d) {
+        t_str(t, d < 0 ? " - " : " + ");
+        t_num(t, d < 0 ? -d : d);
+    }
+    t_str(t, "]");
+    if (rm->bcst)
+        t_str(t, "{1to16}");
+}
+
 static void check_whitelist(emitter *e, const char *mn)
 {
-    for (const char *const *w = e->sh->whitelist; *w; w++)
-        if (!strcmp(*w, mn))
+    for (int i = 0; i < e->n_approved; i++)   /* the same literal: checked already */
+        if (e->approved[i] == mn)
             return;
+    for (const char *const *w = e->sh->whitelist; *w; w++)
+        if (!strcmp(*w, mn)) {
+            if (e->n_approved < 32)
+                e->approved[e->n_approved++] = mn;
+            return;
+        }
     if (!e->err)
         e->err = cgps_fail(CGPS_ERR_WHITELIST, "the emitter refused '%s'", mn);
 }
 
-/* Record the listing line for the instruction that starts at `at`. */
-static void list(emitter *e, size_t at, const char *mn, const char *ops)
+/* Append raw text to the listing (cgps_text grows by doubling). */
+static void text_append(cgps_text *t, const char *s, size_t n)
 {
-    check_whitelist(e, mn);
-    if (e->lst)
-        cgps_text_printf(e->lst, "%zx\t%s%s%s\n", at, mn, *ops ? " " : "", ops);
+    if (t->oom)
+        return;
+    if (t->len + n + 1 > t->cap) {
+        size_t want = t->cap ? t->cap * 2 : 16384;
+        while (want < t->len + n + 1)
+            want *= 2;
+        char *p = realloc(t->s, want);
+        if (!p) {
+            t->oom = 1;
+            return;
+        }
+        t->s = p;
+        t->cap = want;
+    }
+    memcpy(t->s + t->len, s, n);
+    t->len += n;
+    t->s[t->len] = 0;
 }
 
-/* Text of an rm operand. */
-static void rm_text(emitter *e, char *out, size_t cap, const rmop *rm)
+/* The listing line "offset<TAB>mnemonic operands" of the instruction at `at`. */
+static void list(emitter *e, size_t at, const char *mn, const tline *ops)
 {
-    char b1[24];
-    const char *size = e->sh->evex ? "zmmword" : "ymmword";
-    if (rm->kind == RM_REG) {
-        vname(e, out, rm->reg);
-    } else if (rm->kind == RM_RIP) {
-        /* the displacement is relative to the end of the instruction, which
-         * vinsn() patches in; the text shows it the same way. */
-        snprintf(out, cap, "%s ptr [rip + %%s]%s", rm->bcst ? "dword" : size,
-                 rm->bcst ? "{1to16}" : "");
-    } else {
-        static const char *gp[8] = {"rax", "rcx", "rdx", "rbx", "rsp", "rbp", "rsi", "rdi"};
-        if (rm->disp == 0)
-            snprintf(out, cap, "%s ptr [%s]", size, gp[rm->reg]);
-        else
-            snprintf(out, cap, "%s ptr [%s %c %s]", size, gp[rm->reg], rm->disp < 0 ? '-' : '+',
-                     num(b1, rm->disp < 0 ? -(long)rm->disp : rm->disp));
+    tline t; t.n = 0;   /* (not = {0}: no memset of the line) */
+    char buf[24];
+    int n = 0;
+    do {
+        buf[n++] = "0123456789abcdef"[at & 15];
+        at >>= 4;
+    } while (at);
+    while (n)
+        t.s[t.n++] = buf[--n];
+    t_str(&t, "\t");
+    t_str(&t, mn);
+    if (ops && ops->n) {
+        t_str(&t, " ");
+        memcpy(t.s + t.n, ops->s, ops->n < sizeof t.s - 1 - t.n ? ops->n : sizeof t.s - 1 - t.n);
+        t.n += ops->n < sizeof t.s - 1 - t.n ? ops->n : sizeof t.s - 1 - t.n;
     }
+    t.s[t.n++] = '\n';
+    text_append(e->lst, t.s, t.n);
 }
 
 /* Emit one VEX- or EVEX-encoded instruction:
  *   opcode in `map` with implied prefix `pp`, ModRM.reg = `reg` (a register or
  *   an opcode /digit), vvvv = `vvvv` (-1: unused, 1111b), ModRM.rm = `rm`,
  *   then an imm8 when imm8 >= 0.
- * `text` is the operand text with one %s where a rip displacement goes. */
+ * `form` spells the operands for the listing, Intel order: 'v' the next of
+ * `vals` as a vector register, 'm' the rm operand, 'i' the imm8. */
 static void vinsn(emitter *e, const char *mn, int map, int pp, uint8_t opcode, int reg,
-                  int vvvv, rmop rm, int imm8, const char *text)
+                  int vvvv, rmop rm, int imm8, const char *form, const int *vals)
 {
     cgps_codebuf *cb = &e->cb;
     size_t at = cb->len;
@@ -214,10 +286,10 @@ static void vinsn(emitter *e, const char *mn, int map, int pp, uint8_t opcode, i
         uint8_t b_ = !(rmreg & 8);
         uint8_t x_ = rm.kind == RM_REG ? !(rmreg & 16) : 1;   /* X extends a register rm */
         uint8_t vv = (uint8_t)(~v & 15), vh_ = !(v & 16);
-        cgps_cb_byte(cb, 0x62);
-        cgps_cb_byte(cb, (uint8_t)(r_ << 7 | x_ << 6 | b_ << 5 | rr_ << 4 | map));
-        cgps_cb_byte(cb, (uint8_t)(0 << 7 | vv << 3 | 1 << 2 | pp));
-        cgps_cb_byte(cb, (uint8_t)(0 << 7 | 2 << 5 | (rm.bcst ? 1 : 0) << 4 | vh_ << 3 | 0));
+        cgps_cb_byte(cb, 0x62);                                              /* EVEX */
+        cgps_cb_byte(cb, (uint8_t)(r_ << 7 | x_ << 6 | b_ << 5 | rr_ << 4 | map)); /* R X B R' mm */
+        cgps_cb_byte(cb, (uint8_t)(0 << 7 | vv << 3 | 1 << 2 | pp));         /* W=0 vvvv 1 pp */
+        cgps_cb_byte(cb, (uint8_t)(0 << 7 | 2 << 5 | (rm.bcst ? 1 : 0) << 4 | vh_ << 3 | 0)); /* z L'L=512 b V' k0 */
     }
     cgps_cb_byte(cb, opcode);
     long ripdisp = 0;
@@ -227,29 +299,41 @@ static void vinsn(emitter *e, const char *mn, int map, int pp, uint8_t opcode, i
         cgps_cb_byte(cb, (uint8_t)(0x05 | (reg & 7) << 3));                  /* mod=00 rm=101 */
         size_t end = cb->len + 4 + (imm8 >= 0);
         ripdisp = (long)(e->pool_at + (size_t)rm.disp * (size_t)e->sh->pool_entry) - (long)end;
-        cgps_cb_u32(cb, (uint32_t)ripdisp);
+        cgps_cb_u32(cb, (uint32_t)ripdisp);                                  /* disp32 */
     } else {
         /* base + disp; EVEX scales a disp8 by the vector size (no broadcast here) */
         int n = e->sh->evex ? e->sh->vbytes : 1;
         int sib = (rm.reg & 7) == RSP;
         if (rm.disp == 0 && (rm.reg & 7) != 5) {
-            cgps_cb_byte(cb, (uint8_t)(0x00 | (reg & 7) << 3 | (rm.reg & 7)));
-            if (sib) cgps_cb_byte(cb, 0x24);
+            cgps_cb_byte(cb, (uint8_t)(0x00 | (reg & 7) << 3 | (rm.reg & 7)));  /* mod=00 */
+            if (sib) cgps_cb_byte(cb, 0x24);                                   /* SIB: [rsp] */
         } else if (rm.disp % n == 0 && rm.disp / n >= -128 && rm.disp / n <= 127) {
-            cgps_cb_byte(cb, (uint8_t)(0x40 | (reg & 7) << 3 | (rm.reg & 7)));
-            if (sib) cgps_cb_byte(cb, 0x24);
-            cgps_cb_byte(cb, (uint8_t)(int8_t)(rm.disp / n));
+            cgps_cb_byte(cb, (uint8_t)(0x40 | (reg & 7) << 3 | (rm.reg & 7)));  /* mod=01 */
+            if (sib) cgps_cb_byte(cb, 0x24);                                   /* SIB: [rsp] */
+            cgps_cb_byte(cb, (uint8_t)(int8_t)(rm.disp / n));                  /* disp8 (*N) */
         } else {
-            cgps_cb_byte(cb, (uint8_t)(0x80 | (reg & 7) << 3 | (rm.reg & 7)));
-            if (sib) cgps_cb_byte(cb, 0x24);
-            cgps_cb_u32(cb, (uint32_t)rm.disp);
+            cgps_cb_byte(cb, (uint8_t)(0x80 | (reg & 7) << 3 | (rm.reg & 7)));  /* mod=10 */
+            if (sib) cgps_cb_byte(cb, 0x24);                                   /* SIB: [rsp] */
+            cgps_cb_u32(cb, (uint32_t)rm.disp);                                /* disp32 */
         }
     }
     if (imm8 >= 0)
-        cgps_cb_byte(cb, (uint8_t)imm8);
-    char dbuf[24], line[160];
-    snprintf(line, sizeof line, text, num(dbuf, ripdisp));
-    list(e, at, mn, line);
+        cgps_cb_byte(cb, (uint8_t)imm8);                                     /* ib */
+    if (!e->lst)
+        return;
+    check_whitelist(e, mn);
+    tline t; t.n = 0;   /* (not = {0}: no memset of the line) */
+    for (const char *f = form; *f; f++) {
+        if (f != form)
+            t_str(&t, ", ");
+        if (*f == 'v')
+            t_vreg(&t, e, *vals++);
+        else if (*f == 'm')
+            t_rm(&t, e, &rm, ripdisp);
+        else
+            t_num(&t, imm8);
+    }
+    list(e, at, mn, &t);
 }
 
 /* ---- instructions in the vocabulary of the back end ---- */
@@ -262,39 +346,35 @@ static const char *mn(const emitter *e, const char *avx2, const char *avx512)
 /* op d, s, rm  (three-operand form: d in ModRM.reg, s in vvvv) */
 static void v3(emitter *e, const vop *op, int d, int s, rmop rm)
 {
-    char a[8], b[8], c[96], text[160];
-    rm_text(e, c, sizeof c, &rm);
-    snprintf(text, sizeof text, "%s, %s, %s", vname(e, a, d), vname(e, b, s), c);
-    vinsn(e, mn(e, op->avx2, op->avx512), op->map, PP_66, op->opcode, d, s, rm, -1, text);
+    vinsn(e, mn(e, op->avx2, op->avx512), op->map, PP_66, op->opcode, d, s, rm, -1, "vvm",
+          (const int[]){d, s});
 }
 
 /* vpslld/vpsrld d, s, imm8 */
 static void vshift_imm(emitter *e, int which, int d, int s, int count)
 {
-    char a[8], b[8], c[24], text[80];
-    snprintf(text, sizeof text, "%s, %s, %s", vname(e, a, d), vname(e, b, s), num(c, count));
     vinsn(e, SHIFT_IMM[which].name, MAP_0F, PP_66, 0x72, SHIFT_IMM[which].digit, d, R(s),
-          count, text);
+          count, "vmi", (const int[]){d});
 }
 
 /* vmovdqu(32) v, [base + disp] */
 static void vload(emitter *e, int v, int base, int32_t disp)
 {
-    char a[8], c[96], text[128];
-    rmop rm = {RM_BASE, base, disp, 0};
-    rm_text(e, c, sizeof c, &rm);
-    snprintf(text, sizeof text, "%s, %s", vname(e, a, v), c);
-    vinsn(e, mn(e, MOVDQU.avx2, MOVDQU.avx512), MAP_0F, PP_F3, MOVDQU.load, v, -1, rm, -1, text);
+    vinsn(e, mn(e, MOVDQU.avx2, MOVDQU.avx512), MAP_0F, PP_F3, MOVDQU.load, v, -1,
+          (rmop){RM_BASE, base, disp, 0}, -1, "vm", (const int[]){v});
 }
 
 /* vmovdqu(32) [base + disp], v */
 static void vstore(emitter *e, int base, int32_t disp, int v)
 {
-    char a[8], c[96], text[128];
-    rmop rm = {RM_BASE, base, disp, 0};
-    rm_text(e, c, sizeof c, &rm);
-    snprintf(text, sizeof text, "%s, %s", c, vname(e, a, v));
-    vinsn(e, mn(e, MOVDQU.avx2, MOVDQU.avx512), MAP_0F, PP_F3, MOVDQU.store, v, -1, rm, -1, text);
+    vinsn(e, mn(e, MOVDQU.avx2, MOVDQU.avx512), MAP_0F, PP_F3, MOVDQU.store, v, -1,
+          (rmop){RM_BASE, base, disp, 0}, -1, "mv", (const int[]){v});
+}
+
+/* vpxor(d) v, v, v: zero (a zeroing idiom, no execution unit) */
+static void vzero(emitter *e, int v)
+{
+    v3(e, &GP_OPS[OP_XOR], v, v, R(v));
 }
 
 /* A pool constant as an rm operand. */
@@ -303,40 +383,49 @@ static rmop K(emitter *e, uint32_t v)
     return (rmop){RM_RIP, 0, pool_index(e, v), e->sh->evex};
 }
 
-/* add r64, imm (83 /0 ib or 81 /0 id, REX.W) */
+/* add r64, imm (REX.W 83 /0 ib or REX.W 81 /0 id) */
 static void add_imm(emitter *e, int r, int32_t imm)
 {
-    static const char *gp[8] = {"rax", "rcx", "rdx", "rbx", "rsp", "rbp", "rsi", "rdi"};
-    char b[24], text[48];
     size_t at = e->cb.len;
     if (imm >= -128 && imm <= 127) {
         cgps_cb_byte(&e->cb, 0x48);                          /* REX.W */
         cgps_cb_byte(&e->cb, 0x83);                          /* add r/m64, imm8 */
-        cgps_cb_byte(&e->cb, (uint8_t)(0xC0 | r));
-        cgps_cb_byte(&e->cb, (uint8_t)(int8_t)imm);
+        cgps_cb_byte(&e->cb, (uint8_t)(0xC0 | r));           /* ModRM /0 */
+        cgps_cb_byte(&e->cb, (uint8_t)(int8_t)imm);          /* ib */
     } else {
         cgps_cb_byte(&e->cb, 0x48);                          /* REX.W */
         cgps_cb_byte(&e->cb, 0x81);                          /* add r/m64, imm32 */
-        cgps_cb_byte(&e->cb, (uint8_t)(0xC0 | r));
-        cgps_cb_u32(&e->cb, (uint32_t)imm);
+        cgps_cb_byte(&e->cb, (uint8_t)(0xC0 | r));           /* ModRM /0 */
+        cgps_cb_u32(&e->cb, (uint32_t)imm);                  /* id */
     }
-    snprintf(text, sizeof text, "%s, %s", gp[r], num(b, imm));
-    list(e, at, "add", text);
+    if (e->lst) {
+        check_whitelist(e, "add");
+        tline t; t.n = 0;   /* (not = {0}: no memset of the line) */
+        t_str(&t, GP64[r]);
+        t_str(&t, ", ");
+        t_num(&t, imm);
+        list(e, at, "add", &t);
+    }
 }
 
-static void dec_r64(emitter *e, int r, const char *name)
+/* dec r64 (REX.W FF /1) */
+static void dec_r64(emitter *e, int r)
 {
     size_t at = e->cb.len;
     cgps_cb_byte(&e->cb, 0x48);                              /* REX.W */
     cgps_cb_byte(&e->cb, 0xFF);                              /* dec r/m64: FF /1 */
-    cgps_cb_byte(&e->cb, (uint8_t)(0xC8 | r));
-    list(e, at, "dec", name);
+    cgps_cb_byte(&e->cb, (uint8_t)(0xC8 | r));               /* ModRM /1 */
+    if (e->lst) {
+        check_whitelist(e, "dec");
+        tline t; t.n = 0;   /* (not = {0}: no memset of the line) */
+        t_str(&t, GP64[r]);
+        list(e, at, "dec", &t);
+    }
 }
 
-/* jne back to `target` */
+/* jne back to `target` (75 rel8 or 0F 85 rel32) */
 static void jne_back(emitter *e, size_t target)
 {
-    char text[24];
     size_t at = e->cb.len;
     long rel8 = (long)target - (long)(at + 2);
     if (rel8 >= -128) {
@@ -347,19 +436,28 @@ static void jne_back(emitter *e, size_t target)
         cgps_cb_byte(&e->cb, 0x85);
         cgps_cb_u32(&e->cb, (uint32_t)(int32_t)((long)target - (long)(at + 6)));
     }
-    char b[24];
-    snprintf(text, sizeof text, "%s", num(b, (long)target));
-    list(e, at, "jne", text);
+    if (e->lst) {
+        check_whitelist(e, "jne");
+        tline t; t.n = 0;   /* (not = {0}: no memset of the line) */
+        t_num(&t, (long)target);
+        list(e, at, "jne", &t);
+    }
 }
 
 static void epilogue(emitter *e)
 {
     size_t at = e->cb.len;
     cgps_cb_bytes(&e->cb, (const uint8_t[]){0xC5, 0xF8, 0x77}, 3);   /* vzeroupper */
-    list(e, at, "vzeroupper", "");
+    if (e->lst) {
+        check_whitelist(e, "vzeroupper");
+        list(e, at, "vzeroupper", NULL);
+    }
     at = e->cb.len;
     cgps_cb_byte(&e->cb, 0xC3);                                      /* ret */
-    list(e, at, "ret", "");
+    if (e->lst) {
+        check_whitelist(e, "ret");
+        list(e, at, "ret", NULL);
+    }
 }
 
 /* ---- one GP instruction for one block ---- */
@@ -373,32 +471,32 @@ static void gp_insn(emitter *e, uint32_t w, int blk)
     int d = VR(blk, rd), s = VR(blk, rs);
     if (CGPS_IMMFLAG(w)) {
         if (op == OP_SHL || op == OP_SHR)
-            vshift_imm(e, op == OP_SHR, d, s, x & 31);
+            vshift_imm(e, op == OP_SHR, d, s, x & 31);   /* vpslld/vpsrld d, s, x & 31 */
         else
-            v3(e, &GP_OPS[op], d, s, K(e, (uint32_t)x));
+            v3(e, &GP_OPS[op], d, s, K(e, (uint32_t)x)); /* op d, s, [rip + pool(x)] */
         return;
     }
     int t = VR(blk, x);
     if (op != OP_SHL && op != OP_SHR) {
-        v3(e, &GP_OPS[op], d, s, R(t));
+        v3(e, &GP_OPS[op], d, s, R(t));                  /* op d, s, t */
         return;
     }
     /* by a register: count = rt & 31 first (vpsllvd gives 0 for >= 32) */
     const vop *and_ = &GP_OPS[OP_AND];
     int spare = e->sh->nblocks * CGPS_NREGS;
     if (spare < e->sh->nvregs) {                 /* a free vector register */
-        v3(e, and_, spare, t, K(e, 31));
-        v3(e, &GP_OPS[op], d, s, R(spare));
+        v3(e, and_, spare, t, K(e, 31));                 /* vpand(d) spare, t, [rip + pool(31)] */
+        v3(e, &GP_OPS[op], d, s, R(spare));              /* vpsllvd/vpsrlvd d, s, spare */
     } else if (rd != rs) {                       /* rd is free until written */
-        v3(e, and_, d, t, K(e, 31));
-        v3(e, &GP_OPS[op], d, s, R(d));
+        v3(e, and_, d, t, K(e, 31));                     /* vpand d, t, [rip + pool(31)] */
+        v3(e, &GP_OPS[op], d, s, R(d));                  /* vpsllvd/vpsrlvd d, s, d */
     } else {                                     /* borrow a register via the red zone */
         int victim = VR(blk, (rd + 1) % 8 == x ? (rd + 2) % 8 : (rd + 1) % 8);
         int32_t slot = -e->sh->vbytes;           /* leaf function: [rsp - 64..0) is ours */
-        vstore(e, RSP, slot, victim);
-        v3(e, and_, victim, t, K(e, 31));
-        v3(e, &GP_OPS[op], d, s, R(victim));
-        vload(e, victim, RSP, slot);
+        vstore(e, RSP, slot, victim);                    /* vmovdqu [rsp - VL], victim */
+        v3(e, and_, victim, t, K(e, 31));                /* vpand victim, t, [rip + pool(31)] */
+        v3(e, &GP_OPS[op], d, s, R(victim));             /* vpsllvd/vpsrlvd d, s, victim */
+        vload(e, victim, RSP, slot);                     /* vmovdqu victim, [rsp - VL] */
     }
 }
 
@@ -411,13 +509,9 @@ static void emit_kernel(emitter *e, const uint32_t *words, size_t n_words, int k
     for (int b = 0; b < nb; b++)
         for (int r = 0; r < CGPS_NREGS; r++) {
             if (r < k) {
-                vload(e, VR(b, r), RDI, (b * k + r) * vb);
+                vload(e, VR(b, r), RDI, (b * k + r) * vb);   /* vmovdqu v, [rdi + ..] */
             } else {
-                char a[8], text[40];
-                vname(e, a, VR(b, r));
-                snprintf(text, sizeof text, "%s, %s, %s", a, a, a);
-                vinsn(e, mn(e, GP_OPS[OP_XOR].avx2, GP_OPS[OP_XOR].avx512), MAP_0F, PP_66,
-                      GP_OPS[OP_XOR].opcode, VR(b, r), VR(b, r), R(VR(b, r)), -1, text);
+                vzero(e, VR(b, r));                          /* vpxor v, v, v */
             }
         }
     for (size_t i = 0; i < n_words; i++)
@@ -425,12 +519,12 @@ static void emit_kernel(emitter *e, const uint32_t *words, size_t n_words, int k
             gp_insn(e, words[i], b);
     for (int b = 0; b < nb; b++)
         for (int r = 0; r < m; r++)
-            vstore(e, RSI, (b * m + r) * vb, VR(b, r));
-    add_imm(e, RDI, nb * k * vb);
-    add_imm(e, RSI, nb * m * vb);
-    dec_r64(e, RDX, "rdx");
-    jne_back(e, top);
-    epilogue(e);
+            vstore(e, RSI, (b * m + r) * vb, VR(b, r));      /* vmovdqu [rsi + ..], v */
+    add_imm(e, RDI, nb * k * vb);                            /* add rdi, group in */
+    add_imm(e, RSI, nb * m * vb);                            /* add rsi, group out */
+    dec_r64(e, RDX);                                         /* dec rdx */
+    jne_back(e, top);                                        /* jne top */
+    epilogue(e);                                             /* vzeroupper; ret */
 }
 
 /* An upper bound of the kernel's bytes (the spill path is 4 instructions of
@@ -764,20 +858,15 @@ static void ceiling_body(emitter *e, const void *arg)
 {
     const struct ceiling_args *a = arg;
     for (int b = 0; b < e->sh->nblocks; b++)
-        for (int r = 0; r < CGPS_NREGS; r++) {
-            char v[8], text[40];
-            vname(e, v, VR(b, r));
-            snprintf(text, sizeof text, "%s, %s, %s", v, v, v);
-            vinsn(e, mn(e, GP_OPS[OP_XOR].avx2, GP_OPS[OP_XOR].avx512), MAP_0F, PP_66,
-                  GP_OPS[OP_XOR].opcode, VR(b, r), VR(b, r), R(VR(b, r)), -1, text);
-        }
+        for (int r = 0; r < CGPS_NREGS; r++)
+            vzero(e, VR(b, r));                              /* vpxor v, v, v */
     size_t top = e->cb.len;
     for (size_t i = 0; i < a->n; i++)
         for (int b = 0; b < e->sh->nblocks; b++)
             gp_insn(e, a->words[i], b);
-    dec_r64(e, RDI, "rdi");
-    jne_back(e, top);
-    epilogue(e);
+    dec_r64(e, RDI);                                         /* dec rdi */
+    jne_back(e, top);                                        /* jne top */
+    epilogue(e);                                             /* vzeroupper; ret */
 }
 
 int cgps_simd_ceiling(int target, uint64_t iterations, uint32_t seed, double *seconds,
