@@ -24,6 +24,10 @@
  * measured on Zen 1 too: 512 was best by a few per cent.) */
 #define INTERP_BLOCK 512
 
+/* The caller's arrays may be unaligned (numpy views at any byte offset):
+ * read and write them through a type that says so, never as uint32_t *. */
+typedef uint32_t u32_any __attribute__((aligned(1)));
+
 /* One decoded instruction. */
 typedef struct {
     uint8_t op, rd, rs, imm;
@@ -137,14 +141,14 @@ int cgps_interp_run(const uint32_t *words, size_t n_words, int n_inputs, int n_o
     /* 16 KiB of registers, aligned for the widest vector. */
     static _Thread_local uint32_t regs[CGPS_NREGS][INTERP_BLOCK] __attribute__((aligned(64)));
     const size_t k = (size_t)n_inputs, m = (size_t)n_outputs;
-    const uint32_t *xu = (const uint32_t *)x;
-    uint32_t *yu = (uint32_t *)y;
+    const u32_any *xu = (const u32_any *)x;
+    u32_any *yu = (u32_any *)y;
 
     for (size_t base = 0; base < n_cases; base += INTERP_BLOCK) {
         size_t nb = n_cases - base < INTERP_BLOCK ? n_cases - base : INTERP_BLOCK;
         size_t n_vec = (nb + v->lanes - 1) / v->lanes;
         size_t width = n_vec * v->lanes;   /* lanes computed, nb of them real */
-        const uint32_t *row = xu + base * k;
+        const u32_any *row = xu + base * k;
         for (size_t c = 0; c < nb; c++)
             for (size_t r = 0; r < k; r++)
                 regs[r][c] = row[c * k + r];
@@ -154,7 +158,7 @@ int cgps_interp_run(const uint32_t *words, size_t n_words, int n_inputs, int n_o
         for (size_t r = k; r < CGPS_NREGS; r++)
             memset(regs[r], 0, width * sizeof regs[r][0]);
         v->fn(ins, n_words, regs, n_vec);
-        uint32_t *out = yu + base * m;
+        u32_any *out = yu + base * m;
         for (size_t c = 0; c < nb; c++)
             for (size_t r = 0; r < m; r++)
                 out[c * m + r] = regs[r][c];

@@ -592,6 +592,10 @@ static void kernel_body(emitter *e, const void *arg)
 
 /* ---- the runner: row-major cases <-> column-major blocks ---- */
 
+/* The caller's arrays may be unaligned (numpy views at any byte offset):
+ * read and write them through a type that says so, never as uint32_t *. */
+typedef uint32_t u32_any __attribute__((aligned(1)));
+
 typedef void (*simd_kernel)(const int32_t *xs, int32_t *ys, size_t n_groups);
 
 /* Cases per chunk of scratch: 512 cases x 8 registers x 4 bytes = 16 KiB in
@@ -620,7 +624,7 @@ static inline __attribute__((always_inline)) void tr4(__m128i *a)
 }
 
 static inline __attribute__((always_inline)) void
-tin_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const int K)
+tin_tiles(const u32_any *src, uint32_t *dst, size_t nblk, const int L, const int K)
 {
     for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K) {
         _Pragma("GCC unroll 4") for (int t = 0; t < L / 4; t++) {
@@ -629,7 +633,7 @@ tin_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const in
             _Pragma("GCC unroll 2") for (int g = (K - 1) / 4; g >= 0; g--) {
                 __m128i a[4];
                 for (int i = 0; i < 4; i++) {
-                    const uint32_t *p = src + (4 * t + i) * K + 4 * g;
+                    const u32_any *p = src + (4 * t + i) * K + 4 * g;
                     if ((4 * t + i) * K + 4 * g + 4 > L * K) {   /* would pass the block */
                         uint32_t tmp[4] = {0, 0, 0, 0};
                         memcpy(tmp, p, (size_t)(K - 4 * g) * 4);
@@ -648,7 +652,7 @@ tin_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const in
 }
 
 static inline __attribute__((always_inline)) void
-tout_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const int K)
+tout_tiles(const uint32_t *src, u32_any *dst, size_t nblk, const int L, const int K)
 {
     for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K) {
         _Pragma("GCC unroll 4") for (int t = 0; t < L / 4; t++) {
@@ -660,7 +664,7 @@ tout_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const i
                         : _mm_setzero_si128();
                 tr4(a);
                 for (int i = 0; i < 4; i++) {
-                    uint32_t *p = dst + (4 * t + i) * K + 4 * g;
+                    u32_any *p = dst + (4 * t + i) * K + 4 * g;
                     if ((4 * t + i) * K + 4 * g + 4 > L * K) {   /* would pass the block */
                         uint32_t tmp[4];
                         _mm_storeu_si128((__m128i *)tmp, a[i]);
@@ -675,20 +679,20 @@ tout_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const i
 }
 
 #define TRANSPOSE(L, K)                                                                  \
-    static void tin_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)           \
+    static void tin_##L##_##K(const u32_any *src, uint32_t *dst, size_t nblk)           \
     { tin_tiles(src, dst, nblk, L, K); }                                                 \
-    static void tout_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)          \
+    static void tout_##L##_##K(const uint32_t *src, u32_any *dst, size_t nblk)          \
     { tout_tiles(src, dst, nblk, L, K); }
 #else
 #define TRANSPOSE(L, K)                                                                  \
-    static void tin_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)           \
+    static void tin_##L##_##K(const u32_any *src, uint32_t *dst, size_t nblk)           \
     {                                                                                    \
         for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K)              \
             for (int l = 0; l < L; l++)                                                  \
                 for (int r = 0; r < K; r++)                                              \
                     dst[r * L + l] = src[l * K + r];                                     \
     }                                                                                    \
-    static void tout_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)          \
+    static void tout_##L##_##K(const uint32_t *src, u32_any *dst, size_t nblk)          \
     {                                                                                    \
         for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K)              \
             for (int l = 0; l < L; l++)                                                  \
@@ -701,11 +705,12 @@ tout_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const i
 TRANSPOSES(8)
 TRANSPOSES(16)
 
-typedef void (*transpose_fn)(const uint32_t *src, uint32_t *dst, size_t nblk);
-static const transpose_fn TIN8[9] = {0, tin_8_1, tin_8_2, tin_8_3, tin_8_4, tin_8_5, tin_8_6, tin_8_7, tin_8_8};
-static const transpose_fn TOUT8[9] = {0, tout_8_1, tout_8_2, tout_8_3, tout_8_4, tout_8_5, tout_8_6, tout_8_7, tout_8_8};
-static const transpose_fn TIN16[9] = {0, tin_16_1, tin_16_2, tin_16_3, tin_16_4, tin_16_5, tin_16_6, tin_16_7, tin_16_8};
-static const transpose_fn TOUT16[9] = {0, tout_16_1, tout_16_2, tout_16_3, tout_16_4, tout_16_5, tout_16_6, tout_16_7, tout_16_8};
+typedef void (*tin_fn)(const u32_any *src, uint32_t *dst, size_t nblk);
+typedef void (*tout_fn)(const uint32_t *src, u32_any *dst, size_t nblk);
+static const tin_fn TIN8[9] = {0, tin_8_1, tin_8_2, tin_8_3, tin_8_4, tin_8_5, tin_8_6, tin_8_7, tin_8_8};
+static const tout_fn TOUT8[9] = {0, tout_8_1, tout_8_2, tout_8_3, tout_8_4, tout_8_5, tout_8_6, tout_8_7, tout_8_8};
+static const tin_fn TIN16[9] = {0, tin_16_1, tin_16_2, tin_16_3, tin_16_4, tin_16_5, tin_16_6, tin_16_7, tin_16_8};
+static const tout_fn TOUT16[9] = {0, tout_16_1, tout_16_2, tout_16_3, tout_16_4, tout_16_5, tout_16_6, tout_16_7, tout_16_8};
 
 static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
 {
@@ -713,18 +718,19 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
     const size_t L = (size_t)sh->lanes, G = L * (size_t)sh->nblocks;
     const size_t k = (size_t)fn->n_inputs, m = (size_t)fn->n_outputs;
     const size_t chunk = CHUNK_CASES / G * G;
-    const transpose_fn tin = (L == 8 ? TIN8 : TIN16)[k], tout = (L == 8 ? TOUT8 : TOUT16)[m];
+    const tin_fn tin = (L == 8 ? TIN8 : TIN16)[k];
+    const tout_fn tout = (L == 8 ? TOUT8 : TOUT16)[m];
     simd_kernel kern = (simd_kernel)fn->entry;
     uint32_t xs[CHUNK_CASES * CGPS_NREGS] __attribute__((aligned(64)));
     uint32_t ys[CHUNK_CASES * CGPS_NREGS] __attribute__((aligned(64)));
-    const uint32_t *xu = (const uint32_t *)x;
-    uint32_t *yu = (uint32_t *)y;
+    const u32_any *xu = (const u32_any *)x;
+    u32_any *yu = (u32_any *)y;
 
     size_t base = 0;
     /* Whole chunks: one input or one output is already in the kernel's layout. */
     for (; n_cases - base >= chunk; base += chunk) {
-        const uint32_t *in = xu + base * k;
-        uint32_t *out = yu + base * m;
+        const u32_any *in = xu + base * k;
+        u32_any *out = yu + base * m;
         if (k > 1)
             tin(in, xs, chunk / L);
         kern((const int32_t *)(k > 1 ? xs : in), (int32_t *)(m > 1 ? ys : out), chunk / G);
@@ -735,7 +741,7 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
         /* The tail: copy the cases that exist, pad the last group with zeros,
          * and copy back only the real outputs. */
         size_t nb = n_cases - base, ng = (nb + G - 1) / G, whole = nb / L;
-        const uint32_t *in = xu + base * k;
+        const u32_any *in = xu + base * k;
         tin(in, xs, whole);
         size_t rest = nb - whole * L;
         uint32_t *blk = xs + whole * L * k;
@@ -744,7 +750,7 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
             for (size_t r = 0; r < k; r++)
                 blk[r * L + l] = in[(whole * L + l) * k + r];
         kern((const int32_t *)xs, (int32_t *)ys, ng);
-        uint32_t *out = yu + base * m;
+        u32_any *out = yu + base * m;
         tout(ys, out, whole);
         const uint32_t *yb = ys + whole * L * m;
         for (size_t l = 0; l < rest; l++)

@@ -278,3 +278,21 @@ def test_auto_picks_scalar_for_few_cases_and_simd_for_many(caplog):
     said = " ".join(r.getMessage() for r in caplog.records)
     assert "-> jit" in said and "-> simd" in said
     assert auto_simd_min_cases(4) > auto_simd_min_cases(20) > auto_simd_min_cases(256)
+
+
+@pytest.mark.parametrize("offset", [1, 2, 3])
+def test_unaligned_output_and_input_buffers_in_c(offset):
+    """cgps_run and the interpreter take arrays at any byte offset (numpy views of raw bytes)."""
+    rng = np.random.default_rng(offset)
+    prog = cgps.Program.random(rng, length=40)
+    for n, k, m in ((1000, 1, 1), (517, 3, 2), (33, 8, 8)):
+        raw_x, raw_y = bytearray(n * k * 4 + 8), bytearray(n * m * 4 + 8)
+        x = np.frombuffer(raw_x, dtype=np.int32, count=n * k, offset=offset).reshape(n, k)
+        y = np.frombuffer(raw_y, dtype=np.int32, count=n * m, offset=offset).reshape(n, m)
+        np.frombuffer(raw_x, dtype=np.uint8)[:] = rng.integers(0, 256, len(raw_x), dtype=np.uint8)
+        want = numpy_of(prog, k, m, x.copy())
+        native.NativeCode(prog.words, k, m, ISAS[0]).run(x, y, n)
+        np.testing.assert_array_equal(y, want)
+        y[:] = 0
+        native.interp_run(prog.words, k, m, x, y, n)
+        np.testing.assert_array_equal(y, want)
