@@ -19,10 +19,11 @@
 
 #include "internal.h"
 
-/* Cases per block: 8 registers x 512 x 4 bytes = 16 KiB, well inside a 32 KiB
- * L1 data cache with the input/output rows beside it.  (256 and 1024 were
- * measured on Zen 1 too: 512 was best by a few per cent.) */
-#define INTERP_BLOCK 512
+/* Cases per block: 8 registers x 1024 x 4 bytes = 32 KiB, Zen 1's whole L1
+ * data cache; measured on that CPU (256 random instructions x 16384 cases,
+ * best of 200): 512 cases 6.4, 1024 cases 6.5 G GP-ops/s with the loops
+ * unrolled 4 times, 6.5 and 6.6 unrolled 8 times. */
+#define INTERP_BLOCK 1024
 
 /* The caller's arrays may be unaligned (numpy views at any byte offset):
  * read and write them through a type that says so, never as uint32_t *. */
@@ -52,26 +53,26 @@ typedef void (*block_fn)(const dins *ins, size_t n_ins, uint32_t (*regs)[INTERP_
             if (ins[i].imm) {                                                            \
                 const uint32_t c = ins[i].x;                                             \
                 switch (ins[i].op) {                                                     \
-                case OP_ADD: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] + c; break;  \
-                case OP_SUB: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] - c; break;  \
-                case OP_MUL: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] * c; break;  \
-                case OP_SHL: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] << (c & 31); break; \
-                case OP_SHR: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] >> (c & 31); break; \
-                case OP_XOR: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] ^ c; break;  \
-                case OP_OR:  _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] | c; break;  \
-                default:     _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] & c; break;  \
+                case OP_ADD: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] + c; break;  \
+                case OP_SUB: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] - c; break;  \
+                case OP_MUL: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] * c; break;  \
+                case OP_SHL: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] << (c & 31); break; \
+                case OP_SHR: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] >> (c & 31); break; \
+                case OP_XOR: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] ^ c; break;  \
+                case OP_OR:  _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] | c; break;  \
+                default:     _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] & c; break;  \
                 }                                                                        \
             } else {                                                                     \
                 const NAME##_v *b = (const NAME##_v *)regs[ins[i].x];                    \
                 switch (ins[i].op) {                                                     \
-                case OP_ADD: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] + b[j]; break; \
-                case OP_SUB: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] - b[j]; break; \
-                case OP_MUL: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] * b[j]; break; \
-                case OP_SHL: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] << (b[j] & 31); break; \
-                case OP_SHR: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] >> (b[j] & 31); break; \
-                case OP_XOR: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] ^ b[j]; break; \
-                case OP_OR:  _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] | b[j]; break; \
-                default:     _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] & b[j]; break; \
+                case OP_ADD: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] + b[j]; break; \
+                case OP_SUB: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] - b[j]; break; \
+                case OP_MUL: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] * b[j]; break; \
+                case OP_SHL: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] << (b[j] & 31); break; \
+                case OP_SHR: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] >> (b[j] & 31); break; \
+                case OP_XOR: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] ^ b[j]; break; \
+                case OP_OR:  _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] | b[j]; break; \
+                default:     _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] & b[j]; break; \
                 }                                                                        \
             }                                                                            \
         }                                                                                \
