@@ -39,6 +39,13 @@ class EmittedCode:
     def listing(self) -> str:
         return native.ffi.string(native.lib.cgps_fn_listing(self._fn)).decode()
 
+    @property
+    def image(self) -> bytes:
+        """The code, then padding and the constant pool its rip-relative operands read."""
+        size = native.ffi.new("size_t *")
+        p = native.lib.cgps_simd_image(self._fn, size)
+        return bytes(native.ffi.buffer(p, size[0]))
+
 
 def emit_only(words, n_inputs: int, n_outputs: int, isa: str) -> EmittedCode:
     """Emit ``isa`` code for ``words`` without running it (works on any CPU)."""

@@ -107,6 +107,9 @@ const char *cgps_interp_variant(void);
  * (never executable) memory, for inspection: cgps_fn_code and
  * cgps_fn_listing work, cgps_run refuses.  Works whatever the CPU, so the
  * tests can decode AVX-512 code on a machine that cannot run it.
+ * cgps_simd_image: the code followed by its constant pool (rip-relative
+ * operands point into it), for emulating the code in tests; NULL for a fn
+ * of another back end.
  * cgps_simd_whitelist: the mnemonics the emitter may ever emit for a target,
  * space-separated (the emitter refuses any other).
  * cgps_simd_ceiling: run `iterations` loops of a kernel of the programs'
@@ -115,6 +118,7 @@ const char *cgps_interp_variant(void);
  * cases) it did: the machine's ceiling for generated code. */
 int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs,
                         int n_outputs, int target, cgps_fn **out);
+const uint8_t *cgps_simd_image(const cgps_fn *fn, size_t *size);
 const char *cgps_simd_whitelist(int target);
 int cgps_simd_ceiling(int target, uint64_t iterations, uint32_t seed,
                       double *seconds, uint64_t *gp_ops);

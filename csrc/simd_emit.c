@@ -760,6 +760,13 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
     return CGPS_OK;
 }
 
+/* fn->aux of this back end: the size of the image (code, padding, pool) and,
+ * for emit-only code, the image itself. */
+struct simd_aux {
+    size_t image_size;
+    uint8_t bytes[];
+};
+
 static int refuse_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
 {
     (void)fn; (void)x; (void)y; (void)n_cases;
@@ -772,6 +779,10 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
         return cgps_fail(CGPS_ERR_ARG, "simd: unknown target %d", fn->target);
     const simd_shape *sh = &SHAPES[fn->target];
     size_t cap = code_bound(sh, n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
+    struct simd_aux *aux = malloc(sizeof *aux);
+    if (!aux)
+        return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
+    fn->aux = aux;   /* freed with fn */
     uint8_t *buf;
     int rc = cgps_xmem_reserve(cap, &buf, &fn->slot);
     if (rc < 0)
@@ -783,6 +794,7 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
         return rc;
     if ((rc = cgps_xmem_seal(fn->slot, total)) < 0)
         return rc;
+    aux->image_size = total;
     fn->entry = buf;
     fn->code = buf;
     fn->code_size = code_len;
@@ -808,17 +820,18 @@ int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs, int
     const simd_shape *sh = &SHAPES[target];
     cgps_fn *fn = calloc(1, sizeof *fn);
     size_t cap = code_bound(sh, n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
-    uint8_t *buf = malloc(cap);
-    if (!fn || !buf) {
+    struct simd_aux *aux = malloc(sizeof *aux + cap);
+    if (!fn || !aux) {
         free(fn);
-        free(buf);
+        free(aux);
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     }
+    uint8_t *buf = aux->bytes;
     fn->target = target;
     fn->n_inputs = n_inputs;
     fn->n_outputs = n_outputs;
     fn->n_words = n_words;
-    fn->aux = buf;   /* plain heap memory, never executable; freed with fn */
+    fn->aux = aux;   /* plain heap memory, never executable; freed with fn */
     struct kernel_args a = {words, n_words, n_inputs, n_outputs};
     size_t code_len, total;
     rc = emit_two_pass(sh, buf, cap, kernel_body, &a, &fn->listing, &code_len, &total);
@@ -828,11 +841,21 @@ int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs, int
         cgps_fn_free(fn);
         return rc;
     }
+    aux->image_size = total;
     fn->code = buf;
     fn->code_size = code_len;
     fn->run = refuse_run;
     *out = fn;
     return CGPS_OK;
+}
+
+const uint8_t *cgps_simd_image(const cgps_fn *fn, size_t *size)
+{
+    int ours = fn && (fn->target == CGPS_TARGET_AVX2 || fn->target == CGPS_TARGET_AVX512) &&
+               fn->aux;
+    if (size)
+        *size = ours ? ((const struct simd_aux *)fn->aux)->image_size : 0;
+    return ours ? fn->code : NULL;
 }
 
 const char *cgps_simd_whitelist(int target)

@@ -1,6 +1,7 @@
 """The "simd" backend: tails, awkward input arrays, big batches, and its vector code decoded by capstone."""
 
 import ctypes
+import re
 import mmap
 import threading
 
@@ -296,3 +297,136 @@ def test_unaligned_output_and_input_buffers_in_c(offset):
         y[:] = 0
         native.interp_run(prog.words, k, m, x, y, n)
         np.testing.assert_array_equal(y, want)
+
+
+# ---------------------------------------------------------------------------
+# A small emulator of the emitted vector code, run on capstone's decoding
+# (not on our listing).  Checked against the CPU on AVX2, it then runs the
+# AVX-512 code that this machine cannot execute.
+# ---------------------------------------------------------------------------
+
+_MEM = re.compile(r"^(dword|ymmword|zmmword) ptr \[(\w+)(?: ([+-]) (\w+))?\](\{1to16\})?$")
+_VREG = re.compile(r"^[yz]mm(\d+)$")
+
+
+class _VecEmu:
+    IMAGE, XS, YS, STACK = 0x10000, 0x100000, 0x300000, 0x500000
+
+    def __init__(self, image: bytes, lanes: int):
+        self.lanes = lanes
+        self.mem = bytearray(0x600000)
+        self.mem[self.IMAGE:self.IMAGE + len(image)] = image
+        self.insns = {i.address: i for i in _decode(image[:_code_len(image)])}
+        self.v = [np.zeros(lanes, np.uint32) for _ in range(32)]
+        self.gp = {"rdi": self.XS, "rsi": self.YS, "rdx": 0, "rsp": self.STACK}
+
+    def _addr(self, m, next_ip):
+        base = self.IMAGE + next_ip if m.group(2) == "rip" else self.gp[m.group(2)]
+        disp = int(m.group(4), 0) if m.group(4) else 0
+        return base + (disp if m.group(3) != "-" else -disp)
+
+    def _read(self, op, next_ip):
+        r = _VREG.match(op)
+        if r:
+            return self.v[int(r.group(1))].copy()
+        m = _MEM.match(op)
+        assert m, op
+        a = self._addr(m, next_ip)
+        if m.group(5):  # {1to16}: one dword, broadcast
+            return np.full(self.lanes, int.from_bytes(self.mem[a:a + 4], "little"), np.uint32)
+        return np.frombuffer(bytes(self.mem[a:a + 4 * self.lanes]), np.uint32).copy()
+
+    def _write(self, op, val, next_ip):
+        r = _VREG.match(op)
+        if r:
+            self.v[int(r.group(1))] = val.astype(np.uint32)
+            return
+        m = _MEM.match(op)
+        a = self._addr(m, next_ip)
+        self.mem[a:a + 4 * self.lanes] = val.astype(np.uint32).tobytes()
+
+    def run(self, n_groups):
+        self.gp["rdx"] = n_groups
+        ip, zf = 0, False
+        binop = {"vpaddd": np.add, "vpsubd": np.subtract, "vpmulld": np.multiply,
+                 "vpxor": np.bitwise_xor, "vpxord": np.bitwise_xor, "vpor": np.bitwise_or,
+                 "vpord": np.bitwise_or, "vpand": np.bitwise_and, "vpandd": np.bitwise_and}
+        while True:
+            i = self.insns[ip]
+            nxt = ip + i.size
+            ops = i.op_str.split(", ") if i.op_str else []
+            mn = i.mnemonic
+            if mn in binop:
+                with np.errstate(over="ignore"):
+                    self._write(ops[0], binop[mn](self._read(ops[1], nxt), self._read(ops[2], nxt)), nxt)
+            elif mn in ("vpsllvd", "vpsrlvd"):
+                a, c = self._read(ops[1], nxt).astype(np.uint64), self._read(ops[2], nxt)
+                sh = a << c.astype(np.uint64) if mn == "vpsllvd" else a >> c.astype(np.uint64)
+                self._write(ops[0], np.where(c < 32, sh & 0xFFFFFFFF, 0), nxt)
+            elif mn in ("vpslld", "vpsrld"):
+                a, c = self._read(ops[1], nxt).astype(np.uint64), int(ops[2], 0)
+                sh = (a << np.uint64(c)) if mn == "vpslld" else (a >> np.uint64(c))
+                self._write(ops[0], sh & 0xFFFFFFFF if c < 32 else 0 * a, nxt)
+            elif mn in ("vmovdqu", "vmovdqu32"):
+                self._write(ops[0], self._read(ops[1], nxt), nxt)
+            elif mn == "add":
+                self.gp[ops[0]] += int(ops[1], 0)
+            elif mn == "dec":
+                self.gp[ops[0]] -= 1
+                zf = self.gp[ops[0]] == 0
+            elif mn == "jne":
+                if not zf:
+                    nxt = int(ops[0], 0)
+            elif mn == "vzeroupper":
+                pass
+            elif mn == "ret":
+                return
+            else:
+                raise AssertionError(f"emulator does not know {mn}")
+            ip = nxt
+
+
+def _code_len(image: bytes) -> int:
+    # the code ends with vzeroupper; ret (C5 F8 77 C3), then int3 padding and the pool
+    return image.index(bytes([0xC5, 0xF8, 0x77, 0xC3])) + 4
+
+
+def _emulate(prog, k, m, which, x):
+    """Run emitted `which` code on x (n, k) in the emulator; n a multiple of the group."""
+    lanes, blocks = (16, 3) if which == "avx512" else (8, 2)
+    n = x.shape[0]
+    assert n % (lanes * blocks) == 0
+    code = native_simd.emit_only(prog.words, k, m, which)
+    assert code.image[:len(code.machine_code)] == code.machine_code
+    emu = _VecEmu(code.image, lanes)
+    # kernel layout: [block of `lanes` cases][register][lane]
+    xs = x.view(np.uint32).reshape(n // lanes, lanes, k).transpose(0, 2, 1).ravel()
+    emu.mem[emu.XS:emu.XS + xs.nbytes] = xs.tobytes()
+    emu.run(n // (lanes * blocks))
+    ys = np.frombuffer(bytes(emu.mem[emu.YS:emu.YS + 4 * n * m]), np.uint32)
+    return ys.reshape(n // lanes, m, lanes).transpose(0, 2, 1).reshape(n, m).view(np.int32)
+
+
+def _emu_programs(rng):
+    yield from ((p, k, m) for p, k, m in _programs(rng))
+    # register shifts with rd == rs and every register live (the spill path on AVX2)
+    text = "\n".join([f"r{r} = r{r} + {r * 77 + 5}" for r in range(8)] +
+                     ["r3 = r3 << r4", "r4 = r4 >> r4", "r5 = r5 >> r0", "r0 = r0 << r5"] +
+                     [f"r0 = r0 ^ r{r}" for r in range(1, 8)])
+    yield cgps.Program.from_text(text), 8, 8
+
+
+@pytest.mark.parametrize("which", ["avx2", "avx512"])
+def test_emulated_vector_code_matches_numpy(which):
+    """The emulator, fed capstone's decoding, agrees with numpy (and, for AVX2, with the CPU)."""
+    rng = np.random.default_rng(12)
+    group = 48 if which == "avx512" else 16
+    for prog, k, m in _emu_programs(rng):
+        if len(prog) > 64:
+            prog = cgps.Program(prog.words[:64])   # keep the Python emulator quick
+        x = rand_cases(rng, 2 * group, k)
+        want = numpy_of(prog, k, m, x)
+        np.testing.assert_array_equal(_emulate(prog, k, m, which, x), want, err_msg=str(prog))
+        if which == "avx2" and "avx2" in ISAS:
+            np.testing.assert_array_equal(
+                cgps.compile(prog, k, m, backend="simd", simd_isa="avx2")(x), want)
