@@ -7,8 +7,9 @@
  * register b*8 + r, and every GP instruction is emitted once per block, side
  * by side, so that the out-of-order core always has independent work (one
  * block alone is a chain of dependent instructions).  AVX2 has 16 ymm: 2
- * blocks x 8 registers, no spare; AVX-512 has 32 zmm: 3 blocks and a spare
- * for shift counts.
+ * blocks x 8 registers, no spare (a shift by a register whose rd is rs
+ * borrows one through the red zone); AVX-512 has 32 zmm: 3 blocks and a
+ * spare for shift counts.
  *
  * xs and ys are column-major per block of LANES cases ([block][reg][lane]);
  * the runner (simd_run) transposes from and to cgps_run's row-major layout in
@@ -21,9 +22,11 @@
  * the count with 31 first: vpsllvd/vpsrlvd give 0 for counts >= 32, the
  * machine wants x & 31.
  *
- * Every instruction goes through vinsn(), which checks its mnemonic against
- * the whitelist (data, read by the tests) and writes the Intel-syntax
- * listing in capstone's spelling.
+ * Code is emitted twice: a sizing pass (the rip displacements need the
+ * pool's offset), then the final pass, in which every instruction's
+ * mnemonic is checked against the whitelist (data, which the tests read)
+ * and its Intel-syntax line, in capstone's spelling, goes to the listing.
+ * Vector instructions share one encoder, vinsn(), for VEX and EVEX.
  */
 #include <stdio.h>
 #include <stdlib.h>
