@@ -227,6 +227,22 @@ class MachineCodeProgram(CompiledProgram):
         self.target = target
         self._code = native.NativeCode(words, n_inputs, n_outputs, target)
         self._run_native = self._code.run
+        self._run_one = self._code.run_one
+        self._one_case = (n_inputs,)
+
+    def __call__(self, x) -> np.ndarray:
+        # Fast path for what a controller passes every tick: an int32
+        # C-contiguous array of one case (k,) or of cases (n, k).  Anything
+        # else takes the checked path of as_cases, with its clear errors.
+        if type(x) is np.ndarray and x.dtype is _I32 and x.flags.c_contiguous:
+            shape = x.shape
+            if shape == self._one_case:
+                return self._run_one(x)
+            if len(shape) == 2 and shape[1] == self.n_inputs:
+                y = np.empty((shape[0], self.n_outputs), _I32)
+                self._run_native(x, y, shape[0])
+                return y
+        return CompiledProgram.__call__(self, x)
 
     @property
     def machine_code(self) -> bytes:  # type: ignore[override]
