@@ -139,7 +139,7 @@ int cgps_interp_run(const uint32_t *words, size_t n_words, int n_inputs, int n_o
                         (uint8_t)CGPS_IMMFLAG(w), (uint32_t)CGPS_X(w)};
     }
 
-    /* 16 KiB of registers, aligned for the widest vector. */
+    /* 32 KiB of registers per thread, aligned for the widest vector. */
     static _Thread_local uint32_t regs[CGPS_NREGS][INTERP_BLOCK] __attribute__((aligned(64)));
     const size_t k = (size_t)n_inputs, m = (size_t)n_outputs;
     const u32_any *xu = (const u32_any *)x;
