@@ -6,6 +6,8 @@ through the functions and the class here.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 try:  # the module csrc/build_ffi.py builds at install time
@@ -63,10 +65,20 @@ def _words_buffer(words: np.ndarray):
     return w, ffi.from_buffer("uint32_t[]", w)
 
 
+# The per-call path is hot (an on-line robot calls a program once a tick):
+# look the cffi pieces up once.
+_get_ident = threading.get_ident
+_CLAIM_LOCK = threading.Lock()
+if ffi is not None:
+    _from_buffer = ffi.from_buffer
+    _I32_ARRAY = ffi.typeof("int32_t[]")
+
+
 class NativeCode:
     """A program compiled to machine code by csrc/ (freed when this object goes)."""
 
-    __slots__ = ("_fn", "_cfn", "n_inputs", "n_outputs", "target", "__weakref__")
+    __slots__ = ("_fn", "_cfn", "n_inputs", "n_outputs", "target", "_y1", "_y1_c", "_y1_owner",
+                 "__weakref__")
 
     def __init__(self, words: np.ndarray, n_inputs: int, n_outputs: int, target: str):
         _require()
@@ -82,11 +94,55 @@ class NativeCode:
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
         self.target = target
+        # run_one's output: one buffer made at the first call (its cffi pointer
+        # too), used only by the thread that made it: a thread is in one call
+        # at a time, while cffi lets other threads run during it.
+        self._y1 = self._y1_c = self._y1_owner = None
 
     def run(self, x: np.ndarray, y: np.ndarray, n: int) -> None:
-        """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m)."""
-        rc = self._cfn(self._fn, ffi.from_buffer("int32_t[]", x),
-                       ffi.from_buffer("int32_t[]", y, require_writable=True), n)
+        """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m).
+
+        The caller has checked the arrays (backends.as_cases); cffi still
+        refuses anything that is not a buffer.
+        """
+        rc = self._cfn(self._fn, _from_buffer(_I32_ARRAY, x), _from_buffer(_I32_ARRAY, y), n)
+        if rc:
+            _raise(rc)
+
+    def run_one(self, x: np.ndarray) -> np.ndarray | None:
+        """One case: x int32 (k,) -> a new int32 array (m,); None if x is not contiguous."""
+        try:
+            xb = _from_buffer(_I32_ARRAY, x)
+        except ValueError:  # "ndarray is not C-contiguous": the caller copies it
+            return None
+        ident = _get_ident()
+        if ident != self._y1_owner and (self._y1_owner is not None or not self._claim_y1(ident)):
+            y = np.empty(self.n_outputs, np.int32)  # another thread's: a fresh output
+            self.run(x, y, 1)
+            return y
+        rc = self._cfn(self._fn, xb, self._y1_c, 1)
+        if rc:
+            _raise(rc)
+        return self._y1.copy()
+
+    def _claim_y1(self, ident: int) -> bool:
+        y1 = np.empty(self.n_outputs, np.int32)
+        y1_c = _from_buffer(_I32_ARRAY, y1)
+        with _CLAIM_LOCK:
+            if self._y1_owner is not None:
+                return False
+            self._y1, self._y1_c = y1, y1_c
+            self._y1_owner = ident
+        return True
+
+    @staticmethod
+    def compile_many(words: np.ndarray, n_inputs: int, n_outputs: int, count: int,
+                     batch: int) -> None:
+        """Benchmark support: compile ``words`` count times for the scalar JIT, sealing
+        each batch of ``batch`` programs ready to run, then freeing it (all in C)."""
+        _require()
+        w, buf = _words_buffer(words)
+        rc = lib.cgps_x64_compile_many(buf, len(w), n_inputs, n_outputs, count, batch)
         if rc < 0:
             _raise(rc)
 
