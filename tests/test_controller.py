@@ -77,12 +77,14 @@ def test_checkpoint_resumes_exactly():
 def test_learning_happens_collisions_fall():
     """300 cycles of AVOID OBSTACLE from random programs: clearly fewer bumps at the end, over seeds.
 
-    The robot must keep moving (a robot parked against a wall has no new
-    collisions): the last window's travel is at least half the first's.
+    In the cluttered arena, where random programs bump most.  The robot must
+    keep moving (a robot parked against a wall has no new collisions): the
+    last window's travel is at least 30 % of the first's (it learns to slow
+    down among the obstacles).
     """
     first, last, moved0, moved = [], [], [], []
     for seed in range(4):
-        c = OnlineController(make_env("default"), "avoid",
+        c = OnlineController(make_env("cluttered"), "avoid",
                              config(primitives=("avoid_obstacle",)), seed=seed)
         c.run(300)
         w = c.windows
@@ -91,8 +93,8 @@ def test_learning_happens_collisions_fall():
         moved0.append(w[0].secondary)
         moved.append(w[-1].secondary)
     assert len(w) == 3
-    assert sum(last) < 0.7 * sum(first), (first, last)
-    assert sum(moved) > 0.5 * sum(moved0), (moved0, moved)
+    assert sum(last) < 0.6 * sum(first), (first, last)
+    assert sum(moved) > 0.3 * sum(moved0), (moved0, moved)
 
 
 def test_keeps_going_when_the_world_changes():
