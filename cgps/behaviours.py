@@ -319,6 +319,12 @@ AMB_SHIFT = 2
 DARK_GRADIENT_GAIN = 4.0
 
 
+#: Where it is light, FIND DARK is paid for moving (pleasure * this, scaled by
+#: how light it is): the room is evenly lit away from the dark places, so
+#: there is no gradient to follow until the robot has wandered near one.
+EXPLORE_GAIN = 0.1
+
+
 @register_primitive
 class FindDark(Primitive):
     """FIND DARK: "the robot searches for a dark gradient to head towards".
@@ -330,7 +336,9 @@ class FindDark(Primitive):
     Fitness: the mean ambient reading after the evaluation / 50 (about
     1..10: darker is better, so staying in the dark pays), plus
     DARK_GRADIENT_GAIN times its increase during the evaluation (heading
-    toward the dark pays), minus BUMP_PAIN / 4 per new collision.
+    toward the dark pays), plus EXPLORE_GAIN * speed_straight of the measured
+    speeds scaled by how light it is (0 in the dark, 1 at 50: exploring pays
+    where there is no gradient yet), minus BUMP_PAIN / 4 per new collision.
     """
 
     name = "find_dark"
@@ -342,9 +350,12 @@ class FindDark(Primitive):
         return _i32(right, left, (a[6] + a[7]) >> AMB_SHIFT, left - right, free_space(frame)[2])
 
     def fitness(self, ev):
-        now = float(np.mean(ev.after[AMB])) / AMB_BRIGHT
+        amb = float(np.mean(ev.after[AMB]))
+        now = amb / AMB_BRIGHT
         was = float(np.mean(ev.before[AMB])) / AMB_BRIGHT
-        return now + DARK_GRADIENT_GAIN * (now - was) - BUMP_PAIN / 4 * ev.bumps
+        light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
+        return (now + DARK_GRADIENT_GAIN * (now - was) + light * EXPLORE_GAIN * speed_straight(ev.speeds)
+                - BUMP_PAIN / 4 * ev.bumps)
 
 
 #: Default primitives, in the order of the paper's list.
