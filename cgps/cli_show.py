@@ -20,9 +20,12 @@ def show(ctrl) -> str:
     pops = list(ctrl.populations) + [ctrl.select_population]
     for beh, pop in zip(names, pops):
         ind = pop.best()
+        if ind is None:  # no tournament settled yet: nothing is better than the rest
+            ind = pop.individuals[0]
         inputs = ", ".join(f"r{i}={n}" for i, n in enumerate(beh.input_names))
         lines.append(f"## {beh.name}: best of {len(pop.individuals)} "
-                     f"(fitness {ind.fitness}, {len(ind.program)} instructions, "
+                     f"(fitness {'not measured yet' if ind.fitness is None else round(ind.fitness, 3)}, "
+                     f"{len(ind.program)} instructions, "
                      f"{pop.tournaments} tournaments)")
         lines.append(f"# inputs: {inputs}")
         lines.append(f"# outputs: " + ("r0 = left motor, r1 = right motor" if beh.n_outputs == 2

@@ -411,7 +411,3 @@ def make_env(arena: str = "default", seed: int | None = None, render_mode: str |
 
     return sim.KheperaEnv(arena=arena, mode=mode, ticks_per_step=TICKS_PER_EVAL,
                           render_mode=render_mode, seed=seed, **kw)
-
-
-def primitive_names(controller: OnlineController) -> Sequence[str]:
-    return [p.name for p in controller.primitives]

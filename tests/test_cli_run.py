@@ -26,6 +26,13 @@ def test_run_checkpoint_resume_and_show(tmp_path, capsys):
     assert "x86-64" in out and " = r" in out
 
 
+def test_show_right_after_the_start(tmp_path, capsys):
+    ck = tmp_path / "early.ckpt"
+    assert main(["run", "wall", "--cycles", "1", "--quiet", "--checkpoint", str(ck)]) == 0
+    assert main(["show", str(ck)]) == 0
+    assert "not measured yet" in capsys.readouterr().out
+
+
 def test_run_refuses_bad_input(tmp_path, capsys):
     assert main(["run", "avoid", "--cycles", "-1"]) == 2
     assert "error" in capsys.readouterr().err
