@@ -193,6 +193,11 @@ def get_primitive(name_or_obj: str | Primitive) -> Primitive:
                          f"{', '.join(sorted(PRIMITIVES))}") from None
 
 
+def _total(a: np.ndarray) -> float:
+    """The sum of a few readings (plain Python: cheaper than numpy for 8 values)."""
+    return float(sum(a.tolist()))
+
+
 def _i32(*values) -> np.ndarray:
     return np.array(values, dtype=np.int32)
 
@@ -276,8 +281,8 @@ class AvoidObstacle(Primitive):
         return _i32(right, left, front, rear, int(frame[SPEED_L]) + int(frame[SPEED_R]))
 
     def fitness(self, ev):
-        near = float(np.sum(ev.after[PROX]))
-        closer = max(0.0, near - float(np.sum(ev.before[PROX])))
+        near = _total(ev.after[PROX])
+        closer = max(0.0, near - _total(ev.before[PROX]))
         pain = near * PROX_PAIN + closer * APPROACH_PAIN + BUMP_PAIN * ev.bumps
         return speed_straight(ev.speeds) - pain
 
@@ -308,7 +313,7 @@ class SeekObstacle(Primitive):
         return _i32(left, right, front, rear)
 
     def fitness(self, ev):
-        near = min(float(np.sum(ev.after[8:14])), SEEK_CAP) * PROX_PAIN
+        near = min(_total(ev.after[8:14]), SEEK_CAP) * PROX_PAIN
         return near + 0.5 * speed_straight(ev.speeds) - BUMP_PAIN * ev.bumps
 
 
@@ -350,9 +355,9 @@ class FindDark(Primitive):
         return _i32(right, left, (a[6] + a[7]) >> AMB_SHIFT, left - right, free_space(frame)[2])
 
     def fitness(self, ev):
-        amb = float(np.mean(ev.after[AMB]))
+        amb = (_total(ev.after[AMB]) / 8.0)
         now = amb / AMB_BRIGHT
-        was = float(np.mean(ev.before[AMB])) / AMB_BRIGHT
+        was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
         light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
         return (now + DARK_GRADIENT_GAIN * (now - was) + light * EXPLORE_GAIN * speed_straight(ev.speeds)
                 - BUMP_PAIN / 4 * ev.bumps)

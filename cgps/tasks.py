@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .behaviours import (AMB, AMB_BRIGHT, BUMP_PAIN, DEFAULT_PRIMITIVES, PROX, Evaluation,
+from .behaviours import (_total, AMB, AMB_BRIGHT, BUMP_PAIN, DEFAULT_PRIMITIVES, PROX, Evaluation,
                          forward_straight, speed_straight)
 
 #: Width of the wall-following band: "the number of times when the robot exits
@@ -102,7 +102,7 @@ class CollisionAvoidance(Task):
         idle = speed_straight(ev.speeds) < IDLE_BELOW
         reward = motion_units(ev) - SELECT_BUMP_COST * ev.bumps - SELECT_IDLE_COST * idle \
             - SELECT_CONTACT_COST * bool(ev.info.get("in_contact", False)) \
-            - float(np.sum(ev.after[PROX])) / 8000.0
+            - _total(ev.after[PROX]) / 8000.0
         return reward, float(ev.bumps), self.travelled_mm(ev)
 
 
@@ -122,7 +122,7 @@ class HideInDark(Task):
 
     def observe(self, ev):
         dark = float(ev.info.get("dark_time", 0.0))
-        reward = 10.0 * dark + float(np.mean(ev.after[AMB])) / AMB_BRIGHT - BUMP_PAIN / 4 * ev.bumps
+        reward = 10.0 * dark + (_total(ev.after[AMB]) / 8.0) / AMB_BRIGHT - BUMP_PAIN / 4 * ev.bumps
         return reward, dark, self.travelled_mm(ev)
 
 
