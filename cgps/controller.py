@@ -84,10 +84,11 @@ class ControllerConfig:
     fitness_memory: float = FITNESS_MEMORY
     """Weight of an individual's earlier fitness in the one it competes with:
     f = m * last + (1 - m) * now (0: the evaluation alone)."""
-    repick: bool = False
+    repick: bool | None = None
     """True: the SELECT ACTION individual in control picks a primitive at every
     evaluation; False: once, when it takes control (the paper: "Every chosen
-    individual selects one of the four action primitives")."""
+    individual selects one of the four action primitives"); None: the task's
+    choice (cgps.tasks: wall following switches, the others do not)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {"primitives": None if self.primitives is None else list(self.primitives), "gp": self.gp.to_dict(),
@@ -101,7 +102,7 @@ class ControllerConfig:
         sgp = d.get("select_gp")
         return cls(primitives=None if prims is None else tuple(prims), gp=gp,
                    select_gp=None if sgp is None else GPConfig.from_dict(sgp), slow_factor=int(d["slow_factor"]),
-                   window_cycles=int(d["window_cycles"]), repick=bool(d.get("repick", False)),
+                   window_cycles=int(d["window_cycles"]), repick=d.get("repick"),
                    fitness_memory=float(d.get("fitness_memory", FITNESS_MEMORY)))
 
 
@@ -158,6 +159,8 @@ class OnlineController:
         config = config or ControllerConfig()
         if config.primitives is None:
             config = dataclasses.replace(config, primitives=tuple(self.task.primitives))
+        if config.repick is None:
+            config = dataclasses.replace(config, repick=bool(self.task.repick))
         self.config = config
         if self.config.slow_factor < 1:
             raise ValueError(f"slow_factor must be >= 1, got {self.config.slow_factor}")
