@@ -129,8 +129,8 @@ def register(sub) -> None:
     d.add_argument("--target", required=True, metavar="COLUMN", help="the column to predict")
     d.add_argument("--inputs", metavar="A,B,...",
                    help="the input columns, at most 8 (default: every column but the target)")
-    d.add_argument("--tournaments", type=int, default=20000, metavar="N",
-                   help="budget in tournaments (default 20000; stops early at error 0)")
+    d.add_argument("--tournaments", type=int, default=40000, metavar="N",
+                   help="budget in tournaments (default 40000; stops early at error 0)")
     d.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     d.add_argument("--error", default="sad", help="error to minimise: sad (default), sse, max, misses")
     d.add_argument("--backend", default="auto", help="backend to evaluate programs on (default auto)")

@@ -77,8 +77,9 @@ FIT_CONFIG = GPConfig(size=100, p_crossover=0.2, p_mutation=1.0, init_length=(2,
                       max_length=32, p_immediate=0.1, effective_mutation=True)
 
 #: Restart a population whose best error has not improved for this many
-#: tournaments (measured: 15 of 20 seeds exact within 20000 tournaments with
-#: it, 11 of 20 without).
+#: tournaments (measured on 3*x0 + x1*x1, 300 cases, seeds 0-19: exact in 15
+#: of 20 within 20000 tournaments with it, 11 of 20 without; 18 of 20 within
+#: 40000, the default budget).
 RESTART_AFTER = 3000
 
 #: Errors remembered by effective code before the memory starts afresh.
@@ -342,7 +343,7 @@ def fit(X, y, *, tournaments: int | None = None, generations: int | None = None,
         resume: bool = False) -> FitResult:
     """Evolve a program mapping the integer columns of X (at most 8) to the integer target y.
 
-    The budget is ``tournaments`` (default 20000) or ``generations`` (one
+    The budget is ``tournaments`` (default 40000) or ``generations`` (one
     generation is ``config.size / 2`` tournaments: as many births as
     individuals); either counts from the start of the run, resumptions
     included.  ``error`` is "sad" (sum of absolute differences, the default),
@@ -365,7 +366,7 @@ def fit(X, y, *, tournaments: int | None = None, generations: int | None = None,
     if generations is not None:
         budget = int(generations) * max(1, cfg.size // 2)
     else:
-        budget = 20000 if tournaments is None else int(tournaments)
+        budget = 40000 if tournaments is None else int(tournaments)
     if budget < 1:
         raise ValueError(f"the budget must be at least 1 tournament, got {budget}")
     if checkpoint_every < 1:
