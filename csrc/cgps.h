@@ -75,6 +75,27 @@ const char *cgps_fn_listing(const cgps_fn *fn);
 int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x,
                        uint8_t *buf, size_t cap);
 
+/* ---- scalar JIT extras (x64_emit.c; added with the scalar JIT) ----
+ * cgps_fn_render_listing: the scalar JIT emits without a listing (text costs
+ * far more than bytes); this emits the program again with the listing on
+ * and checks the bytes are the same; call it before cgps_fn_listing (a no-op
+ * for other targets and once done).
+ * cgps_x64_whitelist: the mnemonics the emitter can emit, space-separated,
+ * from its encoding table.  cgps_x64_gp_register: the hardware register
+ * that holds GP register r<gp> (negative error when gp is not 0..7). */
+int cgps_fn_render_listing(cgps_fn *fn);
+const char *cgps_x64_whitelist(void);
+int cgps_x64_gp_register(int gp);
+/* Shifts by a register: mode 1 BMI2 shlx/shrx, 0 mov ecx + shl/shr cl, -1
+ * (the default) BMI2 when the CPU has it, 2 only asks.  Applies to later
+ * compiles and to cgps_x64_encode_gp; returns the mode in effect (0/1). */
+int cgps_x64_set_bmi2(int mode);
+/* Benchmark support: compile words `count` times (scalar target), in batches
+ * of `batch` (1..1024) programs that are sealed ready to run and then freed:
+ * the cost of emit + seal without Python in the way. */
+int cgps_x64_compile_many(const uint32_t *words, size_t n_words, int n_inputs,
+                          int n_outputs, size_t count, size_t batch);
+
 /* ---- the C interpreter (interp.c) ----
  * Applies each instruction to a block of cases at a time, with the vector
  * width chosen at run time from the CPU.  Same arguments and layout as
@@ -85,3 +106,24 @@ int cgps_interp_run(const uint32_t *words, size_t n_words, int n_inputs,
 /* The code path the interpreter chose on this CPU: "avx512", "avx2", "sse2"
  * or "generic". */
 const char *cgps_interp_variant(void);
+
+/* ---- SIMD back end extras (simd_emit.c; block owned by the simd work) ----
+ * cgps_simd_emit_only: emit AVX2 or AVX-512 code for a program into plain
+ * (never executable) memory, for inspection: cgps_fn_code and
+ * cgps_fn_listing work, cgps_run refuses.  Works whatever the CPU, so the
+ * tests can decode AVX-512 code on a machine that cannot run it.
+ * cgps_simd_image: the code followed by its constant pool (rip-relative
+ * operands point into it), for emulating the code in tests; NULL for a fn
+ * of another back end.
+ * cgps_simd_whitelist: the mnemonics the emitter may ever emit for a target,
+ * space-separated (the emitter refuses any other).
+ * cgps_simd_ceiling: run `iterations` loops of a kernel of the programs'
+ * instruction mix without long dependency chains, in the same instruction
+ * forms; *seconds is the time, *gp_ops the GP operations (instructions x
+ * cases) it did: the machine's ceiling for generated code. */
+int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs,
+                        int n_outputs, int target, cgps_fn **out);
+const uint8_t *cgps_simd_image(const cgps_fn *fn, size_t *size);
+const char *cgps_simd_whitelist(int target);
+int cgps_simd_ceiling(int target, uint64_t iterations, uint32_t seed,
+                      double *seconds, uint64_t *gp_ops);
