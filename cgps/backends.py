@@ -316,6 +316,12 @@ class AutoProgram(CompiledProgram):
     def listing(self) -> str | None:  # type: ignore[override]
         return self._impl(1).listing
 
+    def __call__(self, x) -> np.ndarray:
+        # The chosen program checks x itself, on its own fast path.
+        if type(x) is np.ndarray and x.dtype is _I32 and 1 <= x.ndim <= 2:
+            return self._impl(1 if x.ndim == 1 else x.shape[0])(x)
+        return CompiledProgram.__call__(self, x)
+
     def _run(self, cases):
         return self._impl(cases.shape[0])._run(cases)
 

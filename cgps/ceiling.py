@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import statistics
 
-from . import native_simd
+from . import native
 
 #: Loop iterations of the 256-instruction kernel per timed run: at 2 blocks
 #: x 8 lanes about 8 M GP operations, a third of a millisecond on a 2017
@@ -28,9 +28,9 @@ def measure(isa: str = "avx2", *, repeats: int = 21, iterations: int = DEFAULT_I
     """
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
-    native_simd.ceiling_run(isa, max(1, iterations // 10))   # warm up (clocks, caches)
+    native.ceiling_run(isa, max(1, iterations // 10))   # warm up (clocks, caches)
     rates = []
     for _ in range(repeats):
-        secs, ops = native_simd.ceiling_run(isa, iterations, seed=1)
+        secs, ops = native.ceiling_run(isa, iterations, seed=1)
         rates.append(ops / secs / 1e9)
     return statistics.median(rates)

@@ -190,3 +190,66 @@ def encode_gp(op: int, hw_rd: int, hw_rs: int, is_imm: bool, x: int) -> bytes:
     if n < 0:
         _raise(n)
     return bytes(ffi.buffer(buf, n))
+
+
+# ---- the SIMD back end's extras: emit-only code, whitelist, ceiling kernel ----
+class EmittedCode:
+    """Vector code emitted into plain memory for inspection (never executed)."""
+
+    __slots__ = ("_fn",)
+
+    def __init__(self, words: np.ndarray, n_inputs: int, n_outputs: int, isa: str):
+        _require()
+        if isa not in ("avx2", "avx512"):
+            raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
+        w, buf = _words_buffer(words)
+        out = ffi.new("cgps_fn **")
+        rc = lib.cgps_simd_emit_only(buf, len(w), n_inputs, n_outputs, TARGETS[isa], out)
+        if rc < 0:
+            _raise(rc)
+        self._fn = ffi.gc(out[0], lib.cgps_fn_free)
+
+    @property
+    def machine_code(self) -> bytes:
+        size = ffi.new("size_t *")
+        p = lib.cgps_fn_code(self._fn, size)
+        return bytes(ffi.buffer(p, size[0]))
+
+    @property
+    def listing(self) -> str:
+        return ffi.string(lib.cgps_fn_listing(self._fn)).decode()
+
+    @property
+    def image(self) -> bytes:
+        """The code, then padding and the constant pool its rip-relative operands read."""
+        size = ffi.new("size_t *")
+        p = lib.cgps_simd_image(self._fn, size)
+        return bytes(ffi.buffer(p, size[0]))
+
+
+def emit_only(words, n_inputs: int, n_outputs: int, isa: str) -> EmittedCode:
+    """Emit ``isa`` code for ``words`` without running it (works on any CPU)."""
+    return EmittedCode(np.asarray(words, dtype=np.uint32), n_inputs, n_outputs, isa)
+
+
+def whitelist(isa: str) -> frozenset[str]:
+    """The mnemonics the SIMD emitter may ever emit for ``isa``."""
+    _require()
+    if isa not in ("avx2", "avx512"):
+        raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
+    return frozenset(ffi.string(lib.cgps_simd_whitelist(TARGETS[isa])).decode().split())
+
+
+def ceiling_run(isa: str, iterations: int, seed: int = 1) -> tuple[float, int]:
+    """Run the ceiling kernel (csrc/simd_emit.c): (seconds, GP operations done)."""
+    _require()
+    if isa not in ("avx2", "avx512"):
+        raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
+    if iterations < 1:
+        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    secs = ffi.new("double *")
+    ops = ffi.new("uint64_t *")
+    rc = lib.cgps_simd_ceiling(TARGETS[isa], iterations, seed & 0xFFFFFFFF, secs, ops)
+    if rc < 0:
+        _raise(rc)
+    return float(secs[0]), int(ops[0])

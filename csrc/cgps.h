@@ -63,8 +63,9 @@ const uint8_t *cgps_fn_code(const cgps_fn *fn, size_t *size);
 /* The address of the generated code (for the page-protection tests). */
 uintptr_t cgps_fn_address(const cgps_fn *fn);
 /* Intel-syntax listing, one emitted instruction a line, in the order of the
- * bytes ("offset<TAB>mnemonic operands\n"); NUL-terminated, owned by fn. */
-const char *cgps_fn_listing(const cgps_fn *fn);
+ * bytes ("offset<TAB>mnemonic operands\n"); NUL-terminated, owned by fn.
+ * Built on first request (see cgps_fn_render_listing); "" if that fails. */
+const char *cgps_fn_listing(cgps_fn *fn);
 
 /* ---- single-instruction encoder, for the golden-table tests (x64_emit.c) ----
  * Encodes the x86-64 instruction(s) that implement one GP instruction
@@ -75,15 +76,16 @@ const char *cgps_fn_listing(const cgps_fn *fn);
 int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x,
                        uint8_t *buf, size_t cap);
 
+/* cgps_fn_render_listing (fn.c): compiles emit no listing (text costs far
+ * more than bytes); this emits the program again with the listing on and
+ * checks the bytes are the same.  cgps_fn_listing calls it; call it first
+ * to get its error.  A no-op once done. */
+int cgps_fn_render_listing(cgps_fn *fn);
+
 /* ---- scalar JIT extras (x64_emit.c; added with the scalar JIT) ----
- * cgps_fn_render_listing: the scalar JIT emits without a listing (text costs
- * far more than bytes); this emits the program again with the listing on
- * and checks the bytes are the same; call it before cgps_fn_listing (a no-op
- * for other targets and once done).
  * cgps_x64_whitelist: the mnemonics the emitter can emit, space-separated,
  * from its encoding table.  cgps_x64_gp_register: the hardware register
  * that holds GP register r<gp> (negative error when gp is not 0..7). */
-int cgps_fn_render_listing(cgps_fn *fn);
 const char *cgps_x64_whitelist(void);
 int cgps_x64_gp_register(int gp);
 /* Shifts by a register: mode 1 BMI2 shlx/shrx, 0 mov ecx + shl/shr cl, -1

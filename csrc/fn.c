@@ -1,4 +1,5 @@
 /* fn.c: the target-independent life of a compiled program. */
+#include <pthread.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -73,7 +74,24 @@ const uint8_t *cgps_fn_code(const cgps_fn *fn, size_t *size)
 
 uintptr_t cgps_fn_address(const cgps_fn *fn) { return fn ? (uintptr_t)fn->code : 0; }
 
-const char *cgps_fn_listing(const cgps_fn *fn)
+/* Two threads may ask for the same listing at once (cffi drops the GIL). */
+static pthread_mutex_t listing_lock = PTHREAD_MUTEX_INITIALIZER;
+
+int cgps_fn_render_listing(cgps_fn *fn)
 {
+    if (!fn)
+        return cgps_fail(CGPS_ERR_ARG, "fn is NULL");
+    int rc = CGPS_OK;
+    pthread_mutex_lock(&listing_lock);
+    if (!fn->listing.s && fn->render_listing)
+        rc = fn->render_listing(fn);
+    pthread_mutex_unlock(&listing_lock);
+    return rc;
+}
+
+const char *cgps_fn_listing(cgps_fn *fn)
+{
+    if (fn && cgps_fn_render_listing(fn) < 0)
+        return "";
     return fn && fn->listing.s ? fn->listing.s : "";
 }

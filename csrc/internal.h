@@ -90,7 +90,10 @@ struct cgps_fn {
     cgps_xslot *slot;       /* the memory holding the code */
     const uint8_t *code;
     size_t code_size;
-    cgps_text listing;
+    cgps_text listing;      /* built on request by render_listing */
+    /* Emit the program again with the listing on and check the bytes are
+     * the same (text costs far more than bytes, so compiles skip it). */
+    int (*render_listing)(cgps_fn *fn);
     void *aux;              /* target-private data, freed with free() */
 };
 

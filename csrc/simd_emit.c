@@ -767,8 +767,32 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
  * for emit-only code, the image itself. */
 struct simd_aux {
     size_t image_size;
+    size_t n_words;                   /* the program, to render the listing later */
+    uint32_t words[CGPS_MAX_WORDS];
     uint8_t bytes[];
 };
+
+/* fn->render_listing: emit again with the listing on; the bytes must match. */
+static int render_listing(cgps_fn *fn)
+{
+    const struct simd_aux *aux = fn->aux;
+    const simd_shape *sh = &SHAPES[fn->target];
+    size_t cap = code_bound(sh, aux->n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
+    uint8_t *scratch = malloc(cap);
+    if (!scratch)
+        return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
+    struct kernel_args a = {aux->words, aux->n_words, fn->n_inputs, fn->n_outputs};
+    size_t code_len, total;
+    int rc = emit_two_pass(sh, scratch, cap, kernel_body, &a, &fn->listing, &code_len, &total);
+    if (rc == CGPS_OK && fn->listing.oom)
+        rc = cgps_fail(CGPS_ERR_NOMEM, "out of memory for the listing");
+    if (rc == CGPS_OK && (code_len != fn->code_size || memcmp(scratch, fn->code, code_len)))
+        rc = cgps_fail(CGPS_ERR_ARG, "internal error: the listing pass emitted other bytes");
+    free(scratch);
+    if (rc < 0)
+        cgps_text_free(&fn->listing);
+    return rc;
+}
 
 static int refuse_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
 {
@@ -786,13 +810,15 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     if (!aux)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     fn->aux = aux;   /* freed with fn */
+    aux->n_words = n_words;
+    memcpy(aux->words, words, n_words * sizeof *words);
     uint8_t *buf;
     int rc = cgps_xmem_reserve(cap, &buf, &fn->slot);
     if (rc < 0)
         return rc;
     struct kernel_args a = {words, n_words, fn->n_inputs, fn->n_outputs};
     size_t code_len, total;
-    rc = emit_two_pass(sh, buf, cap, kernel_body, &a, &fn->listing, &code_len, &total);
+    rc = emit_two_pass(sh, buf, cap, kernel_body, &a, NULL, &code_len, &total);
     if (rc < 0)
         return rc;
     if ((rc = cgps_xmem_seal(fn->slot, total)) < 0)
@@ -802,6 +828,7 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     fn->code = buf;
     fn->code_size = code_len;
     fn->run = simd_run;
+    fn->render_listing = render_listing;
     return CGPS_OK;
 }
 

@@ -828,6 +828,8 @@ static int x64_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
 }
 
 /* What the program is, kept to emit it again for the listing. */
+static int render_listing(cgps_fn *fn);
+
 struct x64_aux {
     int bmi2;
     size_t n_words;
@@ -860,28 +862,12 @@ int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     fn->code = p;
     fn->code_size = e.cb.len;
     fn->run = x64_run;
+    fn->render_listing = render_listing;
     return CGPS_OK;
-}
-
-static pthread_mutex_t listing_lock = PTHREAD_MUTEX_INITIALIZER;
-
-static int render_listing(cgps_fn *fn);
-
-int cgps_fn_render_listing(cgps_fn *fn)
-{
-    if (!fn)
-        return cgps_fail(CGPS_ERR_ARG, "fn is NULL");
-    /* two threads may ask for the same listing at once (cffi drops the GIL) */
-    pthread_mutex_lock(&listing_lock);
-    int rc = render_listing(fn);
-    pthread_mutex_unlock(&listing_lock);
-    return rc;
 }
 
 static int render_listing(cgps_fn *fn)
 {
-    if (fn->listing.s || fn->target != CGPS_TARGET_SCALAR || !fn->aux)
-        return CGPS_OK;  /* already there, or made by another back end */
     const struct x64_aux *aux = fn->aux;
     size_t cap = max_code_bytes(aux->n_words);
     uint8_t *scratch = malloc(cap);

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import cgps
-from cgps import isa, native, native_simd
+from cgps import isa, native
 from cgps.backends import reference_run
 
 ISAS = [t for t in ("avx2", "avx512") if native.target_supported(t)]
@@ -220,11 +220,11 @@ def _decode(code: bytes):
 @pytest.mark.parametrize("which", ["avx2", "avx512"])
 def test_emitted_code_decodes_to_the_listing_and_whitelist(which):
     """Every byte decodes; each instruction is whitelisted and is the listing's line."""
-    allowed = native_simd.whitelist(which)
+    allowed = native.whitelist(which)
     assert allowed and "vpsllvd" in allowed
     rng = np.random.default_rng(8)
     for prog, k, m in _programs(rng):
-        code = native_simd.emit_only(prog.words, k, m, which)
+        code = native.emit_only(prog.words, k, m, which)
         mc = code.machine_code
         insns = _decode(mc)
         assert sum(i.size for i in insns) == len(mc), "bytes capstone could not decode"
@@ -239,21 +239,21 @@ def test_avx512_uses_the_high_registers_and_broadcast():
     """zmm16..zmm24 need EVEX.R'/V'/X: capstone must read them back as written."""
     rng = np.random.default_rng(9)
     prog = cgps.Program.random(rng, length=256)
-    text = native_simd.emit_only(prog.words, 8, 8, "avx512").listing
+    text = native.emit_only(prog.words, 8, 8, "avx512").listing
     for r in (16, 20, 23, 24):
         assert f"zmm{r}" in text
     assert "{1to16}" in text
-    avx2 = native_simd.emit_only(prog.words, 8, 8, "avx2").listing
+    avx2 = native.emit_only(prog.words, 8, 8, "avx2").listing
     assert "ymm15" in avx2 and "ymm16" not in avx2
 
 
 def test_emit_only_checks_its_arguments():
     with pytest.raises(ValueError, match="word 0"):
-        native_simd.emit_only([1 << 30], 1, 1, "avx2")
+        native.emit_only([1 << 30], 1, 1, "avx2")
     with pytest.raises(ValueError, match="n_inputs"):
-        native_simd.emit_only([0], 0, 1, "avx512")
+        native.emit_only([0], 0, 1, "avx512")
     with pytest.raises(ValueError, match="isa"):
-        native_simd.emit_only([0], 1, 1, "mmx")
+        native.emit_only([0], 1, 1, "mmx")
 
 
 def test_ceiling_measures_something():
@@ -396,7 +396,7 @@ def _emulate(prog, k, m, which, x):
     lanes, blocks = (16, 3) if which == "avx512" else (8, 2)
     n = x.shape[0]
     assert n % (lanes * blocks) == 0
-    code = native_simd.emit_only(prog.words, k, m, which)
+    code = native.emit_only(prog.words, k, m, which)
     assert code.image[:len(code.machine_code)] == code.machine_code
     emu = _VecEmu(code.image, lanes)
     # kernel layout: [block of `lanes` cases][register][lane]
