@@ -717,6 +717,11 @@ static const tout_fn TOUT16[9] = {0, tout_16_1, tout_16_2, tout_16_3, tout_16_4,
 
 static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
 {
+    if (!cgps_xmem_is_exec(fn->slot)) {   /* sealed lazily, many programs at once */
+        int rc = cgps_xmem_make_exec(fn->slot);
+        if (rc < 0)
+            return rc;
+    }
     const simd_shape *sh = &SHAPES[fn->target];
     const size_t L = (size_t)sh->lanes, G = L * (size_t)sh->nblocks;
     const size_t k = (size_t)fn->n_inputs, m = (size_t)fn->n_outputs;
@@ -812,6 +817,9 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     fn->aux = aux;   /* freed with fn */
     aux->n_words = n_words;
     memcpy(aux->words, words, n_words * sizeof *words);
+    /* Reserve the bound, emit, then give back the unused tail (finish), so
+     * programs pack densely into pages; sealed at the first run, many
+     * programs with one mprotect. */
     uint8_t *buf;
     int rc = cgps_xmem_reserve(cap, &buf, &fn->slot);
     if (rc < 0)
@@ -821,7 +829,7 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     rc = emit_two_pass(sh, buf, cap, kernel_body, &a, NULL, &code_len, &total);
     if (rc < 0)
         return rc;
-    if ((rc = cgps_xmem_seal(fn->slot, total)) < 0)
+    if ((rc = cgps_xmem_finish(fn->slot, total)) < 0)
         return rc;
     aux->image_size = total;
     fn->entry = buf;
