@@ -56,7 +56,15 @@ def target_supported(target: str) -> bool:
         return False
     if target not in TARGETS:
         raise ValueError(f"unknown target {target!r}; choose from {sorted(TARGETS)}")
-    return bool(lib.cgps_target_supported(TARGETS[target]))
+    # cpuid and xgetbv trap to the hypervisor on a VM (microseconds each), and
+    # the answer cannot change while the process lives: ask once.
+    ok = _SUPPORTED.get(target)
+    if ok is None:
+        ok = _SUPPORTED[target] = bool(lib.cgps_target_supported(TARGETS[target]))
+    return ok
+
+
+_SUPPORTED: dict[str, bool] = {}
 
 
 def _words_buffer(words: np.ndarray):
@@ -163,6 +171,16 @@ class NativeCode:
         if rc < 0:
             _raise(rc)
         return ffi.string(lib.cgps_fn_listing(self._fn)).decode()
+
+
+def effective_mask(words: np.ndarray, n_outputs: int) -> np.ndarray:
+    """Which instructions can reach the outputs (csrc/analysis.c)."""
+    w, buf = _words_buffer(words)
+    mask = np.empty(len(w), dtype=np.bool_)
+    rc = lib.cgps_effective_mask(buf, len(w), n_outputs, ffi.from_buffer("uint8_t[]", mask))
+    if rc < 0:
+        _raise(rc)
+    return mask
 
 
 def interp_run(words: np.ndarray, n_inputs: int, n_outputs: int, x: np.ndarray,

@@ -6,7 +6,7 @@ from typing import Iterable, Iterator, Sequence
 
 import numpy as np
 
-from . import isa
+from . import isa, native
 
 _U32 = np.dtype(np.uint32)
 
@@ -146,26 +146,37 @@ class Program:
         writes a register that is read later by an effective instruction (or
         is an output at the end).  Removing the others changes no output.
         """
-        if not 1 <= n_outputs <= isa.N_REGISTERS:
-            raise ValueError(f"n_outputs must be 1..{isa.N_REGISTERS}, got {n_outputs}")
-        live = (1 << n_outputs) - 1
-        words = self._words
-        mask = np.zeros(len(words), dtype=bool)
-        for i in range(len(words) - 1, -1, -1):
-            w = int(words[i])
-            rd = (w >> 3) & 7
-            if not live >> rd & 1:
-                continue
-            mask[i] = True
-            live &= ~(1 << rd)
-            live |= 1 << ((w >> 6) & 7)
-            if not (w >> 9) & 1:
-                live |= 1 << ((w >> 10) & 7)
-        return mask
+        return effective_mask(self._words, n_outputs)
 
     def effective_words(self, n_outputs: int = 1) -> np.ndarray:
         """The effective instructions alone (possibly none), in order."""
         return self._words[self.effective_mask(n_outputs)]
+
+
+def effective_mask_reference(words: np.ndarray, n_outputs: int = 1) -> np.ndarray:
+    """The backward liveness pass in plain Python (the definition; C does it faster)."""
+    live = (1 << n_outputs) - 1          # registers whose value is read later
+    ws = [int(w) for w in words]
+    mask = np.zeros(len(ws), dtype=bool)
+    for i in range(len(ws) - 1, -1, -1):
+        w = ws[i]
+        rd = (w >> 3) & 7
+        if not live >> rd & 1:
+            continue
+        mask[i] = True
+        live = (live & ~(1 << rd)) | 1 << ((w >> 6) & 7)
+        if not (w >> 9) & 1:
+            live |= 1 << ((w >> 10) & 7)
+    return mask
+
+
+def effective_mask(words: np.ndarray, n_outputs: int = 1) -> np.ndarray:
+    """Which of ``words`` can reach the outputs r0..r(n_outputs-1) (valid words assumed)."""
+    if not 1 <= n_outputs <= isa.N_REGISTERS:
+        raise ValueError(f"n_outputs must be 1..{isa.N_REGISTERS}, got {n_outputs}")
+    if native.available():
+        return native.effective_mask(words, n_outputs)
+    return effective_mask_reference(words, n_outputs)
 
 
 def random_words(

@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 
 from . import isa
-from .program import Program
+from .program import Program, effective_mask
 
 _U32 = np.dtype(np.uint32)
 
@@ -122,26 +122,6 @@ def mutate_word(word: int, u: Sequence[float], *, n_registers: int = isa.N_REGIS
     if imm:
         return (word & ~(_X_MASK | _IMM)) | _pick(u[2], n_registers) << 10
     return (word & ~_X_MASK) | _IMM | _pick(u[2], imm_max + 1) << 10
-
-
-def effective_mask(words: np.ndarray, n_outputs: int = 1) -> np.ndarray:
-    """Which instructions can reach the outputs r0..r(n_outputs-1) (as Program.effective_mask).
-
-    The same backward pass on a list of Python ints, several times faster
-    than indexing the array word by word.
-    """
-    live = (1 << n_outputs) - 1
-    ws = words.tolist()
-    mask = [False] * len(ws)
-    for i in range(len(ws) - 1, -1, -1):
-        w = ws[i]
-        rd = (w >> 3) & 7
-        if live >> rd & 1:
-            mask[i] = True
-            live = (live & ~(1 << rd)) | 1 << ((w >> 6) & 7)
-            if not w & _IMM:
-                live |= 1 << ((w >> 10) & 7)
-    return np.array(mask, dtype=bool)
 
 
 def mutate(words: np.ndarray, rng: np.random.Generator, *, n_registers: int = isa.N_REGISTERS,

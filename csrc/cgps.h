@@ -67,6 +67,12 @@ uintptr_t cgps_fn_address(const cgps_fn *fn);
  * Built on first request (see cgps_fn_render_listing); "" if that fails. */
 const char *cgps_fn_listing(cgps_fn *fn);
 
+/* ---- effective code (analysis.c) ----
+ * mask[i] = 1 when instruction i can reach an output r0..r(n_outputs-1)
+ * (a backward liveness pass); removing the others changes no output. */
+int cgps_effective_mask(const uint32_t *words, size_t n_words, int n_outputs,
+                        uint8_t *mask);
+
 /* ---- single-instruction encoder, for the golden-table tests (x64_emit.c) ----
  * Encodes the x86-64 instruction(s) that implement one GP instruction
  * `rd = rs OP x` on hardware registers, exactly as cgps_compile would, into

@@ -107,3 +107,10 @@ def test_compile_argument_errors():
         fn(np.array([[2**40, 0]], dtype=np.int64))
     assert fn(np.array([[4, 0]], dtype=np.int64)).tolist() == [[5]]
     assert fn(np.array([[2**32 - 1, 0]], dtype=np.uint32)).tolist() == [[0]]
+
+
+@given(st.integers(0, 2**31 - 1), st.integers(1, 8), st.sampled_from([2, 4, 8]))
+def test_effective_mask_native_matches_reference(seed, m, n_regs):
+    from cgps.program import effective_mask, effective_mask_reference
+    p = cgps.Program.random(np.random.default_rng(seed), length=(1, 256), n_registers=n_regs)
+    np.testing.assert_array_equal(effective_mask(p.words, m), effective_mask_reference(p.words, m))
