@@ -86,6 +86,15 @@ def reference_run(words, n_inputs: int, n_outputs: int, cases) -> list[list[int]
     return results
 
 
+_31 = np.uint32(31)
+#: The operators on uint32 arrays, by opcode: numpy's uint32 arithmetic wraps.
+_NUMPY_OPS = (
+    np.add, np.subtract, np.multiply,
+    lambda a, b: a << (b & _31), lambda a, b: a >> (b & _31),  # >> on uint32 is logical
+    np.bitwise_xor, np.bitwise_or, np.bitwise_and,
+)
+
+
 def numpy_run(words, n_inputs: int, n_outputs: int, x: np.ndarray) -> np.ndarray:
     """The same machine vectorised over cases with numpy's wrapping uint32."""
     n = x.shape[0]
@@ -94,25 +103,8 @@ def numpy_run(words, n_inputs: int, n_outputs: int, x: np.ndarray) -> np.ndarray
     regs = [xu[:, i].copy() if i < n_inputs else zero for i in range(isa.N_REGISTERS)]
     for w in words:
         ins = isa.decode(int(w))
-        a = regs[ins.rs]
         b = np.uint32(ins.x) if ins.imm else regs[ins.x]
-        if ins.op == isa.ADD:
-            v = a + b
-        elif ins.op == isa.SUB:
-            v = a - b
-        elif ins.op == isa.MUL:
-            v = a * b
-        elif ins.op == isa.SHL:
-            v = a << (b & np.uint32(31))
-        elif ins.op == isa.SHR:
-            v = a >> (b & np.uint32(31))
-        elif ins.op == isa.XOR:
-            v = a ^ b
-        elif ins.op == isa.OR:
-            v = a | b
-        else:
-            v = a & b
-        regs[ins.rd] = v
+        regs[ins.rd] = _NUMPY_OPS[ins.op](regs[ins.rs], b)
     out = np.empty((n, n_outputs), dtype=_U32)
     for i in range(n_outputs):
         out[:, i] = regs[i]

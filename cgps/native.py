@@ -82,7 +82,27 @@ if ffi is not None:
     _I32_ARRAY = ffi.typeof("int32_t[]")
 
 
-class NativeCode:
+class _CodeView:
+    """What every compiled cgps_fn shows: its bytes and their listing."""
+
+    __slots__ = ()
+
+    @property
+    def machine_code(self) -> bytes:
+        size = ffi.new("size_t *")
+        p = lib.cgps_fn_code(self._fn, size)
+        return bytes(ffi.buffer(p, size[0]))
+
+    @property
+    def listing(self) -> str:
+        """Intel-syntax listing of the emitted code ("offset<TAB>instruction" lines)."""
+        rc = lib.cgps_fn_render_listing(self._fn)
+        if rc < 0:
+            _raise(rc)
+        return ffi.string(lib.cgps_fn_listing(self._fn)).decode()
+
+
+class NativeCode(_CodeView):
     """A program compiled to machine code by csrc/ (freed when this object goes)."""
 
     __slots__ = ("_fn", "_cfn", "n_inputs", "n_outputs", "target", "_y1", "_y1_c", "_y1_owner",
@@ -155,22 +175,8 @@ class NativeCode:
             _raise(rc)
 
     @property
-    def machine_code(self) -> bytes:
-        size = ffi.new("size_t *")
-        p = lib.cgps_fn_code(self._fn, size)
-        return bytes(ffi.buffer(p, size[0]))
-
-    @property
     def address(self) -> int:
         return int(lib.cgps_fn_address(self._fn))
-
-    @property
-    def listing(self) -> str:
-        """Intel-syntax listing of the emitted code ("offset<TAB>instruction" lines)."""
-        rc = lib.cgps_fn_render_listing(self._fn)
-        if rc < 0:
-            _raise(rc)
-        return ffi.string(lib.cgps_fn_listing(self._fn)).decode()
 
 
 def effective_mask(words: np.ndarray, n_outputs: int) -> np.ndarray:
@@ -211,7 +217,7 @@ def encode_gp(op: int, hw_rd: int, hw_rs: int, is_imm: bool, x: int) -> bytes:
 
 
 # ---- the SIMD back end's extras: emit-only code, whitelist, ceiling kernel ----
-class EmittedCode:
+class EmittedCode(_CodeView):
     """Vector code emitted into plain memory for inspection (never executed)."""
 
     __slots__ = ("_fn",)
@@ -226,16 +232,6 @@ class EmittedCode:
         if rc < 0:
             _raise(rc)
         self._fn = ffi.gc(out[0], lib.cgps_fn_free)
-
-    @property
-    def machine_code(self) -> bytes:
-        size = ffi.new("size_t *")
-        p = lib.cgps_fn_code(self._fn, size)
-        return bytes(ffi.buffer(p, size[0]))
-
-    @property
-    def listing(self) -> str:
-        return ffi.string(lib.cgps_fn_listing(self._fn)).decode()
 
     @property
     def image(self) -> bytes:
