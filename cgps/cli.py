@@ -14,6 +14,7 @@ import sys
 #: The modules that define the sub-commands, in the order of ``cgps --help``.
 COMMANDS = (
     "cgps.cli_demo",
+    "cgps.cli_bench",
 )
 
 

@@ -1,0 +1,944 @@
+"""The benchmark harness: every backend side by side in one process, checked, then timed.
+
+``run(config)`` measures, on this machine and in this process, what
+compiling buys: throughput of every available backend on the same random
+programs and fitness cases (after its outputs were checked equal to the
+reference), compile time, call overhead, the latency of one control
+decision, the simulation's speed, the on-line loop's speed, and the DEAP
+peer.  A section whose piece is missing here (a backend, the simulation,
+the controller, deap) is reported as unavailable with the reason, never
+estimated.  ``format_report`` prints the result, ``write_chart`` draws it;
+``cgps bench`` (cgps/cli_bench.py) does all three.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gc
+import json
+import math
+import os
+import platform
+import subprocess
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from . import backends, isa, native
+from .program import Program
+
+#: One simulation tick: "The Khepera regulates its wheel speeds every 10 ms"
+#: (DESIGN.md, time model), so real time = ticks x 10 ms.
+TICK_S = 0.010
+
+#: The 20 ints of a sensor frame (DESIGN.md, the robot): ambient[0..7],
+#: proximity[0..7], speed_left, speed_right, distance_left, distance_right.
+FRAME_LEN = 20
+#: Khepera IR readings are 10 bits, 0..1023 (DESIGN.md, the robot).
+IR_MAX = 1023
+#: Motor commands are clipped to +-20 speed units by default (DESIGN.md).
+SPEED_MAX = 20
+
+SCHEMA = "cgps-bench/1"
+
+#: A backend as the harness sees it: (program, n_inputs, n_outputs) -> fn(x) -> y.
+Factory = Callable[[Program, int, int], Callable[[np.ndarray], np.ndarray]]
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """What to measure and how hard; QUICK and FULL are the two of ``cgps bench``."""
+
+    lengths: tuple[int, ...] = (16, 64, 256)
+    """program lengths in instructions"""
+    cases: tuple[int, ...] = (1, 64, 1024, 16384)
+    """numbers of fitness cases per call"""
+    programs: int = 4
+    """random programs per length, the same for every backend"""
+    n_inputs: int = 4
+    """input registers (the paper's programs take 3 to 6, Table 1)"""
+    repeats: int = 7
+    """timing samples per measurement; the median is reported"""
+    sample_s: float = 0.02
+    """target duration of one timing sample (calls are looped to reach it)"""
+    check_cases: int = 64
+    """cases on which every backend is checked against the reference itself"""
+    python_max_ops: int = 1 << 18
+    """largest instructions x cases per call timed on "python"; bigger: skipped (too slow)"""
+    deap_max_nodes: int = 50_000
+    """largest expression tree built for the DEAP peer"""
+    deap_max_ops: int = 1 << 21
+    """largest tree nodes x cases per call timed on per-case DEAP; bigger: skipped (too slow)"""
+    compile_programs: int = 64
+    """distinct programs compiled per compile-time sample"""
+    decision_length: int = 64
+    """instructions of the program timed in the control-decision section"""
+    sim_seconds: float = 2.0
+    """wall time spent stepping the simulation per setting"""
+    online_seconds: float = 3.0
+    """wall time spent running tournament cycles"""
+    seed: int = 2026
+    """seed of every random program, case and frame"""
+    backends: tuple[str, ...] | None = None
+    """backend names to run (None: every available one)"""
+    deap: bool = True
+    """run the DEAP peer when deap is installed"""
+    sim: bool = True
+    """run the simulation section"""
+    online: bool = True
+    """run the on-line controller section"""
+    ceiling: bool = True
+    """measure the machine's ceiling with the microbenchmark"""
+    quick: bool = False
+    """recorded in the JSON: which preset this is"""
+
+    def replace(self, **kw) -> "BenchConfig":
+        return dataclasses.replace(self, **kw)
+
+
+FULL = BenchConfig()
+QUICK = BenchConfig(cases=(1, 64, 1024, 16384), programs=2, repeats=3, sample_s=0.004,
+                    python_max_ops=1 << 16, deap_max_nodes=20_000, deap_max_ops=1 << 19,
+                    compile_programs=32, sim_seconds=0.7, online_seconds=1.0, quick=True)
+
+
+# ---------------------------------------------------------------------------
+# The machine and the software: the header of every report.
+# ---------------------------------------------------------------------------
+
+def _cpuinfo() -> dict[str, Any]:
+    info: dict[str, Any] = {"model": platform.processor() or platform.machine(), "flags": []}
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return info
+    for line in text.splitlines():
+        key, _, value = line.partition(":")
+        key, value = key.strip(), value.strip()
+        if key == "model name":
+            info["model"] = value
+        elif key == "cpu family":
+            info["family"] = int(value)
+        elif key == "model":
+            info["model_number"] = int(value)
+        elif key == "cpu MHz":
+            info["mhz"] = float(value)
+        elif key == "flags":
+            info["flags"] = value.split()
+            break  # the first processor is enough
+    return info
+
+
+def _git_commit() -> dict[str, Any]:
+    here = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
+                                text=True, timeout=5).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=5).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return {"commit": None, "dirty": None}
+    return {"commit": commit or None, "dirty": bool(dirty) if commit else None}
+
+
+def machine_info() -> dict[str, Any]:
+    """CPU model and flags, OS, and the versions that the figures depend on."""
+    import cffi
+
+    from . import __version__, peer_deap
+
+    cpu = _cpuinfo()
+    flags = cpu.get("flags", [])
+    interesting = [f for f in flags if f in ("sse4_2", "avx", "avx2", "fma", "bmi2")
+                   or f.startswith("avx512")]
+    try:
+        interp_variant = native.interp_variant() if native.available() else None
+    except Exception as e:  # noqa: BLE001 - a placeholder may fail; the header says so
+        interp_variant = f"error: {e}"
+    return {
+        "host": platform.node(),
+        "cpu": cpu.get("model"),
+        "cpu_family": cpu.get("family"),
+        "cpu_model": cpu.get("model_number"),
+        "cpu_mhz": cpu.get("mhz"),
+        "cpu_flags_simd": interesting,
+        "cpu_flags": flags,
+        "cores": os.cpu_count(),
+        "os": platform.platform(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "cffi": cffi.__version__,
+        "deap": peer_deap.version(),
+        "cgps": __version__,
+        "git": _git_commit(),
+        "native_module": native.available(),
+        "targets": {t: native.target_supported(t) for t in native.TARGETS},
+        "interp_variant": interp_variant,
+        "loadavg": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+    }
+
+
+# ---------------------------------------------------------------------------
+# Timing.
+# ---------------------------------------------------------------------------
+
+def time_calls(call: Callable[[], object], repeats: int, sample_s: float,
+               per: int = 1) -> dict[str, Any]:
+    """Median seconds of one ``call()`` (divided by ``per``) over ``repeats`` samples.
+
+    Each sample loops the call enough times to last about ``sample_s``;
+    garbage collection is off while a sample runs (as in timeit).
+    """
+    t0 = time.perf_counter()
+    call()
+    first = time.perf_counter() - t0
+    loops = max(1, int(math.ceil(sample_s / max(first, 1e-9))))
+    samples = []
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            for _ in range(loops):
+                call()
+            samples.append((time.perf_counter() - t0) / (loops * per))
+    finally:
+        if enabled:
+            gc.enable()
+    return {"median_s": float(np.median(samples)), "samples_s": samples, "loops": loops,
+            "repeats": repeats}
+
+
+# ---------------------------------------------------------------------------
+# Backends ("runners") and the truth they are checked against.
+# ---------------------------------------------------------------------------
+
+@dataclass
+class Runner:
+    """A backend under test: a name, how to compile for it, whether compiling means anything."""
+
+    name: str
+    make: Factory
+    compiles: bool = True
+    """False when "compile" only wraps the program (python, numpy)"""
+    note: str = ""
+
+
+def _cgps_factory(backend: str, simd_isa: str | None = None) -> Factory:
+    def make(program: Program, n_inputs: int, n_outputs: int):
+        kw = {"simd_isa": simd_isa} if simd_isa else {}
+        # effective=False: every instruction runs, so GP-ops are the same on each backend
+        return backends.compile(program, n_inputs, n_outputs, backend=backend, effective=False, **kw)
+    return make
+
+
+def default_runners() -> list[Runner]:
+    """Every backend this machine offers; "simd" once per vector ISA it supports."""
+    out = []
+    for name in backends.available_backends():
+        if name == "simd":
+            for t in ("avx2", "avx512"):
+                if native.target_supported(t):
+                    out.append(Runner(f"simd:{t}", _cgps_factory("simd", t)))
+        else:
+            out.append(Runner(name, _cgps_factory(name), compiles=name not in ("python", "numpy")))
+    return out
+
+
+def _probe(runner: Runner, n_inputs: int) -> str | None:
+    """None when the backend compiles and runs a program here, else why not."""
+    p = Program.from_text("r0 = r0 + 1")
+    try:
+        fn = runner.make(p, n_inputs, 1)
+        fn(np.zeros((3, n_inputs), dtype=np.int32))
+    except Exception as e:  # noqa: BLE001 - any failure means "not available here"
+        return f"{type(e).__name__}: {e}"
+    return None
+
+
+def make_cases(rng: np.random.Generator, n: int, k: int) -> np.ndarray:
+    """``n`` random int32 cases of ``k`` inputs; the first rows hold the edge values."""
+    x = rng.integers(backends.INT32_MIN, backends.INT32_MAX + 1, size=(n, k), dtype=np.int64)
+    edges = np.array([0, 1, -1, backends.INT32_MIN, backends.INT32_MAX], dtype=np.int64)
+    for i in range(min(n, len(edges))):
+        x[i] = np.roll(edges, i)[:k] if k <= len(edges) else np.resize(np.roll(edges, i), k)
+    return np.ascontiguousarray(x.astype(np.int32))
+
+
+class Truth:
+    """Outputs every backend must match: the reference on a slice, numpy (checked) on the rest."""
+
+    def __init__(self, x: np.ndarray, n_outputs: int, check_cases: int):
+        self.x = x
+        self.n_outputs = n_outputs
+        self.check_cases = min(check_cases, len(x))
+        self._cache: dict[tuple, np.ndarray] = {}
+        self.numpy_agrees: dict[tuple, bool] = {}
+
+    def outputs(self, program: Program) -> np.ndarray:
+        key = (program.words.tobytes(), self.n_outputs)
+        if key not in self._cache:
+            k = self.x.shape[1]
+            s = self.check_cases
+            ref = np.array(backends.reference_run(program.words, k, self.n_outputs,
+                                                  self.x[:s].tolist()), dtype=np.int64).astype(np.int32)
+            full = backends.numpy_run(program.words, k, self.n_outputs, self.x)
+            ok = np.array_equal(full[:s], ref)
+            self.numpy_agrees[key] = ok
+            if not ok:  # numpy is wrong: take the reference on every case (slow, but true)
+                full = np.array(backends.reference_run(program.words, k, self.n_outputs,
+                                                       self.x.tolist()), dtype=np.int64).astype(np.int32)
+            self._cache[key] = full
+        return self._cache[key]
+
+
+def _mismatch(y, want: np.ndarray) -> str | None:
+    y = np.asarray(y)
+    if y.shape != want.shape:
+        return f"output shape {y.shape}, expected {want.shape}"
+    if y.dtype != want.dtype:
+        return f"output dtype {y.dtype}, expected {want.dtype}"
+    bad = np.flatnonzero((y != want).any(axis=1) if y.ndim == 2 else y != want)
+    if bad.size:
+        i = int(bad[0])
+        return (f"outputs differ from the reference on {bad.size} of {len(want)} cases "
+                f"(first: case {i}, got {y[i].tolist()}, expected {want[i].tolist()})")
+    return None
+
+
+# ---------------------------------------------------------------------------
+# Sections.
+# ---------------------------------------------------------------------------
+
+def _ceiling(cfg: BenchConfig) -> dict[str, Any]:
+    """The machine's ceiling for this instruction mix, from the microbenchmark, or why not."""
+    if not cfg.ceiling:
+        return {"status": "skipped", "reason": "not asked for"}
+    try:
+        from . import ceiling  # lands with the SIMD backend
+    except ImportError as e:
+        return {"status": "unavailable", "reason": f"no ceiling microbenchmark here ({e})"}
+    out: dict[str, Any] = {"status": "ok", "gops": {}, "details": {}}
+    for t in ("avx512", "avx2"):
+        if not native.target_supported(t):
+            continue
+        try:
+            m = ceiling.measure(t, quick=cfg.quick) if _accepts(ceiling.measure, "quick") \
+                else ceiling.measure(t)
+        except Exception as e:  # noqa: BLE001 - reported, not hidden
+            out["details"][t] = f"failed: {type(e).__name__}: {e}"
+            continue
+        gops = _gops_of(m)
+        out["gops"][t] = gops
+        out["details"][t] = m if isinstance(m, (int, float, str)) else _jsonable(m)
+    if not out["gops"]:
+        return {"status": "unavailable", "reason": "the microbenchmark measured nothing here",
+                "details": out["details"]}
+    out["isa"] = max(out["gops"], key=out["gops"].get)
+    out["machine_gops"] = out["gops"][out["isa"]]
+    return out
+
+
+def _accepts(fn, name: str) -> bool:
+    import inspect
+    try:
+        return name in inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _gops_of(m) -> float:
+    """G GP-ops/s from whatever the ceiling microbenchmark returns (a number or a record)."""
+    if isinstance(m, (int, float)):
+        return float(m)
+    for key in ("gops", "g_gp_ops", "gp_ops_per_s"):
+        v = m.get(key) if isinstance(m, dict) else getattr(m, key, None)
+        if v is not None:
+            return float(v) / (1e9 if key == "gp_ops_per_s" else 1.0)
+    raise TypeError(f"cannot read G GP-ops/s from {m!r}")
+
+
+def _jsonable(v):
+    if dataclasses.is_dataclass(v):
+        return _jsonable(dataclasses.asdict(v))
+    if isinstance(v, dict):
+        return {str(k): _jsonable(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_jsonable(x) for x in v]
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if v is None or isinstance(v, (int, float, str, bool)):
+        return v
+    return repr(v)
+
+
+def _throughput_cell(runner: Runner, progs: list[Program], x: np.ndarray, truth: Truth,
+                     cfg: BenchConfig, length: int) -> dict[str, Any]:
+    n = len(x)
+    rec: dict[str, Any] = {"backend": runner.name, "length": length, "cases": n,
+                           "programs": len(progs)}
+    if runner.name == "python" and length * n > cfg.python_max_ops:
+        return {**rec, "status": "skipped", "reason": "too slow (not measured, not extrapolated)"}
+    try:
+        fns = [runner.make(p, cfg.n_inputs, 1) for p in progs]
+    except Exception as e:  # noqa: BLE001
+        return {**rec, "status": "error", "reason": f"compile failed: {type(e).__name__}: {e}"}
+    for i, (p, fn) in enumerate(zip(progs, fns)):
+        try:
+            y = fn(x)
+        except Exception as e:  # noqa: BLE001
+            return {**rec, "status": "error", "reason": f"run failed: {type(e).__name__}: {e}"}
+        why = _mismatch(y, truth.outputs(p)[:n])
+        if why:
+            return {**rec, "status": "refused", "reason": f"program {i}: {why}"}
+
+    def call():
+        for fn in fns:
+            fn(x)
+
+    t = time_calls(call, cfg.repeats, cfg.sample_s, per=len(fns))
+    return {**rec, "status": "ok", **_rates(t, length * n),
+            "checked": f"reference on {min(n, truth.check_cases)} cases, numpy (checked) on all {n}"}
+
+
+def _rates(t: dict, ops: int) -> dict[str, Any]:
+    med = t["median_s"]
+    return {"call_s": med, "ns_per_op": med / ops * 1e9, "gops": ops / med / 1e9,
+            "samples_ns_per_op": [s / ops * 1e9 for s in t["samples_s"]],
+            "repeats": t["repeats"], "loops": t["loops"]}
+
+
+def _deap_cells(progs_by_len: dict[int, list[Program]], x: np.ndarray, truth: Truth,
+                cfg: BenchConfig) -> tuple[list[dict], dict[str, Any]]:
+    """The DEAP peer's throughput cells ("deap": per case; "deap+numpy": one vectorised call)."""
+    from . import peer_deap as pd
+
+    pset = pd.primitive_set(cfg.n_inputs)
+    cells: list[dict] = []
+    trees: dict[str, Any] = {}
+    xu = x.view(np.uint32)
+    for length, progs in progs_by_len.items():
+        shapes = [pd.tree_shape(p, cfg.n_inputs) for p in progs]
+        built = []
+        info = []
+        for i, (p, shape) in enumerate(zip(progs, shapes)):
+            entry = dataclasses.asdict(shape)
+            try:
+                tree = pd.to_tree(p, cfg.n_inputs, pset, cfg.deap_max_nodes)
+                t0 = time.perf_counter()
+                func = pd.compile_tree(tree, pset)
+                entry["deap_compile_s"] = time.perf_counter() - t0
+                built.append((i, p, func, shape))
+                entry["status"] = "ok"
+            except (pd.TreeTooLarge, MemoryError, RecursionError, SyntaxError) as e:
+                entry["status"] = "skipped"
+                entry["reason"] = str(e).splitlines()[0]
+            info.append(entry)
+        trees[str(length)] = info
+        for n in cfg.cases:
+            rows = [tuple(r) for r in xu[:n].tolist()]
+            cols = [np.ascontiguousarray(xu[:n, j]) for j in range(cfg.n_inputs)]
+            for name in ("deap", "deap+numpy"):
+                rec = {"backend": name, "length": length, "cases": n, "programs": len(built),
+                       "of_programs": len(progs), "peer": True}
+                if not built:
+                    cells.append({**rec, "status": "skipped", "reason":
+                                  f"no tree fits (nodes {min(s.tree_nodes for s in shapes):.3g}.."
+                                  f"{max(s.tree_nodes for s in shapes):.3g} > cap {cfg.deap_max_nodes}"
+                                  f" or depth > {pd.DEAP_MAX_DEPTH})"})
+                    continue
+                nodes = sum(s.tree_nodes for _, _, _, s in built)
+                if name == "deap" and nodes * n > cfg.deap_max_ops * len(built):
+                    cells.append({**rec, "status": "skipped",
+                                  "reason": "too slow (not measured, not extrapolated)"})
+                    continue
+                if name == "deap":
+                    run1 = lambda f: pd.signed(pd.run_cases(f, rows))  # noqa: E731
+                else:
+                    run1 = lambda f: pd.signed(pd.run_vectorised(f, cols, n))  # noqa: E731
+                why = None
+                for i, p, f, _ in built:
+                    why = _mismatch(run1(f).reshape(n, 1), truth.outputs(p)[:n])
+                    if why:
+                        why = f"program {i}: {why}"
+                        break
+                if why:
+                    cells.append({**rec, "status": "refused", "reason": why})
+                    continue
+                funcs = [f for _, _, f, _ in built]
+                if name == "deap":
+                    def call(funcs=funcs, rows=rows):
+                        for f in funcs:
+                            pd.run_cases(f, rows)
+                else:
+                    def call(funcs=funcs, cols=cols, n=n):
+                        for f in funcs:
+                            pd.run_vectorised(f, cols, n)
+                t = time_calls(call, cfg.repeats, cfg.sample_s, per=len(funcs))
+                cells.append({**rec, "status": "ok", **_rates(t, length * n),
+                              "tree_nodes_mean": nodes / len(built),
+                              "checked": f"reference on {min(n, truth.check_cases)} cases, "
+                                         f"numpy (checked) on all {n}"})
+    return cells, trees
+
+
+def _add_ratios(cells: list[dict], ceiling: dict) -> None:
+    by = {(c["backend"], c["length"], c["cases"]): c for c in cells if c["status"] == "ok"}
+    top = ceiling.get("machine_gops") if ceiling.get("status") == "ok" else None
+    for c in cells:
+        if c["status"] != "ok":
+            continue
+        for base in ("python", "interp"):
+            b = by.get((base, c["length"], c["cases"]))
+            c[f"ratio_{base}"] = c["gops"] / b["gops"] if b else None
+        c["ceiling_fraction"] = c["gops"] / top if top else None
+
+
+def _compile_times(runners: list[Runner], cfg: BenchConfig, rng: np.random.Generator) -> list[dict]:
+    out = []
+    progs = {L: [Program.random(rng, L) for _ in range(cfg.compile_programs)] for L in cfg.lengths}
+    for r in runners:
+        for L, ps in progs.items():
+            rec = {"backend": r.name, "length": L, "programs": len(ps),
+                   "meaning": "compile" if r.compiles else "wrapper only (nothing is compiled)"}
+
+            def call(ps=ps, r=r):
+                keep = [r.make(p, cfg.n_inputs, 1) for p in ps]
+                return keep
+
+            try:
+                t = time_calls(call, cfg.repeats, cfg.sample_s, per=len(ps))
+            except Exception as e:  # noqa: BLE001
+                out.append({**rec, "status": "error", "reason": f"{type(e).__name__}: {e}"})
+                continue
+            out.append({**rec, "status": "ok", "us_per_program": t["median_s"] * 1e6,
+                        "repeats": t["repeats"]})
+    return out
+
+
+def _deap_compile_times(trees: dict[str, Any]) -> list[dict]:
+    out = []
+    for L, info in trees.items():
+        ts = [e["deap_compile_s"] for e in info if e.get("status") == "ok"]
+        rec = {"backend": "deap", "length": int(L), "programs": len(ts),
+               "meaning": "deap.gp.compile of the tree (building the tree excluded)"}
+        if ts:
+            out.append({**rec, "status": "ok", "us_per_program": float(np.median(ts)) * 1e6,
+                        "repeats": 1})
+        else:
+            out.append({**rec, "status": "skipped", "reason": "no tree fits the cap"})
+    return out
+
+
+def _call_overhead(runners: list[Runner], cfg: BenchConfig, x: np.ndarray) -> list[dict]:
+    """One call on one case of a one-instruction program: what calling costs."""
+    p = Program.from_text("r0 = r0 + 1")
+    one = np.ascontiguousarray(x[0])
+    out = []
+    for r in runners:
+        rec = {"backend": r.name, "program": str(p)}
+        try:
+            fn = r.make(p, cfg.n_inputs, 1)
+            why = _mismatch(np.asarray(fn(one)).reshape(1, 1),
+                            np.array([[np.int32(np.uint32((int(one[0]) + 1) & isa.MASK32).view(np.int32))]]))
+            if why:
+                out.append({**rec, "status": "refused", "reason": why})
+                continue
+            t = time_calls(lambda: fn(one), cfg.repeats, cfg.sample_s)
+        except Exception as e:  # noqa: BLE001
+            out.append({**rec, "status": "error", "reason": f"{type(e).__name__}: {e}"})
+            continue
+        out.append({**rec, "status": "ok", "ns_per_call": t["median_s"] * 1e9,
+                    "repeats": t["repeats"]})
+    return out
+
+
+def make_frames(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``n`` plausible sensor frames (DESIGN.md's 20 ints), int32."""
+    f = np.empty((n, FRAME_LEN), dtype=np.int32)
+    f[:, 0:8] = rng.integers(50, 501, size=(n, 8))        # ambient: about 50 (bright) .. 500 (dark)
+    f[:, 8:16] = rng.integers(0, IR_MAX + 1, size=(n, 8))  # proximity 0..1023
+    f[:, 16:18] = rng.integers(-SPEED_MAX, SPEED_MAX + 1, size=(n, 2))
+    f[:, 18:20] = rng.integers(0, 100_000, size=(n, 2))
+    return f
+
+
+#: The inputs of the decision benchmark: the four front proximity sensors
+#: (frame indices 9..12), as an obstacle-avoidance behaviour would read them.
+DECISION_INPUTS = (9, 10, 11, 12)
+
+
+def speeds_from_output(r0: int) -> tuple[int, int]:
+    """One output register "interpreted as a vector" (paper, Table 1): two motor speeds.
+
+    The high and low 16 bits, as signed numbers, scaled to +-SPEED_MAX.
+    """
+    u = int(r0) & isa.MASK32
+    hi, lo = (u >> 16) & 0xFFFF, u & 0xFFFF
+    hi -= (hi & 0x8000) << 1
+    lo -= (lo & 0x8000) << 1
+    return hi * SPEED_MAX // 32768, lo * SPEED_MAX // 32768
+
+
+def _decide_factory():
+    """The control decision: the controller's own when it is here, else the harness's."""
+    try:
+        from . import controller  # the on-line controller, when it has landed
+        decide = getattr(controller, "control_decision", None)
+        if decide is not None:
+            return decide, "cgps.controller.control_decision"
+    except ImportError:
+        pass
+    idx = np.array(DECISION_INPUTS)
+
+    def decide(fn, frame):
+        y = fn(frame[idx])
+        return speeds_from_output(y[0])
+
+    return decide, "bench: inputs = frame[9:13], fn on one case, r0 split into two speeds"
+
+
+def _control_decision(runners: list[Runner], cfg: BenchConfig, rng: np.random.Generator) -> dict:
+    decide, how = _decide_factory()
+    k = len(DECISION_INPUTS)
+    prog = Program.random(rng, cfg.decision_length)
+    frames = make_frames(rng, 64)
+    want = [speeds_from_output(backends.reference_run(prog.words, k, 1,
+                                                      [f[list(DECISION_INPUTS)].tolist()])[0][0])
+            for f in frames]
+    rows = []
+    for r in runners:
+        rec = {"backend": r.name}
+        try:
+            fn = r.make(prog, k, 1)
+            got = [decide(fn, f) for f in frames]
+        except Exception as e:  # noqa: BLE001
+            rows.append({**rec, "status": "error", "reason": f"{type(e).__name__}: {e}"})
+            continue
+        if how.startswith("bench") and got != want:
+            bad = sum(g != w for g, w in zip(got, want))
+            rows.append({**rec, "status": "refused",
+                         "reason": f"speeds differ from the reference on {bad} of {len(frames)} frames"})
+            continue
+
+        def call(fn=fn):
+            for f in frames:
+                decide(fn, f)
+
+        t = time_calls(call, cfg.repeats, cfg.sample_s, per=len(frames))
+        rows.append({**rec, "status": "ok", "us_per_decision": t["median_s"] * 1e6,
+                     "fraction_of_tick": t["median_s"] / TICK_S, "repeats": t["repeats"]})
+    return {"how": how, "program_length": cfg.decision_length, "inputs": list(DECISION_INPUTS),
+            "rows": rows}
+
+
+def _simulation(cfg: BenchConfig) -> dict[str, Any]:
+    if not cfg.sim:
+        return {"status": "skipped", "reason": "not asked for"}
+    try:
+        import sim
+        make_env = sim.KheperaEnv
+    except (ImportError, AttributeError) as e:
+        return {"status": "unavailable", "reason": f"no Khepera simulation here ({e})"}
+    rows = []
+    for tps in (30, 1):
+        rec: dict[str, Any] = {"ticks_per_step": tps, "arena": "default"}
+        try:
+            env = make_env(arena="default", ticks_per_step=tps)
+            try:
+                env.reset(seed=cfg.seed)
+                env.action_space.seed(cfg.seed)
+                steps = resets = 0
+                elapsed = 0.0
+                while elapsed < cfg.sim_seconds:
+                    a = env.action_space.sample()
+                    t0 = time.perf_counter()
+                    _, _, term, trunc, _ = env.step(a)
+                    elapsed += time.perf_counter() - t0
+                    steps += 1
+                    if term or trunc:
+                        env.reset()
+                        resets += 1
+            finally:
+                env.close()
+        except Exception as e:  # noqa: BLE001
+            rows.append({**rec, "status": "error", "reason": f"{type(e).__name__}: {e}"})
+            continue
+        ticks_per_s = steps * tps / elapsed
+        rows.append({**rec, "status": "ok", "steps": steps, "resets": resets, "seconds": elapsed,
+                     "ticks_per_s": ticks_per_s, "real_time_factor": ticks_per_s * TICK_S})
+    return {"status": "ok", "rows": rows, "tick_s": TICK_S,
+            "policy": "random actions (action_space.sample, seeded); step time only"}
+
+
+def _online(cfg: BenchConfig) -> dict[str, Any]:
+    if not cfg.online:
+        return {"status": "skipped", "reason": "not asked for"}
+    try:
+        from . import controller
+    except ImportError as e:
+        return {"status": "unavailable", "reason": f"no on-line controller here ({e})"}
+    bench_fn = getattr(controller, "benchmark_cycles", None)
+    if bench_fn is None:
+        return {"status": "unavailable",
+                "reason": "cgps.controller has no benchmark_cycles(seconds, seed) entry point"}
+    try:
+        r = bench_fn(seconds=cfg.online_seconds, seed=cfg.seed)
+    except Exception as e:  # noqa: BLE001
+        return {"status": "error", "reason": f"{type(e).__name__}: {e}"}
+    return {"status": "ok", **_jsonable(r)}
+
+
+# ---------------------------------------------------------------------------
+# The whole run.
+# ---------------------------------------------------------------------------
+
+def run(cfg: BenchConfig = FULL, *, extra_runners: Sequence[Runner] = (),
+        progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+    """Measure everything ``cfg`` asks for; returns the JSON-ready result.
+
+    ``extra_runners`` are timed like the backends (tests inject a wrong one to
+    see it refused).
+    """
+    say = progress or (lambda s: None)
+    t_start = time.perf_counter()
+    rng = np.random.default_rng(cfg.seed)
+    result: dict[str, Any] = {"schema": SCHEMA, "machine": machine_info(),
+                              "config": dataclasses.asdict(cfg)}
+    # 1. backends and their availability
+    runners, unavailable = [], {}
+    for r in [*default_runners(), *extra_runners]:
+        if cfg.backends is not None and r.name not in cfg.backends and r not in extra_runners:
+            continue
+        why = _probe(r, cfg.n_inputs)
+        if why:
+            unavailable[r.name] = why
+        else:
+            runners.append(r)
+    if cfg.backends is not None:
+        known = {r.name for r in default_runners()} | {r.name for r in extra_runners}
+        for b in cfg.backends:
+            if b not in known:
+                unavailable[b] = "not a backend of this machine"
+    result["backends"] = [r.name for r in runners]
+    result["unavailable"] = unavailable
+    # 2. the ceiling
+    say("ceiling")
+    result["ceiling"] = _ceiling(cfg)
+    # 3. throughput: the same programs and cases for everyone
+    progs = {L: [Program.random(rng, L) for _ in range(cfg.programs)] for L in cfg.lengths}
+    x_all = make_cases(rng, max(cfg.cases), cfg.n_inputs)
+    truth = Truth(x_all, 1, cfg.check_cases)
+    cells = []
+    for L in cfg.lengths:
+        for n in cfg.cases:
+            say(f"throughput {L} x {n}")
+            for r in runners:
+                cells.append(_throughput_cell(r, progs[L], x_all[:n], truth, cfg, L))
+    from . import peer_deap
+
+    trees: dict[str, Any] = {}
+    if not cfg.deap:
+        result["peer"] = {"status": "skipped", "reason": "not asked for"}
+    elif not peer_deap.available():
+        result["peer"] = {"status": "unavailable",
+                          "reason": f"deap is not installed (pip install 'cgps[bench]')"}
+    else:
+        say("deap peer")
+        peer_cells, trees = _deap_cells(progs, x_all, truth, cfg)
+        cells.extend(peer_cells)
+        result["peer"] = {"status": "ok", "deap": peer_deap.version(), "trees": trees,
+                          "max_nodes": cfg.deap_max_nodes}
+    _add_ratios(cells, result["ceiling"])
+    result["numpy_checked_against_reference"] = all(truth.numpy_agrees.values())
+    result["throughput"] = cells
+    # 4. compile time, call overhead, control decision
+    say("compile time")
+    result["compile"] = _compile_times(runners, cfg, rng) + _deap_compile_times(trees)
+    say("call overhead")
+    result["call_overhead"] = _call_overhead(runners, cfg, x_all)
+    say("control decision")
+    result["control_decision"] = _control_decision(runners, cfg, rng)
+    # 5. the robot
+    say("simulation")
+    result["simulation"] = _simulation(cfg)
+    say("on-line loop")
+    result["online"] = _online(cfg)
+    result["machine"]["loadavg_after"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+    result["seconds"] = time.perf_counter() - t_start
+    return result
+
+
+# ---------------------------------------------------------------------------
+# Report: text, JSON, chart.
+# ---------------------------------------------------------------------------
+
+def _f(v, fmt: str, na: str = "n/a") -> str:
+    return na if v is None else format(v, fmt)
+
+
+def format_report(res: dict[str, Any]) -> str:
+    m, cfg = res["machine"], res["config"]
+    git = m["git"]
+    L = []
+    w = L.append
+    w(f"cgps bench{' --quick' if cfg.get('quick') else ''}  ({m['date_utc']})")
+    w(f"machine : {m['host']}  {m['cpu']} (family {m['cpu_family']} model {m['cpu_model']}, "
+      f"{m['cores']} cores)")
+    w(f"flags   : {' '.join(m['cpu_flags_simd']) or '-'}   targets: "
+      f"{', '.join(t for t, ok in m['targets'].items() if ok) or 'none'}   "
+      f"interp variant: {m['interp_variant']}")
+    w(f"software: {m['os']}; Python {m['python']}, numpy {m['numpy']}, cffi {m['cffi']}, "
+      f"deap {m['deap'] or 'not installed'}")
+    w(f"cgps    : {m['cgps']}  commit {git['commit'] or 'unknown'}"
+      f"{' (+ uncommitted changes)' if git['dirty'] else ''}")
+    w(f"load    : {' '.join(f'{v:.2f}' for v in m['loadavg'] or [])} (shared machine: medians "
+      f"of {cfg['repeats']} repeats, all backends side by side in one process)")
+    w(f"backends: {', '.join(res['backends'])}")
+    for b, why in res["unavailable"].items():
+        w(f"  {b}: not available: {why}")
+    ce = res["ceiling"]
+    if ce["status"] == "ok":
+        w("ceiling : " + ", ".join(f"{t} {g:.1f} G GP-ops/s" for t, g in ce["gops"].items())
+          + f" (measured here; fractions below are of {ce['isa']})")
+    else:
+        w(f"ceiling : n/a ({ce['reason']})")
+    w("")
+    w(f"Throughput: {cfg['programs']} random programs per length, {cfg['n_inputs']} inputs, "
+      f"1 output, all instructions run (effective-code off); outputs checked before timing.")
+    w(f"{'backend':<12} {'instr':>5} {'cases':>6} {'ns/(i*c)':>10} {'G ops/s':>9} "
+      f"{'x python':>9} {'x interp':>9} {'ceiling':>8}")
+    cells = res["throughput"]
+    for Ln in cfg["lengths"]:
+        for n in cfg["cases"]:
+            for c in cells:
+                if c["length"] != Ln or c["cases"] != n:
+                    continue
+                name = c["backend"] + ("*" if c.get("peer") else "")
+                if c["status"] == "ok":
+                    frac = c.get("ceiling_fraction")
+                    w(f"{name:<12} {Ln:>5} {n:>6} {c['ns_per_op']:>10.3f} {c['gops']:>9.3f} "
+                      f"{_f(c.get('ratio_python'), '9.1f'):>9} {_f(c.get('ratio_interp'), '9.2f'):>9} "
+                      f"{(f'{100 * frac:.1f}%' if frac is not None else 'n/a'):>8}")
+                else:
+                    w(f"{name:<12} {Ln:>5} {n:>6}   {c['status']}: {c['reason']}")
+        w("")
+    if any(c.get("peer") for c in cells):
+        w("* DEAP peer: the same programs as expression trees (effective instructions only, shared "
+          "subexpressions expanded),")
+        w("  G ops/s counts the linear program's instructions x cases (the same work for the same "
+          "outputs). 'deap': its")
+        w("  compiled lambda called per case; 'deap+numpy': called once on uint32 columns.")
+        w("  Tree sizes (nodes; effective instructions; depth) per length:")
+        for Ln, info in res["peer"]["trees"].items():
+            parts = [f"{e['tree_nodes']:.3g}n/{e['effective']}e/d{e['depth']}"
+                     + ("" if e["status"] == "ok" else " (not built)") for e in info]
+            w(f"    {Ln:>3}: " + "; ".join(parts))
+        w("")
+    elif res["peer"]["status"] != "ok":
+        w(f"DEAP peer: {res['peer']['status']}: {res['peer']['reason']}")
+        w("")
+    w("Compile time per program (us, median):")
+    by_b: dict[str, dict[int, dict]] = {}
+    for c in res["compile"]:
+        by_b.setdefault(c["backend"], {})[c["length"]] = c
+    w(f"{'backend':<12} " + " ".join(f"{f'{Ln} instr':>10}" for Ln in cfg["lengths"]) + "  meaning")
+    for b, row in by_b.items():
+        vals = [(f"{row[Ln]['us_per_program']:.2f}" if row.get(Ln, {}).get("status") == "ok"
+                 else row.get(Ln, {}).get("status", "-")) for Ln in cfg["lengths"]]
+        meaning = next(iter(row.values()))["meaning"]
+        w(f"{b:<12} " + " ".join(f"{v:>10}" for v in vals) + f"  {meaning}")
+    w("")
+    w("Call overhead: one call fn(x) on one case (shape (k,)) of 'r0 = r0 + 1':")
+    w("  " + "; ".join(f"{c['backend']} {c['ns_per_call']:.0f} ns" if c["status"] == "ok"
+                       else f"{c['backend']} {c['status']}" for c in res["call_overhead"]))
+    cd = res["control_decision"]
+    w(f"Control decision ({cd['how']}; {cd['program_length']} instructions):")
+    w("  " + "; ".join(f"{c['backend']} {c['us_per_decision']:.2f} us "
+                       f"({100 * c['fraction_of_tick']:.3f}% of a 10 ms tick)" if c["status"] == "ok"
+                       else f"{c['backend']} {c['status']}: {c['reason']}" for c in cd["rows"]))
+    s = res["simulation"]
+    if s["status"] == "ok":
+        for r in s["rows"]:
+            if r["status"] == "ok":
+                w(f"Simulation (ticks_per_step={r['ticks_per_step']}): {r['ticks_per_s']:.0f} ticks/s, "
+                  f"real-time factor {r['real_time_factor']:.1f} ({r['steps']} steps)")
+            else:
+                w(f"Simulation (ticks_per_step={r['ticks_per_step']}): {r['status']}: {r['reason']}")
+    else:
+        w(f"Simulation: {s['status']}: {s['reason']}")
+    o = res["online"]
+    if o["status"] == "ok":
+        w(f"On-line loop: {o.get('cycles_per_s', float('nan')):.1f} tournament cycles/s "
+          f"({', '.join(f'{k}={v}' for k, v in o.items() if k not in ('status', 'cycles_per_s'))})")
+    else:
+        w(f"On-line loop: {o['status']}: {o['reason']}")
+    w(f"\n({res['seconds']:.1f} s)")
+    return "\n".join(L)
+
+
+def write_json(res: dict[str, Any], path: Path) -> None:
+    path.write_text(json.dumps(_jsonable(res), indent=1) + "\n")
+
+
+def write_chart(res: dict[str, Any], path: Path) -> None:
+    """G GP-ops/s per backend against cases, one panel per program length, log scales."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cfg = res["config"]
+    lengths = cfg["lengths"]
+    fig, axes = plt.subplots(1, len(lengths), figsize=(4.6 * len(lengths), 4.2), sharey=True,
+                             squeeze=False)
+    names = list(dict.fromkeys(c["backend"] for c in res["throughput"]))
+    colours = {b: plt.cm.tab10(i % 10) for i, b in enumerate(names)}
+    ce = res["ceiling"]
+    for ax, Ln in zip(axes[0], lengths):
+        for b in names:
+            pts = sorted((c["cases"], c["gops"]) for c in res["throughput"]
+                         if c["backend"] == b and c["length"] == Ln and c["status"] == "ok")
+            if pts:
+                xs, ys = zip(*pts)
+                ax.plot(xs, ys, marker="o", color=colours[b], label=b,
+                        linestyle="--" if b.startswith("deap") else "-")
+        if ce.get("status") == "ok":
+            ax.axhline(ce["machine_gops"], color="k", linestyle=":", linewidth=1,
+                       label=f"ceiling ({ce['isa']})")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"{Ln} instructions")
+        ax.set_xlabel("fitness cases per call")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("G GP-ops/s (instructions x cases / s)")
+    handles: dict[str, Any] = {}
+    for ax in axes[0]:
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            handles.setdefault(lab, h)
+    axes[0][0].legend(handles.values(), handles.keys(), fontsize=8, loc="upper left")
+    m = res["machine"]
+    fig.suptitle(f"cgps backends side by side: {m['cpu']}, commit {(m['git']['commit'] or '?')[:10]}",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main_run(cfg: BenchConfig, out_dir: Path, *, extra_runners: Sequence[Runner] = (),
+             echo: Callable[[str], None] = print, progress=None) -> dict[str, Any]:
+    """Run, print the report, write DIR/bench.json and DIR/bench.png."""
+    res = run(cfg, extra_runners=extra_runners, progress=progress)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_json(res, out_dir / "bench.json")
+    write_chart(res, out_dir / "bench.png")
+    echo(format_report(res))
+    echo(f"wrote {out_dir / 'bench.json'} and {out_dir / 'bench.png'}")
+    return res

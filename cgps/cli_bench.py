@@ -1,0 +1,52 @@
+"""``cgps bench``: every backend side by side, checked then timed; JSON, chart and a table."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def run(args: argparse.Namespace) -> int:
+    from . import bench
+    from .cli import UsageError
+
+    cfg = bench.QUICK if args.quick else bench.FULL
+    kw = {}
+    if args.backends:
+        kw["backends"] = tuple(b.strip() for b in args.backends.split(",") if b.strip())
+    if args.repeats is not None:
+        if args.repeats < 1:
+            raise UsageError(f"--repeats must be at least 1, got {args.repeats}")
+        kw["repeats"] = args.repeats
+    if args.seed is not None:
+        kw["seed"] = args.seed
+    if args.no_deap:
+        kw["deap"] = False
+    if args.no_sim:
+        kw["sim"] = False
+    if args.no_online:
+        kw["online"] = False
+    cfg = cfg.replace(**kw)
+    progress = None if args.silent else (lambda s: print(f"  ... {s}", file=sys.stderr, flush=True))
+    bench.main_run(cfg, Path(args.out), progress=progress)
+    return 0
+
+
+def register(sub) -> None:
+    b = sub.add_parser("bench", help="benchmark every backend side by side (JSON, chart, table)",
+                       description="Run every available backend on the same random programs and "
+                                   "cases, check each against the reference, then time it; also "
+                                   "compile time, call overhead, control-decision latency, the "
+                                   "simulation and the on-line loop, and the DEAP peer.")
+    b.add_argument("--quick", action="store_true", help="fewer repeats and programs (under a minute)")
+    b.add_argument("--out", default="runs/bench", metavar="DIR",
+                   help="where bench.json and bench.png go (default: runs/bench)")
+    b.add_argument("--backends", metavar="LIST", help="comma-separated backends (default: all here)")
+    b.add_argument("--repeats", type=int, help="timing samples per measurement")
+    b.add_argument("--seed", type=int, help="seed of the programs and cases")
+    b.add_argument("--no-deap", action="store_true", help="leave out the DEAP peer")
+    b.add_argument("--no-sim", action="store_true", help="leave out the simulation")
+    b.add_argument("--no-online", action="store_true", help="leave out the on-line loop")
+    b.add_argument("--silent", action="store_true", help="no progress lines on stderr")
+    b.set_defaults(func=run)
