@@ -611,22 +611,24 @@ def _control_decision(runners: list[Runner], cfg: BenchConfig, rng: np.random.Ge
     k = len(DECISION_INPUTS)
     prog = Program.random(rng, cfg.decision_length)
     frames = make_frames(rng, 64)
-    want = [speeds_from_output(backends.reference_run(prog.words, k, 1,
-                                                      [f[list(DECISION_INPUTS)].tolist()])[0][0])
-            for f in frames]
+    inputs = frames[:, list(DECISION_INPUTS)]
+    want = np.array(backends.reference_run(prog.words, k, 1, inputs.tolist()),
+                    dtype=np.int64).astype(np.int32)
     rows = []
     for r in runners:
         rec = {"backend": r.name}
         try:
             fn = r.make(prog, k, 1)
-            got = [decide(fn, f) for f in frames]
+            # the program's output on each frame (one case a call, as in the loop) must be right
+            got = np.array([np.asarray(fn(np.ascontiguousarray(row))).reshape(-1)[:1]
+                            for row in inputs]).astype(np.int32)
+            decide(fn, frames[0])
         except Exception as e:  # noqa: BLE001
             rows.append({**rec, "status": "error", "reason": f"{type(e).__name__}: {e}"})
             continue
-        if how.startswith("bench") and got != want:
-            bad = sum(g != w for g, w in zip(got, want))
-            rows.append({**rec, "status": "refused",
-                         "reason": f"speeds differ from the reference on {bad} of {len(frames)} frames"})
+        why = _mismatch(got, want)
+        if why:
+            rows.append({**rec, "status": "refused", "reason": why})
             continue
 
         def call(fn=fn):

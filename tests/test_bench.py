@@ -1,0 +1,178 @@
+"""The benchmark harness on a tiny budget: its JSON, its refusal of wrong backends, its CLI."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cgps import Program, bench, peer_deap
+from cgps.backends import numpy_run, reference_run
+from cgps.cli import main
+
+#: A budget of seconds: two lengths, two batch sizes, one program, one repeat.
+TINY = bench.BenchConfig(lengths=(4, 16), cases=(1, 8), programs=1, repeats=1, sample_s=0.0005,
+                         check_cases=8, python_max_ops=16, deap_max_ops=1 << 12,
+                         compile_programs=2, decision_length=8, sim_seconds=0.05,
+                         online_seconds=0.1, ceiling=False, seed=5)
+
+
+def _wrong_runner(name="wrong"):
+    """A backend that is off by one on the last case: it must never be timed."""
+    def make(program, n_inputs, n_outputs):
+        def fn(x):
+            x2 = np.atleast_2d(np.asarray(x, dtype=np.int32))
+            y = numpy_run(program.words, n_inputs, n_outputs, x2)
+            y[-1] += 1
+            return y if np.ndim(x) == 2 else y[0]
+        return fn
+    return bench.Runner(name, make)
+
+
+@pytest.fixture(scope="module")
+def tiny_result():
+    return bench.run(TINY, extra_runners=[_wrong_runner()])
+
+
+def test_json_has_the_expected_sections(tiny_result, tmp_path):
+    res = tiny_result
+    for key in ("schema", "machine", "config", "backends", "unavailable", "ceiling", "throughput",
+                "compile", "call_overhead", "control_decision", "simulation", "online", "peer"):
+        assert key in res, key
+    for key in ("cpu", "cpu_flags", "os", "python", "numpy", "cffi", "cgps", "git"):
+        assert key in res["machine"], key
+    assert "python" in res["backends"] and "numpy" in res["backends"]
+    # every (backend, length, cases) of the grid is there once
+    grid = {(c["backend"], c["length"], c["cases"]) for c in res["throughput"]}
+    for b in res["backends"]:
+        for L in TINY.lengths:
+            for n in TINY.cases:
+                assert (b, L, n) in grid
+    ok = [c for c in res["throughput"] if c["status"] == "ok"]
+    assert ok
+    for c in ok:
+        assert c["gops"] > 0 and c["ns_per_op"] > 0 and c["repeats"] == TINY.repeats
+        assert c["gops"] == pytest.approx(1 / c["ns_per_op"])
+    numpy_cell = next(c for c in ok if c["backend"] == "numpy" and c["length"] == 16 and c["cases"] == 8)
+    assert numpy_cell["ratio_python"] is None  # python at 16 x 8 > python_max_ops: not measured
+    assert res["ceiling"]["status"] == "skipped"
+    for sec in ("simulation", "online"):
+        assert res[sec]["status"] in ("ok", "unavailable", "error")
+        if res[sec]["status"] != "ok":
+            assert res[sec]["reason"]
+    path = tmp_path / "bench.json"
+    bench.write_json(res, path)
+    assert json.loads(path.read_text())["schema"] == bench.SCHEMA
+    png = tmp_path / "bench.png"
+    bench.write_chart(res, png)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "Throughput" in bench.format_report(res)
+
+
+def test_python_is_skipped_not_extrapolated_past_its_budget(tiny_result):
+    cells = {(c["length"], c["cases"]): c for c in tiny_result["throughput"] if c["backend"] == "python"}
+    assert cells[(4, 1)]["status"] == "ok"
+    assert cells[(16, 8)]["status"] == "skipped" and "too slow" in cells[(16, 8)]["reason"]
+    assert "gops" not in cells[(16, 8)]
+
+
+def test_a_backend_with_wrong_outputs_is_refused_never_timed(tiny_result):
+    wrong = [c for c in tiny_result["throughput"] if c["backend"] == "wrong"]
+    assert len(wrong) == len(TINY.lengths) * len(TINY.cases)
+    for c in wrong:
+        assert c["status"] == "refused", c
+        assert "differ from the reference" in c["reason"]
+        assert "gops" not in c and "ns_per_op" not in c
+    decision = next(r for r in tiny_result["control_decision"]["rows"] if r["backend"] == "wrong")
+    assert decision["status"] == "refused"
+    overhead = next(r for r in tiny_result["call_overhead"] if r["backend"] == "wrong")
+    assert overhead["status"] == "refused"
+    assert "wrong" in bench.format_report(tiny_result)
+
+
+def test_a_backend_that_fails_to_run_is_reported_unavailable():
+    def make(program, n_inputs, n_outputs):
+        raise RuntimeError("no such machine")
+    res = bench.run(TINY.replace(lengths=(4,), cases=(1,), deap=False, sim=False, online=False),
+                    extra_runners=[bench.Runner("broken", make)])
+    assert "broken" not in res["backends"]
+    assert "no such machine" in res["unavailable"]["broken"]
+
+
+def test_mismatch_reports_shape_dtype_and_values():
+    want = np.array([[1], [2]], dtype=np.int32)
+    assert bench._mismatch(want.copy(), want) is None
+    assert "shape" in bench._mismatch(want[:1], want)
+    assert "dtype" in bench._mismatch(want.astype(np.int64), want)
+    assert "1 of 2 cases" in bench._mismatch(np.array([[1], [3]], dtype=np.int32), want)
+
+
+def test_speeds_from_output_splits_and_scales():
+    assert bench.speeds_from_output(0) == (0, 0)
+    assert bench.speeds_from_output(0x7FFF7FFF) == (19, 19)
+    assert bench.speeds_from_output(-1) == (-1, -1)
+    assert bench.speeds_from_output(0x80000000 | 0x4000) == (-20, 10)
+
+
+def test_cli_runs_and_writes_json_and_chart(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(bench, "QUICK", TINY.replace(quick=True))
+    assert main(["bench", "--quick", "--out", str(tmp_path), "--silent", "--no-sim",
+                 "--no-online"]) == 0
+    out = capsys.readouterr().out
+    assert "cgps bench --quick" in out and "ns/(i*c)" in out
+    res = json.loads((tmp_path / "bench.json").read_text())
+    assert res["config"]["quick"] is True and res["simulation"]["status"] == "skipped"
+    assert (tmp_path / "bench.png").stat().st_size > 1000
+
+
+def test_cli_rejects_bad_repeats(tmp_path, capsys):
+    assert main(["bench", "--quick", "--repeats", "0", "--out", str(tmp_path)]) == 2
+    assert "--repeats" in capsys.readouterr().err
+
+
+# ---- the DEAP peer -------------------------------------------------------
+
+deap_needed = pytest.mark.skipif(not peer_deap.available(), reason="deap is not installed")
+
+
+@deap_needed
+@pytest.mark.parametrize("seed", range(6))
+def test_deap_tree_computes_what_the_program_computes(seed):
+    rng = np.random.default_rng(seed)
+    k = 3
+    pset = peer_deap.primitive_set(k)
+    x = bench.make_cases(rng, 40, k)
+    xu = x.view(np.uint32)
+    for length in (1, 8, 24, 48):
+        p = Program.random(rng, length)
+        try:
+            tree = peer_deap.to_tree(p, k, pset, max_nodes=20_000)
+        except peer_deap.TreeTooLarge:
+            continue
+        f = peer_deap.compile_tree(tree, pset)
+        want = np.array(reference_run(p.words, k, 1, x.tolist()), dtype=np.int64).astype(np.int32)[:, 0]
+        per_case = peer_deap.signed(peer_deap.run_cases(f, [tuple(r) for r in xu.tolist()]))
+        vectorised = peer_deap.signed(peer_deap.run_vectorised(f, [xu[:, i].copy() for i in range(k)], 40))
+        np.testing.assert_array_equal(per_case, want)
+        np.testing.assert_array_equal(vectorised, want)
+
+
+@deap_needed
+def test_deap_tree_of_shifts_wraps_like_the_machine():
+    p = Program.from_text("r0 = r0 << 33\nr0 = r0 - r1\nr0 = r0 >> r2\nr0 = r0 * 8191")
+    pset = peer_deap.primitive_set(3)
+    f = peer_deap.compile_tree(peer_deap.to_tree(p, 3, pset, 100), pset)
+    x = np.array([[-1, 5, 33], [2**31 - 1, -2**31, 0]], dtype=np.int32)
+    want = np.array(reference_run(p.words, 3, 1, x.tolist()), dtype=np.int32)[:, 0]
+    got = peer_deap.signed(peer_deap.run_cases(f, [tuple(r) for r in x.view(np.uint32).tolist()]))
+    np.testing.assert_array_equal(got, want)
+
+
+def test_tree_shape_counts_the_expansion_without_building_it():
+    # r0 doubles its tree with every line: 2^20 leaves from 20 instructions
+    p = Program.from_text("\n".join(["r0 = r0 + r0"] * 20))
+    shape = peer_deap.tree_shape(p, 1)
+    assert shape.effective == 20 and shape.dag_nodes == 21
+    assert shape.tree_nodes == 2**21 - 1 and shape.depth == 21
+    if peer_deap.available():
+        with pytest.raises(peer_deap.TreeTooLarge, match="cap"):
+            peer_deap.to_tree(p, 1, peer_deap.primitive_set(1), max_nodes=1000)
