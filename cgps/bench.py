@@ -186,31 +186,45 @@ def machine_info() -> dict[str, Any]:
 # Timing.
 # ---------------------------------------------------------------------------
 
-def time_calls(call: Callable[[], object], repeats: int, sample_s: float,
-               per: int = 1) -> dict[str, Any]:
-    """Median seconds of one ``call()`` (divided by ``per``) over ``repeats`` samples.
+def time_interleaved(calls: Sequence[Callable[[], object]], repeats: int, sample_s: float,
+                     per: Sequence[int] | None = None) -> list[dict[str, Any]]:
+    """Median seconds of one call of each ``calls[i]`` (divided by ``per[i]``).
 
-    Each sample loops the call enough times to last about ``sample_s``;
-    garbage collection is off while a sample runs (as in timeit).
+    The calls take turns: each round takes one sample of every call, so a
+    burst of load on this shared machine hits all of them alike rather than
+    whichever happened to run then.  A sample loops its call enough times to
+    last about ``sample_s``; garbage collection is off while samples run (as
+    in timeit).
     """
-    t0 = time.perf_counter()
-    call()
-    first = time.perf_counter() - t0
-    loops = max(1, int(math.ceil(sample_s / max(first, 1e-9))))
-    samples = []
+    per = list(per) if per is not None else [1] * len(calls)
+    loops = []
+    for call in calls:  # the first call is also the warm-up
+        t0 = time.perf_counter()
+        call()
+        first = time.perf_counter() - t0
+        loops.append(max(1, int(math.ceil(sample_s / max(first, 1e-9)))))
+    samples: list[list[float]] = [[] for _ in calls]
     enabled = gc.isenabled()
     gc.disable()
     try:
         for _ in range(repeats):
-            t0 = time.perf_counter()
-            for _ in range(loops):
-                call()
-            samples.append((time.perf_counter() - t0) / (loops * per))
+            for i, call in enumerate(calls):
+                n = loops[i]
+                t0 = time.perf_counter()
+                for _ in range(n):
+                    call()
+                samples[i].append((time.perf_counter() - t0) / (n * per[i]))
     finally:
         if enabled:
             gc.enable()
-    return {"median_s": float(np.median(samples)), "samples_s": samples, "loops": loops,
-            "repeats": repeats}
+    return [{"median_s": float(np.median(s)), "samples_s": s, "loops": n, "repeats": repeats}
+            for s, n in zip(samples, loops)]
+
+
+def time_calls(call: Callable[[], object], repeats: int, sample_s: float,
+               per: int = 1) -> dict[str, Any]:
+    """Median seconds of one ``call()`` (divided by ``per``) over ``repeats`` samples."""
+    return time_interleaved([call], repeats, sample_s, [per])[0]
 
 
 # ---------------------------------------------------------------------------
@@ -224,15 +238,18 @@ class Runner:
     name: str
     make: Factory
     compiles: bool = True
-    """False when "compile" only wraps the program (python, numpy)"""
-    note: str = ""
+    """False when "compile" only wraps the program (python, numpy, interp)"""
+    make_effective: Factory | None = None
+    """the same backend running only the effective instructions, where it can"""
 
 
-def _cgps_factory(backend: str, simd_isa: str | None = None) -> Factory:
+def _cgps_factory(backend: str, simd_isa: str | None = None, effective: bool = False) -> Factory:
     def make(program: Program, n_inputs: int, n_outputs: int):
         kw = {"simd_isa": simd_isa} if simd_isa else {}
-        # effective=False: every instruction runs, so GP-ops are the same on each backend
-        return backends.compile(program, n_inputs, n_outputs, backend=backend, effective=False, **kw)
+        # effective=False (the default here): every instruction runs, so GP-ops
+        # are the same work on each backend; the effective section turns it on
+        return backends.compile(program, n_inputs, n_outputs, backend=backend,
+                                effective=effective, **kw)
     return make
 
 
@@ -243,9 +260,16 @@ def default_runners() -> list[Runner]:
         if name == "simd":
             for t in ("avx2", "avx512"):
                 if native.target_supported(t):
-                    out.append(Runner(f"simd:{t}", _cgps_factory("simd", t)))
+                    out.append(Runner(f"simd:{t}", _cgps_factory("simd", t),
+                                      make_effective=_cgps_factory("simd", t, effective=True)))
+        elif name == "jit":
+            out.append(Runner(name, _cgps_factory(name),
+                              make_effective=_cgps_factory(name, effective=True)))
+        elif name == "interp":
+            out.append(Runner(name, _cgps_factory(name), compiles=False,
+                              make_effective=_cgps_factory(name, effective=True)))
         else:
-            out.append(Runner(name, _cgps_factory(name), compiles=name not in ("python", "numpy")))
+            out.append(Runner(name, _cgps_factory(name), compiles=False))
     return out
 
 
@@ -380,33 +404,53 @@ def _jsonable(v):
     return repr(v)
 
 
-def _throughput_cell(runner: Runner, progs: list[Program], x: np.ndarray, truth: Truth,
-                     cfg: BenchConfig, length: int) -> dict[str, Any]:
+def _throughput_block(runners: Sequence[Runner], progs: list[Program], x: np.ndarray,
+                      truth: Truth, cfg: BenchConfig, length: int) -> list[dict[str, Any]]:
+    """One (length, cases) cell for every runner: check each, then time those that passed together."""
     n = len(x)
-    rec: dict[str, Any] = {"backend": runner.name, "length": length, "cases": n,
-                           "programs": len(progs)}
-    if runner.name == "python" and length * n > cfg.python_max_ops:
-        return {**rec, "status": "skipped", "reason": "too slow (not measured, not extrapolated)"}
-    try:
-        fns = [runner.make(p, cfg.n_inputs, 1) for p in progs]
-    except Exception as e:  # noqa: BLE001
-        return {**rec, "status": "error", "reason": f"compile failed: {type(e).__name__}: {e}"}
-    for i, (p, fn) in enumerate(zip(progs, fns)):
+    recs, ready = [], []
+    for runner in runners:
+        rec: dict[str, Any] = {"backend": runner.name, "length": length, "cases": n,
+                               "programs": len(progs)}
+        recs.append(rec)
+        if runner.name == "python" and length * n > cfg.python_max_ops:
+            rec.update(status="skipped", reason="too slow (not measured, not extrapolated)")
+            continue
         try:
-            y = fn(x)
+            fns = [runner.make(p, cfg.n_inputs, 1) for p in progs]
         except Exception as e:  # noqa: BLE001
-            return {**rec, "status": "error", "reason": f"run failed: {type(e).__name__}: {e}"}
-        why = _mismatch(y, truth.outputs(p)[:n])
+            rec.update(status="error", reason=f"compile failed: {type(e).__name__}: {e}")
+            continue
+        why = None
+        for i, (p, fn) in enumerate(zip(progs, fns)):
+            try:
+                y = fn(x)
+            except Exception as e:  # noqa: BLE001
+                why = f"run failed on program {i}: {type(e).__name__}: {e}"
+                rec["status"] = "error"
+                break
+            why = _mismatch(y, truth.outputs(p)[:n])
+            if why:
+                why = f"program {i}: {why}"
+                rec["status"] = "refused"
+                break
         if why:
-            return {**rec, "status": "refused", "reason": f"program {i}: {why}"}
+            rec["reason"] = why
+            continue
 
-    def call():
-        for fn in fns:
-            fn(x)
+        def call(fns=fns):
+            for fn in fns:
+                fn(x)
 
-    t = time_calls(call, cfg.repeats, cfg.sample_s, per=len(fns))
-    return {**rec, "status": "ok", **_rates(t, length * n),
-            "checked": f"reference on {min(n, truth.check_cases)} cases, numpy (checked) on all {n}"}
+        ready.append((rec, call, len(fns)))
+    if ready:
+        times = time_interleaved([c for _, c, _ in ready], cfg.repeats, cfg.sample_s,
+                                 [k for _, _, k in ready])
+        for (rec, _, _), t in zip(ready, times):
+            rec.update(status="ok", **_rates(t, length * n),
+                       checked=f"reference on {min(n, truth.check_cases)} cases, "
+                               f"numpy (checked) on all {n}")
+    return recs
 
 
 def _rates(t: dict, ops: int) -> dict[str, Any]:
@@ -490,6 +534,54 @@ def _deap_cells(progs_by_len: dict[int, list[Program]], x: np.ndarray, truth: Tr
     return cells, trees
 
 
+def _effective(runners: list[Runner], progs_by_len: dict[int, list[Program]], x: np.ndarray,
+               truth: Truth, cfg: BenchConfig) -> list[dict[str, Any]]:
+    """Effective-code compilation, apart: a speed-up from skipped work, never mixed with the rest.
+
+    For each runner that can, the same programs over the largest batch with
+    only the effective instructions compiled, timed beside the full code.
+    """
+    n = len(x)
+    out = []
+    for L, progs in progs_by_len.items():
+        eff = [int(p.effective_mask(1).sum()) for p in progs]
+        ready = []
+        for r in runners:
+            if r.make_effective is None:
+                continue
+            rec: dict[str, Any] = {"backend": r.name, "length": L, "cases": n,
+                                   "effective_instructions": eff}
+            out.append(rec)
+            try:
+                full = [r.make(p, cfg.n_inputs, 1) for p in progs]
+                short = [r.make_effective(p, cfg.n_inputs, 1) for p in progs]
+                why = None
+                for i, (p, fn) in enumerate(zip(progs, short)):
+                    why = _mismatch(fn(x), truth.outputs(p)[:n])
+                    if why:
+                        why = f"program {i}: {why}"
+                        break
+            except Exception as e:  # noqa: BLE001
+                rec.update(status="error", reason=f"{type(e).__name__}: {e}")
+                continue
+            if why:
+                rec.update(status="refused", reason=why)
+                continue
+            ready.append((rec, lambda fs=full: [f(x) for f in fs], "full"))
+            ready.append((rec, lambda fs=short: [f(x) for f in fs], "effective"))
+        times = time_interleaved([c for _, c, _ in ready], cfg.repeats, cfg.sample_s,
+                                 [len(progs)] * len(ready)) if ready else []
+        for (rec, _, kind), t in zip(ready, times):
+            rec[f"{kind}_call_s"] = t["median_s"]
+            rec["repeats"] = t["repeats"]
+            if kind == "effective":
+                rec["status"] = "ok"
+                rec["speedup"] = rec["full_call_s"] / rec["effective_call_s"]
+                rec["ns_per_executed_op"] = rec["effective_call_s"] / (
+                    float(np.mean(eff)) * n) * 1e9 if sum(eff) else None
+    return out
+
+
 def _add_ratios(cells: list[dict], ceiling: dict) -> None:
     by = {(c["backend"], c["length"], c["cases"]): c for c in cells if c["status"] == "ok"}
     top = ceiling.get("machine_gops") if ceiling.get("status") == "ok" else None
@@ -503,24 +595,30 @@ def _add_ratios(cells: list[dict], ceiling: dict) -> None:
 
 
 def _compile_times(runners: list[Runner], cfg: BenchConfig, rng: np.random.Generator) -> list[dict]:
+    """Compile ``compile_programs`` distinct programs per sample (all kept alive, then dropped)."""
     out = []
     progs = {L: [Program.random(rng, L) for _ in range(cfg.compile_programs)] for L in cfg.lengths}
-    for r in runners:
-        for L, ps in progs.items():
+    for L, ps in progs.items():
+        ready = []
+        for r in runners:
             rec = {"backend": r.name, "length": L, "programs": len(ps),
-                   "meaning": "compile" if r.compiles else "wrapper only (nothing is compiled)"}
+                   "meaning": "emit + seal machine code" if r.compiles else
+                   "wrapper only (nothing is compiled)"}
+            out.append(rec)
 
             def call(ps=ps, r=r):
-                keep = [r.make(p, cfg.n_inputs, 1) for p in ps]
-                return keep
+                return [r.make(p, cfg.n_inputs, 1) for p in ps]
 
             try:
-                t = time_calls(call, cfg.repeats, cfg.sample_s, per=len(ps))
+                call()
             except Exception as e:  # noqa: BLE001
-                out.append({**rec, "status": "error", "reason": f"{type(e).__name__}: {e}"})
+                rec.update(status="error", reason=f"{type(e).__name__}: {e}")
                 continue
-            out.append({**rec, "status": "ok", "us_per_program": t["median_s"] * 1e6,
-                        "repeats": t["repeats"]})
+            ready.append((rec, call))
+        times = time_interleaved([c for _, c in ready], cfg.repeats, cfg.sample_s,
+                                 [len(ps)] * len(ready)) if ready else []
+        for (rec, _), t in zip(ready, times):
+            rec.update(status="ok", us_per_program=t["median_s"] * 1e6, repeats=t["repeats"])
     return out
 
 
@@ -542,22 +640,24 @@ def _call_overhead(runners: list[Runner], cfg: BenchConfig, x: np.ndarray) -> li
     """One call on one case of a one-instruction program: what calling costs."""
     p = Program.from_text("r0 = r0 + 1")
     one = np.ascontiguousarray(x[0])
-    out = []
+    want = np.array([[(int(one[0]) + 1) & isa.MASK32]], dtype=np.uint32).view(np.int32)
+    out, ready = [], []
     for r in runners:
         rec = {"backend": r.name, "program": str(p)}
+        out.append(rec)
         try:
             fn = r.make(p, cfg.n_inputs, 1)
-            why = _mismatch(np.asarray(fn(one)).reshape(1, 1),
-                            np.array([[np.int32(np.uint32((int(one[0]) + 1) & isa.MASK32).view(np.int32))]]))
-            if why:
-                out.append({**rec, "status": "refused", "reason": why})
-                continue
-            t = time_calls(lambda: fn(one), cfg.repeats, cfg.sample_s)
+            why = _mismatch(np.asarray(fn(one)).reshape(1, 1), want)
         except Exception as e:  # noqa: BLE001
-            out.append({**rec, "status": "error", "reason": f"{type(e).__name__}: {e}"})
+            rec.update(status="error", reason=f"{type(e).__name__}: {e}")
             continue
-        out.append({**rec, "status": "ok", "ns_per_call": t["median_s"] * 1e9,
-                    "repeats": t["repeats"]})
+        if why:
+            rec.update(status="refused", reason=why)
+            continue
+        ready.append((rec, lambda fn=fn: fn(one)))
+    times = time_interleaved([c for _, c in ready], cfg.repeats, cfg.sample_s) if ready else []
+    for (rec, _), t in zip(ready, times):
+        rec.update(status="ok", ns_per_call=t["median_s"] * 1e9, repeats=t["repeats"])
     return out
 
 
@@ -614,7 +714,7 @@ def _control_decision(runners: list[Runner], cfg: BenchConfig, rng: np.random.Ge
     inputs = frames[:, list(DECISION_INPUTS)]
     want = np.array(backends.reference_run(prog.words, k, 1, inputs.tolist()),
                     dtype=np.int64).astype(np.int32)
-    rows = []
+    rows, ready = [], []
     for r in runners:
         rec = {"backend": r.name}
         try:
@@ -635,9 +735,13 @@ def _control_decision(runners: list[Runner], cfg: BenchConfig, rng: np.random.Ge
             for f in frames:
                 decide(fn, f)
 
-        t = time_calls(call, cfg.repeats, cfg.sample_s, per=len(frames))
-        rows.append({**rec, "status": "ok", "us_per_decision": t["median_s"] * 1e6,
-                     "fraction_of_tick": t["median_s"] / TICK_S, "repeats": t["repeats"]})
+        rows.append(rec)
+        ready.append((rec, call))
+    times = time_interleaved([c for _, c in ready], cfg.repeats, cfg.sample_s,
+                             [len(frames)] * len(ready)) if ready else []
+    for (rec, _), t in zip(ready, times):
+        rec.update(status="ok", us_per_decision=t["median_s"] * 1e6,
+                   fraction_of_tick=t["median_s"] / TICK_S, repeats=t["repeats"])
     return {"how": how, "program_length": cfg.decision_length, "inputs": list(DECISION_INPUTS),
             "rows": rows}
 
@@ -743,8 +847,7 @@ def run(cfg: BenchConfig = FULL, *, extra_runners: Sequence[Runner] = (),
     for L in cfg.lengths:
         for n in cfg.cases:
             say(f"throughput {L} x {n}")
-            for r in runners:
-                cells.append(_throughput_cell(r, progs[L], x_all[:n], truth, cfg, L))
+            cells.extend(_throughput_block(runners, progs[L], x_all[:n], truth, cfg, L))
     from . import peer_deap
 
     trees: dict[str, Any] = {}
@@ -759,6 +862,8 @@ def run(cfg: BenchConfig = FULL, *, extra_runners: Sequence[Runner] = (),
         cells.extend(peer_cells)
         result["peer"] = {"status": "ok", "deap": peer_deap.version(), "trees": trees,
                           "max_nodes": cfg.deap_max_nodes}
+    say("effective code")
+    result["effective"] = _effective(runners, progs, x_all[:max(cfg.cases)], truth, cfg)
     _add_ratios(cells, result["ceiling"])
     result["numpy_checked_against_reference"] = all(truth.numpy_agrees.values())
     result["throughput"] = cells
@@ -785,6 +890,24 @@ def run(cfg: BenchConfig = FULL, *, extra_runners: Sequence[Runner] = (),
 
 def _f(v, fmt: str, na: str = "n/a") -> str:
     return na if v is None else format(v, fmt)
+
+
+def _ratio(v) -> str:
+    """A ratio with about three significant digits."""
+    if v is None:
+        return "n/a"
+    if v >= 100:
+        return f"{v:.0f}"
+    if v >= 10:
+        return f"{v:.1f}"
+    if v >= 0.1:
+        return f"{v:.2f}"
+    return f"{v:.2g}"
+
+
+def _g(v: float) -> str:
+    """G GP-ops/s, readable from 1e-5 to 1e3."""
+    return f"{v:.3f}" if v >= 0.01 else f"{v:.2e}"
 
 
 def format_report(res: dict[str, Any]) -> str:
@@ -827,8 +950,8 @@ def format_report(res: dict[str, Any]) -> str:
                 name = c["backend"] + ("*" if c.get("peer") else "")
                 if c["status"] == "ok":
                     frac = c.get("ceiling_fraction")
-                    w(f"{name:<12} {Ln:>5} {n:>6} {c['ns_per_op']:>10.3f} {c['gops']:>9.3f} "
-                      f"{_f(c.get('ratio_python'), '9.1f'):>9} {_f(c.get('ratio_interp'), '9.2f'):>9} "
+                    w(f"{name:<12} {Ln:>5} {n:>6} {c['ns_per_op']:>10.3f} {_g(c['gops']):>9} "
+                      f"{_ratio(c.get('ratio_python')):>9} {_ratio(c.get('ratio_interp')):>9} "
                       f"{(f'{100 * frac:.1f}%' if frac is not None else 'n/a'):>8}")
                 else:
                     w(f"{name:<12} {Ln:>5} {n:>6}   {c['status']}: {c['reason']}")
@@ -847,6 +970,18 @@ def format_report(res: dict[str, Any]) -> str:
         w("")
     elif res["peer"]["status"] != "ok":
         w(f"DEAP peer: {res['peer']['status']}: {res['peer']['reason']}")
+        w("")
+    eff = [e for e in res.get("effective", []) if e["status"] == "ok"]
+    if eff:
+        w(f"Effective-code compilation, apart (the same programs, only the instructions that reach "
+          f"r0; {eff[0]['cases']} cases):")
+        for e in res["effective"]:
+            if e["status"] == "ok":
+                w(f"  {e['backend']:<10} {e['length']:>4} instr (effective {e['effective_instructions']}):"
+                  f" full {e['full_call_s'] * 1e6:.1f} us, effective {e['effective_call_s'] * 1e6:.1f} us"
+                  f" per call: x{e['speedup']:.2f} from skipped work")
+            else:
+                w(f"  {e['backend']:<10} {e['length']:>4} instr: {e['status']}: {e['reason']}")
         w("")
     w("Compile time per program (us, median):")
     by_b: dict[str, dict[int, dict]] = {}
