@@ -671,8 +671,8 @@ def make_frames(rng: np.random.Generator, n: int) -> np.ndarray:
     return f
 
 
-#: The inputs of the decision benchmark: the four front proximity sensors
-#: (frame indices 9..12), as an obstacle-avoidance behaviour would read them.
+#: The inputs of the harness's own decision (when cgps.behaviours is not
+#: here): the four front proximity sensors, frame indices 9..12.
 DECISION_INPUTS = (9, 10, 11, 12)
 
 
@@ -680,6 +680,7 @@ def speeds_from_output(r0: int) -> tuple[int, int]:
     """One output register "interpreted as a vector" (paper, Table 1): two motor speeds.
 
     The high and low 16 bits, as signed numbers, scaled to +-SPEED_MAX.
+    Used only when the behaviours' own mapping (cgps.behaviours) is not here.
     """
     u = int(r0) & isa.MASK32
     hi, lo = (u >> 16) & 0xFFFF, u & 0xFFFF
@@ -688,52 +689,57 @@ def speeds_from_output(r0: int) -> tuple[int, int]:
     return hi * SPEED_MAX // 32768, lo * SPEED_MAX // 32768
 
 
-def _decide_factory():
-    """The control decision: the controller's own when it is here, else the harness's."""
+@dataclass(frozen=True)
+class _Decision:
+    """How a sensor frame becomes motor speeds: inputs, outputs, speeds."""
+
+    how: str
+    n_inputs: int
+    n_outputs: int
+    inputs: Callable[[np.ndarray], np.ndarray]
+    action: Callable[[np.ndarray], object]
+
+
+def _decision() -> _Decision:
+    """AVOID OBSTACLE's own decision when cgps.behaviours is here, else the harness's."""
     try:
-        from . import controller  # the on-line controller, when it has landed
-        decide = getattr(controller, "control_decision", None)
-        if decide is not None:
-            return decide, "cgps.controller.control_decision"
-    except ImportError:
-        pass
-    idx = np.array(DECISION_INPUTS)
-
-    def decide(fn, frame):
-        y = fn(frame[idx])
-        return speeds_from_output(y[0])
-
-    return decide, "bench: inputs = frame[9:13], fn on one case, r0 split into two speeds"
+        from .behaviours import get_primitive
+        prim = get_primitive("avoid_obstacle")
+        return _Decision(f"cgps.behaviours {type(prim).__name__}: inputs(frame), fn on one case, "
+                         f"action(outputs)", prim.n_inputs, prim.n_outputs, prim.inputs, prim.action)
+    except (ImportError, ValueError):
+        idx = np.array(DECISION_INPUTS)
+        return _Decision("bench: inputs = frame[9:13], fn on one case, r0 split into two speeds",
+                         len(DECISION_INPUTS), 1, lambda f: f[idx],
+                         lambda y: speeds_from_output(y[0]))
 
 
 def _control_decision(runners: list[Runner], cfg: BenchConfig, rng: np.random.Generator) -> dict:
-    decide, how = _decide_factory()
-    k = len(DECISION_INPUTS)
+    """One control decision per call: sensor frame in, motor speeds out, checked first."""
+    d = _decision()
     prog = Program.random(rng, cfg.decision_length)
     frames = make_frames(rng, 64)
-    inputs = frames[:, list(DECISION_INPUTS)]
-    want = np.array(backends.reference_run(prog.words, k, 1, inputs.tolist()),
+    inputs = np.array([d.inputs(f) for f in frames], dtype=np.int32)
+    want = np.array(backends.reference_run(prog.words, d.n_inputs, d.n_outputs, inputs.tolist()),
                     dtype=np.int64).astype(np.int32)
     rows, ready = [], []
     for r in runners:
         rec = {"backend": r.name}
         try:
-            fn = r.make(prog, k, 1)
-            # the program's output on each frame (one case a call, as in the loop) must be right
-            got = np.array([np.asarray(fn(np.ascontiguousarray(row))).reshape(-1)[:1]
-                            for row in inputs]).astype(np.int32)
-            decide(fn, frames[0])
+            fn = r.make(prog, d.n_inputs, d.n_outputs)
+            # the program's outputs on each frame (one case a call, as in the loop) must be right
+            got = np.array([np.asarray(fn(d.inputs(f))).reshape(-1) for f in frames])
         except Exception as e:  # noqa: BLE001
             rows.append({**rec, "status": "error", "reason": f"{type(e).__name__}: {e}"})
             continue
-        why = _mismatch(got, want)
+        why = _mismatch(got.astype(np.int32) if got.dtype.kind == "i" else got, want)
         if why:
             rows.append({**rec, "status": "refused", "reason": why})
             continue
 
         def call(fn=fn):
             for f in frames:
-                decide(fn, f)
+                d.action(fn(d.inputs(f)))
 
         rows.append(rec)
         ready.append((rec, call))
@@ -742,8 +748,8 @@ def _control_decision(runners: list[Runner], cfg: BenchConfig, rng: np.random.Ge
     for (rec, _), t in zip(ready, times):
         rec.update(status="ok", us_per_decision=t["median_s"] * 1e6,
                    fraction_of_tick=t["median_s"] / TICK_S, repeats=t["repeats"])
-    return {"how": how, "program_length": cfg.decision_length, "inputs": list(DECISION_INPUTS),
-            "rows": rows}
+    return {"how": d.how, "program_length": cfg.decision_length, "n_inputs": d.n_inputs,
+            "n_outputs": d.n_outputs, "rows": rows}
 
 
 def _simulation(cfg: BenchConfig) -> dict[str, Any]:
@@ -785,22 +791,83 @@ def _simulation(cfg: BenchConfig) -> dict[str, Any]:
             "policy": "random actions (action_space.sample, seeded); step time only"}
 
 
-def _online(cfg: BenchConfig) -> dict[str, Any]:
+class _TimedEnv:
+    """An env whose ``step`` is timed, everything else passed through."""
+
+    def __init__(self, env):
+        self._env = env
+        self.step_s = 0.0
+        self.steps = 0
+
+    def step(self, action):
+        t0 = time.perf_counter()
+        out = self._env.step(action)
+        self.step_s += time.perf_counter() - t0
+        self.steps += 1
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self._env, name)
+
+
+def _online(cfg: BenchConfig, backend_names: Sequence[str]) -> dict[str, Any]:
+    """Tournament cycles per second of the whole on-line system, per backend, on the simulation."""
     if not cfg.online:
         return {"status": "skipped", "reason": "not asked for"}
     try:
-        from . import controller
+        from .controller import ControllerConfig, OnlineController, make_env
+        from .population import GPConfig
     except ImportError as e:
         return {"status": "unavailable", "reason": f"no on-line controller here ({e})"}
-    bench_fn = getattr(controller, "benchmark_cycles", None)
-    if bench_fn is None:
-        return {"status": "unavailable",
-                "reason": "cgps.controller has no benchmark_cycles(seconds, seed) entry point"}
+    names = [b for b in dict.fromkeys(n.split(":")[0] for n in backend_names)
+             if b in backends.BACKENDS] + ["auto"]
+    task = "avoid"
+    rows, live = [], []
+    for b in names:
+        rec: dict[str, Any] = {"backend": b, "task": task}
+        rows.append(rec)
+        try:
+            env = _TimedEnv(make_env(arena="default"))
+            t0 = time.perf_counter()
+            ctl = OnlineController(env, task, ControllerConfig(gp=GPConfig(backend=b)), seed=cfg.seed)
+            rec["setup_s"] = time.perf_counter() - t0
+            next(ctl.cycles())  # warm-up: the first cycle is not timed
+        except Exception as e:  # noqa: BLE001
+            rec.update(status="error", reason=f"{type(e).__name__}: {e}")
+            continue
+        live.append((rec, env, ctl, ctl.cycles(), [0, 0.0, 0.0]))  # cycles, seconds, sim seconds
+    # the controllers take turns, a slice of time each, so that load hits them alike
+    rounds = 4
     try:
-        r = bench_fn(seconds=cfg.online_seconds, seed=cfg.seed)
-    except Exception as e:  # noqa: BLE001
-        return {"status": "error", "reason": f"{type(e).__name__}: {e}"}
-    return {"status": "ok", **_jsonable(r)}
+        for _ in range(rounds):
+            for rec, env, ctl, gen, acc in live:
+                step0 = env.step_s
+                t0 = time.perf_counter()
+                while True:
+                    try:
+                        next(gen)
+                    except Exception as e:  # noqa: BLE001
+                        rec.update(status="error", reason=f"{type(e).__name__}: {e}")
+                        break
+                    acc[0] += 1
+                    if time.perf_counter() - t0 >= cfg.online_seconds / rounds:
+                        break
+                acc[1] += time.perf_counter() - t0
+                acc[2] += env.step_s - step0
+    finally:
+        for _, env, *_ in live:
+            env.close()
+    for rec, env, ctl, gen, (cycles, elapsed, sim_s) in live:
+        if rec.get("status") == "error" or not cycles:
+            rec.setdefault("status", "error")
+            rec.setdefault("reason", "no cycle completed")
+            continue
+        rec.update(status="ok", cycles=cycles, seconds=elapsed, cycles_per_s=cycles / elapsed,
+                   sim_share=sim_s / elapsed, gp_us_per_cycle=(elapsed - sim_s) / cycles * 1e6,
+                   robot_seconds_per_s=cycles * ctl.eval_period * 4 / elapsed)
+    return {"status": "ok", "rows": rows,
+            "note": "OnlineController on sim.KheperaEnv (default arena, 30 ticks per evaluation); "
+                    "a cycle is 4 evaluations; the GP's own time is the total minus env.step"}
 
 
 # ---------------------------------------------------------------------------
@@ -878,7 +945,7 @@ def run(cfg: BenchConfig = FULL, *, extra_runners: Sequence[Runner] = (),
     say("simulation")
     result["simulation"] = _simulation(cfg)
     say("on-line loop")
-    result["online"] = _online(cfg)
+    result["online"] = _online(cfg, [r.name for r in runners])
     result["machine"]["loadavg_after"] = list(os.getloadavg()) if hasattr(os, "getloadavg") else None
     result["seconds"] = time.perf_counter() - t_start
     return result
@@ -1014,8 +1081,14 @@ def format_report(res: dict[str, Any]) -> str:
         w(f"Simulation: {s['status']}: {s['reason']}")
     o = res["online"]
     if o["status"] == "ok":
-        w(f"On-line loop: {o.get('cycles_per_s', float('nan')):.1f} tournament cycles/s "
-          f"({', '.join(f'{k}={v}' for k, v in o.items() if k not in ('status', 'cycles_per_s'))})")
+        w("On-line loop (OnlineController, task avoid, on the simulation; a cycle = 4 evaluations):")
+        for r in o["rows"]:
+            if r["status"] == "ok":
+                w(f"  {r['backend']:<8} {r['cycles_per_s']:8.1f} tournament cycles/s "
+                  f"({r['robot_seconds_per_s']:.0f} robot s/s; {100 * r['sim_share']:.0f}% in the "
+                  f"simulation; GP {r['gp_us_per_cycle']:.0f} us/cycle; {r['cycles']} cycles)")
+            else:
+                w(f"  {r['backend']:<8} {r['status']}: {r['reason']}")
     else:
         w(f"On-line loop: {o['status']}: {o['reason']}")
     w(f"\n({res['seconds']:.1f} s)")
