@@ -13,6 +13,7 @@ estimated.  ``format_report`` prints the result, ``write_chart`` draws it;
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import gc
 import json
@@ -20,6 +21,7 @@ import math
 import os
 import platform
 import subprocess
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -66,7 +68,7 @@ class BenchConfig:
     """target duration of one timing sample (calls are looped to reach it)"""
     check_cases: int = 64
     """cases on which every backend is checked against the reference itself"""
-    python_max_ops: int = 1 << 18
+    python_max_ops: int = 1 << 20
     """largest instructions x cases per call timed on "python"; bigger: skipped (too slow)"""
     deap_max_nodes: int = 50_000
     """largest expression tree built for the DEAP peer"""
@@ -100,9 +102,9 @@ class BenchConfig:
 
 
 FULL = BenchConfig()
-QUICK = BenchConfig(cases=(1, 64, 1024, 16384), programs=2, repeats=3, sample_s=0.004,
-                    python_max_ops=1 << 16, deap_max_nodes=20_000, deap_max_ops=1 << 19,
-                    compile_programs=32, sim_seconds=0.7, online_seconds=1.0, quick=True)
+QUICK = BenchConfig(programs=3, repeats=5, sample_s=0.008, python_max_ops=1 << 16,
+                    deap_max_nodes=20_000, deap_max_ops=1 << 19, compile_programs=32,
+                    sim_seconds=1.0, online_seconds=2.0, quick=True)
 
 
 # ---------------------------------------------------------------------------
@@ -351,8 +353,8 @@ def _ceiling(cfg: BenchConfig) -> dict[str, Any]:
         if not native.target_supported(t):
             continue
         try:
-            m = ceiling.measure(t, quick=cfg.quick) if _accepts(ceiling.measure, "quick") \
-                else ceiling.measure(t)
+            kw = {"repeats": cfg.repeats} if _accepts(ceiling.measure, "repeats") else {}
+            m = ceiling.measure(t, **kw)
         except Exception as e:  # noqa: BLE001 - reported, not hidden
             out["details"][t] = f"failed: {type(e).__name__}: {e}"
             continue
@@ -764,7 +766,8 @@ def _simulation(cfg: BenchConfig) -> dict[str, Any]:
     for tps in (30, 1):
         rec: dict[str, Any] = {"ticks_per_step": tps, "arena": "default"}
         try:
-            env = make_env(arena="default", ticks_per_step=tps)
+            with _quiet_stdout():
+                env = make_env(arena="default", ticks_per_step=tps)
             try:
                 env.reset(seed=cfg.seed)
                 env.action_space.seed(cfg.seed)
@@ -789,6 +792,25 @@ def _simulation(cfg: BenchConfig) -> dict[str, Any]:
                      "ticks_per_s": ticks_per_s, "real_time_factor": ticks_per_s * TICK_S})
     return {"status": "ok", "rows": rows, "tick_s": TICK_S,
             "policy": "random actions (action_space.sample, seeded); step time only"}
+
+
+@contextlib.contextmanager
+def _quiet_stdout():
+    """Silence what C libraries print on file descriptor 1 (pybullet's banner) meanwhile."""
+    sys.stdout.flush()
+    try:
+        saved = os.dup(1)
+    except OSError:  # no real fd 1 (e.g. captured): nothing to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 1)
+            yield
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
 
 
 class _TimedEnv:
@@ -827,7 +849,8 @@ def _online(cfg: BenchConfig, backend_names: Sequence[str]) -> dict[str, Any]:
         rec: dict[str, Any] = {"backend": b, "task": task}
         rows.append(rec)
         try:
-            env = _TimedEnv(make_env(arena="default"))
+            with _quiet_stdout():
+                env = _TimedEnv(make_env(arena="default"))
             t0 = time.perf_counter()
             ctl = OnlineController(env, task, ControllerConfig(gp=GPConfig(backend=b)), seed=cfg.seed)
             rec["setup_s"] = time.perf_counter() - t0
