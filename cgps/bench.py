@@ -995,6 +995,13 @@ def _ratio(v) -> str:
     return f"{v:.2g}"
 
 
+def _pct(v) -> str:
+    if v is None:
+        return "n/a"
+    v *= 100
+    return f"{v:.0f}%" if v >= 10 else f"{v:.1f}%" if v >= 1 else f"{v:.2g}%"
+
+
 def _g(v: float) -> str:
     """G GP-ops/s, readable from 1e-5 to 1e3."""
     return f"{v:.3f}" if v >= 0.01 else f"{v:.2e}"
@@ -1042,7 +1049,7 @@ def format_report(res: dict[str, Any]) -> str:
                     frac = c.get("ceiling_fraction")
                     w(f"{name:<12} {Ln:>5} {n:>6} {c['ns_per_op']:>10.3f} {_g(c['gops']):>9} "
                       f"{_ratio(c.get('ratio_python')):>9} {_ratio(c.get('ratio_interp')):>9} "
-                      f"{(f'{100 * frac:.1f}%' if frac is not None else 'n/a'):>8}")
+                      f"{_pct(frac):>8}")
                 else:
                     w(f"{name:<12} {Ln:>5} {n:>6}   {c['status']}: {c['reason']}")
         w("")
@@ -1073,7 +1080,7 @@ def format_report(res: dict[str, Any]) -> str:
             else:
                 w(f"  {e['backend']:<10} {e['length']:>4} instr: {e['status']}: {e['reason']}")
         w("")
-    w("Compile time per program (us, median):")
+    w("Compile time per program (us, median, through cgps.compile, programs kept alive):")
     by_b: dict[str, dict[int, dict]] = {}
     for c in res["compile"]:
         by_b.setdefault(c["backend"], {})[c["length"]] = c
