@@ -1064,6 +1064,8 @@ def format_report(res: dict[str, Any]) -> str:
             parts = [f"{e['tree_nodes']:.3g}n/{e['effective']}e/d{e['depth']}"
                      + ("" if e["status"] == "ok" else " (not built)") for e in info]
             w(f"    {Ln:>3}: " + "; ".join(parts))
+        for line in _peer_vs_effective(res):
+            w(line)
         w("")
     elif res["peer"]["status"] != "ok":
         w(f"DEAP peer: {res['peer']['status']}: {res['peer']['reason']}")
@@ -1125,6 +1127,29 @@ def format_report(res: dict[str, Any]) -> str:
     return "\n".join(L)
 
 
+def _peer_vs_effective(res: dict[str, Any]) -> list[str]:
+    """DEAP against cgps both running only the effective code, per call, at the largest batch.
+
+    Only when DEAP ran every program of the length (else the programs differ).
+    """
+    n = max(res["config"]["cases"])
+    eff = [e for e in res.get("effective", []) if e["status"] == "ok" and e["cases"] == n]
+    out = []
+    for c in res["throughput"]:
+        if not (c.get("peer") and c["status"] == "ok" and c["cases"] == n
+                and c["programs"] == c["of_programs"]):
+            continue
+        same = [e for e in eff if e["length"] == c["length"]]
+        if not same:
+            continue
+        best = min(same, key=lambda e: e["effective_call_s"])
+        out.append(f"  like for like ({c['length']} instr, {n} cases, effective code on both sides): "
+                   f"{c['backend']} {c['call_s'] * 1e6:.1f} us per call, {best['backend']} "
+                   f"{best['effective_call_s'] * 1e6:.1f} us ({c['backend']} takes "
+                   f"{c['call_s'] / best['effective_call_s']:.3g} x the time)")
+    return out
+
+
 def write_json(res: dict[str, Any], path: Path) -> None:
     path.write_text(json.dumps(_jsonable(res), indent=1) + "\n")
 
@@ -1148,7 +1173,8 @@ def write_chart(res: dict[str, Any], path: Path) -> None:
                          if c["backend"] == b and c["length"] == Ln and c["status"] == "ok")
             if pts:
                 xs, ys = zip(*pts)
-                ax.plot(xs, ys, marker="o", color=colours[b], label=b,
+                ax.plot(xs, ys, marker="o", color=colours[b],
+                        label=f"{b} (tree of the effective code)" if b.startswith("deap") else b,
                         linestyle="--" if b.startswith("deap") else "-")
         if ce.get("status") == "ok":
             ax.axhline(ce["machine_gops"], color="k", linestyle=":", linewidth=1,
