@@ -11,6 +11,14 @@ def run(args: argparse.Namespace) -> int:
     from . import bench
     from .cli import UsageError
 
+    if args.show:
+        import json
+        try:
+            res = json.loads(Path(args.show).read_text())
+            print(bench.format_report(res))
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            raise UsageError(f"cannot show {args.show}: {type(e).__name__}: {e}") from None
+        return 0
     cfg = bench.QUICK if args.quick else bench.FULL
     kw = {}
     if args.backends:
@@ -48,5 +56,6 @@ def register(sub) -> None:
     b.add_argument("--no-deap", action="store_true", help="leave out the DEAP peer")
     b.add_argument("--no-sim", action="store_true", help="leave out the simulation")
     b.add_argument("--no-online", action="store_true", help="leave out the on-line loop")
+    b.add_argument("--show", metavar="JSON", help="print the report of a saved bench.json and stop")
     b.add_argument("--silent", action="store_true", help="no progress lines on stderr")
     b.set_defaults(func=run)

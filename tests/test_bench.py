@@ -124,6 +124,16 @@ def test_cli_runs_and_writes_json_and_chart(tmp_path, monkeypatch, capsys):
     assert (tmp_path / "bench.png").stat().st_size > 1000
 
 
+def test_cli_shows_a_saved_run(tiny_result, tmp_path, capsys):
+    path = tmp_path / "bench.json"
+    bench.write_json(tiny_result, path)
+    assert main(["bench", "--show", str(path)]) == 0
+    assert "Throughput" in capsys.readouterr().out
+    (tmp_path / "bad.json").write_text("{}")
+    assert main(["bench", "--show", str(tmp_path / "bad.json")]) == 2
+    assert "cannot show" in capsys.readouterr().err
+
+
 def test_cli_rejects_bad_repeats(tmp_path, capsys):
     assert main(["bench", "--quick", "--repeats", "0", "--out", str(tmp_path)]) == 2
     assert "--repeats" in capsys.readouterr().err
