@@ -590,9 +590,11 @@ def _add_ratios(cells: list[dict], ceiling: dict) -> None:
     for c in cells:
         if c["status"] != "ok":
             continue
+        # a peer that ran only some of the programs is not compared with those that ran all
+        partial = c.get("peer") and c["programs"] < c["of_programs"]
         for base in ("python", "interp"):
             b = by.get((base, c["length"], c["cases"]))
-            c[f"ratio_{base}"] = c["gops"] / b["gops"] if b else None
+            c[f"ratio_{base}"] = c["gops"] / b["gops"] if b and not partial else None
         c["ceiling_fraction"] = c["gops"] / top if top else None
 
 
@@ -1047,9 +1049,12 @@ def format_report(res: dict[str, Any]) -> str:
                 name = c["backend"] + ("*" if c.get("peer") else "")
                 if c["status"] == "ok":
                     frac = c.get("ceiling_fraction")
+                    subset = (f"  ({c['programs']} of {c['of_programs']} programs: the others' "
+                              f"trees are too large)" if c.get("peer")
+                              and c["programs"] < c["of_programs"] else "")
                     w(f"{name:<12} {Ln:>5} {n:>6} {c['ns_per_op']:>10.3f} {_g(c['gops']):>9} "
                       f"{_ratio(c.get('ratio_python')):>9} {_ratio(c.get('ratio_interp')):>9} "
-                      f"{_pct(frac):>8}")
+                      f"{_pct(frac):>8}{subset}")
                 else:
                     w(f"{name:<12} {Ln:>5} {n:>6}   {c['status']}: {c['reason']}")
         w("")
