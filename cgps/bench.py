@@ -1128,7 +1128,9 @@ def format_report(res: dict[str, Any]) -> str:
                 w(f"  {r['backend']:<8} {r['status']}: {r['reason']}")
     else:
         w(f"On-line loop: {o['status']}: {o['reason']}")
-    w(f"\n({res['seconds']:.1f} s)")
+    after = m.get("loadavg_after")
+    w(f"\n({res['seconds']:.1f} s; load average after: "
+      f"{' '.join(f'{v:.2f}' for v in after) if after else 'n/a'})")
     return "\n".join(L)
 
 

@@ -98,6 +98,16 @@ def test_a_backend_that_fails_to_run_is_reported_unavailable():
     assert "no such machine" in res["unavailable"]["broken"]
 
 
+def test_sections_without_their_piece_skip_with_a_line(monkeypatch):
+    monkeypatch.setattr(peer_deap, "available", lambda: False)
+    res = bench.run(TINY.replace(lengths=(4,), cases=(1,), sim=False, online=False))
+    assert res["peer"]["status"] == "unavailable" and "deap" in res["peer"]["reason"]
+    assert not any(c.get("peer") for c in res["throughput"])
+    report = bench.format_report(res)
+    assert "DEAP peer: unavailable" in report and "ceiling : n/a" in report
+    assert "Simulation: skipped" in report and "On-line loop: skipped" in report
+
+
 def test_mismatch_reports_shape_dtype_and_values():
     want = np.array([[1], [2]], dtype=np.int32)
     assert bench._mismatch(want.copy(), want) is None
