@@ -492,6 +492,7 @@ def _deap_cells(progs_by_len: dict[int, list[Program]], x: np.ndarray, truth: Tr
         for n in cfg.cases:
             rows = [tuple(r) for r in xu[:n].tolist()]
             cols = [np.ascontiguousarray(xu[:n, j]) for j in range(cfg.n_inputs)]
+            ready = []
             for name in ("deap", "deap+numpy"):
                 rec = {"backend": name, "length": length, "cases": n, "programs": len(built),
                        "of_programs": len(progs), "peer": True}
@@ -528,11 +529,15 @@ def _deap_cells(progs_by_len: dict[int, list[Program]], x: np.ndarray, truth: Tr
                     def call(funcs=funcs, cols=cols, n=n):
                         for f in funcs:
                             pd.run_vectorised(f, cols, n)
-                t = time_calls(call, cfg.repeats, cfg.sample_s, per=len(funcs))
-                cells.append({**rec, "status": "ok", **_rates(t, length * n),
-                              "tree_nodes_mean": nodes / len(built),
-                              "checked": f"reference on {min(n, truth.check_cases)} cases, "
-                                         f"numpy (checked) on all {n}"})
+                rec.update(tree_nodes_mean=nodes / len(built))
+                cells.append(rec)
+                ready.append((rec, call, len(funcs)))
+            times = time_interleaved([c for _, c, _ in ready], cfg.repeats, cfg.sample_s,
+                                     [k for _, _, k in ready]) if ready else []
+            for (rec, _, _), t in zip(ready, times):
+                rec.update(status="ok", **_rates(t, length * n),
+                           checked=f"reference on {min(n, truth.check_cases)} cases, "
+                                   f"numpy (checked) on all {n}")
     return cells, trees
 
 
@@ -1098,14 +1103,22 @@ def format_report(res: dict[str, Any]) -> str:
         meaning = next(iter(row.values()))["meaning"]
         w(f"{b:<12} " + " ".join(f"{v:>10}" for v in vals) + f"  {meaning}")
     w("")
-    w("Call overhead: one call fn(x) on one case (shape (k,)) of 'r0 = r0 + 1':")
-    w("  " + "; ".join(f"{c['backend']} {c['ns_per_call']:.0f} ns" if c["status"] == "ok"
-                       else f"{c['backend']} {c['status']}" for c in res["call_overhead"]))
     cd = res["control_decision"]
-    w(f"Control decision ({cd['how']}; {cd['program_length']} instructions):")
-    w("  " + "; ".join(f"{c['backend']} {c['us_per_decision']:.2f} us "
-                       f"({100 * c['fraction_of_tick']:.3f}% of a 10 ms tick)" if c["status"] == "ok"
-                       else f"{c['backend']} {c['status']}: {c['reason']}" for c in cd["rows"]))
+    w("Call overhead (one call fn(x), one case of shape (k,), program 'r0 = r0 + 1') and the latency")
+    w(f"of one control decision ({cd['how']};")
+    w(f"a random {cd['program_length']}-instruction program, {cd['n_inputs']} inputs, "
+      f"{cd['n_outputs']} outputs), medians:")
+    w(f"{'backend':<12} {'call ns':>9} {'decision us':>12} {'of a 10 ms tick':>16}")
+    calls = {c["backend"]: c for c in res["call_overhead"]}
+    for c in cd["rows"]:
+        o = calls.get(c["backend"], {})
+        call = f"{o['ns_per_call']:.0f}" if o.get("status") == "ok" else o.get("status", "-")
+        if c["status"] == "ok":
+            w(f"{c['backend']:<12} {call:>9} {c['us_per_decision']:>12.2f} "
+              f"{_pct(c['fraction_of_tick']):>16}")
+        else:
+            w(f"{c['backend']:<12} {call:>9}   {c['status']}: {c['reason']}")
+    w("")
     s = res["simulation"]
     if s["status"] == "ok":
         for r in s["rows"]:
