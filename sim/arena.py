@@ -50,6 +50,8 @@ DEFAULT_HEIGHT_MM = 50.0
 # Walls must be thick enough that a robot moving at most a few mm per tick
 # cannot skip over one between two overlap tests.
 MIN_THICKNESS_MM = 2.0
+# Solids must stand above the robot's collision height and its sensors (15 mm).
+MIN_HEIGHT_MM = 20.0
 DEFAULT_AMBIENT_LIGHT = 0.9
 DEFAULT_DARK_GRADIENT_MM = 120.0
 
@@ -204,6 +206,12 @@ class Arena:
     def solids(self) -> tuple[Solid, ...]:
         return self.walls + self.obstacles
 
+    @cached_property
+    def _solid_params(self):
+        """Per solid (is_cylinder, cx, cy, cos, sin, half-size x or radius, half-size y)."""
+        return tuple((s.shape == "cylinder", s.center[0], s.center[1], math.cos(s.angle), math.sin(s.angle),
+                      s.radius if s.shape == "cylinder" else s.size[0] / 2.0, s.size[1] / 2.0) for s in self.solids)
+
     def solid_index(self, name_or_index) -> int:
         """Index into `obstacles` by name or position; walls by name (offset by len(obstacles))."""
         if isinstance(name_or_index, (int, np.integer)) and not isinstance(name_or_index, bool):
@@ -249,6 +257,15 @@ class Arena:
             u = np.clip(0.5 - area.signed_distance(pts) / g, 0.0, 1.0)
             out = np.maximum(out, u * u * (3.0 - 2.0 * u))  # smoothstep
         return out
+
+    def darkness_may_reach(self, x: float, y: float, r: float) -> bool:
+        """Whether some point within r of (x, y) may be darkened at all (bounding boxes)."""
+        half = 0.5 * self.dark_gradient_mm + r
+        for area in self.dark_areas:
+            x0, y0, x1, y1 = area._bbox
+            if x0 - half <= x <= x1 + half and y0 - half <= y <= y1 + half:
+                return True
+        return False
 
     def darkness_at(self, x: float, y: float) -> float:
         """`darkness` for one point, in plain Python."""
@@ -368,7 +385,7 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
         _keys(src, where, w, ["from", "to"], ["thickness", "height", "reflectivity", "name"])
         a, b = _point(src, where + ".from", w["from"]), _point(src, where + ".to", w["to"])
         t = _num(src, where + ".thickness", w.get("thickness", DEFAULT_WALL_THICKNESS_MM), MIN_THICKNESS_MM)
-        h = _num(src, where + ".height", w.get("height", DEFAULT_HEIGHT_MM), 0.0, lo_open=True)
+        h = _num(src, where + ".height", w.get("height", DEFAULT_HEIGHT_MM), MIN_HEIGHT_MM)
         r = _num(src, where + ".reflectivity", w.get("reflectivity", 1.0), 0.0, 1.0)
         length = math.hypot(b[0] - a[0], b[1] - a[1])
         if length <= 0:
@@ -392,7 +409,7 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
             solid_kw = dict(radius=_num(src, where + ".radius", o["radius"], MIN_THICKNESS_MM))
         obstacles.append(Solid(_name(where, o, f"obstacle{i}"), "obstacle", o["shape"],
                                _point(src, where + ".center", o["center"]),
-                               height=_num(src, where + ".height", o.get("height", DEFAULT_HEIGHT_MM), 0.0, lo_open=True),
+                               height=_num(src, where + ".height", o.get("height", DEFAULT_HEIGHT_MM), MIN_HEIGHT_MM),
                                reflectivity=_num(src, where + ".reflectivity", o.get("reflectivity", 1.0), 0.0, 1.0),
                                **solid_kw))
     lamps = []
@@ -490,14 +507,17 @@ def point_clearance_2d(arena: Arena, p) -> float:
     """Exact 2D distance from a point to the nearest solid (0 inside one)."""
     px, py = float(p[0]), float(p[1])
     best = math.inf
-    for s in arena.solids:
-        if s.shape == "cylinder":
-            d = math.hypot(px - s.center[0], py - s.center[1]) - s.radius
+    for cyl, cx, cy, c, sn, hx, hy in arena._solid_params:
+        dx, dy = px - cx, py - cy
+        if cyl:
+            d = math.sqrt(dx * dx + dy * dy) - hx
         else:
-            c, sn = math.cos(-s.angle), math.sin(-s.angle)
-            lx = c * (px - s.center[0]) - sn * (py - s.center[1])
-            ly = sn * (px - s.center[0]) + c * (py - s.center[1])
-            qx, qy = abs(lx) - s.size[0] / 2, abs(ly) - s.size[1] / 2
-            d = math.hypot(max(qx, 0.0), max(qy, 0.0)) + min(max(qx, qy), 0.0)
-        best = min(best, d)
-    return max(best, 0.0)
+            qx = abs(c * dx + sn * dy) - hx
+            qy = abs(c * dy - sn * dx) - hy
+            if qx > 0.0 and qy > 0.0:
+                d = math.sqrt(qx * qx + qy * qy)
+            else:
+                d = qx if qx > qy else qy
+        if d < best:
+            best = d
+    return best if best > 0.0 else 0.0

@@ -1,7 +1,7 @@
 """The gymnasium environment `KheperaEnv`: a simulated Khepera I in an arena, stepped in 10 ms ticks."""
 from __future__ import annotations
 
-import copy
+import collections
 import math
 import os
 from typing import Any
@@ -11,9 +11,10 @@ import numpy as np
 from gymnasium import spaces
 
 from . import khepera as K
-from .arena import Arena, arena_to_dict, load_arena
+from .arena import Arena, arena_to_dict, load_arena, point_clearance_2d
 from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
-                      PROXIMITY_NOISE_REL, SensorModel, ambient_reading_scalar, ray_layout)
+                      PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, AMBIENT_BRIGHT, AMBIENT_DARK, SensorModel,
+                      ambient_reading_scalar, ray_layout)
 from .world import CLEARANCE_HORIZON_MM, MM, StaticWorld
 
 MODES = ("kinematic", "physics")
@@ -59,7 +60,7 @@ class KheperaEnv(gym.Env):
                  render_mode: str | None = None, seed: int | None = None, noise: bool = True,
                  max_steps: int | None = None, max_speed: int = K.MAX_SPEED_UNITS,
                  sensor_model: SensorModel | None = None, physics_dt: float | None = None,
-                 physics_options: dict | None = None):
+                 physics_options: dict | None = None, clearance_cache: bool = True):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -82,6 +83,10 @@ class KheperaEnv(gym.Env):
         self.spec_robot = K.RobotSpec(max_speed=int(max_speed))
         self.sensor_model = sensor_model or SensorModel.load()
         self._init_seed = seed
+        # Kinematic mode: skip a tick's pybullet overlap test when the distance moved since
+        # the last exact clearance cannot have closed it (the outcome is identical; off: test every tick).
+        self.clearance_cache = bool(clearance_cache)
+        self.exact_checks = 0  # pybullet overlap tests done (for the benchmark)
         self._seeded_once = False
 
         self.action_space = spaces.Box(-float(max_speed), float(max_speed), shape=(2,), dtype=np.float32)
@@ -118,24 +123,33 @@ class KheperaEnv(gym.Env):
         pose = options.get("pose")
         self._reset_counters()
         if self._physics is not None:
+            # fresh bodies: no contact caches from before, so a seeded reset replays exactly
+            self._set_arena(self._base_arena, self._offsets)
+            self._physics.rebuild()
             self._physics.reset_counters()
         self._place(pose)
-        self._trail = [(self.x, self.y)]
-        self._trail_colors = []
+        self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
+        self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
         obs = self._read_sensors()
         return obs, self._info(0, 0)
 
     def step(self, action):
-        a = np.asarray(action, dtype=float).reshape(-1)
-        if a.shape != (2,):
-            raise ValueError(f"action must be two motor speeds, got shape {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a.tolist()}")
+        try:
+            a0, a1 = action
+            a0, a1 = float(a0), float(a1)
+        except (TypeError, ValueError):
+            raise ValueError(f"action must be two motor speeds, got {action!r}") from None
+        if not (math.isfinite(a0) and math.isfinite(a1)):
+            raise ValueError(f"action must be finite, got {[a0, a1]}")
         ms = self.spec_robot.max_speed
-        cl, cr = (int(v) for v in np.rint(np.clip(a, -ms, ms)))
+        # clipped, then rounded half to even like np.rint: the speed controller takes integers
+        cl, cr = round(min(ms, max(-ms, a0))), round(min(ms, max(-ms, a1)))
         if self.noise:
-            slip = self.np_random.normal(0.0, WHEEL_SLIP_SD, 2)
+            # one draw per step: 2 wheel slips, then the 24 sensor noises
+            z = self.np_random.normal(size=26).tolist()
+            slip = (WHEEL_SLIP_SD * z[0], WHEEL_SLIP_SD * z[1])
         else:
+            z = None
             slip = (0.0, 0.0)
         if self._physics is None:
             bumps, dark_ticks = self._run_kinematic(cl, cr, float(slip[0]), float(slip[1]))
@@ -145,10 +159,7 @@ class KheperaEnv(gym.Env):
         self.steps += 1
         self._trail.append((self.x, self.y))
         self._trail_colors.append(self._trail_color)
-        if len(self._trail) > TRAIL_MAX_POINTS:
-            del self._trail[0]
-            del self._trail_colors[0]
-        obs = self._read_sensors()
+        obs = self._read_sensors(z)
         truncated = self.max_steps is not None and self.steps >= self.max_steps
         if self.render_mode == "human":
             self._update_gui()
@@ -195,7 +206,7 @@ class KheperaEnv(gym.Env):
         new_offsets[name] = [old[0] + float(dx_mm), old[1] + float(dy_mm)]
         prev = (self.arena, dict(self._offsets))
         self._set_arena(self._base_arena, new_offsets)
-        if self._clearance_exact(self.x, self.y) < 0.0:
+        if self._overlaps(self.x, self.y):
             self._set_arena(self._base_arena, prev[1])
             raise ValueError(f"moving {name!r} by ({dx_mm}, {dy_mm}) mm would put it on the robot")
 
@@ -220,6 +231,9 @@ class KheperaEnv(gym.Env):
             "arena": arena_to_dict(self._base_arena), "arena_name": self._base_arena.name,
             "obstacle_offsets": {k: list(v) for k, v in self._offsets.items()},
             "trail_color": list(self._trail_color),
+            # the clearance cache decides only which ticks are tested; kept so that a
+            # resumed run takes the very same (floating-point) path
+            "clearance_cache": [None if self._clear == -math.inf else self._clear, self._travel],
         }
         if self._physics is not None:
             st["physics"] = self._physics.get_state()
@@ -241,9 +255,10 @@ class KheperaEnv(gym.Env):
         self.np_random = np.random.Generator(getattr(np.random, state["rng"]["bit_generator"])())
         self.np_random.bit_generator.state = state["rng"]
         self._trail_color = tuple(state.get("trail_color", self._trail_color))
-        self._trail = [(self.x, self.y)]
-        self._trail_colors = []
-        self._clear, self._travel = -math.inf, 0.0
+        self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
+        self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
+        clear, travel = state.get("clearance_cache", [None, 0.0])
+        self._clear, self._travel = (-math.inf if clear is None else float(clear)), float(travel)
         if self._physics is not None:
             self._physics.set_state(state["physics"])
 
@@ -261,14 +276,16 @@ class KheperaEnv(gym.Env):
         self.ticks = 0
         self.steps = 0
         self._clear, self._travel = -math.inf, 0.0
-        self._trail = []
-        self._trail_colors = []
+        self._blocked_key = None
+        self._trail = collections.deque(maxlen=TRAIL_MAX_POINTS)
+        self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
 
     def _set_arena(self, arena: Arena, offsets: dict):
         self._base_arena = arena
         self._offsets = {k: list(v) for k, v in offsets.items()}
         self.arena = arena.with_offsets({k: tuple(v) for k, v in offsets.items()}) if offsets else arena
         self.world.set_arena(self.arena)
+        self._blocked_key = None
         self._lamp_pos = np.array([l.position for l in self.arena.lamps], dtype=float).reshape(-1, 2)
         self._lamp_int = np.array([l.intensity for l in self.arena.lamps], dtype=float)[None, :]
         self._clear, self._travel = -math.inf, 0.0
@@ -281,7 +298,7 @@ class KheperaEnv(gym.Env):
             th = self.arena.start_heading
         else:
             x, y, th = (float(v) for v in pose)
-        if self._clearance_exact(x, y) < 0.0:
+        if self._overlaps(x, y):
             raise ValueError(f"pose ({x:.1f}, {y:.1f}) mm puts the robot inside a solid of arena {self.arena.name!r}")
         self.x, self.y, self.th = x, y, K.wrap_angle(th)
         self._clear, self._travel = -math.inf, 0.0
@@ -289,8 +306,11 @@ class KheperaEnv(gym.Env):
         if self._physics is not None:
             self._physics.place(self.x, self.y, self.th)
 
-    def _clearance_exact(self, x, y):
-        return self.world.clearance(x, y) - self.spec_robot.body_radius_mm
+    def _overlaps(self, x, y) -> bool:
+        """Whether the body's disc at (x, y) overlaps a solid (also when its centre is inside
+        one, which the hollow meshes' distance query cannot tell)."""
+        R = self.spec_robot.body_radius_mm
+        return self.world.clearance(x, y) - R < 0.0 or point_clearance_2d(self.arena, (x, y)) - R < 0.0
 
     def _run_kinematic(self, cl: int, cr: int, slip_l: float, slip_r: float):
         spec = self.spec_robot
@@ -311,25 +331,58 @@ class KheperaEnv(gym.Env):
         has_dark = bool(arena.dark_areas)
         enc_l, enc_r = self.enc_l, self.enc_r
         sl = sr = 0
+        cache = self.clearance_cache
+        tol = self.world.mesh_tolerance_mm
+        clearance_2d = point_clearance_2d
+        checks = 0
         cos, sin = math.cos, math.sin
-        for _ in range(self.ticks_per_step):
+        n = self.ticks_per_step
+        total = travel * n
+        if (cache and n > 1 and n_sub == 1 and not in_contact and acc + total < clear - _EPS_MM
+                and not (has_dark and arena.darkness_may_reach(x, y, total))):
+            # free running: no tick can touch a solid or enter a dark area, so the n
+            # identical arcs are one arc (closed form), with the same outcome per tick
+            lx, ly, dth = K.arc_chord(dl * n, dr * n, spec.wheel_base_mm)
+            c, s = cos(th), sin(th)
+            self.x, self.y, self.th = x + c * lx - s * ly, y + s * lx + c * ly, th + dth
+            self._travel = acc + total
+            self.enc_l, self.enc_r = enc_l + n * cl, enc_r + n * cr
+            self.speed_l, self.speed_r = cl, cr
+            self.ticks += n
+            return 0, 0
+        blocked_key = self._blocked_key
+        for _ in range(n):
             nx, ny, nth = x, y, th
             blocked = False
-            for _s in range(n_sub):
+            if cache and blocked_key is not None and blocked_key == (x, y, th, lx, ly, dth, n_sub):
+                # the same move from the same pose was just refused: it is refused again
+                blocked, n_sub_run = True, 0
+            else:
+                n_sub_run = n_sub
+            for _s in range(n_sub_run):
                 c, s = cos(nth), sin(nth)
                 nx, ny, nth = nx + c * lx - s * ly, ny + s * lx + c * ly, nth + dth
                 if sub_travel > 0.0:
-                    if acc + sub_travel < clear - _EPS_MM:
+                    if cache and acc + sub_travel < clear - _EPS_MM:
                         acc += sub_travel
-                    else:
-                        q = world.clearance(nx, ny) - R
-                        if q < 0.0:
-                            blocked = True
-                            break
-                        clear, acc = q, 0.0
+                        continue
+                    if cache:
+                        # the exact 2D distance settles every case but a near touch
+                        q2 = clearance_2d(arena, (nx, ny)) - R
+                        if q2 > tol:
+                            clear, acc = q2 - tol, 0.0
+                            continue
+                    checks += 1  # pybullet decides
+                    q = world.clearance(nx, ny) - R
+                    if q < 0.0:
+                        blocked = True
+                        blocked_key = (x, y, th, lx, ly, dth, n_sub)
+                        break
+                    clear, acc = q, 0.0
             if blocked:
                 # the pose is reverted; the wheels stall against the obstacle
                 sl = sr = 0
+                clear, acc = -math.inf, 0.0
                 if not in_contact:
                     bumps += 1
                     in_contact = True
@@ -338,30 +391,43 @@ class KheperaEnv(gym.Env):
                 enc_l += cl
                 enc_r += cr
                 sl, sr = cl, cr
-                if in_contact:
-                    if acc > 0.0:
+                if in_contact:  # released once CONTACT_RELEASE_MM clear, as pybullet measures it
+                    q2 = clearance_2d(arena, (x, y)) - R if cache else 0.0
+                    if cache and q2 - tol >= CONTACT_RELEASE_MM:
+                        in_contact = False
+                        clear, acc = q2 - tol, 0.0
+                    elif cache and q2 + tol < CONTACT_RELEASE_MM:
+                        clear, acc = q2 - tol, 0.0  # a lower bound (maybe negative)
+                    else:
+                        checks += 1
                         clear, acc = world.clearance(x, y) - R, 0.0
-                    in_contact = clear < CONTACT_RELEASE_MM
+                        in_contact = clear < CONTACT_RELEASE_MM
             if has_dark and arena.in_dark(x, y):
                 dark_ticks += 1
         self.x, self.y, self.th = x, y, th
         self._clear, self._travel = clear, acc
+        self._blocked_key = blocked_key
         self.in_contact = in_contact
         self.enc_l, self.enc_r = enc_l, enc_r
         self.speed_l, self.speed_r = sl, sr
         self.collisions += bumps
         self.ticks += self.ticks_per_step
+        self.exact_checks += checks
         return bumps, dark_ticks
 
     def _run_physics(self, cl, cr, slip_l, slip_r):
         ph = self._physics
         bumps = dark_ticks = 0
-        for _ in range(self.ticks_per_step):
-            contact = ph.tick(cl, cr)
+        ph.set_speeds(cl, cr)
+        n = self.ticks_per_step
+        dark = bool(self.arena.dark_areas)
+        for k in range(n):
+            # the measured speed is the last tick's: read the encoders before and after it
+            contact = ph.tick(read_encoders=k >= n - 2, read_pose=dark or k == n - 1)
             if contact and not self.in_contact:
                 bumps += 1
             self.in_contact = contact
-            if self.arena.dark_areas and self.arena.in_dark(ph.x, ph.y):
+            if dark and self.arena.in_dark(ph.x, ph.y):
                 dark_ticks += 1
         self.x, self.y, self.th = ph.x, ph.y, ph.th
         self.enc_l, self.enc_r = ph.enc_l, ph.enc_r
@@ -371,22 +437,36 @@ class KheperaEnv(gym.Env):
         return bumps, dark_ticks
 
     def _prepare_sensors(self):
-        """Robot-frame geometry of every ray and ambient sample point, as plain tuples:
-        a reading is a few hundred float operations, cheaper in Python than in numpy."""
+        """Robot-frame geometry of the rays (stacked so that one product places them all)
+        and of the ambient sensors; per-reading work is then a few array operations and
+        plain-Python arithmetic for the rays that hit something."""
         spec, m = self.spec_robot, self.sensor_model
         o, u, t0 = ray_layout(m, spec)
         n_per = o.shape[1]
+        o, u = o.reshape(-1, 2), u.reshape(-1, 2)
+        n = len(o)
+        self._n_ir = n
+        pts = np.zeros((2 * n, 3))
+        pts[:n, :2] = o * MM
+        pts[n:, :2] = (o + u * IR_RANGE_MM) * MM
+        pts[:, 2] = K.SENSOR_HEIGHT_MM * MM
+        self._ray_pts_r = pts
         w = m.ray_weights()
-        self._rays_r = tuple((float(o[i, k, 0]), float(o[i, k, 1]), float(u[i, k, 0]), float(u[i, k, 1]),
-                              float(t0[i, k]), float(w[k]), i)
-                             for i in range(o.shape[0]) for k in range(n_per))
+        self._ray_info = tuple((float(u[j, 0]), float(u[j, 1]), float(t0.reshape(-1)[j]), float(w[j % n_per]),
+                                j // n_per) for j in range(n))
         spos = np.asarray(spec.sensor_pos_mm, dtype=float)
         sang = np.asarray(spec.sensor_angle_rad, dtype=float)
         self._sensors_r = tuple((float(spos[i, 0]), float(spos[i, 1]), math.cos(sang[i]), math.sin(sang[i]))
                                 for i in range(len(spos)))
+        # beyond this distance a lamp adds less than 1e-3 of full light (under half a unit
+        # of ambient reading) and needs no ray
+        self._lamp_reach_mm = m.light_d50_mm + m.light_scale_mm * math.log(max(m.light_gain, 1e-3) / 1e-3) \
+            + spec.body_radius_mm
+        self._lamp_cmin = math.cos(math.radians(m.light_half_fov_deg))
 
-    def sensor_values(self, noise: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(ambient, proximity) float readings at the current pose (noise: default the env's).
+    def sensor_values(self, noise: bool | None = None, noise_z: list | None = None) -> tuple[list, list]:
+        """(ambient, proximity) float readings at the current pose (noise: default the env's;
+        noise_z: the standard normal draws to use for it (the last 24), drawn here if None).
 
         Proximity: the rays of `SensorModel` cast in one `rayTestBatch`; ambient:
         the room light dimmed by dark areas, sampled a little ahead of each
@@ -394,81 +474,99 @@ class KheperaEnv(gym.Env):
         m = self.sensor_model
         x, y, th = self.x, self.y, self.th
         c, s = math.cos(th), math.sin(th)
-        zh = K.SENSOR_HEIGHT_MM * MM
-        rng_mm = IR_RANGE_MM
-        fr, to, wdirs = [], [], []
-        for ox, oy, ux, uy, _t0, _w, _i in self._rays_r:
-            wx, wy = x + c * ox - s * oy, y + s * ox + c * oy
-            dx, dy = c * ux - s * uy, s * ux + c * uy
-            fr.append((wx * MM, wy * MM, zh))
-            to.append(((wx + dx * rng_mm) * MM, (wy + dy * rng_mm) * MM, zh))
-            wdirs.append((dx, dy))
-        lamps = self.arena.lamps
-        r_edge = self.spec_robot.body_radius_mm + 0.5
-        for lamp in lamps:
-            lx, ly = lamp.position
-            vx, vy = lx - x, ly - y
-            d = math.hypot(vx, vy) or 1e-9
-            fr.append(((x + vx / d * r_edge) * MM, (y + vy / d * r_edge) * MM, zh))
-            to.append((lx * MM, ly * MM, zh))
-        res = self.world.client.rayTestBatch(fr, to) if self.world.body >= 0 else [(-1,)] * len(fr)
-        body = self.world.body
-        refl = self.world.reflectivity_ext
-        acc = [0.0] * K.N_SENSORS
-        t50, scale, p = m.ir_t50_mm, m.ir_scale_mm, m.ir_cos_power
-        exp = math.exp
-        for j, (_ox, _oy, _ux, _uy, t0, wk, i) in enumerate(self._rays_r):
-            r = res[j]
-            if r[0] != body:
-                continue
-            nrm = r[4]
-            dx, dy = wdirs[j]
-            ci = -(dx * nrm[0] + dy * nrm[1])
-            if ci <= 0.0:
-                continue
-            z = (t0 + r[2] * rng_mm - t50) / scale
-            if z > 60.0:
-                continue
-            acc[i] += wk * refl[r[1] + 1] * (ci ** p) / (1.0 + exp(z))
-        gain, off, pmax = m.ir_gain, m.ir_offset, float(K.PROXIMITY_MAX)
-        prox = [min(pmax, pmax * min(1.0, gain * a) + off) for a in acc]
-        # ambient light
+        n = self._n_ir
+        rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        P = self._ray_pts_r @ rot
+        P[:, 0] += x * MM
+        P[:, 1] += y * MM
+        fr, to = P[:n], P[n:]
         arena = self.arena
+        lamps = [lp for lp in arena.lamps
+                 if math.hypot(lp.position[0] - x, lp.position[1] - y) < self._lamp_reach_mm * max(lp.intensity, 1.0)]
+        if lamps:
+            r_edge = self.spec_robot.body_radius_mm - RAY_START_INSIDE_MM
+            lf, lt = [], []
+            zh = K.SENSOR_HEIGHT_MM * MM
+            for lamp in lamps:
+                lx, ly = lamp.position
+                vx, vy = lx - x, ly - y
+                d = math.hypot(vx, vy) or 1e-9
+                lf.append(((x + vx / d * r_edge) * MM, (y + vy / d * r_edge) * MM, zh))
+                lt.append((lx * MM, ly * MM, zh))
+            fr, to = np.vstack([fr, lf]), np.vstack([to, lt])
+        body = self.world.body
+        res = self.world.ray_test_batch(fr, to) if body >= 0 else []
+        acc = [0.0] * K.N_SENSORS
+        if res:
+            refl = self.world.reflectivity_ext
+            t50, scale, p = m.ir_t50_mm, m.ir_scale_mm, m.ir_cos_power
+            info = self._ray_info
+            for j in range(n):
+                r = res[j]
+                if r[0] != body:
+                    continue
+                ux, uy, t0, wk, i = info[j]
+                nrm = r[4]
+                ci = -((c * ux - s * uy) * nrm[0] + (s * ux + c * uy) * nrm[1])
+                if ci <= 0.0:
+                    continue
+                z = (t0 + r[2] * IR_RANGE_MM - t50) / scale
+                if z < 60.0:
+                    acc[i] += wk * refl[r[1] + 1] * (ci ** p) / (1.0 + math.exp(z))
+        gain, off, pmax = m.ir_gain, m.ir_offset, float(K.PROXIMITY_MAX)
+        prox = [min(pmax, pmax * min(1.0, gain * a_) + off) for a_ in acc]
+        # ambient light
         room = arena.ambient_light
         look = AMBIENT_LOOKAHEAD_MM
-        n_ir = len(self._rays_r)
-        visible = [res[n_ir + k][0] != body for k in range(len(lamps))]
-        amb = []
-        for sx, sy, ux, uy in self._sensors_r:
-            px, py = x + c * sx - s * sy, y + s * sx + c * sy
-            dx, dy = c * ux - s * uy, s * ux + c * uy
-            light = room * (1.0 - arena.darkness_at(px + dx * look, py + dy * look)) if arena.dark_areas else room
-            for k, lamp in enumerate(lamps):
-                if visible[k]:
-                    vx, vy = lamp.position[0] - px, lamp.position[1] - py
+        visible = [bool(res) and res[n + k][0] != body for k in range(len(lamps))] if res else [True] * len(lamps)
+        dark_near = arena.dark_areas and arena.darkness_may_reach(x, y, self.spec_robot.body_radius_mm + look)
+        if not dark_near and not lamps:
+            amb = [ambient_reading_scalar(room)] * K.N_SENSORS
+        else:
+            amb = []
+            lit = [(lp.position[0], lp.position[1], lp.intensity * m.light_gain)
+                   for k, lp in enumerate(lamps) if visible[k]]
+            cmin, cpow = self._lamp_cmin, m.light_cos_power
+            d50, lscale = m.light_d50_mm, m.light_scale_mm
+            dark, span = float(AMBIENT_DARK), float(AMBIENT_DARK - AMBIENT_BRIGHT)
+            for sx, sy, ux, uy in self._sensors_r:
+                px, py = x + c * sx - s * sy, y + s * sx + c * sy
+                dx, dy = c * ux - s * uy, s * ux + c * uy
+                light = room * (1.0 - arena.darkness_at(px + dx * look, py + dy * look)) if dark_near else room
+                for lx, ly, gain_i in lit:  # SensorModel.lamp_light, inlined
+                    vx, vy = lx - px, ly - py
                     d = math.hypot(vx, vy) or 1e-9
-                    light += m.lamp_light_scalar(d, (vx * dx + vy * dy) / d, lamp.intensity)
-            amb.append(ambient_reading_scalar(light))
+                    cp = (vx * dx + vy * dy) / d
+                    if cp > cmin:
+                        z = (d - d50) / lscale
+                        if z < 60.0:
+                            light += gain_i * min(1.0, (cp - cmin) / (1.0 - cmin)) ** cpow / (1.0 + math.exp(z))
+                amb.append(dark - span * (0.0 if light < 0.0 else (1.0 if light > 1.0 else light)))
         if self.noise if noise is None else noise:
-            z = self.np_random.normal(size=24).tolist()
+            z = self.np_random.normal(size=24).tolist() if noise_z is None else noise_z[-24:]
             prox = [v * (1.0 + PROXIMITY_NOISE_REL * z[k]) + PROXIMITY_NOISE_ABS * z[8 + k] for k, v in enumerate(prox)]
             amb = [v * (1.0 + AMBIENT_NOISE_REL * z[16 + k]) for k, v in enumerate(amb)]
         return amb, prox
 
-    def _read_sensors(self) -> np.ndarray:
-        amb, prox = self.sensor_values()
+    def _read_sensors(self, z: list | None = None) -> np.ndarray:
+        amb, prox = self.sensor_values(noise_z=z)
         amax, pmax = K.AMBIENT_MAX, K.PROXIMITY_MAX
-        frame = [min(amax, max(0, round(v))) for v in amb] + [min(pmax, max(0, round(v))) for v in prox]
-        frame += [self.speed_l, self.speed_r, K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r)]
+        frame = [min(amax, max(0, round(v))) for v in amb]
+        frame += [min(pmax, max(0, round(v))) for v in prox]
+        frame += (self.speed_l, self.speed_r, K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r))
         return np.array(frame, dtype=np.int32)
 
     def _info(self, bumps: int, dark_ticks: int) -> dict[str, Any]:
-        if self._travel == 0.0 and self._clear > -math.inf and self._clear < CLEARANCE_HORIZON_MM - 30.0:
-            wd = self._clear  # measured exactly at this very pose
+        R = self.spec_robot.body_radius_mm
+        if self._travel == 0.0 and -math.inf < self._clear < CLEARANCE_HORIZON_MM - R - 1.0:
+            wd = self._clear  # pybullet's, measured at this very pose
         else:
-            wd = self.world.clearance(self.x, self.y, horizon_mm=2.0 * max(self.arena.size)) - self.spec_robot.body_radius_mm
-            if self._physics is None:
-                self._clear, self._travel = wd, 0.0
+            # the exact 2D distance (plain Python, cheaper than a pybullet query); as a
+            # bound for skipping overlap tests it is shrunk by more than the meshes'
+            # polygon error, so it never skips a test pybullet would fail
+            wd = point_clearance_2d(self.arena, (self.x, self.y)) - R
+            if self._physics is None and self.clearance_cache:
+                self._clear, self._travel = wd - self.world.mesh_tolerance_mm, 0.0
         return {
             "bumps": int(bumps), "collisions": int(self.collisions), "in_contact": bool(self.in_contact),
             "pose": (float(self.x), float(self.y), float(self.th)),

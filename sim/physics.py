@@ -8,7 +8,7 @@ import tempfile
 import pybullet as p
 
 from . import khepera as K
-from .world import MM, StaticWorld
+from .world import GROUP_FLOOR, GROUP_ROBOT, GROUP_SOLIDS, MM, StaticWorld
 
 # Physics step (s). At 30 ms the 70 g robot bounces on its wheels and casters;
 # 5 ms (2 steps per 10 ms tick) rolls smoothly (axle height steady to 0.06 mm).
@@ -34,7 +34,7 @@ PHYSICS_SOLVER_ITERATIONS = 10
 
 def khepera_urdf(spec: K.RobotSpec, margin_mm: float = URDF_COLLISION_MARGIN_MM) -> str:
     """The robot's URDF text (metres): a cylinder body, two wheels, two sliders."""
-    R = spec.body_radius_mm * MM
+    R = (spec.body_radius_mm - margin_mm) * MM  # the margin puts the surface back at the body radius
     r_col = (spec.wheel_radius_mm - margin_mm) * MM
     h = (spec.body_height_mm - CHASSIS_CLEARANCE_MM) * MM
     zc = (CHASSIS_CLEARANCE_MM * MM + h / 2) - spec.wheel_radius_mm * MM  # chassis centre relative to axle
@@ -91,23 +91,35 @@ class PhysicsRobot:
         c = world.client
         c.setGravity(0, 0, -9.81)
         c.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0, numSolverIterations=PHYSICS_SOLVER_ITERATIONS)
-        with tempfile.TemporaryDirectory() as d:
-            path = os.path.join(d, "khepera1.urdf")
-            with open(path, "w") as f:
-                f.write(khepera_urdf(spec, margin_compensation_mm))
-            self.body = c.loadURDF(path, basePosition=[0, 0, spec.wheel_radius_mm * MM])
-        self.joints = [0, 1]  # wheel_left, wheel_right (URDF order)
-        for j in self.joints:
-            c.changeDynamics(self.body, j, lateralFriction=WHEEL_FRICTION)
-            c.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0, force=WHEEL_MAX_TORQUE_NM)
-        for link in (-1, 2, 3):
-            c.changeDynamics(self.body, link, lateralFriction=0.0, rollingFriction=0.0, spinningFriction=0.0)
-        c.changeDynamics(world.floor, -1, lateralFriction=1.0)
+        self._urdf = khepera_urdf(spec, margin_compensation_mm)
+        self.body = -1
+        self.rebuild()
         self.enc_f = [0.0, 0.0]
         self.enc_l = self.enc_r = 0
         self.speed_l = self.speed_r = 0
         self._angles = [0.0, 0.0]
         self.x = self.y = self.th = 0.0
+
+    def rebuild(self):
+        """(Re)load the robot body: a fresh body has no contact history, so that a
+        reset replays exactly."""
+        c = self.world.client
+        if self.body >= 0:
+            c.removeBody(self.body)
+        with tempfile.TemporaryDirectory() as d:
+            path = os.path.join(d, "khepera1.urdf")
+            with open(path, "w") as f:
+                f.write(self._urdf)
+            self.body = c.loadURDF(path, basePosition=[0, 0, self.spec.wheel_radius_mm * MM])
+        self.joints = [0, 1]  # wheel_left, wheel_right (URDF order)
+        for link in range(-1, 4):
+            c.setCollisionFilterGroupMask(self.body, link, GROUP_ROBOT, GROUP_SOLIDS | GROUP_FLOOR)
+        for j in self.joints:
+            c.changeDynamics(self.body, j, lateralFriction=WHEEL_FRICTION)
+            c.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0, force=WHEEL_MAX_TORQUE_NM)
+        for link in (-1, 2, 3):
+            c.changeDynamics(self.body, link, lateralFriction=0.0, rollingFriction=0.0, spinningFriction=0.0)
+        c.changeDynamics(self.world.floor, -1, lateralFriction=1.0)
 
     def reset_counters(self):
         self.enc_f = [0.0, 0.0]
@@ -127,29 +139,42 @@ class PhysicsRobot:
         self._angles = [0.0, 0.0]
         self.x, self.y, self.th = x, y, th
 
-    def tick(self, cl: int, cr: int) -> bool:
-        """Drive one 10 ms tick at speeds (units); returns whether the body touches a solid."""
-        c = self.world.client
+    def set_speeds(self, cl: int, cr: int):
+        """Command the wheels (units); the velocity motors hold it like the Khepera's 10 ms PID."""
         r = self.spec.wheel_radius_mm
-        w = [v * K.SPEED_UNIT_MM_S / r for v in (cl, cr)]
-        c.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL, targetVelocities=w,
-                                    forces=[WHEEL_MAX_TORQUE_NM] * 2)
+        self.world.client.setJointMotorControlArray(
+            self.body, self.joints, p.VELOCITY_CONTROL, targetVelocities=[v * K.SPEED_UNIT_MM_S / r for v in (cl, cr)],
+            forces=[WHEEL_MAX_TORQUE_NM] * 2)
+
+    def tick(self, read_encoders: bool = True, read_pose: bool = True) -> bool:
+        """One 10 ms tick; returns whether the body touches a solid. Encoders and pose are
+        read only when asked (they are needed at the end of a step, the pose every tick
+        only where there are dark areas to time)."""
+        c = self.world.client
         for _ in range(self.substeps):
             c.stepSimulation()
-        states = c.getJointStates(self.body, self.joints)
-        ppr = r / self.spec.mm_per_pulse  # pulses per radian
+        if read_encoders:
+            self.read_encoders()
+        if read_pose:
+            self.read_pose()
+        if self.world.body < 0:
+            return False
+        return len(c.getContactPoints(bodyA=self.body, bodyB=self.world.body)) > 0
+
+    def read_encoders(self):
+        states = self.world.client.getJointStates(self.body, self.joints)
+        ppr = self.spec.wheel_radius_mm / self.spec.mm_per_pulse  # pulses per radian
         old = (self.enc_l, self.enc_r)
         for i, s in enumerate(states):
             self.enc_f[i] += (s[0] - self._angles[i]) * ppr
             self._angles[i] = s[0]
         self.enc_l, self.enc_r = int(round(self.enc_f[0])), int(round(self.enc_f[1]))
         self.speed_l, self.speed_r = self.enc_l - old[0], self.enc_r - old[1]
-        pos, orn = c.getBasePositionAndOrientation(self.body)
+
+    def read_pose(self):
+        pos, orn = self.world.client.getBasePositionAndOrientation(self.body)
         self.x, self.y = pos[0] / MM, pos[1] / MM
         self.th = p.getEulerFromQuaternion(orn)[2]
-        if self.world.body < 0:
-            return False
-        return len(c.getContactPoints(bodyA=self.body, bodyB=self.world.body)) > 0
 
     def get_state(self) -> dict:
         c = self.world.client
