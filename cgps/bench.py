@@ -457,7 +457,9 @@ def _throughput_block(runners: Sequence[Runner], progs: list[Program], x: np.nda
 
 def _rates(t: dict, ops: int) -> dict[str, Any]:
     med = t["median_s"]
+    q25, q75 = np.percentile(t["samples_s"], [25, 75])
     return {"call_s": med, "ns_per_op": med / ops * 1e9, "gops": ops / med / 1e9,
+            "spread": float((q75 - q25) / med),
             "samples_ns_per_op": [s / ops * 1e9 for s in t["samples_s"]],
             "repeats": t["repeats"], "loops": t["loops"]}
 
@@ -1043,7 +1045,8 @@ def format_report(res: dict[str, Any]) -> str:
     w("")
     w(f"Throughput: {cfg['programs']} random programs per length, {cfg['n_inputs']} inputs, "
       f"1 output, all instructions run (effective-code off); outputs checked before timing.")
-    w(f"{'backend':<12} {'instr':>5} {'cases':>6} {'ns/(i*c)':>10} {'G ops/s':>9} "
+    w("(spread: the interquartile range of the samples over their median, the noise of this run)")
+    w(f"{'backend':<12} {'instr':>5} {'cases':>6} {'ns/(i*c)':>10} {'spread':>7} {'G ops/s':>9} "
       f"{'x python':>9} {'x interp':>9} {'ceiling':>8}")
     cells = res["throughput"]
     for Ln in cfg["lengths"]:
@@ -1057,7 +1060,8 @@ def format_report(res: dict[str, Any]) -> str:
                     subset = (f"  ({c['programs']} of {c['of_programs']} programs: the others' "
                               f"trees are too large)" if c.get("peer")
                               and c["programs"] < c["of_programs"] else "")
-                    w(f"{name:<12} {Ln:>5} {n:>6} {c['ns_per_op']:>10.3f} {_g(c['gops']):>9} "
+                    w(f"{name:<12} {Ln:>5} {n:>6} {c['ns_per_op']:>10.3f} "
+                      f"{_pct(c.get('spread')):>7} {_g(c['gops']):>9} "
                       f"{_ratio(c.get('ratio_python')):>9} {_ratio(c.get('ratio_interp')):>9} "
                       f"{_pct(frac):>8}{subset}")
                 else:
