@@ -27,6 +27,12 @@ def run(args: argparse.Namespace) -> int:
         if args.repeats < 1:
             raise UsageError(f"--repeats must be at least 1, got {args.repeats}")
         kw["repeats"] = args.repeats
+    if args.programs is not None:
+        if args.programs < 1:
+            raise UsageError(f"--programs must be at least 1, got {args.programs}")
+        kw["programs"] = args.programs
+    if args.python_max_ops is not None:
+        kw["python_max_ops"] = args.python_max_ops
     if args.seed is not None:
         kw["seed"] = args.seed
     if args.no_deap:
@@ -52,6 +58,10 @@ def register(sub) -> None:
                    help="where bench.json and bench.png go (default: runs/bench)")
     b.add_argument("--backends", metavar="LIST", help="comma-separated backends (default: all here)")
     b.add_argument("--repeats", type=int, help="timing samples per measurement")
+    b.add_argument("--programs", type=int, help="random programs per length")
+    b.add_argument("--python-max-ops", type=int, metavar="N",
+                   help="time 'python' only where instructions x cases <= N (the rest is skipped, "
+                        "never extrapolated)")
     b.add_argument("--seed", type=int, help="seed of the programs and cases")
     b.add_argument("--no-deap", action="store_true", help="leave out the DEAP peer")
     b.add_argument("--no-sim", action="store_true", help="leave out the simulation")
