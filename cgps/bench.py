@@ -310,16 +310,27 @@ class Truth:
         if key not in self._cache:
             k = self.x.shape[1]
             s = self.check_cases
+            # the reference on the first cases (edge values among them) and on as
+            # many spread over the rest, where numpy must agree with it
+            idx = np.unique(np.concatenate([np.arange(s),
+                                            np.linspace(0, len(self.x) - 1, s).astype(np.int64)]))
             ref = np.array(backends.reference_run(program.words, k, self.n_outputs,
-                                                  self.x[:s].tolist()), dtype=np.int64).astype(np.int32)
+                                                  self.x[idx].tolist()), dtype=np.int64).astype(np.int32)
             full = backends.numpy_run(program.words, k, self.n_outputs, self.x)
-            ok = np.array_equal(full[:s], ref)
+            ok = np.array_equal(full[idx], ref)
             self.numpy_agrees[key] = ok
             if not ok:  # numpy is wrong: take the reference on every case (slow, but true)
                 full = np.array(backends.reference_run(program.words, k, self.n_outputs,
                                                        self.x.tolist()), dtype=np.int64).astype(np.int32)
             self._cache[key] = full
         return self._cache[key]
+
+
+    def describe(self, n: int) -> str:
+        if n <= self.check_cases:
+            return f"equal to the reference on all {n} cases"
+        return (f"equal to numpy on all {n} cases, numpy equal to the reference on "
+                f"{2 * self.check_cases} of {len(self.x)}")
 
 
 def _mismatch(y, want: np.ndarray) -> str | None:
@@ -450,8 +461,7 @@ def _throughput_block(runners: Sequence[Runner], progs: list[Program], x: np.nda
                                  [k for _, _, k in ready])
         for (rec, _, _), t in zip(ready, times):
             rec.update(status="ok", **_rates(t, length * n),
-                       checked=f"reference on {min(n, truth.check_cases)} cases, "
-                               f"numpy (checked) on all {n}")
+                       checked=truth.describe(n))
     return recs
 
 
@@ -538,8 +548,7 @@ def _deap_cells(progs_by_len: dict[int, list[Program]], x: np.ndarray, truth: Tr
                                      [k for _, _, k in ready]) if ready else []
             for (rec, _, _), t in zip(ready, times):
                 rec.update(status="ok", **_rates(t, length * n),
-                           checked=f"reference on {min(n, truth.check_cases)} cases, "
-                                   f"numpy (checked) on all {n}")
+                           checked=truth.describe(n))
     return cells, trees
 
 
@@ -1044,7 +1053,12 @@ def format_report(res: dict[str, Any]) -> str:
         w(f"ceiling : n/a ({ce['reason']})")
     w("")
     w(f"Throughput: {cfg['programs']} random programs per length, {cfg['n_inputs']} inputs, "
-      f"1 output, all instructions run (effective-code off); outputs checked before timing.")
+      f"1 output, all instructions run (effective-code off).")
+    w(f"Outputs checked before timing: equal to the reference on the first {cfg['check_cases']} "
+      f"cases and {cfg['check_cases']} spread over the rest,")
+    w("and to numpy (which agreed with the reference there) on every case."
+      if res.get("numpy_checked_against_reference", True) else
+      "and to the reference on every case: NUMPY DISAGREED WITH THE REFERENCE (see the JSON).")
     w("(spread: the interquartile range of the samples over their median, the noise of this run)")
     w(f"{'backend':<12} {'instr':>5} {'cases':>6} {'ns/(i*c)':>10} {'spread':>7} {'G ops/s':>9} "
       f"{'x python':>9} {'x interp':>9} {'ceiling':>8}")
