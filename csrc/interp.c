@@ -19,10 +19,15 @@
 
 #include "internal.h"
 
-/* Cases per block: 8 registers x 512 x 4 bytes = 16 KiB, well inside a 32 KiB
- * L1 data cache with the input/output rows beside it.  (256 and 1024 were
- * measured on Zen 1 too: 512 was best by a few per cent.) */
-#define INTERP_BLOCK 512
+/* Cases per block: 8 registers x 1024 x 4 bytes = 32 KiB, Zen 1's whole L1
+ * data cache; measured on that CPU (256 random instructions x 16384 cases,
+ * best of 200): 512 cases 6.4, 1024 cases 6.5 G GP-ops/s with the loops
+ * unrolled 4 times, 6.5 and 6.6 unrolled 8 times. */
+#define INTERP_BLOCK 1024
+
+/* The caller's arrays may be unaligned (numpy views at any byte offset):
+ * read and write them through a type that says so, never as uint32_t *. */
+typedef uint32_t u32_any __attribute__((aligned(1)));
 
 /* One decoded instruction. */
 typedef struct {
@@ -48,26 +53,26 @@ typedef void (*block_fn)(const dins *ins, size_t n_ins, uint32_t (*regs)[INTERP_
             if (ins[i].imm) {                                                            \
                 const uint32_t c = ins[i].x;                                             \
                 switch (ins[i].op) {                                                     \
-                case OP_ADD: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] + c; break;  \
-                case OP_SUB: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] - c; break;  \
-                case OP_MUL: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] * c; break;  \
-                case OP_SHL: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] << (c & 31); break; \
-                case OP_SHR: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] >> (c & 31); break; \
-                case OP_XOR: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] ^ c; break;  \
-                case OP_OR:  _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] | c; break;  \
-                default:     _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] & c; break;  \
+                case OP_ADD: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] + c; break;  \
+                case OP_SUB: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] - c; break;  \
+                case OP_MUL: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] * c; break;  \
+                case OP_SHL: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] << (c & 31); break; \
+                case OP_SHR: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] >> (c & 31); break; \
+                case OP_XOR: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] ^ c; break;  \
+                case OP_OR:  _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] | c; break;  \
+                default:     _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] & c; break;  \
                 }                                                                        \
             } else {                                                                     \
                 const NAME##_v *b = (const NAME##_v *)regs[ins[i].x];                    \
                 switch (ins[i].op) {                                                     \
-                case OP_ADD: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] + b[j]; break; \
-                case OP_SUB: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] - b[j]; break; \
-                case OP_MUL: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] * b[j]; break; \
-                case OP_SHL: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] << (b[j] & 31); break; \
-                case OP_SHR: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] >> (b[j] & 31); break; \
-                case OP_XOR: _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] ^ b[j]; break; \
-                case OP_OR:  _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] | b[j]; break; \
-                default:     _Pragma("GCC unroll 4") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] & b[j]; break; \
+                case OP_ADD: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] + b[j]; break; \
+                case OP_SUB: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] - b[j]; break; \
+                case OP_MUL: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] * b[j]; break; \
+                case OP_SHL: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] << (b[j] & 31); break; \
+                case OP_SHR: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] >> (b[j] & 31); break; \
+                case OP_XOR: _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] ^ b[j]; break; \
+                case OP_OR:  _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] | b[j]; break; \
+                default:     _Pragma("GCC unroll 8") for (size_t j = 0; j < n_vec; j++) d[j] = a[j] & b[j]; break; \
                 }                                                                        \
             }                                                                            \
         }                                                                                \
@@ -134,17 +139,17 @@ int cgps_interp_run(const uint32_t *words, size_t n_words, int n_inputs, int n_o
                         (uint8_t)CGPS_IMMFLAG(w), (uint32_t)CGPS_X(w)};
     }
 
-    /* 16 KiB of registers, aligned for the widest vector. */
+    /* 32 KiB of registers per thread, aligned for the widest vector. */
     static _Thread_local uint32_t regs[CGPS_NREGS][INTERP_BLOCK] __attribute__((aligned(64)));
     const size_t k = (size_t)n_inputs, m = (size_t)n_outputs;
-    const uint32_t *xu = (const uint32_t *)x;
-    uint32_t *yu = (uint32_t *)y;
+    const u32_any *xu = (const u32_any *)x;
+    u32_any *yu = (u32_any *)y;
 
     for (size_t base = 0; base < n_cases; base += INTERP_BLOCK) {
         size_t nb = n_cases - base < INTERP_BLOCK ? n_cases - base : INTERP_BLOCK;
         size_t n_vec = (nb + v->lanes - 1) / v->lanes;
         size_t width = n_vec * v->lanes;   /* lanes computed, nb of them real */
-        const uint32_t *row = xu + base * k;
+        const u32_any *row = xu + base * k;
         for (size_t c = 0; c < nb; c++)
             for (size_t r = 0; r < k; r++)
                 regs[r][c] = row[c * k + r];
@@ -154,7 +159,7 @@ int cgps_interp_run(const uint32_t *words, size_t n_words, int n_inputs, int n_o
         for (size_t r = k; r < CGPS_NREGS; r++)
             memset(regs[r], 0, width * sizeof regs[r][0]);
         v->fn(ins, n_words, regs, n_vec);
-        uint32_t *out = yu + base * m;
+        u32_any *out = yu + base * m;
         for (size_t c = 0; c < nb; c++)
             for (size_t r = 0; r < m; r++)
                 out[c * m + r] = regs[r][c];

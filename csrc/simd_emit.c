@@ -7,8 +7,9 @@
  * register b*8 + r, and every GP instruction is emitted once per block, side
  * by side, so that the out-of-order core always has independent work (one
  * block alone is a chain of dependent instructions).  AVX2 has 16 ymm: 2
- * blocks x 8 registers, no spare; AVX-512 has 32 zmm: 3 blocks and a spare
- * for shift counts.
+ * blocks x 8 registers, no spare (a shift by a register whose rd is rs
+ * borrows one through the red zone); AVX-512 has 32 zmm: 3 blocks and a
+ * spare for shift counts.
  *
  * xs and ys are column-major per block of LANES cases ([block][reg][lane]);
  * the runner (simd_run) transposes from and to cgps_run's row-major layout in
@@ -21,9 +22,11 @@
  * the count with 31 first: vpsllvd/vpsrlvd give 0 for counts >= 32, the
  * machine wants x & 31.
  *
- * Every instruction goes through vinsn(), which checks its mnemonic against
- * the whitelist (data, read by the tests) and writes the Intel-syntax
- * listing in capstone's spelling.
+ * Code is emitted twice: a sizing pass (the rip displacements need the
+ * pool's offset), then the final pass, in which every instruction's
+ * mnemonic is checked against the whitelist (data, which the tests read)
+ * and its Intel-syntax line, in capstone's spelling, goes to the listing.
+ * Vector instructions share one encoder, vinsn(), for VEX and EVEX.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -592,6 +595,10 @@ static void kernel_body(emitter *e, const void *arg)
 
 /* ---- the runner: row-major cases <-> column-major blocks ---- */
 
+/* The caller's arrays may be unaligned (numpy views at any byte offset):
+ * read and write them through a type that says so, never as uint32_t *. */
+typedef uint32_t u32_any __attribute__((aligned(1)));
+
 typedef void (*simd_kernel)(const int32_t *xs, int32_t *ys, size_t n_groups);
 
 /* Cases per chunk of scratch: 512 cases x 8 registers x 4 bytes = 16 KiB in
@@ -620,7 +627,7 @@ static inline __attribute__((always_inline)) void tr4(__m128i *a)
 }
 
 static inline __attribute__((always_inline)) void
-tin_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const int K)
+tin_tiles(const u32_any *src, uint32_t *dst, size_t nblk, const int L, const int K)
 {
     for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K) {
         _Pragma("GCC unroll 4") for (int t = 0; t < L / 4; t++) {
@@ -629,7 +636,7 @@ tin_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const in
             _Pragma("GCC unroll 2") for (int g = (K - 1) / 4; g >= 0; g--) {
                 __m128i a[4];
                 for (int i = 0; i < 4; i++) {
-                    const uint32_t *p = src + (4 * t + i) * K + 4 * g;
+                    const u32_any *p = src + (4 * t + i) * K + 4 * g;
                     if ((4 * t + i) * K + 4 * g + 4 > L * K) {   /* would pass the block */
                         uint32_t tmp[4] = {0, 0, 0, 0};
                         memcpy(tmp, p, (size_t)(K - 4 * g) * 4);
@@ -648,7 +655,7 @@ tin_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const in
 }
 
 static inline __attribute__((always_inline)) void
-tout_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const int K)
+tout_tiles(const uint32_t *src, u32_any *dst, size_t nblk, const int L, const int K)
 {
     for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K) {
         _Pragma("GCC unroll 4") for (int t = 0; t < L / 4; t++) {
@@ -660,7 +667,7 @@ tout_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const i
                         : _mm_setzero_si128();
                 tr4(a);
                 for (int i = 0; i < 4; i++) {
-                    uint32_t *p = dst + (4 * t + i) * K + 4 * g;
+                    u32_any *p = dst + (4 * t + i) * K + 4 * g;
                     if ((4 * t + i) * K + 4 * g + 4 > L * K) {   /* would pass the block */
                         uint32_t tmp[4];
                         _mm_storeu_si128((__m128i *)tmp, a[i]);
@@ -675,20 +682,20 @@ tout_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const i
 }
 
 #define TRANSPOSE(L, K)                                                                  \
-    static void tin_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)           \
+    static void tin_##L##_##K(const u32_any *src, uint32_t *dst, size_t nblk)           \
     { tin_tiles(src, dst, nblk, L, K); }                                                 \
-    static void tout_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)          \
+    static void tout_##L##_##K(const uint32_t *src, u32_any *dst, size_t nblk)          \
     { tout_tiles(src, dst, nblk, L, K); }
 #else
 #define TRANSPOSE(L, K)                                                                  \
-    static void tin_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)           \
+    static void tin_##L##_##K(const u32_any *src, uint32_t *dst, size_t nblk)           \
     {                                                                                    \
         for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K)              \
             for (int l = 0; l < L; l++)                                                  \
                 for (int r = 0; r < K; r++)                                              \
                     dst[r * L + l] = src[l * K + r];                                     \
     }                                                                                    \
-    static void tout_##L##_##K(const uint32_t *src, uint32_t *dst, size_t nblk)          \
+    static void tout_##L##_##K(const uint32_t *src, u32_any *dst, size_t nblk)          \
     {                                                                                    \
         for (size_t blk = 0; blk < nblk; blk++, src += L * K, dst += L * K)              \
             for (int l = 0; l < L; l++)                                                  \
@@ -701,11 +708,12 @@ tout_tiles(const uint32_t *src, uint32_t *dst, size_t nblk, const int L, const i
 TRANSPOSES(8)
 TRANSPOSES(16)
 
-typedef void (*transpose_fn)(const uint32_t *src, uint32_t *dst, size_t nblk);
-static const transpose_fn TIN8[9] = {0, tin_8_1, tin_8_2, tin_8_3, tin_8_4, tin_8_5, tin_8_6, tin_8_7, tin_8_8};
-static const transpose_fn TOUT8[9] = {0, tout_8_1, tout_8_2, tout_8_3, tout_8_4, tout_8_5, tout_8_6, tout_8_7, tout_8_8};
-static const transpose_fn TIN16[9] = {0, tin_16_1, tin_16_2, tin_16_3, tin_16_4, tin_16_5, tin_16_6, tin_16_7, tin_16_8};
-static const transpose_fn TOUT16[9] = {0, tout_16_1, tout_16_2, tout_16_3, tout_16_4, tout_16_5, tout_16_6, tout_16_7, tout_16_8};
+typedef void (*tin_fn)(const u32_any *src, uint32_t *dst, size_t nblk);
+typedef void (*tout_fn)(const uint32_t *src, u32_any *dst, size_t nblk);
+static const tin_fn TIN8[9] = {0, tin_8_1, tin_8_2, tin_8_3, tin_8_4, tin_8_5, tin_8_6, tin_8_7, tin_8_8};
+static const tout_fn TOUT8[9] = {0, tout_8_1, tout_8_2, tout_8_3, tout_8_4, tout_8_5, tout_8_6, tout_8_7, tout_8_8};
+static const tin_fn TIN16[9] = {0, tin_16_1, tin_16_2, tin_16_3, tin_16_4, tin_16_5, tin_16_6, tin_16_7, tin_16_8};
+static const tout_fn TOUT16[9] = {0, tout_16_1, tout_16_2, tout_16_3, tout_16_4, tout_16_5, tout_16_6, tout_16_7, tout_16_8};
 
 static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
 {
@@ -713,18 +721,19 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
     const size_t L = (size_t)sh->lanes, G = L * (size_t)sh->nblocks;
     const size_t k = (size_t)fn->n_inputs, m = (size_t)fn->n_outputs;
     const size_t chunk = CHUNK_CASES / G * G;
-    const transpose_fn tin = (L == 8 ? TIN8 : TIN16)[k], tout = (L == 8 ? TOUT8 : TOUT16)[m];
+    const tin_fn tin = (L == 8 ? TIN8 : TIN16)[k];
+    const tout_fn tout = (L == 8 ? TOUT8 : TOUT16)[m];
     simd_kernel kern = (simd_kernel)fn->entry;
     uint32_t xs[CHUNK_CASES * CGPS_NREGS] __attribute__((aligned(64)));
     uint32_t ys[CHUNK_CASES * CGPS_NREGS] __attribute__((aligned(64)));
-    const uint32_t *xu = (const uint32_t *)x;
-    uint32_t *yu = (uint32_t *)y;
+    const u32_any *xu = (const u32_any *)x;
+    u32_any *yu = (u32_any *)y;
 
     size_t base = 0;
     /* Whole chunks: one input or one output is already in the kernel's layout. */
     for (; n_cases - base >= chunk; base += chunk) {
-        const uint32_t *in = xu + base * k;
-        uint32_t *out = yu + base * m;
+        const u32_any *in = xu + base * k;
+        u32_any *out = yu + base * m;
         if (k > 1)
             tin(in, xs, chunk / L);
         kern((const int32_t *)(k > 1 ? xs : in), (int32_t *)(m > 1 ? ys : out), chunk / G);
@@ -735,7 +744,7 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
         /* The tail: copy the cases that exist, pad the last group with zeros,
          * and copy back only the real outputs. */
         size_t nb = n_cases - base, ng = (nb + G - 1) / G, whole = nb / L;
-        const uint32_t *in = xu + base * k;
+        const u32_any *in = xu + base * k;
         tin(in, xs, whole);
         size_t rest = nb - whole * L;
         uint32_t *blk = xs + whole * L * k;
@@ -744,7 +753,7 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
             for (size_t r = 0; r < k; r++)
                 blk[r * L + l] = in[(whole * L + l) * k + r];
         kern((const int32_t *)xs, (int32_t *)ys, ng);
-        uint32_t *out = yu + base * m;
+        u32_any *out = yu + base * m;
         tout(ys, out, whole);
         const uint32_t *yb = ys + whole * L * m;
         for (size_t l = 0; l < rest; l++)
@@ -753,6 +762,13 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
     }
     return CGPS_OK;
 }
+
+/* fn->aux of this back end: the size of the image (code, padding, pool) and,
+ * for emit-only code, the image itself. */
+struct simd_aux {
+    size_t image_size;
+    uint8_t bytes[];
+};
 
 static int refuse_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
 {
@@ -766,6 +782,10 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
         return cgps_fail(CGPS_ERR_ARG, "simd: unknown target %d", fn->target);
     const simd_shape *sh = &SHAPES[fn->target];
     size_t cap = code_bound(sh, n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
+    struct simd_aux *aux = malloc(sizeof *aux);
+    if (!aux)
+        return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
+    fn->aux = aux;   /* freed with fn */
     uint8_t *buf;
     int rc = cgps_xmem_reserve(cap, &buf, &fn->slot);
     if (rc < 0)
@@ -777,6 +797,7 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
         return rc;
     if ((rc = cgps_xmem_seal(fn->slot, total)) < 0)
         return rc;
+    aux->image_size = total;
     fn->entry = buf;
     fn->code = buf;
     fn->code_size = code_len;
@@ -802,17 +823,18 @@ int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs, int
     const simd_shape *sh = &SHAPES[target];
     cgps_fn *fn = calloc(1, sizeof *fn);
     size_t cap = code_bound(sh, n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
-    uint8_t *buf = malloc(cap);
-    if (!fn || !buf) {
+    struct simd_aux *aux = malloc(sizeof *aux + cap);
+    if (!fn || !aux) {
         free(fn);
-        free(buf);
+        free(aux);
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     }
+    uint8_t *buf = aux->bytes;
     fn->target = target;
     fn->n_inputs = n_inputs;
     fn->n_outputs = n_outputs;
     fn->n_words = n_words;
-    fn->aux = buf;   /* plain heap memory, never executable; freed with fn */
+    fn->aux = aux;   /* plain heap memory, never executable; freed with fn */
     struct kernel_args a = {words, n_words, n_inputs, n_outputs};
     size_t code_len, total;
     rc = emit_two_pass(sh, buf, cap, kernel_body, &a, &fn->listing, &code_len, &total);
@@ -822,11 +844,21 @@ int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs, int
         cgps_fn_free(fn);
         return rc;
     }
+    aux->image_size = total;
     fn->code = buf;
     fn->code_size = code_len;
     fn->run = refuse_run;
     *out = fn;
     return CGPS_OK;
+}
+
+const uint8_t *cgps_simd_image(const cgps_fn *fn, size_t *size)
+{
+    int ours = fn && (fn->target == CGPS_TARGET_AVX2 || fn->target == CGPS_TARGET_AVX512) &&
+               fn->aux;
+    if (size)
+        *size = ours ? ((const struct simd_aux *)fn->aux)->image_size : 0;
+    return ours ? fn->code : NULL;
 }
 
 const char *cgps_simd_whitelist(int target)
