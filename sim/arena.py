@@ -39,7 +39,6 @@ import os
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -140,10 +139,28 @@ class DarkArea:
         pts = self.points
         return tuple((pts[i - 1][0], pts[i - 1][1], pts[i][0], pts[i][1]) for i in range(len(pts)))
 
+    @cached_property
+    def _rect(self):
+        """(cx, cy, hx, hy) if the polygon is an axis-aligned rectangle, else None."""
+        if self.shape != "polygon" or len(self.points) != 4:
+            return None
+        xs = sorted({p[0] for p in self.points})
+        ys = sorted({p[1] for p in self.points})
+        if len(xs) != 2 or len(ys) != 2 or {(p[0], p[1]) for p in self.points} != {(a, b) for a in xs for b in ys}:
+            return None
+        return ((xs[0] + xs[1]) / 2, (ys[0] + ys[1]) / 2, (xs[1] - xs[0]) / 2, (ys[1] - ys[0]) / 2)
+
     def signed_distance_at(self, x: float, y: float) -> float:
         """`signed_distance` for one point, in plain Python (used on every sensor reading)."""
         if self.shape == "circle":
             return math.hypot(x - self.center[0], y - self.center[1]) - self.radius
+        rect = self._rect
+        if rect is not None:
+            qx = abs(x - rect[0]) - rect[2]
+            qy = abs(y - rect[1]) - rect[3]
+            if qx > 0.0 and qy > 0.0:
+                return math.sqrt(qx * qx + qy * qy)
+            return qx if qx > qy else qy
         best = math.inf
         for ax, ay, bx, by in self._edges:
             ex, ey = bx - ax, by - ay
@@ -257,6 +274,15 @@ class Arena:
             u = np.clip(0.5 - area.signed_distance(pts) / g, 0.0, 1.0)
             out = np.maximum(out, u * u * (3.0 - 2.0 * u))  # smoothstep
         return out
+
+    def dark_area_near(self, x: float, y: float, r: float) -> bool:
+        """Whether a dark area's bounding box comes within r of (x, y): if not, no point
+        within r of it is in the dark."""
+        for area in self.dark_areas:
+            x0, y0, x1, y1 = area._bbox
+            if x0 - r <= x <= x1 + r and y0 - r <= y <= y1 + r:
+                return True
+        return False
 
     def darkness_may_reach(self, x: float, y: float, r: float) -> bool:
         """Whether some point within r of (x, y) may be darkened at all (bounding boxes)."""
@@ -456,6 +482,8 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
 
 def arena_to_dict(arena: Arena) -> dict:
     """The JSON description an arena was built from (a deep copy)."""
+    if not arena.data:
+        raise ValueError(f"arena {arena.name!r} was not built from a description (use load_arena or arena_from_dict)")
     return copy.deepcopy(arena.data)
 
 

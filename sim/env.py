@@ -83,8 +83,8 @@ class KheperaEnv(gym.Env):
         self.spec_robot = K.RobotSpec(max_speed=int(max_speed))
         self.sensor_model = sensor_model or SensorModel.load()
         self._init_seed = seed
-        # Kinematic mode: skip a tick's pybullet overlap test when the distance moved since
-        # the last exact clearance cannot have closed it (the outcome is identical; off: test every tick).
+        # Kinematic mode: skip a tick's pybullet overlap test when it cannot fail (see
+        # _run_kinematic); the outcome is identical, off: a pybullet test every tick.
         self.clearance_cache = bool(clearance_cache)
         self.exact_checks = 0  # pybullet overlap tests done (for the benchmark)
         self._seeded_once = False
@@ -99,20 +99,24 @@ class KheperaEnv(gym.Env):
         self._offsets: dict[str, list[float]] = {}
         self.arena = self._base_arena
         self.world = StaticWorld(self.arena, gui=(render_mode == "human"))
-        self._lamp_pos = np.array([l.position for l in self.arena.lamps], dtype=float).reshape(-1, 2)
-        self._lamp_int = np.array([l.intensity for l in self.arena.lamps], dtype=float)[None, :]
+        self._world_version = 0  # bumped whenever the solids change
+        self._sensor_cache = None
         self._prepare_sensors()
         self._physics = None
         if mode == "physics":
             from .physics import PhysicsRobot
             self._physics = PhysicsRobot(self.world, self.spec_robot, dt=physics_dt, **(physics_options or {}))
         self._gui_robot = None
-        self.np_random_init = False
         self._reset_counters()
         self._trail_color = (0.2, 0.7, 1.0)
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start again at the arena's start pose with zeroed counters and trail.
+
+        options: "arena" (a name, path, dict or Arena to switch to), "pose"
+        (x_mm, y_mm, theta_rad instead of the start pose). Obstacles moved with
+        `move_obstacle` stay where they are (a new arena has none moved)."""
         if seed is None and not self._seeded_once:
             seed = self._init_seed
         super().reset(seed=seed)
@@ -213,12 +217,21 @@ class KheperaEnv(gym.Env):
     def lift_to(self, arena, pose=None):
         """Put the robot into another arena (a name, path, dict or Arena) at `pose`
         (x_mm, y_mm, theta_rad; None: the arena's start pose); counters are kept."""
-        self._set_arena(load_arena(arena), offsets={})
-        self._place(pose)
-        self._trail.append((math.nan, math.nan))
-        self._trail_colors.append(self._trail_color)
-        self._trail.append((self.x, self.y))
-        self._trail_colors.append(self._trail_color)
+        new = load_arena(arena)
+        old = (self._base_arena, dict(self._offsets), self.pose, self.in_contact)
+        self._set_arena(new, offsets={})
+        try:
+            self._place(pose)
+        except ValueError:
+            self._set_arena(old[0], old[1])  # refused: everything stays as it was
+            self.x, self.y, self.th = old[2]
+            self.in_contact = old[3]
+            if self._physics is not None:
+                self._physics.place(self.x, self.y, self.th)
+            raise
+        # a new arena, a new trail (the old one's coordinates mean nothing here)
+        self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
+        self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
 
     def get_state(self) -> dict:
         """Everything needed to resume this run exactly, JSON-serialisable."""
@@ -285,9 +298,8 @@ class KheperaEnv(gym.Env):
         self._offsets = {k: list(v) for k, v in offsets.items()}
         self.arena = arena.with_offsets({k: tuple(v) for k, v in offsets.items()}) if offsets else arena
         self.world.set_arena(self.arena)
+        self._world_version += 1
         self._blocked_key = None
-        self._lamp_pos = np.array([l.position for l in self.arena.lamps], dtype=float).reshape(-1, 2)
-        self._lamp_int = np.array([l.intensity for l in self.arena.lamps], dtype=float)[None, :]
         self._clear, self._travel = -math.inf, 0.0
         if self._physics is not None:
             self._physics.on_world_rebuilt()
@@ -313,6 +325,17 @@ class KheperaEnv(gym.Env):
         return self.world.clearance(x, y) - R < 0.0 or point_clearance_2d(self.arena, (x, y)) - R < 0.0
 
     def _run_kinematic(self, cl: int, cr: int, slip_l: float, slip_r: float):
+        """One step of exact arcs, tick by tick; returns (bumps, ticks in the dark).
+
+        Every tick's new pose is tested for overlap with the arena's static body; on
+        overlap the pose is reverted (the wheels stall) and a bump counted if the robot
+        was not already in contact. pybullet decides every test that could fail; a
+        test that cannot is skipped: while the distance moved since a known clearance
+        is below it (a conservative-advancement bound), or when the exact 2D distance
+        to the solids exceeds the meshes' tolerance. A move refused from the same pose
+        is refused again without asking. A step that cannot touch anything nor enter
+        a dark area is one closed-form arc. Off (`clearance_cache=False`), pybullet
+        tests every tick; outcomes are the same (tests/test_sim_world.py)."""
         spec = self.spec_robot
         R = spec.body_radius_mm
         world = self.world
@@ -338,20 +361,26 @@ class KheperaEnv(gym.Env):
         cos, sin = math.cos, math.sin
         n = self.ticks_per_step
         total = travel * n
-        if (cache and n > 1 and n_sub == 1 and not in_contact and acc + total < clear - _EPS_MM
-                and not (has_dark and arena.darkness_may_reach(x, y, total))):
-            # free running: no tick can touch a solid or enter a dark area, so the n
-            # identical arcs are one arc (closed form), with the same outcome per tick
-            lx, ly, dth = K.arc_chord(dl * n, dr * n, spec.wheel_base_mm)
-            c, s = cos(th), sin(th)
-            self.x, self.y, self.th = x + c * lx - s * ly, y + s * lx + c * ly, th + dth
-            self._travel = acc + total
-            self.enc_l, self.enc_r = enc_l + n * cl, enc_r + n * cr
-            self.speed_l, self.speed_r = cl, cr
-            self.ticks += n
-            return 0, 0
+        # the centre stays within `total` of where it is: no dark area that far, no dark ticks
+        has_dark = has_dark and arena.dark_area_near(x, y, total)
         blocked_key = self._blocked_key
-        for _ in range(n):
+        remaining = n
+        while remaining > 0:
+            if cache and n_sub == 1 and not in_contact and not has_dark and clear > -math.inf:
+                # free running: ticks that cannot touch a solid (nor enter a dark area) are
+                # identical arcs, composed in closed form
+                k = remaining if travel == 0.0 else min(remaining, math.ceil((clear - _EPS_MM - acc) / travel) - 1)
+                if k >= 2 or (k >= 1 and travel == 0.0):
+                    fx, fy, fth = K.arc_chord(dl * k, dr * k, spec.wheel_base_mm)
+                    c, s = cos(th), sin(th)
+                    x, y, th = x + c * fx - s * fy, y + s * fx + c * fy, th + fth
+                    acc += k * travel
+                    enc_l += k * cl
+                    enc_r += k * cr
+                    sl, sr = cl, cr
+                    remaining -= k
+                    continue
+            remaining -= 1
             nx, ny, nth = x, y, th
             blocked = False
             if cache and blocked_key is not None and blocked_key == (x, y, th, lx, ly, dth, n_sub):
@@ -411,7 +440,7 @@ class KheperaEnv(gym.Env):
         self.enc_l, self.enc_r = enc_l, enc_r
         self.speed_l, self.speed_r = sl, sr
         self.collisions += bumps
-        self.ticks += self.ticks_per_step
+        self.ticks += n
         self.exact_checks += checks
         return bumps, dark_ticks
 
@@ -446,10 +475,11 @@ class KheperaEnv(gym.Env):
         o, u = o.reshape(-1, 2), u.reshape(-1, 2)
         n = len(o)
         self._n_ir = n
-        pts = np.zeros((2 * n, 3))
+        # homogeneous robot-frame points (x, y, 1): one product with
+        # [[c, s, 0], [-s, c, 0], [X, Y, Z]] places them in the world at sensor height
+        pts = np.ones((2 * n, 3))
         pts[:n, :2] = o * MM
         pts[n:, :2] = (o + u * IR_RANGE_MM) * MM
-        pts[:, 2] = K.SENSOR_HEIGHT_MM * MM
         self._ray_pts_r = pts
         w = m.ray_weights()
         self._ray_info = tuple((float(u[j, 0]), float(u[j, 1]), float(t0.reshape(-1)[j]), float(w[j % n_per]),
@@ -471,14 +501,26 @@ class KheperaEnv(gym.Env):
         Proximity: the rays of `SensorModel` cast in one `rayTestBatch`; ambient:
         the room light dimmed by dark areas, sampled a little ahead of each
         sensor, plus the lamps each sensor sees (one occlusion ray per lamp)."""
-        m = self.sensor_model
         x, y, th = self.x, self.y, self.th
+        key = (x, y, th, self._world_version)
+        if self._sensor_cache is not None and self._sensor_cache[0] == key:
+            amb, prox = self._sensor_cache[1]  # same pose, same world (a stalled robot): same light
+        else:
+            amb, prox = self._clean_sensor_values(x, y, th)
+            self._sensor_cache = (key, (amb, prox))
+        if self.noise if noise is None else noise:
+            z = self.np_random.normal(size=24).tolist() if noise_z is None else noise_z[-24:]
+            pr, pa, ar = PROXIMITY_NOISE_REL, PROXIMITY_NOISE_ABS, AMBIENT_NOISE_REL
+            prox = [v * (1.0 + pr * zr) + pa * za for v, zr, za in zip(prox, z[:8], z[8:16])]
+            amb = [v * (1.0 + ar * zr) for v, zr in zip(amb, z[16:24])]
+        return list(amb), list(prox)
+
+    def _clean_sensor_values(self, x: float, y: float, th: float) -> tuple[list, list]:
+        m = self.sensor_model
         c, s = math.cos(th), math.sin(th)
         n = self._n_ir
-        rot = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        P = self._ray_pts_r @ rot
-        P[:, 0] += x * MM
-        P[:, 1] += y * MM
+        zh = K.SENSOR_HEIGHT_MM * MM
+        P = self._ray_pts_r @ np.array([[c, s, 0.0], [-s, c, 0.0], [x * MM, y * MM, zh]])
         fr, to = P[:n], P[n:]
         arena = self.arena
         lamps = [lp for lp in arena.lamps
@@ -486,14 +528,13 @@ class KheperaEnv(gym.Env):
         if lamps:
             r_edge = self.spec_robot.body_radius_mm - RAY_START_INSIDE_MM
             lf, lt = [], []
-            zh = K.SENSOR_HEIGHT_MM * MM
             for lamp in lamps:
                 lx, ly = lamp.position
                 vx, vy = lx - x, ly - y
                 d = math.hypot(vx, vy) or 1e-9
                 lf.append(((x + vx / d * r_edge) * MM, (y + vy / d * r_edge) * MM, zh))
                 lt.append((lx * MM, ly * MM, zh))
-            fr, to = np.vstack([fr, lf]), np.vstack([to, lt])
+            fr, to = fr.tolist() + lf, to.tolist() + lt
         body = self.world.body
         res = self.world.ray_test_batch(fr, to) if body >= 0 else []
         acc = [0.0] * K.N_SENSORS
@@ -501,11 +542,9 @@ class KheperaEnv(gym.Env):
             refl = self.world.reflectivity_ext
             t50, scale, p = m.ir_t50_mm, m.ir_scale_mm, m.ir_cos_power
             info = self._ray_info
-            for j in range(n):
-                r = res[j]
+            for r, (ux, uy, t0, wk, i) in zip(res, info):  # the first n results are the IR rays
                 if r[0] != body:
                     continue
-                ux, uy, t0, wk, i = info[j]
                 nrm = r[4]
                 ci = -((c * ux - s * uy) * nrm[0] + (s * ux + c * uy) * nrm[1])
                 if ci <= 0.0:
@@ -542,17 +581,13 @@ class KheperaEnv(gym.Env):
                         if z < 60.0:
                             light += gain_i * min(1.0, (cp - cmin) / (1.0 - cmin)) ** cpow / (1.0 + math.exp(z))
                 amb.append(dark - span * (0.0 if light < 0.0 else (1.0 if light > 1.0 else light)))
-        if self.noise if noise is None else noise:
-            z = self.np_random.normal(size=24).tolist() if noise_z is None else noise_z[-24:]
-            prox = [v * (1.0 + PROXIMITY_NOISE_REL * z[k]) + PROXIMITY_NOISE_ABS * z[8 + k] for k, v in enumerate(prox)]
-            amb = [v * (1.0 + AMBIENT_NOISE_REL * z[16 + k]) for k, v in enumerate(amb)]
         return amb, prox
 
     def _read_sensors(self, z: list | None = None) -> np.ndarray:
         amb, prox = self.sensor_values(noise_z=z)
         amax, pmax = K.AMBIENT_MAX, K.PROXIMITY_MAX
-        frame = [min(amax, max(0, round(v))) for v in amb]
-        frame += [min(pmax, max(0, round(v))) for v in prox]
+        frame = [0 if v < 0.5 else (amax if v >= amax else round(v)) for v in amb]
+        frame += [0 if v < 0.5 else (pmax if v >= pmax else round(v)) for v in prox]
         frame += (self.speed_l, self.speed_r, K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r))
         return np.array(frame, dtype=np.int32)
 
