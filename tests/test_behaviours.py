@@ -35,9 +35,10 @@ def test_primitive_inputs_are_3_to_6_int32(name):
 
 
 def test_motor_speeds_clip_two_registers():
-    assert B.motor_speeds(np.array([5, -7], dtype=np.int32)).tolist() == [5, -7]
+    assert B.motor_speeds(np.array([40, -56], dtype=np.int32)).tolist() == [5, -7]
+    assert B.motor_speeds(np.array([7, -1], dtype=np.int32)).tolist() == [0, -1]  # >> 3 floors
     assert B.motor_speeds(np.array([2**31 - 1, -2**31], dtype=np.int32)).tolist() == [20, -20]
-    assert B.motor_speeds(np.array([21, -21, 99], dtype=np.int32)).tolist() == [20, -20]
+    assert B.motor_speeds(np.array([168, -168, 99], dtype=np.int32)).tolist() == [20, -20]
 
 
 def test_free_space_is_signed_and_crossed_for_avoid():
@@ -92,7 +93,7 @@ def test_select_action_inputs_and_choice():
     s = B.SelectAction(prims)
     assert s.n_inputs == 6 and s.n_outputs == 4
     x = s.inputs(frame(prox=100, amb=300), [40.0, None, -1e9, 2.5])
-    assert x.tolist() == [400, 0, -B.FITNESS_INPUT_MAX, 25, (6 * 100) >> 4, 300]
+    assert x.tolist() == [40, 0, -B.FITNESS_INPUT_MAX, 2, (6 * 100) >> 6, (8 * 300) >> 5]
     assert s.choose(np.array([1, 9, 9, -3], dtype=np.int32)) == 1
     assert s.choose(np.array([-5, -9, -1, -3], dtype=np.int32)) == 2
     with pytest.raises(ValueError):
