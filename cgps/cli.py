@@ -18,6 +18,7 @@ COMMANDS = (
     "cgps.cli_reproduce",
     "cgps.cli_show",
     "cgps.cli_bench",
+    "cgps.cli_fit",
 )
 
 

@@ -68,6 +68,7 @@ def _words_buffer(words: np.ndarray):
 # The per-call path is hot (an on-line robot calls a program once a tick):
 # look the cffi pieces up once.
 _get_ident = threading.get_ident
+_CLAIM_LOCK = threading.Lock()
 if ffi is not None:
     _from_buffer = ffi.from_buffer
     _I32_ARRAY = ffi.typeof("int32_t[]")
@@ -93,12 +94,10 @@ class NativeCode:
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
         self.target = target
-        # run_one's output: one buffer made once (its cffi pointer too), used
-        # only by the thread that compiled the program: a thread is in one call
+        # run_one's output: one buffer made at the first call (its cffi pointer
+        # too), used only by the thread that made it: a thread is in one call
         # at a time, while cffi lets other threads run during it.
-        self._y1 = np.empty(n_outputs, np.int32)
-        self._y1_c = _from_buffer(_I32_ARRAY, self._y1)
-        self._y1_owner = _get_ident()
+        self._y1 = self._y1_c = self._y1_owner = None
 
     def run(self, x: np.ndarray, y: np.ndarray, n: int) -> None:
         """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m).
@@ -116,14 +115,25 @@ class NativeCode:
             xb = _from_buffer(_I32_ARRAY, x)
         except ValueError:  # "ndarray is not C-contiguous": the caller copies it
             return None
-        if _get_ident() != self._y1_owner:  # another thread: a fresh output
-            y = np.empty(self.n_outputs, np.int32)
+        ident = _get_ident()
+        if ident != self._y1_owner and (self._y1_owner is not None or not self._claim_y1(ident)):
+            y = np.empty(self.n_outputs, np.int32)  # another thread's: a fresh output
             self.run(x, y, 1)
             return y
         rc = self._cfn(self._fn, xb, self._y1_c, 1)
         if rc:
             _raise(rc)
         return self._y1.copy()
+
+    def _claim_y1(self, ident: int) -> bool:
+        y1 = np.empty(self.n_outputs, np.int32)
+        y1_c = _from_buffer(_I32_ARRAY, y1)
+        with _CLAIM_LOCK:
+            if self._y1_owner is not None:
+                return False
+            self._y1, self._y1_c = y1, y1_c
+            self._y1_owner = ident
+        return True
 
     @staticmethod
     def compile_many(words: np.ndarray, n_inputs: int, n_outputs: int, count: int,
@@ -180,3 +190,66 @@ def encode_gp(op: int, hw_rd: int, hw_rs: int, is_imm: bool, x: int) -> bytes:
     if n < 0:
         _raise(n)
     return bytes(ffi.buffer(buf, n))
+
+
+# ---- the SIMD back end's extras: emit-only code, whitelist, ceiling kernel ----
+class EmittedCode:
+    """Vector code emitted into plain memory for inspection (never executed)."""
+
+    __slots__ = ("_fn",)
+
+    def __init__(self, words: np.ndarray, n_inputs: int, n_outputs: int, isa: str):
+        _require()
+        if isa not in ("avx2", "avx512"):
+            raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
+        w, buf = _words_buffer(words)
+        out = ffi.new("cgps_fn **")
+        rc = lib.cgps_simd_emit_only(buf, len(w), n_inputs, n_outputs, TARGETS[isa], out)
+        if rc < 0:
+            _raise(rc)
+        self._fn = ffi.gc(out[0], lib.cgps_fn_free)
+
+    @property
+    def machine_code(self) -> bytes:
+        size = ffi.new("size_t *")
+        p = lib.cgps_fn_code(self._fn, size)
+        return bytes(ffi.buffer(p, size[0]))
+
+    @property
+    def listing(self) -> str:
+        return ffi.string(lib.cgps_fn_listing(self._fn)).decode()
+
+    @property
+    def image(self) -> bytes:
+        """The code, then padding and the constant pool its rip-relative operands read."""
+        size = ffi.new("size_t *")
+        p = lib.cgps_simd_image(self._fn, size)
+        return bytes(ffi.buffer(p, size[0]))
+
+
+def emit_only(words, n_inputs: int, n_outputs: int, isa: str) -> EmittedCode:
+    """Emit ``isa`` code for ``words`` without running it (works on any CPU)."""
+    return EmittedCode(np.asarray(words, dtype=np.uint32), n_inputs, n_outputs, isa)
+
+
+def whitelist(isa: str) -> frozenset[str]:
+    """The mnemonics the SIMD emitter may ever emit for ``isa``."""
+    _require()
+    if isa not in ("avx2", "avx512"):
+        raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
+    return frozenset(ffi.string(lib.cgps_simd_whitelist(TARGETS[isa])).decode().split())
+
+
+def ceiling_run(isa: str, iterations: int, seed: int = 1) -> tuple[float, int]:
+    """Run the ceiling kernel (csrc/simd_emit.c): (seconds, GP operations done)."""
+    _require()
+    if isa not in ("avx2", "avx512"):
+        raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
+    if iterations < 1:
+        raise ValueError(f"iterations must be >= 1, got {iterations}")
+    secs = ffi.new("double *")
+    ops = ffi.new("uint64_t *")
+    rc = lib.cgps_simd_ceiling(TARGETS[isa], iterations, seed & 0xFFFFFFFF, secs, ops)
+    if rc < 0:
+        _raise(rc)
+    return float(secs[0]), int(ops[0])
