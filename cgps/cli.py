@@ -14,11 +14,11 @@ import sys
 #: The modules that define the sub-commands, in the order of ``cgps --help``.
 COMMANDS = (
     "cgps.cli_demo",
+    "cgps.cli_fit",
     "cgps.cli_run",
     "cgps.cli_reproduce",
     "cgps.cli_show",
     "cgps.cli_bench",
-    "cgps.cli_fit",
 )
 
 
