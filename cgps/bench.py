@@ -364,8 +364,7 @@ def _ceiling(cfg: BenchConfig) -> dict[str, Any]:
         if not native.target_supported(t):
             continue
         try:
-            kw = {"repeats": cfg.repeats} if _accepts(ceiling.measure, "repeats") else {}
-            m = ceiling.measure(t, **kw)
+            m = ceiling.measure(t)  # its own repeats: it is short, many of them cost nothing
         except Exception as e:  # noqa: BLE001 - reported, not hidden
             out["details"][t] = f"failed: {type(e).__name__}: {e}"
             continue
@@ -378,14 +377,6 @@ def _ceiling(cfg: BenchConfig) -> dict[str, Any]:
     out["isa"] = max(out["gops"], key=out["gops"].get)
     out["machine_gops"] = out["gops"][out["isa"]]
     return out
-
-
-def _accepts(fn, name: str) -> bool:
-    import inspect
-    try:
-        return name in inspect.signature(fn).parameters
-    except (TypeError, ValueError):
-        return False
 
 
 def _gops_of(m) -> float:
