@@ -1198,8 +1198,10 @@ def write_chart(res: dict[str, Any], path: Path) -> None:
     ce = res["ceiling"]
     for ax, Ln in zip(axes[0], lengths):
         for b in names:
+            # a peer that ran only some of the programs stays in the table, not on the chart
             pts = sorted((c["cases"], c["gops"]) for c in res["throughput"]
-                         if c["backend"] == b and c["length"] == Ln and c["status"] == "ok")
+                         if c["backend"] == b and c["length"] == Ln and c["status"] == "ok"
+                         and c.get("programs") == c.get("of_programs", c.get("programs")))
             if pts:
                 xs, ys = zip(*pts)
                 ax.plot(xs, ys, marker="o", color=colours[b],
@@ -1218,11 +1220,13 @@ def write_chart(res: dict[str, Any], path: Path) -> None:
     for ax in axes[0]:
         for h, lab in zip(*ax.get_legend_handles_labels()):
             handles.setdefault(lab, h)
-    axes[0][0].legend(handles.values(), handles.keys(), fontsize=8, loc="upper left")
+    fig.legend(list(handles.values()), list(handles.keys()), fontsize=8, loc="lower center",
+               ncol=min(4, len(handles)), frameon=False)
     m = res["machine"]
     fig.suptitle(f"cgps backends side by side: {m['cpu']}, commit {(m['git']['commit'] or '?')[:10]}",
                  fontsize=10)
-    fig.tight_layout()
+    rows = (len(handles) + 3) // 4
+    fig.tight_layout(rect=(0, 0.04 + 0.05 * rows, 1, 1))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
