@@ -108,6 +108,15 @@ def test_sections_without_their_piece_skip_with_a_line(monkeypatch):
     assert "Simulation: skipped" in report and "On-line loop: skipped" in report
 
 
+def test_time_interleaved_gives_seconds_per_call_for_each():
+    import time
+    calls = [lambda: time.sleep(0.002), lambda: None]
+    slow, fast = bench.time_interleaved(calls, repeats=3, sample_s=0.001, per=[2, 1])
+    assert slow["median_s"] >= 0.001 - 1e-5      # 2 ms a call, counted as two
+    assert slow["loops"] == 1 and fast["loops"] > 1 and fast["median_s"] < 0.001
+    assert len(slow["samples_s"]) == 3 and slow["repeats"] == 3
+
+
 def test_mismatch_reports_shape_dtype_and_values():
     want = np.array([[1], [2]], dtype=np.int32)
     assert bench._mismatch(want.copy(), want) is None
