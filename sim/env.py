@@ -615,7 +615,7 @@ class KheperaEnv(gym.Env):
         if self.world is None or not self.world.gui:
             return
         c = self.world.client
-        import pybullet as p
+        from ._pybullet import pybullet as p
         if self._physics is not None:
             return  # the physics robot is a real body, already shown
         if self._gui_robot is None:

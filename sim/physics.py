@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 import tempfile
 
-import pybullet as p
+from ._pybullet import pybullet as p
 
 from . import khepera as K
 from .world import GROUP_FLOOR, GROUP_ROBOT, GROUP_SOLIDS, MM, StaticWorld

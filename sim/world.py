@@ -5,8 +5,8 @@ import functools
 import math
 
 import numpy as np
-import pybullet as p
-from pybullet_utils import bullet_client
+from ._pybullet import bullet_client, quiet_stdout
+from ._pybullet import pybullet as p
 
 from .arena import Arena
 
@@ -60,7 +60,11 @@ class StaticWorld:
     """
 
     def __init__(self, arena: Arena, gui: bool = False):
-        self.client = bullet_client.BulletClient(connection_mode=p.GUI if gui else p.DIRECT)
+        if gui:
+            self.client = bullet_client.BulletClient(connection_mode=p.GUI)
+        else:
+            with quiet_stdout():
+                self.client = bullet_client.BulletClient(connection_mode=p.DIRECT)
         self.gui = gui
         c = self.client
         # hot calls bound once (BulletClient builds a new partial on every attribute access)
