@@ -1,4 +1,4 @@
-"""pybullet, imported and connected without the banners its C code prints on stdout."""
+"""pybullet, imported and connected without the banners its C code prints."""
 from __future__ import annotations
 
 import contextlib
@@ -7,37 +7,39 @@ import os
 import sys
 
 
-def _libc_fflush(stream) -> None:
+def _libc_fflush() -> None:
     try:
-        ctypes.CDLL(None).fflush(stream)
-    except (OSError, AttributeError):  # no C library to ask (not on Linux/macOS)
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # no C library to ask
         pass
 
 
 @contextlib.contextmanager
 def quiet_stdout():
-    """Point the process's C-level stdout at /dev/null for a moment.
+    """Point the process's C-level stdout and stderr at /dev/null for a moment.
 
     pybullet prints "pybullet build time: ..." when imported and "argv[0]="
-    when a DIRECT client connects, straight to file descriptor 1, which
-    would garble every command's output and any JSON written to stdout.
+    when a DIRECT client connects, straight to file descriptor 1 or 2 (which
+    one depends on whether stdout is a terminal); that would garble every
+    command's output.  Python errors are exceptions and are not affected.
     """
-    fd = 1  # the C library's stdout, whatever sys.stdout is now
-    with contextlib.suppress(AttributeError, ValueError):
-        sys.stdout.flush()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(AttributeError, ValueError, OSError):
+            stream.flush()
+    saved = []
     try:
-        saved = os.dup(fd)
-    except OSError:  # no stdout at all: nothing to protect
-        yield
-        return
-    try:
+        for fd in (1, 2):
+            with contextlib.suppress(OSError):  # a closed descriptor: nothing to protect
+                saved.append((fd, os.dup(fd)))
         with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), fd)
+            for fd, _ in saved:
+                os.dup2(null.fileno(), fd)
         yield
     finally:
-        _libc_fflush(None)  # stdio buffers what it printed when stdout is a pipe
-        os.dup2(saved, fd)
-        os.close(saved)
+        _libc_fflush()  # stdio buffers what was printed while the output is a pipe
+        for fd, copy in saved:
+            os.dup2(copy, fd)
+            os.close(copy)
 
 
 with quiet_stdout():
