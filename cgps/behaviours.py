@@ -153,6 +153,10 @@ class Behaviour:
     def fitness(self, ev: Evaluation) -> float:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def bump_pain(self, ev: Evaluation) -> float:
+        """The pain of the bumps in ``ev`` (also charged to the individual before, see controller)."""
+        return BUMP_PAIN * ev.bumps
+
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.name!r}: {self.n_inputs} inputs>"
 
@@ -231,12 +235,21 @@ FREE_HALF = (PROX_MAX + 1) >> (FREE_SHIFT + 1)
 PROX_SHIFT = 4
 #: Pain per unit of the summed proximity readings (8 sensors, 0..8184): a robot
 #: touching a wall with both front sensors (~2000) loses about 20, half its
-#: pleasure at full speed.
+#: pleasure at full speed.  (Measured: 1/20 with APPROACH_PAIN 1/5 and
+#: SELECT_BUMP_COST 100 gives fewer collisions in the avoid task, but the
+#: robots park (mm travelled 7100 -> 1900) and dark and wall get worse.)
 PROX_PAIN = 1.0 / 100.0
+#: SEEK OBSTACLE's pleasure per unit of summed front proximity (0..15 in all).
+SEEK_GAIN = 1.0 / 100.0
 #: Pain per unit by which the summed proximity grew during the evaluation:
 #: coming closer hurts whatever the situation was, which makes the contest
 #: between individuals evaluated in different places fairer.
 APPROACH_PAIN = 1.0 / 25.0
+#: AVOID's pleasure counts wheel speeds up to this.  The full range: capping it
+#: at 12 or 8 (so the robot moves less than the IR range per evaluation) was
+#: measured no better (AVOID alone, 8 seeds, population 36: 27 bumps per 100
+#: cycles at the end either way).
+AVOID_SPEED_CAP = MAX_SPEED
 
 
 def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
@@ -268,9 +281,11 @@ class AvoidObstacle(Primitive):
     away from walls.
     Fitness (Nordin and Banzhaf's pain and pleasure): pleasure
     speed_straight(measured speeds) (0..40: fast and straight, ahead or back)
+    of the measured speeds each clipped to +-AVOID_SPEED_CAP (20),
     minus pain: sum(proximity after) * PROX_PAIN (1/100), plus its increase
     during the evaluation * APPROACH_PAIN (1/25),
-    minus BUMP_PAIN per new collision.
+    minus BUMP_PAIN per new collision (and the controller charges a share of
+    the next evaluation's bump pain to this one in the avoid task: Task.carry_pain).
     """
 
     name = "avoid_obstacle"
@@ -284,7 +299,9 @@ class AvoidObstacle(Primitive):
         near = _total(ev.after[PROX])
         closer = max(0.0, near - _total(ev.before[PROX]))
         pain = near * PROX_PAIN + closer * APPROACH_PAIN + BUMP_PAIN * ev.bumps
-        return speed_straight(ev.speeds) - pain
+        l, r = ev.speeds
+        cap = AVOID_SPEED_CAP
+        return speed_straight((max(-cap, min(cap, l)), max(-cap, min(cap, r)))) - pain
 
 
 #: SEEK OBSTACLE's pleasure saturates at this summed front proximity: close
@@ -301,7 +318,7 @@ class SeekObstacle(Primitive):
     slows the left motor when the left side gets crowded: it turns toward
     the obstacle).
     Fitness: the summed front proximity (sensors 0-5) capped at SEEK_CAP,
-    * PROX_PAIN (0..15), plus half of speed_straight(measured speeds) (so it approaches
+    * SEEK_GAIN (0..15), plus half of speed_straight(measured speeds) (so it approaches
     rather than waits), minus BUMP_PAIN per new collision (seek, not ram).
     """
 
@@ -313,7 +330,7 @@ class SeekObstacle(Primitive):
         return _i32(left, right, front, rear)
 
     def fitness(self, ev):
-        near = min(_total(ev.after[8:14]), SEEK_CAP) * PROX_PAIN
+        near = min(_total(ev.after[8:14]), SEEK_CAP) * SEEK_GAIN
         return near + 0.5 * speed_straight(ev.speeds) - BUMP_PAIN * ev.bumps
 
 
@@ -360,7 +377,10 @@ class FindDark(Primitive):
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
         light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
         return (now + DARK_GRADIENT_GAIN * (now - was) + light * EXPLORE_GAIN * speed_straight(ev.speeds)
-                - BUMP_PAIN / 4 * ev.bumps)
+                - self.bump_pain(ev))
+
+    def bump_pain(self, ev):
+        return BUMP_PAIN / 4 * ev.bumps
 
 
 #: Default primitives, in the order of the paper's list.

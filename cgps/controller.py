@@ -62,8 +62,16 @@ POPULATION_SIZE = 20
 #: m = 0.5 on the avoid task: no better than the single evaluation the paper
 #: uses ("in the long term the better performing individuals survive").
 FITNESS_MEMORY = 0.0
+#: Share of a bump's pain that also goes to the individual in control just
+#: before it: at full speed the robot covers 48 mm in one evaluation, more
+#: than the IR sensors' range (about 40 mm), so a fast individual hands its
+#: successor a wall it could not see coming and the successor is hurt in its
+#: place (see docs/results.md).  Its tournament is settled one evaluation late
+#: for this.  The default of a task that uses it (cgps.tasks, Task.carry_pain:
+#: the avoid task); 0: each evaluation alone.
+CARRY_PAIN = 1.0
 #: Checkpoint format of the controller's state.
-STATE_VERSION = 1
+STATE_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -89,11 +97,15 @@ class ControllerConfig:
     evaluation; False: once, when it takes control (the paper: "Every chosen
     individual selects one of the four action primitives"); None: the task's
     choice (cgps.tasks: wall following switches, the others do not)."""
+    carry_pain: float | None = None
+    """Share of an evaluation's bump pain charged also to the primitive
+    individual in control before it (0: none; None: the task's choice,
+    cgps.tasks: the avoid task carries CARRY_PAIN, the others none)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {"primitives": None if self.primitives is None else list(self.primitives), "gp": self.gp.to_dict(),
                 "slow_factor": self.slow_factor, "window_cycles": self.window_cycles,
-                "repick": self.repick, "fitness_memory": self.fitness_memory}
+                "repick": self.repick, "fitness_memory": self.fitness_memory, "carry_pain": self.carry_pain}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ControllerConfig":
@@ -103,7 +115,8 @@ class ControllerConfig:
         return cls(primitives=None if prims is None else tuple(prims), gp=gp,
                    select_gp=None if sgp is None else GPConfig.from_dict(sgp), slow_factor=int(d["slow_factor"]),
                    window_cycles=int(d["window_cycles"]), repick=d.get("repick"),
-                   fitness_memory=float(d.get("fitness_memory", FITNESS_MEMORY)))
+                   fitness_memory=float(d.get("fitness_memory", FITNESS_MEMORY)),
+                   carry_pain=None if d.get("carry_pain", 0.0) is None else float(d.get("carry_pain", 0.0)))
 
 
 @dataclass
@@ -161,6 +174,8 @@ class OnlineController:
             config = dataclasses.replace(config, primitives=tuple(self.task.primitives))
         if config.repick is None:
             config = dataclasses.replace(config, repick=bool(self.task.repick))
+        if config.carry_pain is None:
+            config = dataclasses.replace(config, carry_pain=float(self.task.carry_pain))
         self.config = config
         if self.config.slow_factor < 1:
             raise ValueError(f"slow_factor must be >= 1, got {self.config.slow_factor}")
@@ -182,6 +197,8 @@ class OnlineController:
         self._sel_left = 0          # evaluations left for the SELECT ACTION individual in control
         self._sel_reward = 0.0
         self._choice = 0            # the primitive in control
+        self._unsettled: tuple[int, _Pending] | None = None  # a full tournament awaiting the carry
+        self._prev: tuple[int, int] | None = None  # (primitive, slot) of the last evaluation
         self.last_fitness: list[float | None] = [None] * k
         self.evaluations = 0
         self.windows: list[Window] = []
@@ -241,10 +258,25 @@ class OnlineController:
         after = np.asarray(after, dtype=np.int32)
         ev = Evaluation(obs, after, action, info)
         fit = float(prim.fitness(ev))
+        carry = self.config.carry_pain
+        if carry:
+            if self._prev is not None:  # the one before handed this one the bump
+                q, slot = self._prev
+                qp = self._unsettled[1] if self._unsettled is not None and self._unsettled[0] == q \
+                    else self._pending[q]
+                qp.fits[slot] -= carry * self.primitives[q].bump_pain(ev)
+            if self._unsettled is not None:
+                q, qp = self._unsettled
+                self.populations[q].replace(qp.idx, qp.fits, rng)
+                self._unsettled = None
         pend.fits.append(self._remembered(ind, fit))
         self.last_fitness[p] = fit
+        self._prev = (p, len(pend.fits) - 1)
         if len(pend.fits) == TOURNAMENT_SIZE:
-            self.populations[p].replace(pend.idx, pend.fits, rng)
+            if carry:
+                self._unsettled = (p, pend)
+            else:
+                self.populations[p].replace(pend.idx, pend.fits, rng)
             self._pending[p] = None
 
         reward, measure, secondary = self.task.observe(ev)
@@ -357,6 +389,9 @@ class OnlineController:
             "select_left": self._sel_left,
             "select_reward": self._sel_reward,
             "choice": self._choice,
+            "unsettled": None if self._unsettled is None else [self._unsettled[0],
+                                                              self._unsettled[1].to_dict()],
+            "prev": None if self._prev is None else list(self._prev),
             "last_fitness": list(self.last_fitness),
             "evaluations": self.evaluations,
             "windows": [dataclasses.asdict(w) for w in self.windows],
@@ -384,6 +419,9 @@ class OnlineController:
         self._sel_left = int(d["select_left"])
         self._sel_reward = float(d["select_reward"])
         self._choice = int(d["choice"])
+        u = d.get("unsettled")
+        self._unsettled = None if u is None else (int(u[0]), _Pending(u[1]["idx"], u[1]["fits"]))
+        self._prev = None if d.get("prev") is None else (int(d["prev"][0]), int(d["prev"][1]))
         self.last_fitness = list(d["last_fitness"])
         self.evaluations = int(d["evaluations"])
         self.windows = [Window(**w) for w in d["windows"]]

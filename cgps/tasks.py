@@ -50,6 +50,10 @@ class Task:
     #: Whether SELECT ACTION picks the primitive at every evaluation (True) or
     #: once per 10-evaluation period (the controller's ``repick`` overrides it).
     repick: ClassVar[bool] = False
+    #: Share of an evaluation's bump pain also charged to the primitive
+    #: individual in control just before it (the controller's ``carry_pain``
+    #: overrides it; see cgps.controller.CARRY_PAIN).
+    carry_pain: ClassVar[float] = 0.0
 
     def reset(self) -> None:
         """Forget the state carried between evaluations (a new run or a new arena)."""
@@ -73,7 +77,7 @@ class Task:
 
 
 #: SELECT ACTION's rewards are in units of one evaluation at full forward
-#: speed; a bump costs this many of them, being pressed against a wall one.
+#: speed; a bump costs this many of them, being pressed against a wall three.
 SELECT_BUMP_COST = 30.0
 SELECT_CONTACT_COST = 3.0
 #: ... and standing (pleasure below IDLE_BELOW, out of 40) this much (off:
@@ -100,6 +104,12 @@ class CollisionAvoidance(Task):
     metric = "collisions"
     lower_is_better = True
     primitives = ("go_ahead", "avoid_obstacle")
+    #: The fast individual that drives the robot into a wall it cannot see in
+    #: time shares the bump with its successor (measured, population 20, seeds
+    #: 0-5: collisions from cycle 800 on 12.75, 6, 8.75 -> 5.5, 3.75, 5.5 per
+    #: 100 cycles; in the dark and wall tasks it made things worse: 70 -> 29 s
+    #: in the dark, 15 -> 28 exits, so there it is off).
+    carry_pain = 1.0
 
     def observe(self, ev):
         idle = speed_straight(ev.speeds) < IDLE_BELOW

@@ -33,8 +33,10 @@ def test_time_model_counts():
     assert [w.start_cycle for w in c.windows] == [0, 10, 20]
     # 10 evaluations per SELECT ACTION individual, 4 per tournament: 120 evaluations, 3 tournaments
     assert c.select_population.tournaments == 3
-    # every evaluation went to a primitive's tournament, settled or still pending
-    assert sum(TOURNAMENT_SIZE * p.tournaments for p in c.populations) + sum(
+    # every evaluation went to a primitive's tournament: settled, full and
+    # awaiting the next evaluation's carried pain (the avoid task), or pending
+    unsettled = 0 if c._unsettled is None else len(c._unsettled[1].fits)
+    assert sum(TOURNAMENT_SIZE * p.tournaments for p in c.populations) + unsettled + sum(
         len(p.fits) for p in c._pending if p is not None) == 120
     assert abs(c.sim_seconds - 120 * 0.3) < 1e-9
     for w in c.windows:
