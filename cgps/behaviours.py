@@ -234,22 +234,33 @@ FREE_HALF = (PROX_MAX + 1) >> (FREE_SHIFT + 1)
 #: Proximity sums are divided by this before they become SELECT ACTION inputs.
 PROX_SHIFT = 4
 #: Pain per unit of the summed proximity readings (8 sensors, 0..8184): a robot
-#: touching a wall with both front sensors (~2000) loses about 20, half its
-#: pleasure at full speed.  (Measured: 1/20 with APPROACH_PAIN 1/5 and
-#: SELECT_BUMP_COST 100 gives fewer collisions in the avoid task, but the
-#: robots park (mm travelled 7100 -> 1900) and dark and wall get worse.)
-PROX_PAIN = 1.0 / 100.0
+#: touching a wall with both front sensors (~2000) loses about 5.  Small: with
+#: 1/100 a hand-written avoider that turns at the walls (speed 20, 2 bumps
+#: per 400 evaluations) scored -34 on average, below a robot parked against a
+#: wall (-15) and one standing still (0), so the tournaments learned to park.
+#: (Measured too: 1/20 with APPROACH_PAIN 1/5 and SELECT_BUMP_COST 100: fewer
+#: collisions, but the robots park, mm travelled 7100 -> 1900.)
+PROX_PAIN = 1.0 / 400.0
 #: SEEK OBSTACLE's pleasure per unit of summed front proximity (0..15 in all).
 SEEK_GAIN = 1.0 / 100.0
-#: Pain per unit by which the summed proximity grew during the evaluation:
-#: coming closer hurts whatever the situation was, which makes the contest
+#: Pain per unit by which the summed proximity grew during the evaluation, and
+#: pleasure per unit by which it fell (AWAY_PAYS): coming closer hurts and
+#: getting away pays whatever the situation was, which makes the contest
 #: between individuals evaluated in different places fairer.
 APPROACH_PAIN = 1.0 / 25.0
-#: AVOID's pleasure counts wheel speeds up to this.  The full range: capping it
-#: at 12 or 8 (so the robot moves less than the IR range per evaluation) was
-#: measured no better (AVOID alone, 8 seeds, population 36: 27 bumps per 100
-#: cycles at the end either way).
-AVOID_SPEED_CAP = MAX_SPEED
+#: (AVOID's pleasure counts the full speed range: capping the wheel speeds it
+#: counts at 12 or 8, so that the robot moves less than the IR range per
+#: evaluation, was measured no better: AVOID alone, 8 seeds, population 36,
+#: 27 bumps per 100 cycles at the end either way.)
+#: Whether getting away (the summed proximity falling) pays, at APPROACH_PAIN
+#: per unit (else only coming closer counts).  Measured with CONTACT_PAIN and
+#: PROX_PAIN 1/400, avoid task, 16 seeds: collisions in the last 3 windows
+#: mean 13.3 -> 7.7, median 12.5 -> 2.8 per 100 cycles, mm travelled the same.
+AWAY_PAYS = True
+#: Pain of an evaluation that ends pressed against a wall (info["in_contact"]):
+#: a stalled robot earns no pleasure, and without this it lost less than one
+#: that turns away near the walls.  One evaluation of full pleasure.
+CONTACT_PAIN = 40.0
 
 
 def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
@@ -281,9 +292,9 @@ class AvoidObstacle(Primitive):
     away from walls.
     Fitness (Nordin and Banzhaf's pain and pleasure): pleasure
     speed_straight(measured speeds) (0..40: fast and straight, ahead or back)
-    of the measured speeds each clipped to +-AVOID_SPEED_CAP (20),
-    minus pain: sum(proximity after) * PROX_PAIN (1/100), plus its increase
-    during the evaluation * APPROACH_PAIN (1/25),
+    minus pain: sum(proximity after) * PROX_PAIN (1/400), plus its change
+    during the evaluation * APPROACH_PAIN (1/25: coming closer hurts, getting
+    away pays), plus CONTACT_PAIN (40) if it ends pressed against a wall,
     minus BUMP_PAIN per new collision (and the controller charges a share of
     the next evaluation's bump pain to this one in the avoid task: Task.carry_pain).
     """
@@ -297,11 +308,12 @@ class AvoidObstacle(Primitive):
 
     def fitness(self, ev):
         near = _total(ev.after[PROX])
-        closer = max(0.0, near - _total(ev.before[PROX]))
-        pain = near * PROX_PAIN + closer * APPROACH_PAIN + BUMP_PAIN * ev.bumps
-        l, r = ev.speeds
-        cap = AVOID_SPEED_CAP
-        return speed_straight((max(-cap, min(cap, l)), max(-cap, min(cap, r)))) - pain
+        closer = near - _total(ev.before[PROX])
+        if not AWAY_PAYS:
+            closer = max(0.0, closer)
+        pain = near * PROX_PAIN + closer * APPROACH_PAIN + BUMP_PAIN * ev.bumps \
+            + CONTACT_PAIN * bool(ev.info.get("in_contact", False))
+        return speed_straight(ev.speeds) - pain
 
 
 #: SEEK OBSTACLE's pleasure saturates at this summed front proximity: close

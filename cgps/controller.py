@@ -104,6 +104,7 @@ class ControllerConfig:
 
     def to_dict(self) -> dict[str, Any]:
         return {"primitives": None if self.primitives is None else list(self.primitives), "gp": self.gp.to_dict(),
+                "select_gp": None if self.select_gp is None else self.select_gp.to_dict(),
                 "slow_factor": self.slow_factor, "window_cycles": self.window_cycles,
                 "repick": self.repick, "fitness_memory": self.fitness_memory, "carry_pain": self.carry_pain}
 

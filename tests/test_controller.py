@@ -77,7 +77,7 @@ def test_checkpoint_resumes_exactly():
 
 
 def test_learning_happens_collisions_fall():
-    """300 cycles of AVOID OBSTACLE from random programs: clearly fewer bumps at the end, over seeds.
+    """600 cycles of AVOID OBSTACLE from random programs: clearly fewer bumps at the end, over seeds.
 
     In the cluttered arena, where random programs bump most.  The robot must
     keep moving (a robot parked against a wall has no new collisions): the
@@ -88,13 +88,13 @@ def test_learning_happens_collisions_fall():
     for seed in range(4):
         c = OnlineController(make_env("cluttered"), "avoid",
                              config(primitives=("avoid_obstacle",)), seed=seed)
-        c.run(300)
+        c.run(600)
         w = c.windows
         first.append(w[0].measure)
         last.append(w[-1].measure)
         moved0.append(w[0].secondary)
         moved.append(w[-1].secondary)
-    assert len(w) == 3
+    assert len(w) == 6
     assert sum(last) < 0.6 * sum(first), (first, last)
     assert sum(moved) > 0.3 * sum(moved0), (moved0, moved)
 
