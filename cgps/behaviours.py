@@ -251,7 +251,7 @@ APPROACH_PAIN = 1.0 / 25.0
 #: (AVOID's pleasure counts the full speed range: capping the wheel speeds it
 #: counts at 12 or 8, so that the robot moves less than the IR range per
 #: evaluation, was measured no better: AVOID alone, 8 seeds, population 36,
-#: 27 bumps per 100 cycles at the end either way.)
+#: 26-31 bumps per 100 cycles at the end, no learning either way.)
 #: Whether getting away (the summed proximity falling) pays, at APPROACH_PAIN
 #: per unit (else only coming closer counts).  Measured with CONTACT_PAIN and
 #: PROX_PAIN 1/400, avoid task, 16 seeds: collisions in the last 3 windows

@@ -54,8 +54,12 @@ TICK_S = 0.01
 TICKS_PER_EVAL = 30
 #: Individuals per population.  Table 1 gives 36 as the maximum ("The
 #: controlling algorithm has a small population size, typically less than 40
-#: individuals"); with 20 the primitives learn faster on-line here (measured
-#: with cgps reproduce avoid: fewer lock-ups, earlier fall of collisions).
+#: individuals"); with 36 the robot does not learn here.  Measured, avoid
+#: task, seeds 200-215, collisions per 100 cycles in the last 3 windows (mean):
+#: 20: 7.7; 28: 18.7; 36: 23.4, flat from the first window, and still flat
+#: after 3000 cycles (8 seeds); 20 for the primitives with 36 for SELECT
+#: ACTION: 14.5.  The single 0.3 s evaluations are noisy, and a large
+#: population does not converge under such weak selection.
 POPULATION_SIZE = 20
 #: Off by default: an individual that has won before may compete with a
 #: running average of its fitness (m * last + (1 - m) * now).  Measured with
