@@ -373,10 +373,17 @@ class FindDark(Primitive):
     toward the dark pays), plus EXPLORE_GAIN * speed_straight of the measured
     speeds scaled by how light it is (0 in the dark, 1 at 50: exploring pays
     where there is no gradient yet), minus BUMP_PAIN / 4 per new collision.
+    SELECT ACTION sees it times fitness_scale (4).
     """
 
     name = "find_dark"
     input_names = ("amb_right", "amb_left", "amb_rear", "amb_left_minus_right", "free_front")
+    #: Its fitness (about 1..10 from the darkness) is fed to SELECT ACTION times
+    #: 4, on the scale of AVOID's (0..40 of pleasure), so that the plain choice
+    #: "the primitive with the best last fitness" takes FIND DARK in the dark.
+    #: Measured, dark task, seeds 400-415 and 500-515 (mean seconds in the dark
+    #: in the last 3 windows): 1: 33.0, 30.7; 4: 44.7, 39.9; 8 (500-515): 21.4.
+    fitness_scale = 4.0
 
     def inputs(self, frame):
         a = frame[AMB].tolist()

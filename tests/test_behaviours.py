@@ -93,7 +93,9 @@ def test_select_action_inputs_and_choice():
     s = B.SelectAction(prims)
     assert s.n_inputs == 6 and s.n_outputs == 4
     x = s.inputs(frame(prox=100, amb=300), [40.0, None, -1e9, 2.5])
-    assert x.tolist() == [40, 0, -B.FITNESS_INPUT_MAX, 2, (6 * 100) >> 6, (8 * 300) >> 5]
+    # each fitness times its primitive's fitness_scale (FIND DARK: 4)
+    assert x.tolist() == [40, 0, -B.FITNESS_INPUT_MAX, round(2.5 * B.FindDark.fitness_scale),
+                          (6 * 100) >> 6, (8 * 300) >> 5]
     assert s.choose(np.array([1, 9, 9, -3], dtype=np.int32)) == 1
     assert s.choose(np.array([-5, -9, -1, -3], dtype=np.int32)) == 2
     with pytest.raises(ValueError):
