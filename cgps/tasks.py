@@ -78,10 +78,7 @@ class Task:
 
 #: SELECT ACTION's rewards are in units of one evaluation at full forward
 #: speed; a bump costs this many of them, being pressed against a wall three.
-#: Measured against 30, avoid task, collisions per 100 cycles in the last 3
-#: windows (mean, median): seeds 200-215 7.7, 2.8 -> 6.1, 5.3; seeds 300-315
-#: 11.0, 7.5 -> 9.2, 4.5 (fewer runs stay high; mm travelled 5-10 % lower).
-SELECT_BUMP_COST = 100.0
+SELECT_BUMP_COST = 30.0
 SELECT_CONTACT_COST = 3.0
 #: ... and standing (pleasure below IDLE_BELOW, out of 40) this much (off:
 #: measured with 2 and a bump cost of 100, more collisions than without).
