@@ -78,6 +78,9 @@ class Task:
 
 #: SELECT ACTION's rewards are in units of one evaluation at full forward
 #: speed; a bump costs this many of them, being pressed against a wall three.
+#: (Measured 100, avoid task, collisions in the last 3 windows: seeds 200-215
+#: 7.7 -> 6.1, seeds 300-315 11.0 -> 9.2, but seeds 0-5 13.7 -> about 25: no
+#: better over the 38 seeds, so not taken.)
 SELECT_BUMP_COST = 30.0
 SELECT_CONTACT_COST = 3.0
 #: ... and standing (pleasure below IDLE_BELOW, out of 40) this much (off:
