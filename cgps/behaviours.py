@@ -153,6 +153,10 @@ class Behaviour:
     def fitness(self, ev: Evaluation) -> float:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def bump_pain(self, ev: Evaluation) -> float:
+        """The pain of the bumps in ``ev`` (also charged to the individual before, see controller)."""
+        return BUMP_PAIN * ev.bumps
+
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.name!r}: {self.n_inputs} inputs>"
 
@@ -230,13 +234,33 @@ FREE_HALF = (PROX_MAX + 1) >> (FREE_SHIFT + 1)
 #: Proximity sums are divided by this before they become SELECT ACTION inputs.
 PROX_SHIFT = 4
 #: Pain per unit of the summed proximity readings (8 sensors, 0..8184): a robot
-#: touching a wall with both front sensors (~2000) loses about 20, half its
-#: pleasure at full speed.
-PROX_PAIN = 1.0 / 100.0
-#: Pain per unit by which the summed proximity grew during the evaluation:
-#: coming closer hurts whatever the situation was, which makes the contest
+#: touching a wall with both front sensors (~2000) loses about 5.  Small: with
+#: 1/100 a hand-written avoider that turns at the walls (speed 20, 2 bumps
+#: per 400 evaluations) scored -34 on average, below a robot parked against a
+#: wall (-15) and one standing still (0), so the tournaments learned to park.
+#: (Measured too: 1/20 with APPROACH_PAIN 1/5 and SELECT_BUMP_COST 100: fewer
+#: collisions, but the robots park, mm travelled 7100 -> 1900.)
+PROX_PAIN = 1.0 / 400.0
+#: SEEK OBSTACLE's pleasure per unit of summed front proximity (0..15 in all).
+SEEK_GAIN = 1.0 / 100.0
+#: Pain per unit by which the summed proximity grew during the evaluation, and
+#: pleasure per unit by which it fell (AWAY_PAYS): coming closer hurts and
+#: getting away pays whatever the situation was, which makes the contest
 #: between individuals evaluated in different places fairer.
 APPROACH_PAIN = 1.0 / 25.0
+#: (AVOID's pleasure counts the full speed range: capping the wheel speeds it
+#: counts at 12 or 8, so that the robot moves less than the IR range per
+#: evaluation, was measured no better: AVOID alone, 8 seeds, population 36,
+#: 26-31 bumps per 100 cycles at the end, no learning either way.)
+#: Whether getting away (the summed proximity falling) pays, at APPROACH_PAIN
+#: per unit (else only coming closer counts).  Measured with CONTACT_PAIN and
+#: PROX_PAIN 1/400, avoid task, 16 seeds: collisions in the last 3 windows
+#: mean 13.3 -> 7.7, median 12.5 -> 2.8 per 100 cycles, mm travelled the same.
+AWAY_PAYS = True
+#: Pain of an evaluation that ends pressed against a wall (info["in_contact"]):
+#: a stalled robot earns no pleasure, and without this it lost less than one
+#: that turns away near the walls.  One evaluation of full pleasure.
+CONTACT_PAIN = 40.0
 
 
 def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
@@ -268,9 +292,11 @@ class AvoidObstacle(Primitive):
     away from walls.
     Fitness (Nordin and Banzhaf's pain and pleasure): pleasure
     speed_straight(measured speeds) (0..40: fast and straight, ahead or back)
-    minus pain: sum(proximity after) * PROX_PAIN (1/100), plus its increase
-    during the evaluation * APPROACH_PAIN (1/25),
-    minus BUMP_PAIN per new collision.
+    minus pain: sum(proximity after) * PROX_PAIN (1/400), plus its change
+    during the evaluation * APPROACH_PAIN (1/25: coming closer hurts, getting
+    away pays), plus CONTACT_PAIN (40) if it ends pressed against a wall,
+    minus BUMP_PAIN per new collision (and the controller charges a share of
+    the next evaluation's bump pain to this one in the avoid task: Task.carry_pain).
     """
 
     name = "avoid_obstacle"
@@ -282,8 +308,11 @@ class AvoidObstacle(Primitive):
 
     def fitness(self, ev):
         near = _total(ev.after[PROX])
-        closer = max(0.0, near - _total(ev.before[PROX]))
-        pain = near * PROX_PAIN + closer * APPROACH_PAIN + BUMP_PAIN * ev.bumps
+        closer = near - _total(ev.before[PROX])
+        if not AWAY_PAYS:
+            closer = max(0.0, closer)
+        pain = near * PROX_PAIN + closer * APPROACH_PAIN + BUMP_PAIN * ev.bumps \
+            + CONTACT_PAIN * bool(ev.info.get("in_contact", False))
         return speed_straight(ev.speeds) - pain
 
 
@@ -301,7 +330,7 @@ class SeekObstacle(Primitive):
     slows the left motor when the left side gets crowded: it turns toward
     the obstacle).
     Fitness: the summed front proximity (sensors 0-5) capped at SEEK_CAP,
-    * PROX_PAIN (0..15), plus half of speed_straight(measured speeds) (so it approaches
+    * SEEK_GAIN (0..15), plus half of speed_straight(measured speeds) (so it approaches
     rather than waits), minus BUMP_PAIN per new collision (seek, not ram).
     """
 
@@ -313,7 +342,7 @@ class SeekObstacle(Primitive):
         return _i32(left, right, front, rear)
 
     def fitness(self, ev):
-        near = min(_total(ev.after[8:14]), SEEK_CAP) * PROX_PAIN
+        near = min(_total(ev.after[8:14]), SEEK_CAP) * SEEK_GAIN
         return near + 0.5 * speed_straight(ev.speeds) - BUMP_PAIN * ev.bumps
 
 
@@ -344,10 +373,17 @@ class FindDark(Primitive):
     toward the dark pays), plus EXPLORE_GAIN * speed_straight of the measured
     speeds scaled by how light it is (0 in the dark, 1 at 50: exploring pays
     where there is no gradient yet), minus BUMP_PAIN / 4 per new collision.
+    SELECT ACTION sees it times fitness_scale (4).
     """
 
     name = "find_dark"
     input_names = ("amb_right", "amb_left", "amb_rear", "amb_left_minus_right", "free_front")
+    #: Its fitness (about 1..10 from the darkness) is fed to SELECT ACTION times
+    #: 4, on the scale of AVOID's (0..40 of pleasure), so that the plain choice
+    #: "the primitive with the best last fitness" takes FIND DARK in the dark.
+    #: Measured, dark task, seeds 400-415 and 500-515 (mean seconds in the dark
+    #: in the last 3 windows): 1: 33.0, 30.7; 4: 44.7, 39.9; 8 (500-515): 21.4.
+    fitness_scale = 4.0
 
     def inputs(self, frame):
         a = frame[AMB].tolist()
@@ -360,7 +396,10 @@ class FindDark(Primitive):
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
         light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
         return (now + DARK_GRADIENT_GAIN * (now - was) + light * EXPLORE_GAIN * speed_straight(ev.speeds)
-                - BUMP_PAIN / 4 * ev.bumps)
+                - self.bump_pain(ev))
+
+    def bump_pain(self, ev):
+        return BUMP_PAIN / 4 * ev.bumps
 
 
 #: Default primitives, in the order of the paper's list.

@@ -33,8 +33,10 @@ def test_time_model_counts():
     assert [w.start_cycle for w in c.windows] == [0, 10, 20]
     # 10 evaluations per SELECT ACTION individual, 4 per tournament: 120 evaluations, 3 tournaments
     assert c.select_population.tournaments == 3
-    # every evaluation went to a primitive's tournament, settled or still pending
-    assert sum(TOURNAMENT_SIZE * p.tournaments for p in c.populations) + sum(
+    # every evaluation went to a primitive's tournament: settled, full and
+    # awaiting the next evaluation's carried pain (the avoid task), or pending
+    unsettled = 0 if c._unsettled is None else len(c._unsettled[1].fits)
+    assert sum(TOURNAMENT_SIZE * p.tournaments for p in c.populations) + unsettled + sum(
         len(p.fits) for p in c._pending if p is not None) == 120
     assert abs(c.sim_seconds - 120 * 0.3) < 1e-9
     for w in c.windows:
@@ -75,7 +77,7 @@ def test_checkpoint_resumes_exactly():
 
 
 def test_learning_happens_collisions_fall():
-    """300 cycles of AVOID OBSTACLE from random programs: clearly fewer bumps at the end, over seeds.
+    """600 cycles of AVOID OBSTACLE from random programs: clearly fewer bumps at the end, over seeds.
 
     In the cluttered arena, where random programs bump most.  The robot must
     keep moving (a robot parked against a wall has no new collisions): the
@@ -86,13 +88,13 @@ def test_learning_happens_collisions_fall():
     for seed in range(4):
         c = OnlineController(make_env("cluttered"), "avoid",
                              config(primitives=("avoid_obstacle",)), seed=seed)
-        c.run(300)
+        c.run(600)
         w = c.windows
         first.append(w[0].measure)
         last.append(w[-1].measure)
         moved0.append(w[0].secondary)
         moved.append(w[-1].secondary)
-    assert len(w) == 3
+    assert len(w) == 6
     assert sum(last) < 0.6 * sum(first), (first, last)
     assert sum(moved) > 0.3 * sum(moved0), (moved0, moved)
 
