@@ -15,6 +15,18 @@ from . import paper
 PRIMITIVE_COLOURS = ("#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#ff7f0e", "#8c564b")
 
 
+
+def _save(fig, path) -> Path:
+    """Lay out, write and close a figure; returns its path."""
+    plt = _mpl()
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 def write_json(path: str | Path, obj: Any) -> Path:
     """Write JSON atomically (a temporary file renamed over the target)."""
     path = Path(path)
@@ -120,12 +132,7 @@ def plot_learning_curve(results: dict[str, Any], path: str | Path) -> Path:
     ax.set_title(f"{results['task']}: {results['metric']} per 100 cycles")
     ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def plot_trajectories(trace: Sequence[Sequence[float]], primitives: Sequence[str], path: str | Path,
@@ -165,12 +172,7 @@ def plot_trajectories(trace: Sequence[Sequence[float]], primitives: Sequence[str
     axes[0][0].legend(fontsize=6, markerscale=3, loc="upper left")
     if title:
         fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, path)
 
 
 def arena_drawing(arena) -> dict | None:
