@@ -50,6 +50,18 @@ int cgps_validate_words(const uint32_t *words, size_t n_words)
     return CGPS_OK;
 }
 
+int cgps_validate_compile(const uint32_t *words, size_t n_words, int n_inputs,
+                          int n_outputs, void *out)
+{
+    int rc;
+    if (!out)
+        return cgps_fail(CGPS_ERR_ARG, "out is NULL");
+    *(void **)out = NULL;
+    if ((rc = cgps_validate_shape(n_inputs, n_outputs)) < 0)
+        return rc;
+    return cgps_validate_words(words, n_words);
+}
+
 int cgps_validate_shape(int n_inputs, int n_outputs)
 {
     if (n_inputs < 1 || n_inputs > CGPS_NREGS)

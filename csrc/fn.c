@@ -8,13 +8,8 @@
 int cgps_compile(const uint32_t *words, size_t n_words, int n_inputs,
                  int n_outputs, int target, cgps_fn **out)
 {
-    int rc;
-    if (!out)
-        return cgps_fail(CGPS_ERR_ARG, "out is NULL");
-    *out = NULL;
-    if ((rc = cgps_validate_shape(n_inputs, n_outputs)) < 0)
-        return rc;
-    if ((rc = cgps_validate_words(words, n_words)) < 0)
+    int rc = cgps_validate_compile(words, n_words, n_inputs, n_outputs, out);
+    if (rc < 0)
         return rc;
     if (target != CGPS_TARGET_SCALAR && target != CGPS_TARGET_AVX2 &&
         target != CGPS_TARGET_AVX512)

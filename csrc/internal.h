@@ -28,6 +28,10 @@ int cgps_fail_os(const char *what);
 int cgps_validate_words(const uint32_t *words, size_t n_words);
 /* Check n_inputs (1..8), n_outputs (1..8), pointers. */
 int cgps_validate_shape(int n_inputs, int n_outputs);
+/* The checks every compile entry makes: out not NULL (and set to NULL), the
+ * shape, the words. */
+int cgps_validate_compile(const uint32_t *words, size_t n_words, int n_inputs,
+                          int n_outputs, void *out);
 
 /* ---- code buffer: bounds-checked byte writer (codebuf.c) ---- */
 typedef struct {
