@@ -63,7 +63,6 @@ def _sensor_layout():
 
 
 SENSOR_POS_MM, SENSOR_ANGLE_RAD = _sensor_layout()
-SENSOR_DIR = np.stack([np.cos(SENSOR_ANGLE_RAD), np.sin(SENSOR_ANGLE_RAD)], axis=1)
 
 # Sensor frame (DESIGN.md "The robot"): ambient[0..7], proximity[0..7],
 # speed_left, speed_right, distance_left, distance_right.
@@ -126,9 +125,3 @@ def arc_chord(dl_mm: float, dr_mm: float, wheel_base_mm: float):
     r = ds / dth
     return r * math.sin(dth), r * (1.0 - math.cos(dth)), dth
 
-
-def arc_pose(x: float, y: float, th: float, dl_mm: float, dr_mm: float, wheel_base_mm: float):
-    """The pose after the wheels travel dl, dr from pose (x, y, th) (closed form)."""
-    lx, ly, dth = arc_chord(dl_mm, dr_mm, wheel_base_mm)
-    c, s = math.cos(th), math.sin(th)
-    return x + c * lx - s * ly, y + s * lx + c * ly, th + dth

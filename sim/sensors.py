@@ -110,15 +110,6 @@ class SensorModel:
         ang = np.where(c > cmin, np.clip((c - cmin) / (1.0 - cmin), 0.0, 1.0) ** self.light_cos_power, 0.0)
         return intensity * self.light_gain * ang / (1.0 + np.exp(z))
 
-    def lamp_light_scalar(self, d_mm: float, cos_psi: float, intensity: float = 1.0) -> float:
-        """`lamp_light` for one sensor and lamp, in plain Python."""
-        cmin = math.cos(math.radians(self.light_half_fov_deg))
-        if cos_psi <= cmin:
-            return 0.0
-        a = min(1.0, (cos_psi - cmin) / (1.0 - cmin)) ** self.light_cos_power
-        z = min((d_mm - self.light_d50_mm) / self.light_scale_mm, 60.0)
-        return intensity * self.light_gain * a / (1.0 + math.exp(z))
-
 
 def ambient_reading_scalar(light: float) -> float:
     """`ambient_reading` for one light level."""
