@@ -179,7 +179,6 @@ class Population:
         self.individuals: list[Individual] = []
         self._prefetch: tuple[tuple[int, ...], list[float]] | None = None  # select()'s draws for replace()
         cfg = self.config
-        self._backend, self._effective = cfg.backend, cfg.effective
         self._eff_out = self.n_outputs if cfg.effective_mutation else None
         if programs is None:
             if rng is None:
@@ -212,7 +211,7 @@ class Population:
     def _birth(self, program: Program, parents: tuple[int, ...],
                fn: CompiledProgram | None = None) -> Individual:
         if fn is None:
-            fn = compile(program, self.n_inputs, self.n_outputs, self._backend, effective=self._effective)
+            fn = self.compile(program)
         ind = Individual(program, fn, self.next_id, self.tournaments, None, parents)
         self.next_id += 1
         return ind
@@ -343,12 +342,12 @@ class Population:
             q1, fn1 = p1.program, p1.fn
         else:
             q1 = Program._trusted(k1)
-            fn1 = compile(q1, self.n_inputs, self.n_outputs, self._backend, effective=self._effective)
+            fn1 = self.compile(q1)
         if k2 is None:
             q2, fn2 = p2.program, p2.fn
         else:
             q2 = Program._trusted(k2)
-            fn2 = compile(q2, self.n_inputs, self.n_outputs, self._backend, effective=self._effective)
+            fn2 = self.compile(q2)
         ind[l1] = Individual(q1, fn1, nid, t, None, parents)
         ind[l2] = Individual(q2, fn2, nid + 1, t, None, parents)
         self.next_id = nid + 2
