@@ -60,7 +60,7 @@ def decode(data: bytes, name: str = "checkpoint") -> dict[str, Any]:
     """The state in the bytes of a checkpoint file; CheckpointError if they are not a sound one."""
     nl = data.find(b"\n")
     if nl < 0:
-        if data and (MAGIC.startswith(data[:len(MAGIC)]) or data.startswith(MAGIC)):
+        if data and MAGIC.startswith(data[:len(MAGIC)]):  # a prefix of the magic, or the magic itself
             raise CheckpointError(f"{name} is truncated: its header line is incomplete")
         raise CheckpointError(f"{name} is not a cgps checkpoint (no {MAGIC.decode()} header)")
     fields = data[:nl].split(b" ")
