@@ -110,20 +110,20 @@ class DarkArea:
         pts = np.asarray(pts, dtype=float).reshape(-1, 2)
         if self.shape == "circle":
             return np.hypot(pts[:, 0] - self.center[0], pts[:, 1] - self.center[1]) - self.radius
-        a, ab, ab2, poly = self._edge_arrays
+        a, ab, ab2 = self._edge_arrays
         ap = pts[:, None, :] - a[None, :, :]  # (n, m, 2)
         t = np.clip((ap[..., 0] * ab[:, 0] + ap[..., 1] * ab[:, 1]) / ab2, 0.0, 1.0)
         ex = ap[..., 0] - t * ab[:, 0]
         ey = ap[..., 1] - t * ab[:, 1]
         d = np.sqrt((ex * ex + ey * ey).min(axis=1))
-        inside = _points_in_polygon(pts, poly)
+        inside = _points_in_polygon(pts, a)
         return np.where(inside, -d, d)
 
     @cached_property
     def _edge_arrays(self):
         poly = np.asarray(self.points, dtype=float)
         ab = np.roll(poly, -1, axis=0) - poly
-        return poly, ab, (ab * ab).sum(-1), poly
+        return poly, ab, (ab * ab).sum(-1)
 
     @cached_property
     def _bbox(self):
@@ -286,12 +286,7 @@ class Arena:
 
     def darkness_may_reach(self, x: float, y: float, r: float) -> bool:
         """Whether some point within r of (x, y) may be darkened at all (bounding boxes)."""
-        half = 0.5 * self.dark_gradient_mm + r
-        for area in self.dark_areas:
-            x0, y0, x1, y1 = area._bbox
-            if x0 - half <= x <= x1 + half and y0 - half <= y <= y1 + half:
-                return True
-        return False
+        return self.dark_area_near(x, y, 0.5 * self.dark_gradient_mm + r)
 
     def darkness_at(self, x: float, y: float) -> float:
         """`darkness` for one point, in plain Python."""
