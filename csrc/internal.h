@@ -52,6 +52,7 @@ typedef struct {
     int oom;
 } cgps_text;
 
+void cgps_text_append(cgps_text *t, const char *s, size_t n);
 void cgps_text_printf(cgps_text *t, const char *fmt, ...)
     __attribute__((format(printf, 2, 3)));
 void cgps_text_free(cgps_text *t);

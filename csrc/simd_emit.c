@@ -215,28 +215,6 @@ static void check_whitelist(emitter *e, const char *mn)
         e->err = cgps_fail(CGPS_ERR_WHITELIST, "the emitter refused '%s'", mn);
 }
 
-/* Append raw text to the listing (cgps_text grows by doubling). */
-static void text_append(cgps_text *t, const char *s, size_t n)
-{
-    if (t->oom)
-        return;
-    if (t->len + n + 1 > t->cap) {
-        size_t want = t->cap ? t->cap * 2 : 16384;
-        while (want < t->len + n + 1)
-            want *= 2;
-        char *p = realloc(t->s, want);
-        if (!p) {
-            t->oom = 1;
-            return;
-        }
-        t->s = p;
-        t->cap = want;
-    }
-    memcpy(t->s + t->len, s, n);
-    t->len += n;
-    t->s[t->len] = 0;
-}
-
 /* The listing line "offset<TAB>mnemonic operands" of the instruction at `at`. */
 static void list(emitter *e, size_t at, const char *mn, const tline *ops)
 {
@@ -257,7 +235,7 @@ static void list(emitter *e, size_t at, const char *mn, const tline *ops)
         t.n += ops->n < sizeof t.s - 1 - t.n ? ops->n : sizeof t.s - 1 - t.n;
     }
     t.s[t.n++] = '\n';
-    text_append(e->lst, t.s, t.n);
+    cgps_text_append(e->lst, t.s, t.n);
 }
 
 /* Emit one VEX- or EVEX-encoded instruction:
