@@ -89,11 +89,6 @@ SELECT_IDLE_COST = 0.0
 IDLE_BELOW = 4.0
 
 
-def motion_units(ev: Evaluation) -> float:
-    """Straight motion of the evaluation, ahead or back, 0..1 (both wheels at full speed: 1)."""
-    return speed_straight(ev.speeds) / 40.0
-
-
 class CollisionAvoidance(Task):
     """Collision avoidance (Table 2): the measure is the bumps in the window.
 
@@ -115,8 +110,9 @@ class CollisionAvoidance(Task):
     carry_pain = 1.0
 
     def observe(self, ev):
-        idle = speed_straight(ev.speeds) < IDLE_BELOW
-        reward = motion_units(ev) - SELECT_BUMP_COST * ev.bumps - SELECT_IDLE_COST * idle \
+        pleasure = speed_straight(ev.speeds)  # 0..40; / 40: straight motion, ahead or back, 0..1
+        idle = pleasure < IDLE_BELOW
+        reward = pleasure / 40.0 - SELECT_BUMP_COST * ev.bumps - SELECT_IDLE_COST * idle \
             - SELECT_CONTACT_COST * bool(ev.info.get("in_contact", False)) \
             - _total(ev.after[PROX]) / 8000.0
         return reward, float(ev.bumps), self.travelled_mm(ev)
