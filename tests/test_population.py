@@ -159,6 +159,14 @@ def _run(pop, rng, n, fitness=lambda ind: float(len(ind.program) % 7)):
     return [pop.tournament(fitness, rng) for _ in range(n)]
 
 
+def _winners_and_children(pop, rng):
+    """One tournament that contestants 1 and 3 win: [(winner, its child), (winner, its child)]."""
+    idx = pop.select(rng)
+    wins = (pop.individuals[idx[0]], pop.individuals[idx[2]])
+    res = pop.replace(idx, [1, 0, 1, 0], rng)
+    return [(w, pop.individuals[lo]) for w, lo in zip(wins, res.losers)]
+
+
 def test_crossover_rate():
     rng = np.random.default_rng(7)
     cfg = dataclasses.replace(NP, p_crossover=0.3, p_mutation=0.0)
@@ -166,14 +174,10 @@ def test_crossover_rate():
     n = 3000
     crossed = 0
     for _ in range(n):
-        idx = pop.select(rng)
-        parents = [pop.individuals[i] for i in idx]
-        res = pop.replace(idx, [1, 0, 1, 0], rng)
-        c1 = pop.individuals[res.losers[0]]
+        (w1, c1), (w2, c2) = _winners_and_children(pop, rng)
         # without crossover (and mutation) a child is its parent's program itself
-        crossed += c1.program is not parents[0].program
-        assert (pop.individuals[res.losers[1]].program is not parents[2].program) == \
-               (c1.program is not parents[0].program)
+        crossed += c1.program is not w1.program
+        assert (c2.program is not w2.program) == (c1.program is not w1.program)
     assert binomial_ok(crossed, n, 0.3)
 
 
@@ -191,10 +195,7 @@ def test_default_rates_100_and_5_percent(monkeypatch):
     n = 4000
     clones = 0
     for _ in range(n):
-        idx = pop.select(rng)
-        wins = (pop.individuals[idx[0]], pop.individuals[idx[2]])
-        res = pop.replace(idx, [1, 0, 1, 0], rng)
-        clones += sum(pop.individuals[lo].program is w.program for lo, w in zip(res.losers, wins))
+        clones += sum(c.program is w.program for w, c in _winners_and_children(pop, rng))
     assert clones == 0  # crossover 100 %: no child is a plain copy
     assert binomial_ok(len(calls), 2 * n, 0.05)  # mutation 5 % of the children
 
@@ -206,11 +207,8 @@ def test_mutation_rate_alone():
     n = 4000
     mutated = 0
     for _ in range(n):
-        idx = pop.select(rng)
-        wins = (pop.individuals[idx[0]], pop.individuals[idx[2]])
-        res = pop.replace(idx, [1, 0, 1, 0], rng)
-        for lo, w in zip(res.losers, wins):
-            child = pop.individuals[lo].program
+        for w, c in _winners_and_children(pop, rng):
+            child = c.program
             if child is not w.program:
                 mutated += 1
                 assert int(np.count_nonzero(child.words != w.program.words)) == 1
