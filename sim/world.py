@@ -100,9 +100,8 @@ class StaticWorld:
         # slack; exact-2D bounds shrunk by it never skip a test pybullet would fail
         r_max = max([s.radius for s in solids if s.shape == "cylinder"], default=0.0)
         self.mesh_tolerance_mm = r_max * (1.0 - math.cos(math.pi / CYLINDER_SIDES)) / 2.0 + 1e-3
-        self.reflectivity = np.array([s.reflectivity for s in solids])
         # indexed by a ray's solid index; the extra last entry (index -1) is "no hit"
-        self.reflectivity_ext = np.append(self.reflectivity, 0.0)
+        self.reflectivity_ext = np.array([s.reflectivity for s in solids] + [0.0])
         if not solids:
             return
         cols, viss, poss, orns = [], [], [], []
