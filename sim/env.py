@@ -301,8 +301,6 @@ class KheperaEnv(gym.Env):
         self._world_version += 1
         self._blocked_key = None
         self._clear, self._travel = -math.inf, 0.0
-        if self._physics is not None:
-            self._physics.on_world_rebuilt()
 
     def _place(self, pose):
         if pose is None:
@@ -557,7 +555,7 @@ class KheperaEnv(gym.Env):
         # ambient light
         room = arena.ambient_light
         look = AMBIENT_LOOKAHEAD_MM
-        visible = [bool(res) and res[n + k][0] != body for k in range(len(lamps))] if res else [True] * len(lamps)
+        visible = [res[n + k][0] != body for k in range(len(lamps))] if res else [True] * len(lamps)
         dark_near = arena.dark_areas and arena.darkness_may_reach(x, y, self.spec_robot.body_radius_mm + look)
         if not dark_near and not lamps:
             amb = [ambient_reading_scalar(room)] * K.N_SENSORS

@@ -130,9 +130,6 @@ class PhysicsRobot:
         self.enc_l = self.enc_r = 0
         self.speed_l = self.speed_r = 0
 
-    def on_world_rebuilt(self):
-        pass  # contacts are looked up against world.body at each tick
-
     def place(self, x, y, th):
         c = self.world.client
         c.resetBasePositionAndOrientation(self.body, [x * MM, y * MM, self.spec.wheel_radius_mm * MM],
