@@ -224,7 +224,7 @@ class GoAhead(Primitive):
         return _i32(frame[SPEED_L], frame[SPEED_R], frame[8 + 2] + frame[8 + 3])
 
     def fitness(self, ev):
-        return forward_straight(ev.speeds) - BUMP_PAIN * ev.bumps
+        return forward_straight(ev.speeds) - self.bump_pain(ev)
 
 
 #: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:
@@ -311,7 +311,7 @@ class AvoidObstacle(Primitive):
         closer = near - _total(ev.before[PROX])
         if not AWAY_PAYS:
             closer = max(0.0, closer)
-        pain = near * PROX_PAIN + closer * APPROACH_PAIN + BUMP_PAIN * ev.bumps \
+        pain = near * PROX_PAIN + closer * APPROACH_PAIN + self.bump_pain(ev) \
             + CONTACT_PAIN * bool(ev.info.get("in_contact", False))
         return speed_straight(ev.speeds) - pain
 
@@ -343,7 +343,7 @@ class SeekObstacle(Primitive):
 
     def fitness(self, ev):
         near = min(_total(ev.after[8:14]), SEEK_CAP) * SEEK_GAIN
-        return near + 0.5 * speed_straight(ev.speeds) - BUMP_PAIN * ev.bumps
+        return near + 0.5 * speed_straight(ev.speeds) - self.bump_pain(ev)
 
 
 #: Ambient sums are divided by this before they become FIND DARK inputs.
