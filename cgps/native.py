@@ -82,6 +82,21 @@ if ffi is not None:
     _I32_ARRAY = ffi.typeof("int32_t[]")
 
 
+def _new_fn(entry, words: np.ndarray, n_inputs: int, n_outputs: int, target: int):
+    """A cgps_fn made by ``entry`` (cgps_compile or cgps_simd_emit_only), freed with its owner."""
+    w, buf = _words_buffer(words)
+    out = ffi.new("cgps_fn **")
+    rc = entry(buf, len(w), n_inputs, n_outputs, target, out)
+    if rc < 0:
+        _raise(rc)
+    return ffi.gc(out[0], lib.cgps_fn_free)
+
+
+def _check_isa(isa: str) -> None:
+    if isa not in ("avx2", "avx512"):
+        raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
+
+
 class _CodeView:
     """What every compiled cgps_fn shows: its bytes and their listing."""
 
@@ -112,12 +127,7 @@ class NativeCode(_CodeView):
         _require()
         if target not in TARGETS:
             raise ValueError(f"unknown target {target!r}; choose from {sorted(TARGETS)}")
-        w, buf = _words_buffer(words)
-        out = ffi.new("cgps_fn **")
-        rc = lib.cgps_compile(buf, len(w), n_inputs, n_outputs, TARGETS[target], out)
-        if rc < 0:
-            _raise(rc)
-        self._fn = ffi.gc(out[0], lib.cgps_fn_free)
+        self._fn = _new_fn(lib.cgps_compile, words, n_inputs, n_outputs, TARGETS[target])
         self._cfn = lib.cgps_run
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
@@ -224,14 +234,8 @@ class EmittedCode(_CodeView):
 
     def __init__(self, words: np.ndarray, n_inputs: int, n_outputs: int, isa: str):
         _require()
-        if isa not in ("avx2", "avx512"):
-            raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
-        w, buf = _words_buffer(words)
-        out = ffi.new("cgps_fn **")
-        rc = lib.cgps_simd_emit_only(buf, len(w), n_inputs, n_outputs, TARGETS[isa], out)
-        if rc < 0:
-            _raise(rc)
-        self._fn = ffi.gc(out[0], lib.cgps_fn_free)
+        _check_isa(isa)
+        self._fn = _new_fn(lib.cgps_simd_emit_only, words, n_inputs, n_outputs, TARGETS[isa])
 
     @property
     def image(self) -> bytes:
@@ -249,16 +253,14 @@ def emit_only(words, n_inputs: int, n_outputs: int, isa: str) -> EmittedCode:
 def whitelist(isa: str) -> frozenset[str]:
     """The mnemonics the SIMD emitter may ever emit for ``isa``."""
     _require()
-    if isa not in ("avx2", "avx512"):
-        raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
+    _check_isa(isa)
     return frozenset(ffi.string(lib.cgps_simd_whitelist(TARGETS[isa])).decode().split())
 
 
 def ceiling_run(isa: str, iterations: int, seed: int = 1) -> tuple[float, int]:
     """Run the ceiling kernel (csrc/simd_emit.c): (seconds, GP operations done)."""
     _require()
-    if isa not in ("avx2", "avx512"):
-        raise ValueError(f"isa must be 'avx2' or 'avx512', got {isa!r}")
+    _check_isa(isa)
     if iterations < 1:
         raise ValueError(f"iterations must be >= 1, got {iterations}")
     secs = ffi.new("double *")
