@@ -83,7 +83,7 @@ def _bench_mode(benchmark, name, steps, **kw):
              "rtf_scaled_to_bare_590": round(statistics.median([sim_s / e / b * 590 for e, b in zip(elapsed, bare)]))}
     if env.unwrapped.mode == "kinematic":
         extra["overlap_queries_per_tick"] = round(env.unwrapped.exact_checks / max(ticks, 1) / len(elapsed), 3)
-    _record(benchmark, name, elapsed, steps * EVAL_TICKS * K.SPEED_REGULATION_S, extra)
+    _record(benchmark, name, elapsed, sim_s, extra)
     env.close()
     yardstick.close()
 
