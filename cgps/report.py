@@ -15,7 +15,6 @@ from . import paper
 PRIMITIVE_COLOURS = ("#1f77b4", "#2ca02c", "#d62728", "#9467bd", "#ff7f0e", "#8c564b")
 
 
-
 def _save(fig, path) -> Path:
     """Lay out, write and close a figure; returns its path."""
     plt = _mpl()
@@ -210,10 +209,7 @@ def plot_adapt(results: dict[str, Any], raw: list[dict], path: str | Path) -> Pa
     ax.set_title("adapt: lifted to another arena, then obstacles moved (dotted)")
     ax.legend(fontsize=6)
     ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return Path(path)
+    return _save(fig, path)
 
 
 def median_counted_run(results: dict[str, Any]) -> int:
