@@ -49,8 +49,6 @@ class FakeKhepera:
     def _ray(self, a):
         dx, dy = math.cos(self.th + a), math.sin(self.th + a)
         best = 1e9
-        for t, lim in ((dx, self.size), (dy, self.size)):
-            pass
         sx, sy = self.x + R * dx, self.y + R * dy
         if dx > 1e-9: best = min(best, (self.size - sx) / dx)
         if dx < -1e-9: best = min(best, -sx / dx)
