@@ -29,27 +29,23 @@ static int os_saves(uint64_t mask)
     return (xgetbv0() & mask) == mask;
 }
 
-int cgps_cpu_has_avx2(void)
+/* cpuid leaf 7's feature bits (ebx) when the OS saves the state in `xcr0`,
+ * else 0. */
+static unsigned leaf7_ebx(uint64_t xcr0)
 {
     unsigned a, b, c, d;
-    if (!os_saves(XCR0_AVX))
+    if (!os_saves(xcr0))
         return 0;
     if (!__get_cpuid_count(7, 0, &a, &b, &c, &d))
         return 0;
-    return (b & bit_AVX2) != 0;
+    return b;
 }
 
-int cgps_cpu_has_avx512(void)
-{
-    unsigned a, b, c, d;
-    if (!os_saves(XCR0_AVX512))
-        return 0;
-    if (!__get_cpuid_count(7, 0, &a, &b, &c, &d))
-        return 0;
-    /* F for the integer ops; VL/BW/DQ are what every AVX-512 CPU since
-     * Skylake-SP has, and vpmulld on zmm is F. */
-    return (b & bit_AVX512F) != 0;
-}
+int cgps_cpu_has_avx2(void) { return (leaf7_ebx(XCR0_AVX) & bit_AVX2) != 0; }
+
+/* F for the integer ops; VL/BW/DQ are what every AVX-512 CPU since
+ * Skylake-SP has, and vpmulld on zmm is F. */
+int cgps_cpu_has_avx512(void) { return (leaf7_ebx(XCR0_AVX512) & bit_AVX512F) != 0; }
 
 int cgps_target_supported(int target)
 {

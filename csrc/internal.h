@@ -26,7 +26,7 @@ int cgps_fail_os(const char *what);
 /* Check every word; on the first bad one fail with CGPS_ERR_WORD naming its
  * index and what is wrong. */
 int cgps_validate_words(const uint32_t *words, size_t n_words);
-/* Check n_inputs (1..8), n_outputs (1..8), pointers. */
+/* Check n_inputs (1..8) and n_outputs (1..8). */
 int cgps_validate_shape(int n_inputs, int n_outputs);
 /* The checks every compile entry makes: out not NULL (and set to NULL), the
  * shape, the words. */
