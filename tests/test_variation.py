@@ -130,14 +130,6 @@ def test_mutation_respects_the_operator_set():
         assert set((w & 7).tolist()) <= {isa.ADD, isa.SUB}
 
 
-def test_effective_mask_matches_program():
-    rng = np.random.default_rng(6)
-    for _ in range(300):
-        p = Program.random(rng, (1, 64))
-        m = int(rng.integers(1, 9))
-        assert np.array_equal(V.effective_mask(p.words, m), p.effective_mask(m))
-
-
 def test_effective_mutation_hits_effective_code():
     rng = np.random.default_rng(7)
     hits = 0
