@@ -29,7 +29,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import backends, isa, native
+from . import backends, ceiling, isa, native
 from .program import Program
 
 #: One simulation tick: "The Khepera regulates its wheel speeds every 10 ms"
@@ -223,12 +223,6 @@ def time_interleaved(calls: Sequence[Callable[[], object]], repeats: int, sample
             for s, n in zip(samples, loops)]
 
 
-def time_calls(call: Callable[[], object], repeats: int, sample_s: float,
-               per: int = 1) -> dict[str, Any]:
-    """Median seconds of one ``call()`` (divided by ``per``) over ``repeats`` samples."""
-    return time_interleaved([call], repeats, sample_s, [per])[0]
-
-
 # ---------------------------------------------------------------------------
 # Backends ("runners") and the truth they are checked against.
 # ---------------------------------------------------------------------------
@@ -355,39 +349,23 @@ def _ceiling(cfg: BenchConfig) -> dict[str, Any]:
     """The machine's ceiling for this instruction mix, from the microbenchmark, or why not."""
     if not cfg.ceiling:
         return {"status": "skipped", "reason": "not asked for"}
-    try:
-        from . import ceiling  # lands with the SIMD backend
-    except ImportError as e:
-        return {"status": "unavailable", "reason": f"no ceiling microbenchmark here ({e})"}
     out: dict[str, Any] = {"status": "ok", "gops": {}, "details": {}}
     for t in ("avx512", "avx2"):
         if not native.target_supported(t):
             continue
         try:
-            m = ceiling.measure(t)  # its own repeats: it is short, many of them cost nothing
+            gops = ceiling.measure(t)  # G GP-ops/s; its own repeats: it is short, many cost nothing
         except Exception as e:  # noqa: BLE001 - reported, not hidden
             out["details"][t] = f"failed: {type(e).__name__}: {e}"
             continue
-        gops = _gops_of(m)
         out["gops"][t] = gops
-        out["details"][t] = m if isinstance(m, (int, float, str)) else _jsonable(m)
+        out["details"][t] = gops
     if not out["gops"]:
         return {"status": "unavailable", "reason": "the microbenchmark measured nothing here",
                 "details": out["details"]}
     out["isa"] = max(out["gops"], key=out["gops"].get)
     out["machine_gops"] = out["gops"][out["isa"]]
     return out
-
-
-def _gops_of(m) -> float:
-    """G GP-ops/s from whatever the ceiling microbenchmark returns (a number or a record)."""
-    if isinstance(m, (int, float)):
-        return float(m)
-    for key in ("gops", "g_gp_ops", "gp_ops_per_s"):
-        v = m.get(key) if isinstance(m, dict) else getattr(m, key, None)
-        if v is not None:
-            return float(v) / (1e9 if key == "gp_ops_per_s" else 1.0)
-    raise TypeError(f"cannot read G GP-ops/s from {m!r}")
 
 
 def _jsonable(v):
