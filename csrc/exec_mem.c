@@ -3,7 +3,7 @@
  *
  * Policy.  Code is carved out of chunks of CHUNK_BYTES, mmap'd read-write and
  * pre-faulted.  A reservation takes max_bytes at the chunk's bump pointer
- * (16-byte aligned); when its writer is done (cgps_xmem_finish) the slot
+ * (SLOT_ALIGN, a cache line); when its writer is done (cgps_xmem_finish) the slot
  * shrinks to what was used and the next program is packed right after it, on
  * the same page.  Pages are sealed read+execute with one mprotect for the
  * whole run of finished slots, at the latest just before any of them first
