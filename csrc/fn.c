@@ -28,8 +28,6 @@ int cgps_compile(const uint32_t *words, size_t n_words, int n_inputs,
     fn->n_words = n_words;
     rc = target == CGPS_TARGET_SCALAR ? cgps_x64_compile(words, n_words, fn)
                                       : cgps_simd_compile(words, n_words, fn);
-    if (rc == CGPS_OK && fn->listing.oom)
-        rc = cgps_fail(CGPS_ERR_NOMEM, "out of memory for the listing");
     if (rc < 0) {
         cgps_fn_free(fn);
         return rc;
@@ -78,8 +76,13 @@ int cgps_fn_render_listing(cgps_fn *fn)
         return cgps_fail(CGPS_ERR_ARG, "fn is NULL");
     int rc = CGPS_OK;
     pthread_mutex_lock(&listing_lock);
-    if (!fn->listing.s && fn->render_listing)
+    if (!fn->listing.s && fn->render_listing) {
         rc = fn->render_listing(fn);
+        if (rc == CGPS_OK && fn->listing.oom)
+            rc = cgps_fail(CGPS_ERR_NOMEM, "out of memory for the listing");
+        if (rc < 0)   /* leave no half listing behind */
+            cgps_text_free(&fn->listing);
+    }
     pthread_mutex_unlock(&listing_lock);
     return rc;
 }

@@ -767,13 +767,9 @@ static int render_listing(cgps_fn *fn)
     struct kernel_args a = {aux->words, aux->n_words, fn->n_inputs, fn->n_outputs};
     size_t code_len, total;
     int rc = emit_two_pass(sh, scratch, cap, kernel_body, &a, &fn->listing, &code_len, &total);
-    if (rc == CGPS_OK && fn->listing.oom)
-        rc = cgps_fail(CGPS_ERR_NOMEM, "out of memory for the listing");
     if (rc == CGPS_OK && (code_len != fn->code_size || memcmp(scratch, fn->code, code_len)))
         rc = cgps_fail(CGPS_ERR_ARG, "internal error: the listing pass emitted other bytes");
     free(scratch);
-    if (rc < 0)
-        cgps_text_free(&fn->listing);
     return rc;
 }
 

@@ -876,13 +876,9 @@ static int render_listing(cgps_fn *fn)
     emitter e = {.cb = {.p = scratch, .cap = cap}, .list = &fn->listing, .bmi2 = aux->bmi2};
     emit_function(&e, aux->words, aux->n_words, fn->n_inputs, fn->n_outputs);
     int rc = emitter_status(&e);
-    if (rc == CGPS_OK && fn->listing.oom)
-        rc = cgps_fail(CGPS_ERR_NOMEM, "out of memory for the listing");
     if (rc == CGPS_OK && (e.cb.len != fn->code_size || memcmp(scratch, fn->code, e.cb.len)))
         rc = cgps_fail(CGPS_ERR_ARG, "internal error: the listing pass emitted other bytes");
     free(scratch);
-    if (rc < 0)
-        cgps_text_free(&fn->listing);
     return rc;
 }
 
