@@ -515,6 +515,13 @@ static size_t code_bound(const simd_shape *sh, size_t n_words)
     return (size_t)sh->nblocks * (n_words * 44 + 2 * CGPS_NREGS * 12) + 64;
 }
 
+/* ... and of the whole image: code, padding to the pool's cache line, the
+ * fullest pool. */
+static size_t image_bound(const simd_shape *sh, size_t n_words)
+{
+    return code_bound(sh, n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
+}
+
 /* Two passes: the first sizes the code (rip displacements need the pool's
  * offset), the second writes the final bytes and the listing. */
 typedef void (*body_fn)(emitter *e, const void *arg);
@@ -760,7 +767,7 @@ static int render_listing(cgps_fn *fn)
 {
     const struct simd_aux *aux = fn->aux;
     const simd_shape *sh = &SHAPES[fn->target];
-    size_t cap = code_bound(sh, aux->n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
+    size_t cap = image_bound(sh, aux->n_words);
     uint8_t *scratch = malloc(cap);
     if (!scratch)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
@@ -784,7 +791,7 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     if (fn->target != CGPS_TARGET_AVX2 && fn->target != CGPS_TARGET_AVX512)
         return cgps_fail(CGPS_ERR_ARG, "simd: unknown target %d", fn->target);
     const simd_shape *sh = &SHAPES[fn->target];
-    size_t cap = code_bound(sh, n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
+    size_t cap = image_bound(sh, n_words);
     struct simd_aux *aux = malloc(sizeof *aux);
     if (!aux)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
@@ -826,7 +833,7 @@ int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs, int
         return cgps_fail(CGPS_ERR_ARG, "simd: unknown target %d", target);
     const simd_shape *sh = &SHAPES[target];
     cgps_fn *fn = calloc(1, sizeof *fn);
-    size_t cap = code_bound(sh, n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
+    size_t cap = image_bound(sh, n_words);
     struct simd_aux *aux = malloc(sizeof *aux + cap);
     if (!fn || !aux) {
         free(fn);
@@ -926,7 +933,7 @@ int cgps_simd_ceiling(int target, uint64_t iterations, uint32_t seed, double *se
         local.words[j] = op | rd << 3 | rs << 6 | imm << 9 | x << 10;
     }
     const simd_shape *sh = &SHAPES[target];
-    size_t cap = code_bound(sh, local.n) + 64 + POOL_MAX * (size_t)sh->pool_entry;
+    size_t cap = image_bound(sh, local.n);
     uint8_t *buf;
     cgps_xslot *slot;
     int rc = cgps_xmem_reserve(cap, &buf, &slot);
