@@ -50,6 +50,8 @@ AMB = slice(0, 8)
 #: Proximity (reflected IR) sensors 0..7 (0..1023, high = near); 0-5 front
 #: from the left side to the right side, 6-7 rear.
 PROX = slice(8, 16)
+#: The six front proximity sensors (0-5 of PROX).
+FRONT_PROX = slice(8, 14)
 SPEED_L, SPEED_R, DIST_L, DIST_R = 16, 17, 18, 19
 FRAME_SIZE = 20
 
@@ -221,7 +223,7 @@ class GoAhead(Primitive):
     input_names = ("speed_left", "speed_right", "front")
 
     def inputs(self, frame):
-        return _i32(frame[SPEED_L], frame[SPEED_R], frame[8 + 2] + frame[8 + 3])
+        return _i32(frame[SPEED_L], frame[SPEED_R], frame[PROX.start + 2] + frame[PROX.start + 3])
 
     def fitness(self, ev):
         return forward_straight(ev.speeds) - self.bump_pain(ev)
@@ -342,7 +344,7 @@ class SeekObstacle(Primitive):
         return _i32(left, right, front, rear)
 
     def fitness(self, ev):
-        near = min(_total(ev.after[8:14]), SEEK_CAP) * SEEK_GAIN
+        near = min(_total(ev.after[FRONT_PROX]), SEEK_CAP) * SEEK_GAIN
         return near + 0.5 * speed_straight(ev.speeds) - self.bump_pain(ev)
 
 
@@ -452,8 +454,8 @@ class SelectAction(Behaviour):
                     v = round(f * p.fitness_scale)
                     x[i] = max(-FITNESS_INPUT_MAX, min(FITNESS_INPUT_MAX, v))
         fl = frame.tolist()
-        x[k] = sum(fl[8:14]) >> SELECT_PROX_SHIFT
-        x[k + 1] = sum(fl[0:8]) >> SELECT_AMB_SHIFT
+        x[k] = sum(fl[FRONT_PROX]) >> SELECT_PROX_SHIFT
+        x[k + 1] = sum(fl[AMB]) >> SELECT_AMB_SHIFT
         return np.array(x, dtype=np.int32)
 
     def choose(self, outputs: np.ndarray) -> int:

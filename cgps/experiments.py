@@ -22,7 +22,11 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import paper
-from .controller import TOURNAMENT_SIZE, ControllerConfig, OnlineController, make_env
+from .controller import (TICK_S, TICKS_PER_EVAL, TOURNAMENT_SIZE, ControllerConfig, OnlineController,
+                         make_env)
+
+#: One evaluation (s): the period an individual is in control (DESIGN.md, time model).
+EVAL_PERIOD_S = TICKS_PER_EVAL * TICK_S
 from .tasks import TASKS, get_task
 
 #: The arena the robot is lifted to in ``reproduce adapt``, and the obstacle
@@ -320,7 +324,7 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
         meta = {"arena": arena, "seed": seed, "cycles_learned": cycles, "executor": executor,
                 "jobs": jobs, "wall_seconds": round(wall, 2),
                 "run_wall_seconds": [round(r["wall_seconds"], 2) for r in mine],
-                "controller": cconf, "eval_period_s": 0.3,
+                "controller": cconf, "eval_period_s": EVAL_PERIOD_S,
                 "evaluations_per_cycle": TOURNAMENT_SIZE}
         if task == "adapt":
             out[task] = (summarize_adapt(mine, meta), mine)
@@ -348,7 +352,7 @@ def summarize_adapt(runs: list[dict], config: dict) -> dict[str, Any]:
             "first_window": [r["events"][k]["first_window"] for r in runs],
             "recovered_runs": len(ok),
             "average_cycles": avg,
-            "average_seconds": None if avg is None else avg * TOURNAMENT_SIZE * 0.3,
+            "average_seconds": None if avg is None else avg * TOURNAMENT_SIZE * EVAL_PERIOD_S,
             "counted": keep,
         })
     return {

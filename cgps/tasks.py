@@ -18,7 +18,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .behaviours import (_total, AMB, AMB_BRIGHT, BUMP_PAIN, DEFAULT_PRIMITIVES, PROX, Evaluation,
+from .behaviours import (_total, AMB, AMB_BRIGHT, BUMP_PAIN, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
                          forward_straight, speed_straight)
 
 #: Width of the wall-following band: "the number of times when the robot exits
@@ -71,8 +71,8 @@ class Task:
     @staticmethod
     def travelled_mm(ev: Evaluation) -> float:
         """Distance the wheels rolled during the evaluation, from the encoders."""
-        dl = abs(int(ev.after[18]) - int(ev.before[18]))
-        dr = abs(int(ev.after[19]) - int(ev.before[19]))
+        dl = abs(int(ev.after[DIST_L]) - int(ev.before[DIST_L]))
+        dr = abs(int(ev.after[DIST_R]) - int(ev.before[DIST_R]))
         return 0.5 * (dl + dr) * MM_PER_PULSE
 
 
