@@ -23,9 +23,11 @@
  * machine wants x & 31.
  *
  * Code is emitted twice: a sizing pass (the rip displacements need the
- * pool's offset), then the final pass, in which every instruction's
- * mnemonic is checked against the whitelist (data, which the tests read)
- * and its Intel-syntax line, in capstone's spelling, goes to the listing.
+ * pool's offset), then the final pass.  When that pass makes a listing (the
+ * listing on request, emit-only code, the ceiling kernel), every
+ * instruction's mnemonic is checked against the whitelist (data, which the
+ * tests read) and its Intel-syntax line, in capstone's spelling, goes to the
+ * listing; a compile makes neither.
  * Vector instructions share one encoder, vinsn(), for VEX and EVEX.
  */
 #include <stdio.h>

@@ -428,7 +428,7 @@ ENCODER uint8_t *jne_back(emitter *e, uint8_t *q, size_t target)
         B(rel8);  /* rel8 */
     } else {
         B(0x0F); B(0x85);         /* jne rel32 */
-        q = put32(q, (uint32_t)(int32_t)((long)target - (long)(at + 6)));  /* ModRM */
+        q = put32(q, (uint32_t)(int32_t)((long)target - (long)(at + 6)));  /* rel32 */
     }
     if (__builtin_expect(e->list != NULL, 0))
         list_jne_back(e, at, target);
