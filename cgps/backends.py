@@ -201,12 +201,11 @@ class InterpProgram(CompiledProgram):
     def __init__(self, *a):
         super().__init__(*a)
         native._require()
-        self._w = np.ascontiguousarray(self.words, dtype=_U32)
 
     def _run(self, cases):
         n = cases.shape[0]
         y = np.empty((n, self.n_outputs), dtype=_I32)
-        native.interp_run(self._w, self.n_inputs, self.n_outputs, cases, y, n)
+        native.interp_run(self.words, self.n_inputs, self.n_outputs, cases, y, n)
         return y
 
 
