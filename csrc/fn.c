@@ -5,6 +5,18 @@
 
 #include "internal.h"
 
+cgps_fn *cgps_fn_new(int target, int n_inputs, int n_outputs, size_t n_words)
+{
+    cgps_fn *fn = calloc(1, sizeof *fn);
+    if (fn) {
+        fn->target = target;
+        fn->n_inputs = n_inputs;
+        fn->n_outputs = n_outputs;
+        fn->n_words = n_words;
+    }
+    return fn;
+}
+
 int cgps_compile(const uint32_t *words, size_t n_words, int n_inputs,
                  int n_outputs, int target, cgps_fn **out)
 {
@@ -19,13 +31,9 @@ int cgps_compile(const uint32_t *words, size_t n_words, int n_inputs,
                          target == CGPS_TARGET_SCALAR ? "x86-64"
                          : target == CGPS_TARGET_AVX2 ? "AVX2" : "AVX-512");
 
-    cgps_fn *fn = calloc(1, sizeof *fn);
+    cgps_fn *fn = cgps_fn_new(target, n_inputs, n_outputs, n_words);
     if (!fn)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
-    fn->target = target;
-    fn->n_inputs = n_inputs;
-    fn->n_outputs = n_outputs;
-    fn->n_words = n_words;
     rc = target == CGPS_TARGET_SCALAR ? cgps_x64_compile(words, n_words, fn)
                                       : cgps_simd_compile(words, n_words, fn);
     if (rc < 0) {

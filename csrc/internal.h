@@ -102,6 +102,9 @@ struct cgps_fn {
     void *aux;              /* target-private data, freed with free() */
 };
 
+/* A zeroed cgps_fn with its shape set (fn.c); NULL when out of memory. */
+cgps_fn *cgps_fn_new(int target, int n_inputs, int n_outputs, size_t n_words);
+
 /* Target back ends: fill fn (entry, run, slot, code, code_size, listing). */
 int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn);
 int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn);

@@ -834,7 +834,7 @@ int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs, int
     if (target != CGPS_TARGET_AVX2 && target != CGPS_TARGET_AVX512)
         return cgps_fail(CGPS_ERR_ARG, "simd: unknown target %d", target);
     const simd_shape *sh = &SHAPES[target];
-    cgps_fn *fn = calloc(1, sizeof *fn);
+    cgps_fn *fn = cgps_fn_new(target, n_inputs, n_outputs, n_words);
     size_t cap = image_bound(sh, n_words);
     struct simd_aux *aux = malloc(sizeof *aux + cap);
     if (!fn || !aux) {
@@ -843,10 +843,6 @@ int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs, int
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     }
     uint8_t *buf = aux->bytes;
-    fn->target = target;
-    fn->n_inputs = n_inputs;
-    fn->n_outputs = n_outputs;
-    fn->n_words = n_words;
     fn->aux = aux;   /* plain heap memory, never executable; freed with fn */
     struct kernel_args a = {words, n_words, n_inputs, n_outputs};
     size_t code_len, total;
