@@ -86,4 +86,5 @@ void cgps_text_free(cgps_text *t)
     free(t->s);
     t->s = NULL;
     t->len = t->cap = 0;
+    t->oom = 0;  /* a failed listing may be asked for again */
 }
