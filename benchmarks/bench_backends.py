@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cgps
-from cgps import native
+from cgps.machine import native
 
 LENGTHS = (16, 64, 256)
 CASES = (1, 64, 1024, 16384)

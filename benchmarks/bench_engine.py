@@ -27,8 +27,8 @@ import numpy as np
 import pytest
 
 import cgps
-from cgps.fit import Fitter
-from cgps.population import GPConfig, Population
+from cgps.gp.fit import Fitter
+from cgps.gp.population import GPConfig, Population
 
 #: Programs of the paper's maximum length (Table 1: 256 instructions).
 LONG = 256
@@ -65,7 +65,7 @@ def test_tournament_cycle(benchmark, monkeypatch, case):
                                     mode == "effective")
     if case == "engine-only":
         stand_in = pop.individuals[0].fn
-        monkeypatch.setattr(cgps.population, "compile", lambda *a, **k: stand_in)
+        monkeypatch.setattr(cgps.gp.population, "compile", lambda *a, **k: stand_in)
     fits = [1.0, 2.0, 3.0, 0.5]
 
     def cycle():

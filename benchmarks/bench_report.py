@@ -9,8 +9,10 @@ prints the report of a saved run again.)
 import numpy as np
 import pytest
 
-from cgps import Program, available_backends, bench, compile, peer_deap
-from cgps.backends import reference_run
+from cgps import Program, available_backends, compile
+
+from cgps.bench import harness as bench, peer_deap
+from cgps.machine.backends import reference_run
 
 BACKENDS = available_backends()
 

@@ -15,8 +15,8 @@ import time
 
 import numpy as np
 
-import sim
-from sim import khepera as K
+import cgps_sim
+from cgps_sim import khepera as K
 
 EVAL_TICKS = 30  # DESIGN.md "Time model": an evaluation is 0.3 s, 30 ticks
 
@@ -62,8 +62,8 @@ def _bare_ray_loop(env, ticks: int) -> float:
 
 
 def _bench_mode(benchmark, name, steps, **kw):
-    env = sim.KheperaEnv(arena=kw.pop("arena", "default"), ticks_per_step=EVAL_TICKS, **kw)
-    yardstick = sim.KheperaEnv(arena="default")  # always the same world for the bare loop
+    env = cgps_sim.KheperaEnv(arena=kw.pop("arena", "default"), ticks_per_step=EVAL_TICKS, **kw)
+    yardstick = cgps_sim.KheperaEnv(arena="default")  # always the same world for the bare loop
     elapsed, infos, bare = [], [], []
 
     def run():
@@ -109,7 +109,7 @@ def test_physics_real_time_factor(benchmark):
 
 def test_reference_bare_ray_loop(benchmark):
     """The yardstick of issue 5: a bare loop casting 8 rays every 10 ms tick (about 590 x there)."""
-    env = sim.KheperaEnv(arena="default")
+    env = cgps_sim.KheperaEnv(arena="default")
     ticks = 1000
     elapsed = []
 

@@ -6,7 +6,7 @@ entry runs "simd" with effective=True, so that skipped work is never taken
 for faster execution.  As pytest benchmarks (disabled in the normal run:
 each then runs once as a test) and as a report that times the backends
 side by side, round-robin in one process, and prints medians, ratios and the
-fraction of the machine's ceiling (cgps.ceiling.measure) each one reaches:
+fraction of the machine's ceiling (cgps.bench.limit.measure) each one reaches:
 
     python benchmarks/bench_simd.py [--repeats 41] [--inputs 4]
 """
@@ -21,7 +21,8 @@ import numpy as np
 import pytest
 
 import cgps
-from cgps import backends, ceiling, native
+from cgps.machine import backends, native
+from cgps.bench import limit as ceiling
 
 #: The workload of issues 2 and 3: "256 random instructions x 16384 cases".
 N_INSTRUCTIONS = 256

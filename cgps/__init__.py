@@ -5,12 +5,12 @@ a robot with GP": linear programs of ADD SUB MUL SHL SHR XOR OR AND that run
 as x86-64 machine code, evolved on-line by steady-state tournaments.
 """
 
-from .backends import CompiledProgram, available_backends, compile
-from .native import BackendUnavailable
-from .checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from .fit import FitResult, fit
-from .population import GPConfig, Individual, Population, TournamentResult
-from .program import Program
+from .machine.backends import CompiledProgram, available_backends, compile
+from .machine.native import BackendUnavailable
+from .gp.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from .gp.fit import FitResult, fit
+from .gp.population import GPConfig, Individual, Population, TournamentResult
+from .machine.program import Program
 
 __version__ = "0.1.0"
 

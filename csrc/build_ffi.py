@@ -1,7 +1,7 @@
-"""cffi build script for cgps._native: reads csrc/cgps.h as the cdef.
+"""cffi build script for cgps.machine._native: reads csrc/cgps.h as the cdef.
 
 Lives outside the package (pynacl/cryptography style); setup.py names it in
-cffi_modules.  Only cgps/native.py imports the module it builds.
+cffi_modules.  Only cgps/machine/native.py imports the module it builds.
 """
 
 from pathlib import Path
@@ -14,7 +14,7 @@ SOURCES = sorted(str(p.relative_to(HERE.parent)) for p in HERE.glob("*.c"))
 ffibuilder = FFI()
 ffibuilder.cdef((HERE / "cgps.h").read_text())
 ffibuilder.set_source(
-    "cgps._native",
+    "cgps.machine._native",
     '#include "internal.h"\n',
     sources=SOURCES,
     include_dirs=[str(HERE.relative_to(HERE.parent))],

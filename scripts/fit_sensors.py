@@ -1,15 +1,15 @@
 #!/usr/bin/env python3
-"""Fit the simulated Khepera's IR and ambient-light responses to real Khepera readings; writes sim/data/sensor_fit.json.
+"""Fit the simulated Khepera's IR and ambient-light responses to real Khepera readings; writes cgps_sim/data/sensor_fit.json.
 
 The readings (Nolfi's evorobot samples, see ../shared/data/khepera/README.md)
 are read from ``../shared/data/khepera`` next to the repository, or from the
 directory named by the environment variable CGPS_KHEPERA_DATA; they are never
 copied into this repository.
 
-    python scripts/fit_sensors.py            # fit and write sim/data/sensor_fit.json
+    python scripts/fit_sensors.py            # fit and write cgps_sim/data/sensor_fit.json
     python scripts/fit_sensors.py --check    # only report the committed fit's errors
 
-The model (sim.sensors.SensorModel) is evaluated on the tables' geometry
+The model (cgps_sim.sensors.SensorModel) is evaluated on the tables' geometry
 exactly: the robot at distance D (mm, body to wall or lamp) with the wall or
 lamp at angle -heading in its frame; each sensor's rays are intersected with
 the wall line in closed form. Nelder-Mead minimises the mean squared error of
@@ -29,8 +29,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from sim import khepera as K  # noqa: E402
-from sim.sensors import FIT_FILE, IR_RANGE_MM, SensorModel, ray_layout  # noqa: E402
+from cgps_sim import khepera as K  # noqa: E402
+from cgps_sim.sensors import FIT_FILE, IR_RANGE_MM, SensorModel, ray_layout  # noqa: E402
 
 WALL_FILE = "khepera-wall.sample"
 LIGHT_FILE = "khepera-light.sample"

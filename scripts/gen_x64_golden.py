@@ -6,7 +6,7 @@ immediates, this script writes the instructions the JIT is meant to select
 (a Python restatement of emit_gp in csrc/x64_emit.c, in the context where rs
 and rt stay live) as Intel-syntax assembly, assembles them with GNU as, and
 writes one line per case: the case, the bytes, the assembly.
-tests/test_jit.py checks that cgps.native.encode_gp produces the same bytes.
+tests/test_jit.py checks that cgps.machine.native.encode_gp produces the same bytes.
 
     python scripts/gen_x64_golden.py [--out tests/golden/x64_gp.txt]
 """

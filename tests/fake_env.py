@@ -1,4 +1,4 @@
-"""A tiny stand-in for sim.KheperaEnv (same observation/action/info contract), for controller tests.
+"""A tiny stand-in for cgps_sim.KheperaEnv (same observation/action/info contract), for controller tests.
 
 A square box with one dark corner; a disc robot with differential drive;
 proximity from the distance to the walls along each sensor's direction.

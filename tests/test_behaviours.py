@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from cgps import behaviours as B
-from cgps.behaviours import Evaluation
+from cgps.robot import behaviours as B
+from cgps.robot.behaviours import Evaluation
 
 
 def frame(amb=100, prox=0, speeds=(0, 0), dist=(0, 0)):

@@ -5,8 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from cgps import Program, bench, peer_deap
-from cgps.backends import numpy_run, reference_run
+from cgps import Program
+
+from cgps.bench import harness as bench, peer_deap
+from cgps.machine.backends import numpy_run, reference_run
 from cgps.cli import main
 
 #: A budget of seconds: two lengths, two batch sizes, one program, one repeat.

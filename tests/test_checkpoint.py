@@ -5,9 +5,9 @@ import os
 import numpy as np
 import pytest
 
-from cgps import checkpoint as C
-from cgps.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from cgps.population import GPConfig, Population
+from cgps.gp import checkpoint as C
+from cgps.gp.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from cgps.gp.population import GPConfig, Population
 
 
 def _state():

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from cgps import available_backends
-from cgps.controller import (POPULATION_SIZE, TOURNAMENT_SIZE, ControllerConfig, OnlineController,
+from cgps.robot.controller import (POPULATION_SIZE, TOURNAMENT_SIZE, ControllerConfig, OnlineController,
                              make_env)
-from cgps.population import GPConfig
+from cgps.gp.population import GPConfig
 
 from fake_env import FakeKhepera
 

@@ -6,9 +6,9 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import cgps
-from cgps import isa
-from cgps.backends import best_simd_target
-from cgps import native
+from cgps.machine import isa
+from cgps.machine.backends import best_simd_target
+from cgps.machine import native
 
 EDGE = [0, 1, -1, -(2**31), 2**31 - 1, 31, 32, 33, 63, 64, 8191, -8192]
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import cgps
-from cgps import native
+from cgps.machine import native
 
 pytestmark = [
     pytest.mark.skipif(not native.target_supported("scalar"), reason="no executable memory here"),
@@ -103,7 +103,7 @@ def test_mmap_failure_is_an_oserror_with_errno():
     script = textwrap.dedent("""
         import ctypes, errno, resource
         import cgps
-        from cgps import native
+        from cgps.machine import native
         words = cgps.Program.random(__import__("numpy").random.default_rng(1), length=256).words
         native.NativeCode.compile_many(words, 1, 1, 10, 10)      # warm up
         # Let malloc (the small allocations of each program) grow its heap now,

@@ -5,9 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from cgps import available_backends, experiments as X, paper, report
-from cgps.controller import ControllerConfig
-from cgps.population import GPConfig
+from cgps import available_backends
+
+from cgps.robot import experiments as X, paper, report
+from cgps.robot.controller import ControllerConfig
+from cgps.gp.population import GPConfig
 
 BACKEND = "auto" if "jit" in available_backends() else "python"
 TINY = ControllerConfig(gp=GPConfig(backend=BACKEND, size=8), window_cycles=5)

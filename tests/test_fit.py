@@ -5,8 +5,8 @@ import pytest
 
 import cgps
 from cgps import cli
-from cgps.checkpoint import CheckpointError, load_checkpoint
-from cgps.fit import ERRORS, FIT_CONFIG, FitResult, Fitter, check_data, fit
+from cgps.gp.checkpoint import CheckpointError, load_checkpoint
+from cgps.gp.fit import ERRORS, FIT_CONFIG, FitResult, Fitter, check_data, fit
 
 #: The fastest backend here (the numpy fallback until the machine-code backends land).
 BACKEND = "auto" if {"jit", "simd"} & set(cgps.available_backends()) else "numpy"

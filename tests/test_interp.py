@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import cgps
-from cgps import native
-from cgps.backends import reference_run
+from cgps.machine import native
+from cgps.machine.backends import reference_run
 
 pytestmark = pytest.mark.skipif(not native.available(), reason="the native module is not built")
 

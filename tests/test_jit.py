@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import cgps
-from cgps import isa, native
+from cgps.machine import isa, native
 
 capstone = pytest.importorskip("capstone")
 

@@ -9,8 +9,8 @@ import pytest
 
 import cgps
 from cgps import Program
-from cgps import population as P
-from cgps.population import GPConfig, Individual, Population, TournamentResult
+from cgps.gp import population as P
+from cgps.gp.population import GPConfig, Individual, Population, TournamentResult
 
 NP = GPConfig(backend="numpy")
 
@@ -253,7 +253,7 @@ def test_same_seed_same_run():
 
 
 def test_state_dict_round_trip_and_resume():
-    from cgps.checkpoint import rng_from_state, rng_state
+    from cgps.gp.checkpoint import rng_from_state, rng_state
 
     rng = np.random.default_rng(13)
     pop = Population(3, 1, NP, rng)
@@ -282,7 +282,7 @@ def test_from_state_dict_refuses_other_things():
 
 def test_checkpoint_between_select_and_replace_resumes_exactly():
     """The on-line controller evaluates the four over time: a stop may come in between."""
-    from cgps.checkpoint import rng_from_state, rng_state
+    from cgps.gp.checkpoint import rng_from_state, rng_state
 
     rng = np.random.default_rng(15)
     pop = Population(2, 1, NP, rng)

@@ -6,7 +6,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import cgps
-from cgps import isa
+from cgps.machine import isa
 
 
 def test_bad_words_name_index_and_reason():
@@ -111,6 +111,6 @@ def test_compile_argument_errors():
 
 @given(st.integers(0, 2**31 - 1), st.integers(1, 8), st.sampled_from([2, 4, 8]))
 def test_effective_mask_native_matches_reference(seed, m, n_regs):
-    from cgps.program import effective_mask, effective_mask_reference
+    from cgps.machine.program import effective_mask, effective_mask_reference
     p = cgps.Program.random(np.random.default_rng(seed), length=(1, 256), n_registers=n_regs)
     np.testing.assert_array_equal(effective_mask(p.words, m), effective_mask_reference(p.words, m))

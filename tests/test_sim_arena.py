@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-import sim
-from sim.arena import ArenaError, arena_from_dict, load_arena
+import cgps_sim
+from cgps_sim.arena import ArenaError, arena_from_dict, load_arena
 
 GOOD = {"name": "t", "size": [500, 400],
         "walls": [{"from": [5, 5], "to": [495, 5]}],
@@ -19,7 +19,7 @@ GOOD = {"name": "t", "size": [500, 400],
 
 
 def test_builtins():
-    names = sim.list_arenas()
+    names = cgps_sim.list_arenas()
     assert {"default", "empty", "cluttered"} <= set(names)
     for n in names:
         a = load_arena(n)
@@ -35,10 +35,10 @@ def test_file_path_and_arena_object(tmp_path):
     a = load_arena(str(p))
     assert a.name == "t" and a.source == str(p)
     assert load_arena(a) is a
-    env = sim.KheperaEnv(arena=a)
+    env = cgps_sim.KheperaEnv(arena=a)
     _, info = env.reset(seed=0)
     assert info["arena"] == "t"
-    env2 = sim.KheperaEnv(arena=p)
+    env2 = cgps_sim.KheperaEnv(arena=p)
     assert env2.reset(seed=0)[1]["arena"] == "t"
 
 

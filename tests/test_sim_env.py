@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-import sim
-from sim import khepera as K
+import cgps_sim
+from cgps_sim import khepera as K
 
 INFO_KEYS = {"bumps", "collisions", "in_contact", "pose", "in_dark", "dark_time", "wall_distance", "time",
              "ticks", "arena"}
@@ -15,14 +15,14 @@ INFO_KEYS = {"bumps", "collisions", "in_contact", "pose", "in_dark", "dark_time"
 
 @pytest.mark.parametrize("mode", ["kinematic", "physics"])
 def test_check_env(mode):
-    env = sim.KheperaEnv(mode=mode, render_mode="rgb_array", ticks_per_step=3)
+    env = cgps_sim.KheperaEnv(mode=mode, render_mode="rgb_array", ticks_per_step=3)
     check_env(env, skip_render_check=False)
 
 
 def test_registered_ids():
     env = gym.make("cgps/Khepera-v0")
     obs, info = env.reset(seed=0)
-    assert isinstance(env.unwrapped, sim.KheperaEnv)
+    assert isinstance(env.unwrapped, cgps_sim.KheperaEnv)
     assert obs.dtype == np.int32 and obs.shape == (20,)
     assert set(info) == INFO_KEYS
     env = gym.make("cgps/Khepera-v0", ticks_per_step=30, arena="cluttered", max_steps=3)
@@ -35,7 +35,7 @@ def test_registered_ids():
 
 
 def test_spaces():
-    env = sim.KheperaEnv()
+    env = cgps_sim.KheperaEnv()
     assert env.action_space.shape == (2,) and env.action_space.dtype == np.float32
     assert env.action_space.low.tolist() == [-20, -20] and env.action_space.high.tolist() == [20, 20]
     assert env.observation_space.dtype == np.int32 and env.observation_space.shape == (20,)
@@ -44,7 +44,7 @@ def test_spaces():
 
 
 def _run(seed, n=40, **kw):
-    env = sim.KheperaEnv(arena="cluttered", ticks_per_step=10, **kw)
+    env = cgps_sim.KheperaEnv(arena="cluttered", ticks_per_step=10, **kw)
     env.reset(seed=seed)
     rng = np.random.default_rng(123)
     out = []
@@ -60,12 +60,12 @@ def test_same_seed_same_trajectory():
         assert np.array_equal(oa, ob) and ia == ib
     assert any(not np.array_equal(oa, oc) for (oa, _), (oc, _) in zip(a, c))
     # the constructor's seed is the first reset's default
-    e1, e2 = sim.KheperaEnv(seed=9), sim.KheperaEnv(seed=9)
+    e1, e2 = cgps_sim.KheperaEnv(seed=9), cgps_sim.KheperaEnv(seed=9)
     assert np.array_equal(e1.reset()[0], e2.reset()[0])
 
 
 def test_checkpoint_resumes_exactly():
-    env = sim.KheperaEnv(arena="default", ticks_per_step=30)
+    env = cgps_sim.KheperaEnv(arena="default", ticks_per_step=30)
     env.reset(seed=2)
     rng = np.random.default_rng(0)
     for _ in range(30):
@@ -74,7 +74,7 @@ def test_checkpoint_resumes_exactly():
     state = json.loads(json.dumps(env.get_state()))
     acts = rng.uniform(-20, 20, (40, 2))
     first = [env.step(a) for a in acts]
-    other = sim.KheperaEnv(arena="empty", ticks_per_step=30)
+    other = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=30)
     other.reset(seed=99)
     other.set_state(state)
     second = [other.step(a) for a in acts]
@@ -82,11 +82,11 @@ def test_checkpoint_resumes_exactly():
         assert np.array_equal(x[0], y[0]) and x[4] == y[4]
     assert second[-1][4]["arena"] == "default"
     with pytest.raises(ValueError):
-        sim.KheperaEnv(mode="physics").set_state(state)
+        cgps_sim.KheperaEnv(mode="physics").set_state(state)
 
 
 def test_render_top_view_and_trail_colours():
-    env = sim.KheperaEnv(arena="default", ticks_per_step=10, render_mode="rgb_array")
+    env = cgps_sim.KheperaEnv(arena="default", ticks_per_step=10, render_mode="rgb_array")
     env.reset(seed=0)
     for k in range(20):
         env.unwrapped.set_trail_color((255, 0, 0) if k < 10 else (0.0, 1.0, 0.0))
@@ -99,25 +99,25 @@ def test_render_top_view_and_trail_colours():
     assert reds.sum() > 20 and greens.sum() > 20
     with pytest.raises(ValueError):
         env.unwrapped.set_trail_color((1, 2))
-    assert sim.KheperaEnv().render() is None
+    assert cgps_sim.KheperaEnv().render() is None
 
 
 def test_human_mode_without_display_is_a_clear_error(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     with pytest.raises(RuntimeError, match="display"):
-        sim.KheperaEnv(render_mode="human")
+        cgps_sim.KheperaEnv(render_mode="human")
 
 
 @pytest.mark.parametrize("kw", [dict(mode="dynamic"), dict(ticks_per_step=0), dict(render_mode="ascii"),
                                 dict(max_steps=0), dict(max_speed=0)])
 def test_bad_arguments(kw):
     with pytest.raises(ValueError):
-        sim.KheperaEnv(**kw)
+        cgps_sim.KheperaEnv(**kw)
 
 
 def test_sensor_frame_layout():
-    env = sim.KheperaEnv(arena="empty", ticks_per_step=10, noise=False)
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10, noise=False)
     env.reset(seed=0, options={"pose": (590.0 - K.BODY_RADIUS_MM - 8.0, 300.0, 0.0)})
     obs, *_ = env.step([3, -2])
     assert obs[K.SPEED_LEFT] == 3 and obs[K.SPEED_RIGHT] == -2

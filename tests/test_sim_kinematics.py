@@ -4,14 +4,14 @@ import math
 import numpy as np
 import pytest
 
-import sim
-from sim import khepera as K
+import cgps_sim
+from cgps_sim import khepera as K
 
 
 def _env(**kw):
     kw.setdefault("arena", "empty")
     kw.setdefault("noise", False)
-    return sim.KheperaEnv(**kw)
+    return cgps_sim.KheperaEnv(**kw)
 
 
 def _closed_form(x0, y0, th0, vl, vr, n):

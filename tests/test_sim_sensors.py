@@ -6,10 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import sim
-from sim import khepera as K
-from sim.arena import point_clearance_2d, ray_distance_2d
-from sim.sensors import SensorModel, ambient_reading
+import cgps_sim
+from cgps_sim import khepera as K
+from cgps_sim.arena import point_clearance_2d, ray_distance_2d
+from cgps_sim.sensors import SensorModel, ambient_reading
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -22,7 +22,7 @@ def _fit_module():
 
 
 def test_rays_match_exact_2d_intersection():
-    env = sim.KheperaEnv(arena="cluttered", noise=False)
+    env = cgps_sim.KheperaEnv(arena="cluttered", noise=False)
     arena = env.unwrapped.arena
     rng = np.random.default_rng(7)
     o = rng.uniform([15, 15], [985, 985], size=(400, 2))
@@ -49,7 +49,7 @@ def test_rays_match_exact_2d_intersection():
 
 
 def test_clearance_matches_exact_2d_distance():
-    env = sim.KheperaEnv(arena="cluttered", noise=False)
+    env = cgps_sim.KheperaEnv(arena="cluttered", noise=False)
     arena = env.unwrapped.arena
     rng = np.random.default_rng(8)
     for p in rng.uniform(0, 1000, size=(200, 2)):
@@ -76,7 +76,7 @@ def test_ir_curve_monotonic_and_in_range():
 
 
 def test_proximity_facing_a_wall_falls_with_distance():
-    env = sim.KheperaEnv(arena="empty", noise=False)
+    env = cgps_sim.KheperaEnv(arena="empty", noise=False)
     env.reset(seed=0)
     front = []
     for gap in [0.5, 5, 10, 15, 20, 25, 30, 35, 40, 50, 60]:
@@ -92,7 +92,7 @@ def test_env_readings_equal_the_fitted_model_geometry():
     """The env's plain-Python reading path = the vectorised model the fit uses."""
     fit = _fit_module()
     m = SensorModel.load()
-    env = sim.KheperaEnv(arena="empty", noise=False)
+    env = cgps_sim.KheperaEnv(arena="empty", noise=False)
     env.reset(seed=0)
     for gap, heading_deg in [(3.0, 0), (12.0, 30), (20.0, 90), (8.0, 170), (15.0, 250)]:
         h = math.radians(heading_deg)
@@ -104,7 +104,7 @@ def test_env_readings_equal_the_fitted_model_geometry():
 
 
 def test_dark_areas_read_dark_and_bright_floor_reads_bright():
-    env = sim.KheperaEnv(arena="default", noise=False)
+    env = cgps_sim.KheperaEnv(arena="default", noise=False)
     env.reset(seed=0)
     u = env.unwrapped
     inside = {"bay": (150.0, 120.0), "nook": (850.0, 650.0)}
@@ -125,7 +125,7 @@ def test_dark_areas_read_dark_and_bright_floor_reads_bright():
 
 
 def test_darkness_is_a_gradient_to_follow():
-    env = sim.KheperaEnv(arena="default", noise=False)
+    env = cgps_sim.KheperaEnv(arena="default", noise=False)
     env.reset(seed=0)
     u = env.unwrapped
     means = []
@@ -147,7 +147,7 @@ def test_walls_occlude_lamps():
     screened = dict(base, walls=base["walls"] + [{"from": [360, 60], "to": [360, 240]}])
     readings = []
     for a in (base, screened):
-        env = sim.KheperaEnv(arena=a, noise=False)
+        env = cgps_sim.KheperaEnv(arena=a, noise=False)
         env.reset(seed=0)
         readings.append(env.unwrapped.sensor_values(noise=False)[0])
     lit, shadow = readings
@@ -157,7 +157,7 @@ def test_walls_occlude_lamps():
 
 
 def test_noise_levels():
-    env = sim.KheperaEnv(arena="empty", noise=True)
+    env = cgps_sim.KheperaEnv(arena="empty", noise=True)
     env.reset(seed=11, options={"pose": (10 + K.BODY_RADIUS_MM + 22.0, 300.0, math.pi)})
     u = env.unwrapped
     clean_amb, clean_prox = (np.array(v) for v in u.sensor_values(noise=False))

@@ -4,8 +4,8 @@ import math
 import numpy as np
 import pytest
 
-import sim
-from sim import khepera as K
+import cgps_sim
+from cgps_sim import khepera as K
 
 R = K.BODY_RADIUS_MM
 INNER = 10.0  # the empty box's walls' inner faces are at 10 and 590 mm
@@ -21,7 +21,7 @@ def _box(extra_walls=(), size=600, **kw):
 
 @pytest.mark.parametrize("cache", [True, False])
 def test_scripted_drive_into_a_wall_counts_bumps(cache):
-    env = sim.KheperaEnv(arena="empty", ticks_per_step=10, noise=False, clearance_cache=cache)
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10, noise=False, clearance_cache=cache)
     env.reset(seed=0, options={"pose": (300.0, 300.0, 0.0)})  # facing the east wall, 262.5 mm away
     infos = []
     for _ in range(30):  # 3 s at full speed: 480 mm, into the wall
@@ -48,7 +48,7 @@ def test_scripted_drive_into_a_wall_counts_bumps(cache):
 
 
 def test_turning_against_a_wall_is_one_bump():
-    env = sim.KheperaEnv(arena="empty", ticks_per_step=5, noise=False)
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=5, noise=False)
     env.reset(seed=0, options={"pose": (590.0 - R - 0.5, 300.0, 0.0)})
     total = 0
     for k in range(40):
@@ -60,7 +60,7 @@ def test_turning_against_a_wall_is_one_bump():
 def test_no_tunnelling_through_a_thin_wall_at_full_speed():
     arena = _box(extra_walls=[{"from": [400, 20], "to": [400, 580], "thickness": 2}])
     for max_speed in (20, 127):
-        env = sim.KheperaEnv(arena=arena, ticks_per_step=30, noise=False, max_speed=max_speed)
+        env = cgps_sim.KheperaEnv(arena=arena, ticks_per_step=30, noise=False, max_speed=max_speed)
         env.reset(seed=0, options={"pose": (300.0, 300.0, 0.0)})
         for _ in range(20):
             _, _, _, _, info = env.step([max_speed, max_speed])
@@ -69,10 +69,10 @@ def test_no_tunnelling_through_a_thin_wall_at_full_speed():
 
 
 def test_collisions_random_drive_never_overlap():
-    env = sim.KheperaEnv(arena="cluttered", ticks_per_step=3, seed=4)
+    env = cgps_sim.KheperaEnv(arena="cluttered", ticks_per_step=3, seed=4)
     env.reset()
     rng = np.random.default_rng(4)
-    from sim.arena import point_clearance_2d
+    from cgps_sim.arena import point_clearance_2d
     for _ in range(300):
         fwd, turn = rng.uniform(8, 20), rng.uniform(-8, 8)
         _, _, _, _, info = env.step([fwd + turn, fwd - turn])
@@ -83,7 +83,7 @@ def test_collisions_random_drive_never_overlap():
 
 
 def test_move_obstacle_and_lift_to_keep_counters():
-    env = sim.KheperaEnv(arena="default", ticks_per_step=10, noise=False)
+    env = cgps_sim.KheperaEnv(arena="default", ticks_per_step=10, noise=False)
     env.reset(seed=0, options={"pose": (720.0, 150.0, math.pi / 2)})  # below the block, facing it
     u = env.unwrapped
     before = u.sensor_values(noise=False)[1]
@@ -103,7 +103,7 @@ def test_move_obstacle_and_lift_to_keep_counters():
     u.lift_to("cluttered")
     _, _, _, _, info = env.step([0, 0])
     assert info["arena"] == "cluttered" and info["collisions"] == n and info["ticks"] == 110
-    assert info["pose"][:2] == pytest.approx(sim.load_arena("cluttered").start_position)
+    assert info["pose"][:2] == pytest.approx(cgps_sim.load_arena("cluttered").start_position)
     pose = u.pose
     with pytest.raises(ValueError, match="inside a solid"):
         u.lift_to("empty", pose=(5.0, 300.0, 0.0))
@@ -111,7 +111,7 @@ def test_move_obstacle_and_lift_to_keep_counters():
 
 
 def test_dark_time_and_in_dark():
-    env = sim.KheperaEnv(arena="default", ticks_per_step=30, noise=False)
+    env = cgps_sim.KheperaEnv(arena="default", ticks_per_step=30, noise=False)
     env.reset(seed=0, options={"pose": (150.0, 120.0, 0.0)})
     _, _, _, _, info = env.step([0, 0])
     assert info["in_dark"] and info["dark_time"] == pytest.approx(0.3)
@@ -124,7 +124,7 @@ def test_physics_wheels_roll_the_real_distance():
     """Bullet's 1 mm URDF margin makes an uncompensated wheel roll ~13 % too far."""
     got = {}
     for comp in (1.0, 0.0):
-        env = sim.KheperaEnv(arena="empty", mode="physics", ticks_per_step=10, noise=False,
+        env = cgps_sim.KheperaEnv(arena="empty", mode="physics", ticks_per_step=10, noise=False,
                              physics_options={"margin_compensation_mm": comp})
         env.reset(seed=0, options={"pose": (100.0, 300.0, 0.0)})
         env.step([0, 0])
@@ -140,7 +140,7 @@ def test_physics_wheels_roll_the_real_distance():
 
 
 def test_physics_bumps_on_a_wall():
-    env = sim.KheperaEnv(arena="empty", mode="physics", ticks_per_step=10, noise=False)
+    env = cgps_sim.KheperaEnv(arena="empty", mode="physics", ticks_per_step=10, noise=False)
     env.reset(seed=0, options={"pose": (500.0, 300.0, 0.0)})
     for _ in range(20):
         _, _, _, _, info = env.step([20, 20])
@@ -155,7 +155,7 @@ def test_clearance_cache_changes_nothing_but_speed():
     robot meets the same walls at the same ticks."""
     runs = []
     for cache in (True, False):
-        env = sim.KheperaEnv(arena="cluttered", ticks_per_step=30, seed=3, clearance_cache=cache)
+        env = cgps_sim.KheperaEnv(arena="cluttered", ticks_per_step=30, seed=3, clearance_cache=cache)
         env.reset()
         rng = np.random.default_rng(3)
         out = []
@@ -174,7 +174,7 @@ def test_clearance_cache_changes_nothing_but_speed():
 def test_physics_robot_rolls_without_bouncing():
     """At the default 5 ms physics step the body stays level (at 10 ms its height
     jitters ~0.7 mm, and the robot bounces at 30 ms)."""
-    env = sim.KheperaEnv(arena="empty", mode="physics", ticks_per_step=1, noise=False)
+    env = cgps_sim.KheperaEnv(arena="empty", mode="physics", ticks_per_step=1, noise=False)
     env.reset(seed=0, options={"pose": (100.0, 300.0, 0.0)})
     c, body = env.unwrapped.world.client, env.unwrapped._physics.body
     for _ in range(30):
@@ -188,7 +188,7 @@ def test_physics_robot_rolls_without_bouncing():
 
 def test_physics_body_is_55_mm_against_walls():
     """The imported cylinder's margins are compensated: the body meets a wall at its radius."""
-    env = sim.KheperaEnv(arena="empty", mode="physics", noise=False)
+    env = cgps_sim.KheperaEnv(arena="empty", mode="physics", noise=False)
     env.reset(seed=0)
     u = env.unwrapped
     c, body = u.world.client, u._physics.body

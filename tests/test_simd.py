@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import cgps
-from cgps import isa, native
-from cgps.backends import reference_run
+from cgps.machine import isa, native
+from cgps.machine.backends import reference_run
 
 ISAS = [t for t in ("avx2", "avx512") if native.target_supported(t)]
 pytestmark = pytest.mark.skipif(not ISAS, reason="this machine runs no SIMD code from cgps")
@@ -257,7 +257,7 @@ def test_emit_only_checks_its_arguments():
 
 
 def test_ceiling_measures_something():
-    from cgps import ceiling
+    from cgps.bench import limit as ceiling
     rate = ceiling.measure(ISAS[0], repeats=1, iterations=2000)
     assert rate > 0
 
@@ -265,7 +265,7 @@ def test_ceiling_measures_something():
 def test_auto_picks_scalar_for_few_cases_and_simd_for_many(caplog):
     if "jit" not in cgps.available_backends():
         pytest.skip("no scalar JIT here")
-    from cgps.backends import auto_simd_min_cases
+    from cgps.machine.backends import auto_simd_min_cases
     rng = np.random.default_rng(10)
     prog = cgps.Program.random(rng, length=200)
     fn = cgps.compile(prog, 3, 1, backend="auto", effective=False)

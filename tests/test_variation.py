@@ -5,8 +5,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cgps import Program, isa
-from cgps import variation as V
+from cgps import Program
+
+from cgps.machine import isa
+from cgps.gp import variation as V
 
 unit = st.floats(min_value=0.0, max_value=1.0, exclude_max=True)
 

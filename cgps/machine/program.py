@@ -51,7 +51,7 @@ class Program:
     def _trusted(cls, words: np.ndarray) -> "Program":
         """A program from words that are valid by construction, without validating.
 
-        Private: for offspring made by cgps.variation from valid parents (their
+        Private: for offspring made by cgps.gp.variation from valid parents (their
         words are copies of valid words or fresh valid words, and their length
         is kept in 1..256).  ``words`` must be a fresh 1-D uint32 array that
         nobody else holds (or a read-only one); it is made read-only.  tests/test_variation.py

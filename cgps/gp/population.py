@@ -20,9 +20,9 @@ from typing import Any, Callable, Iterator, NamedTuple, Sequence
 
 import numpy as np
 
-from . import isa
-from .backends import BACKENDS, CompiledProgram, compile
-from .program import Program, random_words
+from ..machine import isa
+from ..machine.backends import BACKENDS, CompiledProgram, compile
+from ..machine.program import Program, random_words
 from .variation import crossover_points, mutate
 
 #: Individuals per tournament: "Tournament selection, size 4" (Table 1).

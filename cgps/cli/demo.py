@@ -8,7 +8,7 @@ import numpy as np
 
 
 def run(args: argparse.Namespace) -> int:
-    from . import Program, available_backends, compile
+    from .. import Program, available_backends, compile
 
     rng = np.random.default_rng(args.seed)
     prog = Program.random(rng, length=args.length)

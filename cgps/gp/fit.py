@@ -16,7 +16,7 @@ from one ``np.random.Generator`` seeded by ``seed``, and a run can be
 checkpointed and resumed bit for bit.
 
 ``cgps.fit`` is the function (the package exports it under the module's
-name); reach the rest with ``from cgps.fit import Fitter, ERRORS, ...``.
+name); reach the rest with ``from cgps.gp.fit import Fitter, ERRORS, ...``.
 """
 
 from __future__ import annotations
@@ -31,11 +31,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from . import isa
-from .backends import CompiledProgram, compile
+from ..machine import isa
+from ..machine.backends import CompiledProgram, compile
 from .checkpoint import CheckpointError, load_checkpoint, rng_from_state, rng_state, save_checkpoint
 from .population import GPConfig, Individual, Population
-from .program import Program
+from ..machine.program import Program
 
 ErrorFn = Callable[[np.ndarray, np.ndarray], float]
 

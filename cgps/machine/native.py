@@ -1,6 +1,6 @@
 """The one door to the compiled C core: argument passing and C errors as exceptions.
 
-Nothing else in cgps imports ``cgps._native``; everything native goes
+Nothing else in cgps imports ``cgps.machine._native``; everything native goes
 through the functions and the class here.
 """
 
@@ -34,7 +34,7 @@ def available() -> bool:
 
 def _require() -> None:
     if lib is None:
-        raise BackendUnavailable(f"the native module cgps._native is not built: {IMPORT_ERROR}")
+        raise BackendUnavailable(f"the native module cgps.machine._native is not built: {IMPORT_ERROR}")
 
 
 def _raise(rc: int):

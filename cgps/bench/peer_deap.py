@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import isa
-from .program import Program
+from ..machine import isa
+from ..machine.program import Program
 
 try:
     from deap import gp as _gp

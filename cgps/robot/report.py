@@ -177,7 +177,7 @@ def plot_trajectories(trace: Sequence[Sequence[float]], primitives: Sequence[str
 def arena_drawing(arena) -> dict | None:
     """Outlines of an arena's solids and dark areas (mm) for plots, from the sim's Arena."""
     try:
-        from sim.arena import load_arena, solid_outline
+        from cgps_sim.arena import load_arena, solid_outline
     except ImportError:
         return None
     a = load_arena(arena)

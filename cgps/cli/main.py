@@ -2,28 +2,19 @@
 
 A command module defines ``register(subparsers)``, which adds its parser and
 sets ``func`` (taking the parsed args, returning an exit code).  Adding a
-command means adding its module to COMMANDS.
+command means importing its module here and adding it to COMMANDS.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
+from . import bench, demo, fit, reproduce, run, show
+from .errors import UsageError
+
 #: The modules that define the sub-commands, in the order of ``cgps --help``.
-COMMANDS = (
-    "cgps.cli_demo",
-    "cgps.cli_fit",
-    "cgps.cli_run",
-    "cgps.cli_reproduce",
-    "cgps.cli_show",
-    "cgps.cli_bench",
-)
-
-
-class UsageError(Exception):
-    """Bad input from the user: printed as one line, exit code 2, no traceback."""
+COMMANDS = (demo, fit, run, reproduce, show, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -32,8 +23,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Compiling genetic programming for on-line robot behaviour "
                     "(Olmer, Nordin and Banzhaf).")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name in COMMANDS:
-        importlib.import_module(name).register(sub)
+    for command in COMMANDS:
+        command.register(sub)
     return p
 
 

@@ -5,7 +5,7 @@ tournament cycles, Table 2), hiding in the dark (seconds in a dark area per
 100 cycles, out of 120, Table 3) and wall following (the number of times the
 robot exits a 4 cm band between itself and the wall).
 
-A task sees each evaluation (cgps.behaviours.Evaluation) once, in order, and
+A task sees each evaluation (cgps.robot.behaviours.Evaluation) once, in order, and
 returns two numbers: the reward of SELECT ACTION for it (higher is better),
 and its contribution to the task's measure over the current window.  Each
 task also reports a secondary figure, so that trivial solutions show (a
@@ -42,7 +42,7 @@ class Task:
     secondary: ClassVar[str] = "mm travelled"
     #: The primitives SELECT ACTION chooses from in this task's experiment, by
     #: default (the controller's ``primitives`` overrides it; all four is
-    #: cgps.behaviours.DEFAULT_PRIMITIVES).  The paper's experiments each
+    #: cgps.robot.behaviours.DEFAULT_PRIMITIVES).  The paper's experiments each
     #: exercise a few: collision avoidance "and the action selection mechanism
     #: underlying it", wall following "a combination of obstacle avoiding and
     #: obstacle seeking behavior".
@@ -52,7 +52,7 @@ class Task:
     repick: ClassVar[bool] = False
     #: Share of an evaluation's bump pain also charged to the primitive
     #: individual in control just before it (the controller's ``carry_pain``
-    #: overrides it; see cgps.controller.CARRY_PAIN).
+    #: overrides it; see cgps.robot.controller.CARRY_PAIN).
     carry_pain: ClassVar[float] = 0.0
 
     def reset(self) -> None:

@@ -42,8 +42,8 @@ def show(ctrl) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from .cli_run import load_run
-    from .controller import OnlineController, make_env
+    from .run import load_run
+    from ..robot.controller import OnlineController, make_env
 
     if args.checkpoint:
         ctrl, _ = load_run(args.checkpoint)

@@ -6,15 +6,15 @@ import argparse
 import os
 from pathlib import Path
 
-from . import paper
+from ..robot import paper
 
 TASK_CHOICES = ("avoid", "dark", "wall", "all", "adapt")
 
 
 def run(args: argparse.Namespace) -> int:
-    from .cli import UsageError
-    from .experiments import reproduce
-    from .report import write_report
+    from .errors import UsageError
+    from ..robot.experiments import reproduce
+    from ..robot.report import write_report
 
     if args.runs < 1:
         raise UsageError(f"--runs must be at least 1, got {args.runs}")
@@ -50,16 +50,16 @@ def run(args: argparse.Namespace) -> int:
 
 def _arena_names() -> list[str]:
     try:
-        import sim
+        import cgps_sim
 
-        return list(sim.list_arenas())
+        return list(cgps_sim.list_arenas())
     except Exception:  # the sim decides; a bad name fails there with its own message
         return ["default", "empty", "cluttered"]
 
 
 def _walls(arena: str):
     """The arena's drawing for the trajectory plots (None if the sim cannot give it)."""
-    from .report import arena_drawing
+    from ..robot.report import arena_drawing
 
     try:
         return arena_drawing(arena)

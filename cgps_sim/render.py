@@ -108,7 +108,7 @@ def _demo_drive(env, steps: int, seed: int = 0):
 
 
 def main(argv=None):
-    """python -m sim.render [ARENA] [OUT.png] [STEPS]: a top view after a short scripted drive."""
+    """python -m cgps_sim.render [ARENA] [OUT.png] [STEPS]: a top view after a short scripted drive."""
     import sys
 
     import matplotlib.pyplot as plt

@@ -9,7 +9,7 @@ control.  A behaviour here is three small functions, documented on each class:
   (Table 1: "Input registers: 3 to 6"), loaded into r0..r(k-1);
 - ``action(outputs)``: the output registers read as the two motor speeds;
 - ``fitness(ev)``: a float from what happened during the evaluation, higher
-  is better (what the tournaments of cgps.population expect).
+  is better (what the tournaments of cgps.gp.population expect).
 
 Output mapping of every primitive: two output registers, r0 the left motor
 and r1 the right motor, each a signed 32-bit value >> 3 (divided by 8,
@@ -21,7 +21,7 @@ Extending the system (the paper's "extendable system ... new action
 primitives") needs no edit of this file: subclass ``Primitive``, decorate it
 with ``@register_primitive``, and name it in the controller's ``primitives``::
 
-    from cgps.behaviours import Primitive, register_primitive, PROX
+    from cgps.robot.behaviours import Primitive, register_primitive, PROX
 
     @register_primitive
     class Spin(Primitive):
@@ -432,7 +432,7 @@ class SelectAction(Behaviour):
     value is chosen (ties: the first).  The identity program therefore picks
     the primitive with the best last fitness, and "r1 = r4" style programs
     switch on what the sensors see.
-    Fitness: given by the task (cgps.tasks), accumulated over the
+    Fitness: given by the task (cgps.robot.tasks), accumulated over the
     slow_factor evaluations this individual is in control.
     """
 

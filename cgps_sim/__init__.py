@@ -15,4 +15,4 @@ _IDS = {
 }
 for _id, _kw in _IDS.items():
     if _id not in _gym.registry:
-        _gym.register(id=_id, entry_point="sim.env:KheperaEnv", kwargs=_kw)
+        _gym.register(id=_id, entry_point="cgps_sim.env:KheperaEnv", kwargs=_kw)

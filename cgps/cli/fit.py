@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli import UsageError
+from .errors import UsageError
 
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 
@@ -17,7 +17,7 @@ INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 def read_csv(path: str, target: str, inputs: list[str] | None = None
              ) -> tuple[np.ndarray, np.ndarray, list[str]]:
     """(X, y, input names) from a CSV file with a header row; UsageError on any problem."""
-    from .fit import MAX_INPUTS
+    from ..gp.fit import MAX_INPUTS
 
     p = Path(path)
     try:
@@ -70,11 +70,11 @@ def read_csv(path: str, target: str, inputs: list[str] | None = None
 
 
 def run(args: argparse.Namespace) -> int:
-    from . import compile as compile_program
-    from .backends import BACKENDS
-    from .checkpoint import CheckpointError
-    from .fit import ERRORS, fit
-    from .native import BackendUnavailable
+    from .. import compile as compile_program
+    from ..machine.backends import BACKENDS
+    from ..gp.checkpoint import CheckpointError
+    from ..gp.fit import ERRORS, fit
+    from ..machine.native import BackendUnavailable
 
     inputs = [s.strip() for s in args.inputs.split(",")] if args.inputs else None
     X, y, names = read_csv(args.data, args.target, inputs)

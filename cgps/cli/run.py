@@ -12,7 +12,7 @@ CHECKPOINT_KIND = "cgps-run"
 
 
 def _save(path: str, ctrl, arena: str) -> None:
-    from .checkpoint import save_checkpoint
+    from ..gp.checkpoint import save_checkpoint
 
     save_checkpoint(path, {"kind": CHECKPOINT_KIND, "arena": arena,
                            "controller": ctrl.state_dict()})
@@ -20,9 +20,9 @@ def _save(path: str, ctrl, arena: str) -> None:
 
 def load_run(path: str, render_mode=None):
     """(controller, arena) resumed from a ``cgps run`` checkpoint, env included."""
-    from .checkpoint import CheckpointError, load_checkpoint
-    from .cli import UsageError
-    from .controller import OnlineController, make_env
+    from ..gp.checkpoint import CheckpointError, load_checkpoint
+    from .errors import UsageError
+    from ..robot.controller import OnlineController, make_env
 
     try:
         d = load_checkpoint(path)
@@ -39,7 +39,7 @@ def load_run(path: str, render_mode=None):
 
 def _live_figure(ctrl, path: Path) -> None:
     """Rewrite a PNG: the measure per window so far and the last window's path."""
-    from .report import _mpl, PRIMITIVE_COLOURS
+    from ..robot.report import _mpl, PRIMITIVE_COLOURS
     import numpy as np
 
     plt = _mpl()
@@ -67,8 +67,8 @@ def _live_figure(ctrl, path: Path) -> None:
 def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from .cli import UsageError
-    from .controller import OnlineController, make_env
+    from .errors import UsageError
+    from ..robot.controller import OnlineController, make_env
 
     if args.cycles < 0:
         raise UsageError(f"--cycles must be >= 0 (0: forever), got {args.cycles}")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import statistics
 
-from . import native
+from ..machine import native
 
 #: Loop iterations of the 256-instruction kernel per timed run: at 2 blocks
 #: x 8 lanes about 8 M GP operations, a third of a millisecond on a 2017

@@ -8,8 +8,8 @@ from pathlib import Path
 
 
 def run(args: argparse.Namespace) -> int:
-    from . import bench
-    from .cli import UsageError
+    from ..bench import harness as bench
+    from .errors import UsageError
 
     if args.show:
         import json

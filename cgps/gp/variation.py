@@ -5,7 +5,7 @@ Plain functions on ``np.uint32`` word arrays (the ``words`` of a
 keep programs valid by construction: crossover moves whole instructions and
 keeps lengths within 1..max_length, mutation writes one field of one
 instruction with a value from its legal range.  The paper's rates (Table 1:
-crossover 100 %, mutation 5 %) are applied by ``cgps.population``.
+crossover 100 %, mutation 5 %) are applied by ``cgps.gp.population``.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from typing import Sequence
 
 import numpy as np
 
-from . import isa
-from .program import Program, effective_mask
+from ..machine import isa
+from ..machine.program import Program, effective_mask
 
 _U32 = np.dtype(np.uint32)
 

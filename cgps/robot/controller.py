@@ -9,7 +9,7 @@ own situation).
 
 Time scales (DESIGN.md, "Time model"):
 
-- A primitive's tournament (cgps.population) collects the fitness of its
+- A primitive's tournament (cgps.gp.population) collects the fitness of its
   four individuals over the evaluations in which that primitive is in
   control, then replaces the two losers.  Tournaments of different
   primitives interleave; each population keeps its pending tournament.
@@ -38,7 +38,7 @@ from typing import Any, Callable, Iterator, Sequence
 import numpy as np
 
 from .behaviours import DEFAULT_PRIMITIVES, Evaluation, Primitive, SelectAction, get_primitive
-from .population import GPConfig, Population
+from ..gp.population import GPConfig, Population
 from .tasks import Task, get_task
 
 #: "the GP system randomly takes four individuals of the same population"
@@ -71,7 +71,7 @@ FITNESS_MEMORY = 0.0
 #: than the IR sensors' range (about 40 mm), so a fast individual hands its
 #: successor a wall it could not see coming and the successor is hurt in its
 #: place (see docs/results.md).  Its tournament is settled one evaluation late
-#: for this.  The default of a task that uses it (cgps.tasks, Task.carry_pain:
+#: for this.  The default of a task that uses it (cgps.robot.tasks, Task.carry_pain:
 #: the avoid task); 0: each evaluation alone.
 CARRY_PAIN = 1.0
 #: Checkpoint format of the controller's state.
@@ -84,7 +84,7 @@ class ControllerConfig:
 
     primitives: tuple[str, ...] | None = None
     """Registry names of the action primitives SELECT ACTION chooses from
-    (None: the task's own set, cgps.tasks; DEFAULT_PRIMITIVES: all four)."""
+    (None: the task's own set, cgps.robot.tasks; DEFAULT_PRIMITIVES: all four)."""
     gp: GPConfig = field(default_factory=lambda: GPConfig(size=POPULATION_SIZE))
     """Population size, variation rates, program lengths (Table 1)."""
     select_gp: GPConfig | None = None
@@ -100,11 +100,11 @@ class ControllerConfig:
     """True: the SELECT ACTION individual in control picks a primitive at every
     evaluation; False: once, when it takes control (the paper: "Every chosen
     individual selects one of the four action primitives"); None: the task's
-    choice (cgps.tasks: wall following switches, the others do not)."""
+    choice (cgps.robot.tasks: wall following switches, the others do not)."""
     carry_pain: float | None = None
     """Share of an evaluation's bump pain charged also to the primitive
     individual in control before it (0: none; None: the task's choice,
-    cgps.tasks: the avoid task carries CARRY_PAIN, the others none)."""
+    cgps.robot.tasks: the avoid task carries CARRY_PAIN, the others none)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {"primitives": None if self.primitives is None else list(self.primitives), "gp": self.gp.to_dict(),
@@ -164,9 +164,9 @@ class _Pending:
 class OnlineController:
     """The five populations learning on-line on one robot.
 
-    ``env``: a sim.KheperaEnv (or anything with its interface) made with
+    ``env``: a cgps_sim.KheperaEnv (or anything with its interface) made with
     ticks_per_step = the evaluation period.  ``task``: "avoid", "dark",
-    "wall" or a cgps.tasks.Task.  ``seed``: the one seed of the whole run
+    "wall" or a cgps.robot.tasks.Task.  ``seed``: the one seed of the whole run
     (the env's reset seed and the GP's generator both derive from it).
     """
 
@@ -453,7 +453,7 @@ def _jsonable(o):
 def make_env(arena: str = "default", seed: int | None = None, render_mode: str | None = None,
              mode: str = "kinematic", **kw):
     """The simulated Khepera as the controller expects it: one evaluation per step."""
-    import sim  # the robot lives behind the gymnasium interface; imported on demand
+    import cgps_sim  # the robot lives behind the gymnasium interface; imported on demand
 
-    return sim.KheperaEnv(arena=arena, mode=mode, ticks_per_step=TICKS_PER_EVAL,
+    return cgps_sim.KheperaEnv(arena=arena, mode=mode, ticks_per_step=TICKS_PER_EVAL,
                           render_mode=render_mode, seed=seed, **kw)

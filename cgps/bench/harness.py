@@ -8,7 +8,7 @@ decision, the simulation's speed, the on-line loop's speed, and the DEAP
 peer.  A section whose piece is missing here (a backend, the simulation,
 the controller, deap) is reported as unavailable with the reason, never
 estimated.  ``format_report`` prints the result, ``write_chart`` draws it;
-``cgps bench`` (cgps/cli_bench.py) does all three.
+``cgps bench`` (cgps/cli/bench.py) does all three.
 """
 
 from __future__ import annotations
@@ -29,8 +29,10 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from . import backends, ceiling, isa, native
-from .program import Program
+from ..machine import backends, isa, native
+
+from . import limit as ceiling
+from ..machine.program import Program
 
 #: One simulation tick: "The Khepera regulates its wheel speeds every 10 ms"
 #: (DESIGN.md, time model), so real time = ticks x 10 ms.
@@ -150,7 +152,9 @@ def machine_info() -> dict[str, Any]:
     """CPU model and flags, OS, and the versions that the figures depend on."""
     import cffi
 
-    from . import __version__, peer_deap
+    from .. import __version__
+
+    from . import peer_deap
 
     cpu = _cpuinfo()
     flags = cpu.get("flags", [])
@@ -660,7 +664,7 @@ def make_frames(rng: np.random.Generator, n: int) -> np.ndarray:
     return f
 
 
-#: The inputs of the harness's own decision (when cgps.behaviours is not
+#: The inputs of the harness's own decision (when cgps.robot.behaviours is not
 #: here): the four front proximity sensors, frame indices 9..12.
 DECISION_INPUTS = (9, 10, 11, 12)
 
@@ -669,7 +673,7 @@ def speeds_from_output(r0: int) -> tuple[int, int]:
     """One output register "interpreted as a vector" (paper, Table 1): two motor speeds.
 
     The high and low 16 bits, as signed numbers, scaled to +-SPEED_MAX.
-    Used only when the behaviours' own mapping (cgps.behaviours) is not here.
+    Used only when the behaviours' own mapping (cgps.robot.behaviours) is not here.
     """
     u = int(r0) & isa.MASK32
     hi, lo = (u >> 16) & 0xFFFF, u & 0xFFFF
@@ -690,11 +694,11 @@ class _Decision:
 
 
 def _decision() -> _Decision:
-    """AVOID OBSTACLE's own decision when cgps.behaviours is here, else the harness's."""
+    """AVOID OBSTACLE's own decision when cgps.robot.behaviours is here, else the harness's."""
     try:
-        from .behaviours import get_primitive
+        from ..robot.behaviours import get_primitive
         prim = get_primitive("avoid_obstacle")
-        return _Decision(f"cgps.behaviours {type(prim).__name__}: inputs(frame), fn on one case, "
+        return _Decision(f"cgps.robot.behaviours {type(prim).__name__}: inputs(frame), fn on one case, "
                          f"action(outputs)", prim.n_inputs, prim.n_outputs, prim.inputs, prim.action)
     except (ImportError, ValueError):
         idx = np.array(DECISION_INPUTS)
@@ -745,8 +749,8 @@ def _simulation(cfg: BenchConfig) -> dict[str, Any]:
     if not cfg.sim:
         return {"status": "skipped", "reason": "not asked for"}
     try:
-        import sim
-        make_env = sim.KheperaEnv
+        import cgps_sim
+        make_env = cgps_sim.KheperaEnv
     except (ImportError, AttributeError) as e:
         return {"status": "unavailable", "reason": f"no Khepera simulation here ({e})"}
     rows = []
@@ -824,8 +828,8 @@ def _online(cfg: BenchConfig, backend_names: Sequence[str]) -> dict[str, Any]:
     if not cfg.online:
         return {"status": "skipped", "reason": "not asked for"}
     try:
-        from .controller import ControllerConfig, OnlineController, make_env
-        from .population import GPConfig
+        from ..robot.controller import ControllerConfig, OnlineController, make_env
+        from ..gp.population import GPConfig
     except ImportError as e:
         return {"status": "unavailable", "reason": f"no on-line controller here ({e})"}
     names = [b for b in dict.fromkeys(n.split(":")[0] for n in backend_names)
@@ -876,7 +880,7 @@ def _online(cfg: BenchConfig, backend_names: Sequence[str]) -> dict[str, Any]:
                    sim_share=sim_s / elapsed, gp_us_per_cycle=(elapsed - sim_s) / cycles * 1e6,
                    robot_seconds_per_s=cycles * ctl.eval_period * 4 / elapsed)
     return {"status": "ok", "rows": rows,
-            "note": "OnlineController on sim.KheperaEnv (default arena, 30 ticks per evaluation); "
+            "note": "OnlineController on cgps_sim.KheperaEnv (default arena, 30 ticks per evaluation); "
                     "a cycle is 4 evaluations; the GP's own time is the total minus env.step"}
 
 

@@ -1,0 +1,1 @@
+"""The benchmark harness: interpreted against compiled, the machine's measured limit, peers."""

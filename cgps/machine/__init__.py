@@ -1,0 +1,1 @@
+"""The machine: the ISA, ``Program``, the backends and ``compile`` (only ``native`` touches the C module)."""
