@@ -77,14 +77,42 @@ def test_reproduce_in_process_and_report(tmp_path):
     assert again["avoid"][0]["per_run"] == results["per_run"]
 
 
-def test_reproduce_adapt_reports_recovery():
-    out = X.reproduce("adapt", runs=1, cycles=10, seed=1, arena="default", jobs=1,
-                      config=TINY, show_progress=False)
-    r, raw = out["adapt"]
-    assert r["task"] == "adapt" and len(r["events"]) == 1 + len(X.ADAPT_MOVES)
+def test_reproduce_adapt_compares_four_robots(tmp_path):
+    from cgps.robot import adapt as A
+
+    r, raw = A.reproduce_adapt(runs=2, cycles=10, seed=1, jobs=1, config=TINY, after_cycles=10)
+    assert r["task"] == "adapt" and len(r["events"]) == 2
     for ev in r["events"]:
-        assert len(ev["per_run_cycles"]) == 1
-    assert "recovery" in report.markdown_table(r)
+        assert set(ev["arms"]) == set(A.ARMS)
+        for arm in A.ARMS:
+            assert len(ev["arms"][arm]["per_run"]) == 2
+    # the frozen robot never breeds: its populations are the learned ones
+    md = report.markdown_table(r)
+    assert "frozen" in md and "fresh" in md and "unchanged" in md
+    paths = report.write_report(tmp_path, r, raw)
+    assert paths["adapt"].stat().st_size > 1000
+
+
+def test_results_carry_honest_measures_classes_and_controls():
+    out = X.reproduce("dark", runs=3, cycles=5, seed=7, arena="default", jobs=1, config=TINY,
+                      show_progress=False, trace=False)
+    r, raw = out["dark"]
+    assert set(r["measures"]) >= {"dark_s", "mm_travelled", "collisions", "contact_s"}
+    assert len(r["measures"]["dark_s"]["per_run"]) == 3
+    assert r["per_run"] == r["measures"]["dark_s"]["per_run"]  # the metric is the honest measure
+    assert all(c in ("learned", "parked", "not_learned") for c in r["classes"])
+    assert r["controls"]["seeds"] == [7, 8, 9] and len(r["controls"]["per_run"]) == 3
+    assert 0 < r["controls"]["chance_s"] < 60   # the default arena's dark places: under half the floor
+    assert len(r["stats"]["median"]) == len(r["cycles"])
+    assert None not in r["config"]["controller"].values()
+    assert r["config"]["controller"]["primitives"] == ["avoid_obstacle", "find_dark"]
+    md = report.markdown_table(r)
+    assert "learning off" in md and "Chance level" in md and "Rule:" in md
+
+
+def test_median_ci_brackets_the_median():
+    m, lo, hi = X.median_ci([1, 2, 3, 4, 100])
+    assert m == 3 and lo <= 3 <= hi and hi <= 100
 
 
 def test_reproduce_rejects_bad_input():

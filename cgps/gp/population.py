@@ -353,6 +353,12 @@ class Population:
         self.next_id = nid + 2
         return TournamentResult((a, b, c, d), (fa, fb, fc, fd), (w1, w2), (l1, l2), (nid, nid + 1))
 
+    def score(self, indices: Sequence[int], fitnesses: Sequence[float]) -> None:
+        """Record a tournament's fitnesses without breeding (learning switched off: a control run)."""
+        for i, f in zip(indices, fitnesses):
+            self.individuals[int(i)].fitness = float(f)
+        self._prefetch = None
+
     def tournament(self, evaluate: Callable[[Individual], float],
                    rng: np.random.Generator) -> TournamentResult:
         """One tournament cycle: select four, ``evaluate`` each in turn, replace the losers."""

@@ -39,6 +39,7 @@ import numpy as np
 
 from .behaviours import DEFAULT_PRIMITIVES, Evaluation, Primitive, SelectAction, get_primitive
 from ..gp.population import GPConfig, Population
+from .measures import MeasureCounter
 from .tasks import Task, get_task
 
 #: "the GP system randomly takes four individuals of the same population"
@@ -75,20 +76,25 @@ FITNESS_MEMORY = 0.0
 #: the avoid task); 0: each evaluation alone.
 CARRY_PAIN = 1.0
 #: Checkpoint format of the controller's state.
-STATE_VERSION = 2
+STATE_VERSION = 3
 
 
 @dataclass(frozen=True)
 class ControllerConfig:
-    """The on-line GP system's settings (the GP engine's own are in ``gp``)."""
+    """The on-line GP system's settings (the GP engine's own are in ``gp``).
+
+    Fields left None stand for "the task's default"; ``for_task`` fills them
+    in before a run starts, so that a run records (and can be given back)
+    the whole resolved configuration.
+    """
 
     primitives: tuple[str, ...] | None = None
     """Registry names of the action primitives SELECT ACTION chooses from
     (None: the task's own set, cgps.robot.tasks; DEFAULT_PRIMITIVES: all four)."""
     gp: GPConfig = field(default_factory=lambda: GPConfig(size=POPULATION_SIZE))
-    """Population size, variation rates, program lengths (Table 1)."""
+    """The primitives' populations: size, variation rates, program lengths (Table 1)."""
     select_gp: GPConfig | None = None
-    """SELECT ACTION's own settings (None: the same as ``gp``)."""
+    """SELECT ACTION's own population settings (None: the same as ``gp``)."""
     slow_factor: int = SLOW_FACTOR
     """Evaluations that one SELECT ACTION individual stays in control."""
     window_cycles: int = WINDOW_CYCLES
@@ -105,23 +111,56 @@ class ControllerConfig:
     """Share of an evaluation's bump pain charged also to the primitive
     individual in control before it (0: none; None: the task's choice,
     cgps.robot.tasks: the avoid task carries CARRY_PAIN, the others none)."""
+    learn: bool = True
+    """False: the control of an experiment, tournaments are run and scored but
+    never settled, so the random initial programs stay (learning off)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.slow_factor, int) or self.slow_factor < 1:
+            raise ValueError(f"slow_factor must be an int >= 1, got {self.slow_factor!r}")
+        if not isinstance(self.window_cycles, int) or self.window_cycles < 1:
+            raise ValueError(f"window_cycles must be an int >= 1, got {self.window_cycles!r}")
+
+    @classmethod
+    def for_task(cls, task: "str | Task", config: "ControllerConfig | None" = None) -> "ControllerConfig":
+        """``config`` (default: the defaults) with every None filled in from ``task``'s defaults."""
+        t = get_task(task)
+        c = config or cls()
+        return dataclasses.replace(
+            c,
+            primitives=tuple(t.primitives) if c.primitives is None else tuple(c.primitives),
+            select_gp=c.gp if c.select_gp is None else c.select_gp,
+            repick=bool(t.repick) if c.repick is None else bool(c.repick),
+            carry_pain=float(t.carry_pain) if c.carry_pain is None else float(c.carry_pain))
+
+    @property
+    def resolved(self) -> bool:
+        """Whether no field is left to the task (see ``for_task``)."""
+        return None not in (self.primitives, self.select_gp, self.repick, self.carry_pain)
 
     def to_dict(self) -> dict[str, Any]:
         return {"primitives": None if self.primitives is None else list(self.primitives), "gp": self.gp.to_dict(),
                 "select_gp": None if self.select_gp is None else self.select_gp.to_dict(),
                 "slow_factor": self.slow_factor, "window_cycles": self.window_cycles,
-                "repick": self.repick, "fitness_memory": self.fitness_memory, "carry_pain": self.carry_pain}
+                "repick": self.repick, "fitness_memory": self.fitness_memory, "carry_pain": self.carry_pain,
+                "learn": self.learn}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ControllerConfig":
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"ControllerConfig: unknown fields {sorted(unknown)}; valid: {sorted(known)}")
         gp = GPConfig.from_dict(d.get("gp", {}))
         prims = d.get("primitives")
         sgp = d.get("select_gp")
+        cp = d.get("carry_pain")
         return cls(primitives=None if prims is None else tuple(prims), gp=gp,
-                   select_gp=None if sgp is None else GPConfig.from_dict(sgp), slow_factor=int(d["slow_factor"]),
-                   window_cycles=int(d["window_cycles"]), repick=d.get("repick"),
+                   select_gp=None if sgp is None else GPConfig.from_dict(sgp),
+                   slow_factor=int(d.get("slow_factor", SLOW_FACTOR)),
+                   window_cycles=int(d.get("window_cycles", WINDOW_CYCLES)), repick=d.get("repick"),
                    fitness_memory=float(d.get("fitness_memory", FITNESS_MEMORY)),
-                   carry_pain=None if d.get("carry_pain", 0.0) is None else float(d.get("carry_pain", 0.0)))
+                   carry_pain=None if cp is None else float(cp), learn=bool(d.get("learn", True)))
 
 
 @dataclass
@@ -143,9 +182,10 @@ class Window:
     """The task's figures over one window of ``window_cycles`` cycles."""
 
     start_cycle: int
-    measure: float
-    secondary: float
+    measure: float                # the task's metric (cgps.robot.tasks, Task.measure_key)
+    secondary: float              # the task's secondary figure (Task.secondary_key)
     primitive_share: list[float]  # fraction of evaluations each primitive was in control
+    measures: dict[str, float] = field(default_factory=dict)  # every honest measure (cgps.robot.measures)
 
 
 class _Pending:
@@ -159,6 +199,15 @@ class _Pending:
 
     def to_dict(self):
         return {"idx": self.idx, "fits": self.fits}
+
+    @property
+    def full(self) -> bool:
+        return len(self.fits) == TOURNAMENT_SIZE
+
+    @property
+    def next_index(self) -> int:
+        """The contestant whose evaluation comes next."""
+        return self.idx[len(self.fits)]
 
 
 class OnlineController:
@@ -174,16 +223,7 @@ class OnlineController:
                  seed: int = 0, *, _reset: bool = True):
         self.env = env
         self.task = get_task(task)
-        config = config or ControllerConfig()
-        if config.primitives is None:
-            config = dataclasses.replace(config, primitives=tuple(self.task.primitives))
-        if config.repick is None:
-            config = dataclasses.replace(config, repick=bool(self.task.repick))
-        if config.carry_pain is None:
-            config = dataclasses.replace(config, carry_pain=float(self.task.carry_pain))
-        self.config = config
-        if self.config.slow_factor < 1:
-            raise ValueError(f"slow_factor must be >= 1, got {self.config.slow_factor}")
+        self.config = ControllerConfig.for_task(self.task, config)
         self.seed = int(seed)
         env_seq, gp_seq = np.random.SeedSequence(self.seed).spawn(2)
         self.rng = np.random.default_rng(gp_seq)
@@ -194,8 +234,7 @@ class OnlineController:
                                        rng=self.rng) for p in self.primitives]
         self.select_population = Population(n_inputs=self.selector.n_inputs,
                                             n_outputs=self.selector.n_outputs,
-                                            config=self.config.select_gp or gp,
-                                            rng=self.rng)
+                                            config=self.config.select_gp, rng=self.rng)
         k = len(self.primitives)
         self._pending: list[_Pending | None] = [None] * k
         self._sel_pending: _Pending | None = None
@@ -208,13 +247,15 @@ class OnlineController:
         self.evaluations = 0
         self.windows: list[Window] = []
         self._win = self._new_window_acc()
+        self.counter = MeasureCounter()
         self.trace: list[tuple[float, float, int]] | None = None  # (x, y, primitive) if enabled
         self.cycle_measures: list[float] | None = None  # the measure per cycle, if enabled
         self._cycle_acc = 0.0
         self.obs: np.ndarray | None = None
         if _reset:
-            self.obs, _ = env.reset(seed=int(env_seq.generate_state(1)[0]))
+            self.obs, info = env.reset(seed=int(env_seq.generate_state(1)[0]))
             self.obs = np.asarray(self.obs, dtype=np.int32)
+            self.counter.rebase(info)
 
     # ---- counters ------------------------------------------------------
     @property
@@ -228,41 +269,81 @@ class OnlineController:
 
     @property
     def eval_period(self) -> float:
-        ticks = getattr(self.env.unwrapped, "ticks_per_step", TICKS_PER_EVAL)
-        return ticks * TICK_S
+        """Seconds of robot time per evaluation, as the env says (its ticks per step times its tick)."""
+        return env_eval_period(self.env)
+
+    @property
+    def window_seconds(self) -> float:
+        return self.config.window_cycles * TOURNAMENT_SIZE * self.eval_period
 
     def _new_window_acc(self) -> dict[str, Any]:
         return {"measure": 0.0, "secondary": 0.0, "counts": [0] * len(self.primitives)}
 
     # ---- one evaluation --------------------------------------------------
     def step(self) -> Step:
-        """Put the next individual in control for one evaluation period."""
-        rng = self.rng
-        obs = self.obs
-        fresh = self._sel_left == 0
-        if fresh:
-            if self._sel_pending is None:
-                self._sel_pending = _Pending(self.select_population.select(rng))
-            self._sel_left = self.config.slow_factor
-            self._sel_reward = 0.0
-        sp = self._sel_pending
-        if fresh or self.config.repick:
-            selector_ind = self.select_population.individuals[sp.idx[len(sp.fits)]]
-            self._choice = self.selector.choose(
-                selector_ind.fn(self.selector.inputs(obs, self.last_fitness)))
-        p = self._choice
+        """Put the next individual in control for one evaluation period.
 
-        prim = self.primitives[p]
-        pend = self._pending[p]
-        if pend is None:
-            pend = self._pending[p] = _Pending(self.populations[p].select(rng))
-        ind = self.populations[p].individuals[pend.idx[len(pend.fits)]]
+        SELECT ACTION's individual in control picks the primitive; that
+        primitive's next contestant drives for one evaluation; its fitness goes
+        to its tournament (and the carried pain to the one before); the task's
+        reward goes to SELECT ACTION; the window's figures are counted.
+        """
+        obs = self.obs
+        p = self._choose_primitive(obs)
+        prim, pend = self.primitives[p], self._pending_of(p)
+        ind = self.populations[p].individuals[pend.next_index]
         action = prim.action(ind.fn(prim.inputs(obs)))
 
         after, _, terminated, truncated, info = self.env.step(action)
         after = np.asarray(after, dtype=np.int32)
         ev = Evaluation(obs, after, action, info)
         fit = float(prim.fitness(ev))
+        self._score_primitive(p, pend, ind, ev, fit)
+        reward, measure, _ = self.task.observe(ev)
+        self._score_selector(reward)
+
+        if self.trace is not None and "pose" in info:
+            x, y = info["pose"][0], info["pose"][1]
+            self.trace.append((float(x), float(y), p))
+        self.counter.update(info, obs, after, self.eval_period, self.task.band_mm)
+        self.obs = after
+        if terminated or truncated:  # never stop: the robot is put back and goes on learning
+            obs, info = self.env.reset()
+            self.obs = np.asarray(obs, dtype=np.int32)
+            self.counter.rebase(info)
+            self.task.reset()
+        self.evaluations += 1
+        self._count(p, measure)
+        return Step(self.evaluations, (self.evaluations - 1) // TOURNAMENT_SIZE, p, action, fit,
+                    reward, measure, info)
+
+    def _choose_primitive(self, obs: np.ndarray) -> int:
+        """The primitive in control for this evaluation: SELECT ACTION's individual picks it."""
+        fresh = self._sel_left == 0
+        if fresh:
+            if self._sel_pending is None:
+                self._sel_pending = _Pending(self.select_population.select(self.rng))
+            self._sel_left = self.config.slow_factor
+            self._sel_reward = 0.0
+        if fresh or self.config.repick:
+            chooser = self.select_population.individuals[self._sel_pending.next_index]
+            self._choice = self.selector.choose(chooser.fn(self.selector.inputs(obs, self.last_fitness)))
+        return self._choice
+
+    def _pending_of(self, p: int) -> _Pending:
+        """Primitive ``p``'s tournament under way (a new one drawn when none is)."""
+        pend = self._pending[p]
+        if pend is None:
+            pend = self._pending[p] = _Pending(self.populations[p].select(self.rng))
+        return pend
+
+    def _score_primitive(self, p: int, pend: _Pending, ind, ev: Evaluation, fit: float) -> None:
+        """Record primitive ``p``'s contestant's fitness; settle tournaments that are complete.
+
+        With ``carry_pain``, the contestant in control just before shares this
+        evaluation's bump pain, so a complete tournament waits one evaluation
+        (``_unsettled``) before it is settled.
+        """
         carry = self.config.carry_pain
         if carry:
             if self._prev is not None:  # the one before handed this one the bump
@@ -271,56 +352,55 @@ class OnlineController:
                     else self._pending[q]
                 qp.fits[slot] -= carry * self.primitives[q].bump_pain(ev)
             if self._unsettled is not None:
-                q, qp = self._unsettled
-                self.populations[q].replace(qp.idx, qp.fits, rng)
+                self._settle(self.populations[self._unsettled[0]], self._unsettled[1])
                 self._unsettled = None
         pend.fits.append(self._remembered(ind, fit))
         self.last_fitness[p] = fit
         self._prev = (p, len(pend.fits) - 1)
-        if len(pend.fits) == TOURNAMENT_SIZE:
+        if pend.full:
             if carry:
                 self._unsettled = (p, pend)
             else:
-                self.populations[p].replace(pend.idx, pend.fits, rng)
+                self._settle(self.populations[p], pend)
             self._pending[p] = None
 
-        reward, measure, secondary = self.task.observe(ev)
+    def _score_selector(self, reward: float) -> None:
+        """Add the task's reward to SELECT ACTION's individual in control; settle its tournament."""
         self._sel_reward += reward
         self._sel_left -= 1
         if self._sel_left == 0:
-            sp.fits.append(self._remembered(
-                self.select_population.individuals[sp.idx[len(sp.fits)]], self._sel_reward))
-            if len(sp.fits) == TOURNAMENT_SIZE:
-                self.select_population.replace(sp.idx, sp.fits, rng)
+            sp = self._sel_pending
+            sp.fits.append(self._remembered(self.select_population.individuals[sp.next_index],
+                                            self._sel_reward))
+            if sp.full:
+                self._settle(self.select_population, sp)
                 self._sel_pending = None
 
-        if self.trace is not None and "pose" in info:
-            x, y = info["pose"][0], info["pose"][1]
-            self.trace.append((float(x), float(y), p))
-        self.obs = after
-        if terminated or truncated:  # never stop: the robot is put back and goes on learning
-            self.obs = np.asarray(self.env.reset()[0], dtype=np.int32)
-            self.task.reset()
-        self.evaluations += 1
+    def _settle(self, pop: Population, pend: _Pending) -> None:
+        """The tournament's winners breed over its losers (with learning off: only scored)."""
+        if self.config.learn:
+            pop.replace(pend.idx, pend.fits, self.rng)
+        else:
+            pop.score(pend.idx, pend.fits)
+
+    def _count(self, p: int, measure: float) -> None:
+        """Add this evaluation to the window figures; close the window at its end."""
         w = self._win
         w["measure"] += measure
-        w["secondary"] += secondary
         w["counts"][p] += 1
         self._cycle_acc += measure
         if self.evaluations % TOURNAMENT_SIZE == 0:
             if self.cycle_measures is not None:
                 self.cycle_measures.append(self._cycle_acc)
             self._cycle_acc = 0.0
-        evals_per_window = self.config.window_cycles * TOURNAMENT_SIZE
-        if self.evaluations % evals_per_window == 0:
+        if self.evaluations % (self.config.window_cycles * TOURNAMENT_SIZE) == 0:
             n = sum(w["counts"]) or 1
-            self.windows.append(Window(start_cycle=(self.evaluations // TOURNAMENT_SIZE)
-                                       - self.config.window_cycles,
-                                       measure=w["measure"], secondary=w["secondary"],
-                                       primitive_share=[c / n for c in w["counts"]]))
+            m = self.counter.take()
+            self.windows.append(Window(start_cycle=self.cycle - self.config.window_cycles,
+                                       measure=m[self.task.measure_key],
+                                       secondary=m[self.task.secondary_key],
+                                       primitive_share=[c / n for c in w["counts"]], measures=m))
             self._win = self._new_window_acc()
-        return Step(self.evaluations, (self.evaluations - 1) // TOURNAMENT_SIZE, p, action, fit,
-                    reward, measure, info)
 
     def _remembered(self, ind, fit: float) -> float:
         m = self.config.fitness_memory
@@ -357,6 +437,8 @@ class OnlineController:
         result = self.env.unwrapped.lift_to(arena, pose)
         self._refresh_obs(result)
         self.task.reset()
+        if isinstance(result, tuple) and len(result) > 1 and isinstance(result[1], dict):
+            self.counter.rebase(result[1])
 
     def move_obstacle(self, name_or_index, dx_mm: float, dy_mm: float) -> None:
         self.env.unwrapped.move_obstacle(name_or_index, dx_mm, dy_mm)
@@ -402,6 +484,7 @@ class OnlineController:
             "windows": [dataclasses.asdict(w) for w in self.windows],
             "window_acc": self._win,
             "cycle_acc": self._cycle_acc,
+            "counter": self.counter.state_dict(),
             "obs": self.obs.tolist(),
             "rng": _jsonable(self.rng.bit_generator.state),
             "env": self.env.unwrapped.get_state(),
@@ -432,6 +515,7 @@ class OnlineController:
         self.windows = [Window(**w) for w in d["windows"]]
         self._win = d["window_acc"]
         self._cycle_acc = float(d["cycle_acc"])
+        self.counter.load_state_dict(d["counter"])
         self.obs = np.asarray(d["obs"], dtype=np.int32)
         self.rng.bit_generator.state = d["rng"]
         env.unwrapped.set_state(d["env"])
@@ -448,6 +532,19 @@ def _jsonable(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     return o
+
+
+def env_eval_period(env) -> float:
+    """Seconds of robot time per env step: the env's ticks per step times its tick.
+
+    Read from the env (cgps learns the sim's facts from it); an env that does
+    not say is taken to tick as the Khepera does (TICK_S).
+    """
+    u = env.unwrapped
+    tick = getattr(u, "tick_s", None)
+    if tick is None:
+        tick = getattr(getattr(u, "spec_robot", None), "tick_s", TICK_S)
+    return float(getattr(u, "ticks_per_step", TICKS_PER_EVAL)) * float(tick)
 
 
 def make_env(arena: str = "default", seed: int | None = None, render_mode: str | None = None,

@@ -14,6 +14,7 @@ Runs go to local processes (the default), to the calling process
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import multiprocessing as mp
 import time
 from dataclasses import dataclass, field
@@ -22,22 +23,29 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import paper
-from .controller import (TICK_S, TICKS_PER_EVAL, TOURNAMENT_SIZE, ControllerConfig, OnlineController,
-                         make_env)
-
-#: One evaluation (s): the period an individual is in control (DESIGN.md, time model).
-EVAL_PERIOD_S = TICKS_PER_EVAL * TICK_S
+from .controller import (TOURNAMENT_SIZE, ControllerConfig, OnlineController, env_eval_period, make_env)
+from .measures import MEASURES, ClassRule, classify
 from .tasks import TASKS, get_task
 
-#: The arena the robot is lifted to in ``reproduce adapt``, and the obstacle
-#: moves made there afterwards (index, dx mm, dy mm).
-ADAPT_ARENA = "cluttered"
-ADAPT_MOVES = ((0, 0.0, 120.0), (1, 0.0, -100.0))
-#: Sliding-window step (cycles) when looking for the recovery after a change.
-ADAPT_STEP = 10
-#: After a change, at most this many cycles are run while waiting for recovery.
-ADAPT_MAX_CYCLES = 1000
+#: Bootstrap resamples for the 95 % interval of a median (``median_ci``).
+BOOTSTRAP_RESAMPLES = 2000
 
+
+def _online_learner(env, task, config: dict, seed: int):
+    return OnlineController(env, task, ControllerConfig.from_dict(config), seed=seed)
+
+
+#: The learners a run spec can name: a factory (env, task, config dict, seed)
+#: -> an object with ``run(cycles, callback)``, ``cycle``, ``windows`` (Window
+#: records with ``measures``), ``primitives``, ``trace``, ``sim_seconds``,
+#: ``eval_period`` and ``config.window_cycles``.  The on-line GP controller is
+#: the default; others (cgps.robot.learners) add themselves with ``register_learner``.
+LEARNERS: dict[str, Callable[..., Any]] = {"online": _online_learner}
+
+
+def register_learner(name: str, factory: Callable[..., Any]) -> None:
+    """Make ``factory(env, task, config_dict, seed)`` available as ``RunSpec.learner=name``."""
+    LEARNERS[name] = factory
 
 @dataclass(frozen=True)
 class RunSpec:
@@ -49,8 +57,7 @@ class RunSpec:
     arena: str = "default"
     config: dict = field(default_factory=lambda: ControllerConfig().to_dict())
     trace: bool = False
-    kind: str = "learn"          # "learn" or "adapt"
-    adapt_arena: str = ADAPT_ARENA
+    learner: str = "online"      # a name in LEARNERS
 
 
 def _progress_hook(queue, every: int = 20):
@@ -69,22 +76,24 @@ def _progress_hook(queue, every: int = 20):
 def run_one(spec: RunSpec, queue=None) -> dict[str, Any]:
     """Run one robot as ``spec`` says; returns its per-window figures (JSON-able)."""
     t0 = time.perf_counter()
-    config = ControllerConfig.from_dict(spec.config)
     env = make_env(spec.arena)
     try:
-        ctrl = OnlineController(env, spec.task, config, seed=spec.seed)
+        try:
+            factory = LEARNERS[spec.learner]
+        except KeyError:
+            raise ValueError(f"unknown learner {spec.learner!r}; choose from {', '.join(LEARNERS)}") from None
+        ctrl = factory(env, spec.task, spec.config, spec.seed)
+        config = ctrl.config
         if spec.trace:
             ctrl.trace = []
         hook = _progress_hook(queue)
-        if spec.kind == "adapt":
-            out = _adapt(ctrl, spec, hook)
-        else:
-            total = spec.cycles + config.window_cycles
-            ctrl.run(total, callback=hook)
-            out = {}
+        ctrl.run(spec.cycles + config.window_cycles, callback=hook)
+        out = {}
         out.update({
             "seed": spec.seed,
             "measures": [w.measure for w in ctrl.windows],
+            "window_measures": [w.measures for w in ctrl.windows],
+            "window_s": ctrl.config.window_cycles * TOURNAMENT_SIZE * ctrl.eval_period,
             "secondary": [w.secondary for w in ctrl.windows],
             "primitive_share": [w.primitive_share for w in ctrl.windows],
             "primitives": [p.name for p in ctrl.primitives],
@@ -97,53 +106,6 @@ def run_one(spec: RunSpec, queue=None) -> dict[str, Any]:
         return out
     finally:
         env.close()
-
-
-def _adapt(ctrl: OnlineController, spec: RunSpec, hook) -> dict[str, Any]:
-    """Learn, then lift the robot to another arena, then move obstacles; time the recoveries."""
-    ctrl.cycle_measures = per_cycle = []
-    record = hook
-    window = ctrl.config.window_cycles
-    ctrl.run(spec.cycles, callback=record)
-    events = [("lift to " + spec.adapt_arena, lambda: ctrl.lift_to(spec.adapt_arena))]
-    def move(i, x, y):
-        try:
-            ctrl.move_obstacle(i, x, y)
-        except ValueError:  # it would land on the robot: move it the other way
-            ctrl.move_obstacle(i, -x, -y)
-
-    for idx, dx, dy in ADAPT_MOVES:
-        events.append((f"move obstacle {idx} by ({dx:+.0f}, {dy:+.0f}) mm",
-                       lambda i=idx, x=dx, y=dy: move(i, x, y)))
-    # One baseline, the learned performance in the first arena; every change
-    # after it is timed against that.
-    baseline = float(np.sum(per_cycle[-3 * window:])) / 3.0
-    threshold = max(baseline, 1.0)
-    results = []
-    for name, change in events:
-        start = ctrl.cycle
-        change()
-        recovered = None
-        while ctrl.cycle - start < ADAPT_MAX_CYCLES + window:
-            ctrl.run(ADAPT_STEP, callback=record)
-            done = ctrl.cycle - start
-            # slide a window of `window` cycles over what came after the change
-            for off in range(0, done - window + 1, ADAPT_STEP):
-                s = float(np.sum(per_cycle[start + off:start + off + window]))
-                if s <= threshold:
-                    recovered = off
-                    break
-            if recovered is not None:
-                break
-        first = float(np.sum(per_cycle[start:start + window]))
-        results.append({"event": name, "at_cycle": start, "first_window": first,
-                        "recovery_cycles": recovered,
-                        "recovery_seconds": None if recovered is None
-                        else recovered * TOURNAMENT_SIZE * ctrl.eval_period})
-        # let the learned behaviour settle in the new world before the next change
-        ctrl.run(window, callback=record)
-    return {"baseline": baseline, "threshold": threshold, "events": results,
-            "per_cycle": per_cycle}
 
 
 # ---------------------------------------------------------------------------
@@ -215,8 +177,7 @@ def run_specs(specs: Sequence[RunSpec], *, executor: str = "local", jobs: int = 
     """Run every spec on the chosen executor; results in the order of ``specs``."""
     from tqdm import tqdm
 
-    per_run = [s.cycles + (0 if s.kind == "adapt" else ControllerConfig.from_dict(s.config)
-                           .window_cycles) for s in specs]
+    per_run = [s.cycles + ControllerConfig.from_dict(s.config).window_cycles for s in specs]
     with tqdm(total=sum(per_run), desc=desc, unit="cycle", disable=not show_progress,
               smoothing=0.1) as bar:
         done = {"n": 0}
@@ -250,8 +211,45 @@ def counted(scores: Sequence[float], lower_is_better: bool) -> list[int]:
     return [i for i in range(n) if i not in (best, worst)]
 
 
-def summarize(task: str, runs: list[dict], cycles: int, config: dict) -> dict[str, Any]:
-    """results.json for one task (DESIGN.md, "Results of an experiment")."""
+def median_ci(values: Sequence[float], rng: np.random.Generator | None = None,
+              resamples: int = BOOTSTRAP_RESAMPLES) -> tuple[float, float, float]:
+    """The median of ``values`` and a percentile-bootstrap 95 % interval for it."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return (float("nan"),) * 3
+    rng = rng or np.random.default_rng(0)
+    meds = np.median(rng.choice(v, size=(resamples, v.size), replace=True), axis=1)
+    lo, hi = np.percentile(meds, [2.5, 97.5])
+    return float(np.median(v)), float(lo), float(hi)
+
+
+def _window_measures(runs: list[dict], n_win: int) -> dict[str, Any]:
+    """``measures`` of results.json: per name, every run's value per window and the median over runs."""
+    out = {}
+    for k in MEASURES:
+        per = [[float(w[k]) for w in r["window_measures"][:n_win]] for r in runs]
+        arr = np.asarray(per, dtype=float)
+        out[k] = {"per_run": per, "average": arr.mean(axis=0).round(3).tolist(),
+                  "median": np.median(arr, axis=0).round(3).tolist()}
+    return out
+
+
+def _stats(per_run: list[list[float]]) -> dict[str, list[float]]:
+    """Median over all runs and its bootstrap 95 % interval, per window."""
+    arr = np.asarray(per_run, dtype=float)
+    rows = [median_ci(arr[:, j], np.random.default_rng(j)) for j in range(arr.shape[1])]
+    return {"median": [round(r[0], 3) for r in rows], "ci95_low": [round(r[1], 3) for r in rows],
+            "ci95_high": [round(r[2], 3) for r in rows]}
+
+
+def summarize(task: str, runs: list[dict], cycles: int, config: dict,
+              controls: list[dict] | None = None, chance_s: float | None = None,
+              rule: ClassRule = ClassRule()) -> dict[str, Any]:
+    """results.json for one task (DESIGN.md, "Results of an experiment").
+
+    ``controls``: the same seeds with learning off; ``chance_s``: the dark
+    task's chance level (seconds in the dark per window, see measures.dark_share).
+    """
     t = get_task(task)
     per_run = [r["measures"] for r in runs]
     n_win = min(len(m) for m in per_run)
@@ -263,7 +261,8 @@ def summarize(task: str, runs: list[dict], cycles: int, config: dict) -> dict[st
     best = arr.min(axis=0) if t.lower_is_better else arr.max(axis=0)
     worst = arr.max(axis=0) if t.lower_is_better else arr.min(axis=0)
     sec = np.array([runs[i]["secondary"][:n_win] for i in keep], dtype=float)
-    return {
+    has_measures = all("window_measures" in r for r in runs)
+    out = {
         "task": task,
         "metric": t.metric,
         "runs": len(runs),
@@ -273,6 +272,7 @@ def summarize(task: str, runs: list[dict], cycles: int, config: dict) -> dict[st
         "best": [float(v) for v in best],
         "worst": [float(v) for v in worst],
         "per_run": per_run_cut,
+        "stats": _stats(per_run_cut),
         "config": dict(config, seeds=[r["seed"] for r in runs], counted=keep,
                        lower_is_better=t.lower_is_better),
         "secondary": {"metric": t.secondary,
@@ -283,6 +283,22 @@ def summarize(task: str, runs: list[dict], cycles: int, config: dict) -> dict[st
             "average": np.mean([runs[i]["primitive_share"][:n_win] for i in keep],
                                axis=0).round(3).tolist()},
     }
+    if has_measures:
+        out["measures"] = _window_measures(runs, n_win)
+        out["classes"] = [classify(task, r["window_measures"][:n_win], r["window_s"], rule) for r in runs]
+        out["class_rule"] = rule.describe()
+    if controls:
+        c_per = [r["measures"][:n_win] for r in controls]
+        ctl = {"learning": "off (the random initial programs kept)", "seeds": [r["seed"] for r in controls],
+               "per_run": c_per, "average": np.mean(c_per, axis=0).round(3).tolist(), "stats": _stats(c_per)}
+        if all("window_measures" in r for r in controls):
+            ctl["measures"] = _window_measures(controls, n_win)
+            ctl["classes"] = [classify(task, r["window_measures"][:n_win], r["window_s"], rule)
+                              for r in controls]
+        out["controls"] = ctl
+    if chance_s is not None:
+        out.setdefault("controls", {})["chance_s"] = round(float(chance_s), 2)
+    return out
 
 
 def run_seeds(seed: int, runs: int) -> list[int]:
@@ -290,15 +306,29 @@ def run_seeds(seed: int, runs: int) -> list[int]:
     return [seed + i for i in range(runs)]
 
 
+def dark_chance_s(arena: str, window_s: float) -> float:
+    """Seconds in the dark per window that a robot wandering at random would score in ``arena``."""
+    from .measures import dark_share
+
+    env = make_env(arena)
+    try:
+        env.reset(seed=0)
+        return dark_share(env) * window_s
+    finally:
+        env.close()
+
+
 def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int = paper.CYCLES,
               seed: int = 0, arena: str = "default", jobs: int = 2, executor: str = "local",
               scheduler: str | None = None, config: ControllerConfig | None = None,
-              show_progress: bool = True, trace: bool = True) -> dict[str, tuple[dict, list]]:
+              show_progress: bool = True, trace: bool = True, controls: bool = True,
+              learner: str = "online") -> dict[str, tuple[dict, list]]:
     """The paper's protocol for each task; {task: (results dict, raw runs)}.
 
     All the runs of all the tasks go to the executor together, so that the
     workers stay busy.  ``tasks``: "avoid", "dark", "wall", "adapt", "all"
-    (the three tasks of the paper) or a list of them.
+    (the three tasks of the paper) or a list of them.  ``controls``: also run
+    the same seeds with learning off (results.json's ``controls``).
     """
     if isinstance(tasks, str):
         tasks = list(TASKS) if tasks == "all" else [tasks]
@@ -307,62 +337,42 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
             raise ValueError(f"unknown task {task!r}; choose from {', '.join(TASKS)}, adapt, all")
     if runs < 1 or cycles < 0:
         raise ValueError(f"runs must be >= 1 and cycles >= 0, got runs={runs}, cycles={cycles}")
-    cconf = (config or ControllerConfig()).to_dict()
+    if learner not in LEARNERS:
+        raise ValueError(f"unknown learner {learner!r}; choose from {', '.join(LEARNERS)}")
+    if "adapt" in tasks:
+        from .adapt import reproduce_adapt  # its own protocol, with its own controls
+
+    base = config or ControllerConfig()
     specs: list[RunSpec] = []
+    groups = []
     for task in tasks:
-        kind = "adapt" if task == "adapt" else "learn"
-        base_task = "avoid" if task == "adapt" else task
-        specs += [RunSpec(base_task, s, cycles, arena, cconf, trace=trace, kind=kind)
-                  for s in run_seeds(seed, runs)]
+        if task == "adapt":
+            continue
+        cconf = ControllerConfig.for_task(task, base)
+        seeds = run_seeds(seed, runs)
+        learn = [RunSpec(task, s, cycles, arena, cconf.to_dict(), trace=trace, learner=learner) for s in seeds]
+        ctl = [RunSpec(task, s, cycles, arena, dataclasses.replace(cconf, learn=False).to_dict(),
+                       learner=learner) for s in seeds] if controls else []
+        groups.append((task, cconf, len(specs), len(learn), len(ctl)))
+        specs += learn + ctl
     t0 = time.perf_counter()
     raw = run_specs(specs, executor=executor, jobs=jobs, scheduler=scheduler,
-                    show_progress=show_progress, desc="+".join(tasks))
+                    show_progress=show_progress, desc="+".join(tasks)) if specs else []
     wall = time.perf_counter() - t0
     out = {}
-    for k, task in enumerate(tasks):
-        mine = raw[k * runs:(k + 1) * runs]
+    for task, cconf, at, n_learn, n_ctl in groups:
+        mine = raw[at:at + n_learn]
+        ctl = raw[at + n_learn:at + n_learn + n_ctl]
         meta = {"arena": arena, "seed": seed, "cycles_learned": cycles, "executor": executor,
-                "jobs": jobs, "wall_seconds": round(wall, 2),
+                "jobs": jobs, "wall_seconds": round(wall, 2), "learner": learner,
                 "run_wall_seconds": [round(r["wall_seconds"], 2) for r in mine],
-                "controller": cconf, "eval_period_s": EVAL_PERIOD_S,
+                "controller": cconf.to_dict(), "eval_period_s": mine[0]["window_s"] / (
+                    cconf.window_cycles * TOURNAMENT_SIZE),
                 "evaluations_per_cycle": TOURNAMENT_SIZE}
-        if task == "adapt":
-            out[task] = (summarize_adapt(mine, meta), mine)
-        else:
-            out[task] = (summarize(task, mine, cycles, meta), mine)
+        chance = dark_chance_s(arena, mine[0]["window_s"]) if task == "dark" else None
+        out[task] = (summarize(task, mine, cycles, meta, controls=ctl, chance_s=chance), mine)
+    if "adapt" in tasks:
+        out["adapt"] = reproduce_adapt(runs=runs, cycles=cycles, seed=seed, arena=arena, jobs=jobs,
+                                       executor=executor, scheduler=scheduler, config=base,
+                                       show_progress=show_progress)
     return out
-
-
-def summarize_adapt(runs: list[dict], config: dict) -> dict[str, Any]:
-    """results.json of ``reproduce adapt``: recovery time after each change of the world."""
-    events = []
-    for k, ev in enumerate(runs[0]["events"]):
-        cyc = [r["events"][k]["recovery_cycles"] for r in runs]
-        secs = [r["events"][k]["recovery_seconds"] for r in runs]
-        ok = [c for c in cyc if c is not None]
-        # best and worst not counted, as in the paper (never-recovered counts as worst)
-        scores = [c if c is not None else float("inf") for c in cyc]
-        keep = counted(scores, lower_is_better=True)
-        kc = [scores[i] for i in keep]
-        avg = float(np.mean(kc)) if kc and all(np.isfinite(kc)) else None
-        events.append({
-            "event": ev["event"],
-            "per_run_cycles": cyc,
-            "per_run_seconds": secs,
-            "first_window": [r["events"][k]["first_window"] for r in runs],
-            "recovered_runs": len(ok),
-            "average_cycles": avg,
-            "average_seconds": None if avg is None else avg * TOURNAMENT_SIZE * EVAL_PERIOD_S,
-            "counted": keep,
-        })
-    return {
-        "task": "adapt",
-        "metric": "collisions",
-        "runs": len(runs),
-        "counted_runs": len(runs) - 2 if len(runs) >= 3 else len(runs),
-        "baseline": [r["baseline"] for r in runs],
-        "events": events,
-        "paper_seconds": paper.ADAPT_SECONDS,
-        "per_run": [r["measures"] for r in runs],
-        "config": dict(config, seeds=[r["seed"] for r in runs]),
-    }

@@ -78,25 +78,82 @@ def markdown_table(results: dict[str, Any]) -> str:
         last = share["average"][-1]
         lines += ["", "Primitive in control in the last window: " + ", ".join(
             f"{n} {100 * s:.0f} %" for n, s in zip(share["primitives"], last))]
+    lines += _measures_section(results)
     lines += ["", f"Wall time: {results['config'].get('wall_seconds', '?')} s"]
     return "\n".join(lines) + "\n"
 
 
+#: The honest measures shown per task in results.md (results.json has them all).
+TASK_MEASURES = {"avoid": ("collisions", "contact_s", "mm_travelled"),
+                 "dark": ("dark_s", "mm_travelled", "collisions", "contact_s"),
+                 "wall": ("band_exits", "mm_in_band", "contact_s", "collisions")}
+
+
+def _measures_section(results: dict[str, Any]) -> list[str]:
+    """Medians over all runs of the honest measures, learning on and off, and the classes."""
+    cfg = results["config"]
+    lines = ["", f"Arena {cfg.get('arena', '?')}, seeds {_seeds(cfg.get('seeds', []))}, "
+                 f"{results['runs']} runs ({results['counted_runs']} counted above)."]
+    st = results.get("stats")
+    if st:
+        lines += ["", "All runs: median of the metric per window [bootstrap 95 % interval]: " + ", ".join(
+            f"{c}: {_fmt(m)} [{_fmt(lo)}, {_fmt(hi)}]" for c, m, lo, hi in
+            zip(results["cycles"], st["median"], st["ci95_low"], st["ci95_high"]))]
+    meas = results.get("measures")
+    if not meas:
+        return lines
+    ctl = results.get("controls", {})
+    names = TASK_MEASURES.get(results["task"], tuple(meas))
+    head = ["Tournament cycles"] + [f"{n} (median)" for n in names]
+    if ctl.get("measures"):
+        head += [f"{n}, learning off" for n in names]
+    lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for i, c in enumerate(results["cycles"]):
+        row = [str(c)] + [_fmt(round(meas[n]["median"][i], 1)) for n in names]
+        if ctl.get("measures"):
+            row += [_fmt(round(ctl["measures"][n]["median"][i], 1)) for n in names]
+        lines.append("| " + " | ".join(row) + " |")
+    if "chance_s" in ctl:
+        lines += ["", f"Chance level (the dark share of the reachable floor x the window): "
+                      f"{_fmt(ctl['chance_s'])} s per window."]
+    cls = results.get("classes")
+    if cls:
+        counts = {k: cls.count(k) for k in ("learned", "parked", "not_learned")}
+        lines += ["", "Classes of the last window: " + ", ".join(f"{k} {v}" for k, v in counts.items())
+                  + (f" (learning off: " + ", ".join(f"{k} {ctl['classes'].count(k)}" for k in counts) + ")"
+                     if ctl.get("classes") else ""),
+                  "", f"Rule: {results.get('class_rule', '')}."]
+    return lines
+
+
+def _seeds(seeds) -> str:
+    seeds = list(seeds)
+    if seeds and seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ", ".join(map(str, seeds))
+
+
 def markdown_adapt(results: dict[str, Any]) -> str:
-    lines = [f"### adapt: recovery after a change of the world ({results['runs']} runs, "
-             f"{results['counted_runs']} counted)", "",
-             f"Baseline (collisions per 100 cycles, learned, first arena), per run: "
-             + ", ".join(_fmt(round(b, 2)) for b in results["baseline"]), "",
-             "| Change | Recovered runs | Average cycles | Average simulated s | Paper |",
-             "|---|---|---|---|---|"]
+    cfg = results["config"]
+    lines = [f"### adapt: collisions per 100 cycles after a change of the world", "",
+             f"Learned {cfg['cycles_learned']} cycles in arena {cfg['arena']}, seeds {_seeds(cfg['seeds'])}; "
+             f"{results['learned_runs']} of {results['runs']} runs learned (moving) before the changes. "
+             f"Medians over all {results['runs']} runs, per window after the change:", ""]
     for ev in results["events"]:
-        lines.append(f"| {ev['event']} | {ev['recovered_runs']}/{results['runs']} | "
-                     f"{_fmt(ev['average_cycles'])} | {_fmt(ev['average_seconds'])} | "
-                     f"about {int(results['paper_seconds'])} s |")
-    lines += ["", "Per run (cycles to recover; '-' never within the budget):", ""]
-    for ev in results["events"]:
-        lines.append(f"- {ev['event']}: " + ", ".join(_fmt(c) for c in ev["per_run_cycles"]))
-    lines += ["", f"Wall time: {results['config'].get('wall_seconds', '?')} s"]
+        wins = ev["windows_after"]
+        lines += [f"#### {ev['event']}", "",
+                  "| Robot | " + " | ".join(f"{w}-{w + 100}" for w in wins) + " |",
+                  "|---|" + "---|" * len(wins)]
+        for arm, d in ev["arms"].items():
+            lines.append(f"| {arm} | " + " | ".join(_fmt(round(v, 2)) for v in d["median"]) + " |")
+        rec = ev["median_recovery_cycles"]
+        lines += ["", f"Recovered (a 100-cycle window at or below the learned bound), runs that had learned: "
+                      f"{ev['recovered_runs']}/{ev['learned_runs']}, median {_fmt(rec)} cycles"
+                      + ("" if rec is None else f" ({_fmt(rec * 1.2)} s; paper about "
+                                                 f"{int(results['paper_seconds'])} s)")
+                      + f"; learning beats frozen and fresh in the first window: "
+                        f"{'yes' if ev['beats_frozen_and_fresh_first_window'] else 'no'}.", ""]
+    lines += [f"Wall time: {cfg.get('wall_seconds', '?')} s"]
     return "\n".join(lines) + "\n"
 
 
@@ -126,9 +183,20 @@ def plot_learning_curve(results: dict[str, Any], path: str | Path) -> Path:
                 label="paper average")
     if results["task"] == "dark":
         ax.axhline(paper.TABLE3_MAX, color="0.5", lw=0.6, ls=":")
+    st = results.get("stats")
+    if st:
+        ax.plot(cyc, st["median"], color="C2", lw=1.2, label=f"median of all {results['runs']}")
+    ctl = results.get("controls", {})
+    if "stats" in ctl:
+        ax.plot(cyc, ctl["stats"]["median"], color="k", lw=1.2, ls="-.", label="learning off (median)")
+    if "chance_s" in ctl:
+        ax.axhline(ctl["chance_s"], color="C1", lw=1.0, ls=":", label="chance")
+    cfg = results["config"]
     ax.set_xlabel("tournament cycles (start of the 100-cycle window)")
     ax.set_ylabel(results["metric"])
-    ax.set_title(f"{results['task']}: {results['metric']} per 100 cycles")
+    ax.set_title(f"{results['task']}: {results['metric']} per 100 cycles\narena {cfg.get('arena', '?')}, "
+                 f"seeds {_seeds(cfg.get('seeds', []))}, {results['counted_runs']} of {results['runs']} "
+                 f"runs averaged", fontsize=8)
     ax.legend(fontsize=7, loc="best")
     ax.grid(alpha=0.3)
     return _save(fig, path)
@@ -193,22 +261,21 @@ def arena_drawing(arena) -> dict | None:
 
 
 def plot_adapt(results: dict[str, Any], raw: list[dict], path: str | Path) -> Path:
-    """Collisions per 100 cycles (sliding) around the changes of the world, one line a run."""
+    """One panel per change: median collisions per window after it, for each of the four robots."""
     plt = _mpl()
-    fig, ax = plt.subplots(figsize=(6.5, 3.6), dpi=80)
-    for i, r in enumerate(raw):
-        pc = np.asarray(r.get("per_cycle", []), dtype=float)
-        if pc.size < 100:
-            continue
-        sl = np.convolve(pc, np.ones(100), mode="valid")
-        ax.plot(np.arange(sl.size), sl, lw=0.9, label=f"seed {r['seed']}")
-        for ev in r["events"]:
-            ax.axvline(ev["at_cycle"], color="0.4", lw=0.6, ls=":")
-    ax.set_xlabel("tournament cycle (start of a sliding 100-cycle window)")
-    ax.set_ylabel("collisions per 100 cycles")
-    ax.set_title("adapt: lifted to another arena, then obstacles moved (dotted)")
-    ax.legend(fontsize=6)
-    ax.grid(alpha=0.3)
+    evs = results["events"]
+    fig, axes = plt.subplots(1, len(evs), figsize=(4.2 * len(evs), 3.4), dpi=80, squeeze=False)
+    for ax, ev in zip(axes[0], evs):
+        x = np.asarray(ev["windows_after"])
+        for k, (arm, d) in enumerate(ev["arms"].items()):
+            ax.plot(x, d["median"], marker="o", ms=3, lw=1.6, color=f"C{k}", label=arm)
+        ax.set_title(ev["event"], fontsize=8)
+        ax.set_xlabel("cycles after the change (start of the window)", fontsize=7)
+        ax.set_ylabel(f"collisions per 100 cycles (median of {results['runs']})", fontsize=7)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6)
+    fig.suptitle(f"adapt: arena {results['config']['arena']}, seeds {_seeds(results['config']['seeds'])}",
+                 fontsize=9)
     return _save(fig, path)
 
 

@@ -40,6 +40,11 @@ class Task:
     lower_is_better: ClassVar[bool] = True
     #: The secondary figure reported beside the measure.
     secondary: ClassVar[str] = "mm travelled"
+    #: The honest measures (cgps.robot.measures.MEASURES) that are the metric and the secondary figure.
+    measure_key: ClassVar[str] = "collisions"
+    secondary_key: ClassVar[str] = "mm_travelled"
+    #: The wall band's width (mm) for the band measures.
+    band_mm: ClassVar[float] = WALL_BAND_MM
     #: The primitives SELECT ACTION chooses from in this task's experiment, by
     #: default (the controller's ``primitives`` overrides it; all four is
     #: cgps.robot.behaviours.DEFAULT_PRIMITIVES).  The paper's experiments each
@@ -129,6 +134,7 @@ class HideInDark(Task):
 
     name = "dark"
     metric = "seconds in the dark"
+    measure_key = "dark_s"
     lower_is_better = False
     primitives = ("avoid_obstacle", "find_dark")
 
@@ -153,6 +159,8 @@ class WallFollowing(Task):
     metric = "exits from the wall band"
     lower_is_better = True
     secondary = "mm travelled in the band"
+    measure_key = "band_exits"
+    secondary_key = "mm_in_band"
     primitives = ("avoid_obstacle", "seek_obstacle")
     #: "Wall following would be an oscillating task switching between obstacle
     #: avoidance and obstacle seeking" (paper): the choice is made at every

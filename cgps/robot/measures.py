@@ -1,0 +1,201 @@
+"""Honest measures of a run, from the environment's own counters, and the rule that classes a run.
+
+The sim counts what an observer would (DESIGN.md, "The robot"): a collision is
+the start of a contact plus one more per further full second of unbroken
+contact, so a robot pressed against a wall collides 120 times in a 120 s
+window.  Its ``info`` dict carries cumulative counters since reset
+(``collisions``, ``contact_s``, ``mm_travelled``, ``dark_s``, ``band_exits``,
+``mm_in_band``); a window's figure is the counter's increase over the window.
+Where an environment lacks a counter (a stand-in robot, an older sim), the
+per-step keys stand in: ``bumps``, ``in_contact``, ``dark_time``,
+``wall_distance`` and the wheel encoders of the sensor frame.
+
+``classify`` names what a run does in its last window: ``learned`` (the task
+done while moving), ``parked`` (a good metric, but standing still or pressed
+against a wall) or ``not_learned``; the thresholds are fields of
+``ClassRule`` and the rule is printed in results.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+#: The window measures every run records, in the order results.json lists them.
+MEASURES = ("collisions", "contact_s", "mm_travelled", "dark_s", "band_exits", "mm_in_band")
+
+#: Encoder resolution: 0.08 mm per pulse (Khepera manual, section 2.2).
+MM_PER_PULSE = 0.08
+#: Sensor-frame positions of the wheel encoders (DESIGN.md sensor frame: ...,
+#: distance_left, distance_right); used only when the env has no mm counter.
+_DIST_L, _DIST_R = 18, 19
+
+
+class MeasureCounter:
+    """Accumulates the window measures of one robot, one evaluation at a time.
+
+    ``update(info, before, after, eval_s, band_mm)`` adds one evaluation;
+    ``take()`` returns the figures since the last ``take`` and starts a new
+    window.  ``rebase(info)`` follows the env's counters after a reset or a
+    lift (they may restart from 0).
+    """
+
+    def __init__(self):
+        self._last: dict[str, float] = {}
+        self._acc = dict.fromkeys(MEASURES, 0.0)
+        self._inside = False  # the per-step band fallback's state
+
+    def rebase(self, info: Mapping[str, Any] | None) -> None:
+        """Take the env's counters in ``info`` as the new origin (after reset or lift)."""
+        self._last = {k: float(info[k]) for k in MEASURES if info is not None and k in info}
+        self._inside = False
+
+    def update(self, info: Mapping[str, Any], before: np.ndarray, after: np.ndarray,
+               eval_s: float, band_mm: float) -> None:
+        acc, last = self._acc, self._last
+        for k in MEASURES:
+            if k in info:
+                v = float(info[k])
+                prev = last.get(k, 0.0)
+                acc[k] += v - prev if v >= prev else v  # a counter that restarted counts from 0
+                last[k] = v
+            else:
+                acc[k] += self._fallback(k, info, before, after, eval_s, band_mm)
+
+    def _fallback(self, k, info, before, after, eval_s, band_mm) -> float:
+        if k == "collisions":
+            return float(info.get("bumps", 0))
+        if k == "contact_s":
+            return eval_s * bool(info.get("in_contact", False))
+        if k in ("mm_travelled", "mm_in_band"):
+            mm = 0.5 * (abs(int(after[_DIST_L]) - int(before[_DIST_L]))
+                        + abs(int(after[_DIST_R]) - int(before[_DIST_R]))) * MM_PER_PULSE
+            if k == "mm_travelled":
+                return mm
+            d = info.get("wall_distance")
+            return mm if d is not None and float(d) <= band_mm else 0.0
+        if k == "dark_s":
+            return float(info.get("dark_time", 0.0))
+        if k == "band_exits":
+            d = info.get("wall_distance")
+            inside = d is not None and float(d) <= band_mm
+            exited = self._inside and not inside
+            self._inside = inside
+            return float(exited)
+        raise KeyError(k)  # pragma: no cover
+
+    def take(self) -> dict[str, float]:
+        out = {k: round(v, 6) for k, v in self._acc.items()}
+        self._acc = dict.fromkeys(MEASURES, 0.0)
+        return out
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"last": dict(self._last), "acc": dict(self._acc), "inside": self._inside}
+
+    def load_state_dict(self, d: Mapping[str, Any]) -> None:
+        self._last = {k: float(v) for k, v in d["last"].items()}
+        self._acc = {k: float(d["acc"].get(k, 0.0)) for k in MEASURES}
+        self._inside = bool(d["inside"])
+
+
+@dataclass(frozen=True)
+class ClassRule:
+    """The written rule that names a run's last window learned, parked or not_learned.
+
+    A window of 100 cycles is 120 s of robot time.  ``moving``: at least
+    ``min_mm`` travelled and at most ``max_contact_share`` of the time in
+    contact with a wall.  ``learned``: the task's figure is good (below) and
+    the robot is moving; ``parked``: good but not moving; else ``not_learned``.
+    """
+
+    min_mm: float = 2000.0
+    """Least mm travelled in the window to count as moving (the robot at full speed covers 19,200 mm;
+    2,000 is 10 % of that, a robot that creeps or turns on the spot stays below it)."""
+    max_contact_share: float = 0.2
+    """Largest share of the window's time in contact with a wall for a moving robot."""
+    avoid_max_collisions: float = 10.0
+    """avoid: at most this many collisions in the window (Table 2's worst rate at 800-1000 is 8-11)."""
+    dark_min_s: float = 60.0
+    """dark: at least this many seconds in the dark out of 120 (half the window)."""
+    wall_max_exit_ratio: float = 0.5
+    """wall: band exits in the window at most this share of those in the first window."""
+    wall_min_mm_in_band: float = 1000.0
+    """wall: at least this many mm travelled inside the band (following, not sitting)."""
+
+    def describe(self) -> str:
+        return (f"moving: >= {self.min_mm:g} mm travelled and <= {100 * self.max_contact_share:g} % of "
+                f"the time in contact; good: avoid <= {self.avoid_max_collisions:g} collisions, "
+                f"dark >= {self.dark_min_s:g} s in the dark, wall exits <= "
+                f"{self.wall_max_exit_ratio:g} x those of the first window with >= "
+                f"{self.wall_min_mm_in_band:g} mm in the band; learned = good and moving, "
+                f"parked = good but not moving, else not_learned (the last window)")
+
+
+def is_moving(m: Mapping[str, float], window_s: float, rule: ClassRule) -> bool:
+    return m["mm_travelled"] >= rule.min_mm and m["contact_s"] <= rule.max_contact_share * window_s
+
+
+def is_good(task: str, m: Mapping[str, float], first: Mapping[str, float], rule: ClassRule) -> bool:
+    if task == "avoid":
+        return m["collisions"] <= rule.avoid_max_collisions
+    if task == "dark":
+        return m["dark_s"] >= rule.dark_min_s
+    if task == "wall":
+        return (m["band_exits"] <= rule.wall_max_exit_ratio * max(first["band_exits"], 1.0)
+                and m["mm_in_band"] >= rule.wall_min_mm_in_band)
+    raise ValueError(f"no class rule for task {task!r}")
+
+
+def classify(task: str, windows: list[Mapping[str, float]], window_s: float,
+             rule: ClassRule = ClassRule()) -> str:
+    """learned / parked / not_learned for a run's last window (``windows``: its measures per window)."""
+    last, first = windows[-1], windows[0]
+    if not is_good(task, last, first, rule):
+        return "not_learned"
+    return "learned" if is_moving(last, window_s, rule) else "parked"
+
+
+#: Grid step (mm) of the floor sampled for the dark chance level.
+CHANCE_GRID_MM = 10.0
+
+
+def dark_share(env) -> float:
+    """The dark share of the floor the robot can reach in ``env``'s arena.
+
+    The reachable floor: the centres at least a body radius clear of every
+    solid, connected to the start pose (4-neighbour flood fill on a
+    CHANCE_GRID_MM grid).  A robot that wandered at random over it would be
+    in the dark this share of the time: the chance level of the dark task.
+    """
+    from collections import deque
+
+    from cgps_sim.arena import point_clearance_2d  # the arena's geometry, the sim's own
+
+    u = env.unwrapped
+    arena = u.arena
+    radius = float(getattr(getattr(u, "spec_robot", None), "body_radius_mm", 27.5))
+    w, h = arena.size
+    g = CHANCE_GRID_MM
+    nx, ny = int(w // g), int(h // g)
+    sx, sy = u.pose[0], u.pose[1]
+    start = (min(nx - 1, int(sx // g)), min(ny - 1, int(sy // g)))
+    free: dict[tuple[int, int], bool] = {}
+
+    def ok(c):
+        if c not in free:
+            free[c] = point_clearance_2d(arena, ((c[0] + 0.5) * g, (c[1] + 0.5) * g)) >= radius
+        return free[c]
+
+    seen, todo, dark, n = {start}, deque([start]), 0, 0
+    while todo:
+        c = todo.popleft()
+        n += 1
+        dark += arena.in_dark((c[0] + 0.5) * g, (c[1] + 0.5) * g)
+        for d in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            q = (c[0] + d[0], c[1] + d[1])
+            if 0 <= q[0] < nx and 0 <= q[1] < ny and q not in seen and ok(q):
+                seen.add(q)
+                todo.append(q)
+    return dark / n if n else 0.0
