@@ -6,6 +6,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+# The sensor frame's layout and the sensor count live in frame.py (re-exported here).
+from .frame import (AMBIENT, DISTANCE_LEFT, DISTANCE_RIGHT, FRAME_SIZE, N_SENSORS, PROXIMITY,  # noqa: F401
+                    SPEED_LEFT, SPEED_RIGHT)
+
 # --- Geometry and drive -------------------------------------------------------
 # Sources: K-Team, "Khepera User Manual" (v5.02, 1999; "The Khepera robot",
 # "Motors and motor control", "Infra-red proximity sensors"), as summarised in
@@ -50,7 +54,6 @@ _WEBOTS_SENSORS = (  # (translation x, z in m, rotation about y in rad)
     (0.009, 0.026, -1.5708),    # ds6: rear right
     (-0.009, 0.026, -1.5708),   # ds7: rear left
 )
-N_SENSORS = 8
 # Sensor height above the floor, Webots model: 14.5 mm.
 SENSOR_HEIGHT_MM = 14.5
 
@@ -64,12 +67,6 @@ def _sensor_layout():
 
 SENSOR_POS_MM, SENSOR_ANGLE_RAD = _sensor_layout()
 
-# Sensor frame (DESIGN.md "The robot"): ambient[0..7], proximity[0..7],
-# speed_left, speed_right, distance_left, distance_right.
-FRAME_SIZE = 20
-AMBIENT = slice(0, 8)
-PROXIMITY = slice(8, 16)
-SPEED_LEFT, SPEED_RIGHT, DISTANCE_LEFT, DISTANCE_RIGHT = 16, 17, 18, 19
 # Reading ranges (User Manual, "Infra-red proximity sensors"): 10-bit A/D values.
 PROXIMITY_MAX = 1023
 AMBIENT_MAX = 1023
