@@ -10,11 +10,13 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from . import frame
 from . import khepera as K
 from .arena import Arena, arena_to_dict, load_arena, point_clearance_2d
 from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
                       PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, AMBIENT_BRIGHT, AMBIENT_DARK, SensorModel,
                       ambient_reading_scalar, ray_layout)
+from .measures import DEFAULT_WALL_BAND_MM, Measures
 from .world import CLEARANCE_HORIZON_MM, MM, StaticWorld
 
 MODES = ("kinematic", "physics")
@@ -49,8 +51,25 @@ class KheperaEnv(gym.Env):
     clipped to +-max_speed and rounded to integers) for `ticks_per_step` 10 ms
     ticks, checking collisions every tick, then reads the sensors once.
     Observation: the 20-int sensor frame (ambient[0..7], proximity[0..7],
-    speed_left, speed_right, distance_left, distance_right). Reward: 0.0.
+    speed_left, speed_right, distance_left, distance_right; indices and slices
+    in `cgps_sim.frame`, also `env.frame`). Reward: 0.0.
+
+    The robot's facts, for learners to read rather than copy: `env.tick_s`
+    (s per tick), `env.ticks_per_step`, `env.max_speed` (units), `env.speed_unit_mm_s`
+    (mm/s per unit), `env.mm_per_pulse` (encoder mm per pulse), `env.frame`.
+
+    info, per step: `bumps` (collisions in this step, honest rule), `in_contact`,
+    `in_dark`, `in_band` (body edge within `wall_band_mm` of a wall/obstacle),
+    `wall_distance` (mm, body edge to the nearest solid, exact 2D), `dark_time`
+    (seconds of this step in the dark), `pose` (x_mm, y_mm, theta_rad), `time` (s),
+    `ticks`, `arena`. Cumulative since reset (kept by `lift_to`/`move_obstacle`),
+    counted every tick (see `cgps_sim.measures`): `collisions` (a contact's start plus
+    one per further full second of it), `contact_s`, `mm_travelled` (the body
+    centre's path), `dark_s`, `band_exits` (ticks that leave the band),
+    `mm_in_band`. All of it is in `get_state()`.
     """
+
+    frame = frame  # the sensor frame's layout
 
     # "human" is offered only where there is a display to open pybullet's GUI on
     # (asking for it elsewhere raises a clear RuntimeError).
@@ -60,7 +79,8 @@ class KheperaEnv(gym.Env):
                  render_mode: str | None = None, seed: int | None = None, noise: bool = True,
                  max_steps: int | None = None, max_speed: int = K.MAX_SPEED_UNITS,
                  sensor_model: SensorModel | None = None, physics_dt: float | None = None,
-                 physics_options: dict | None = None, clearance_cache: bool = True):
+                 physics_options: dict | None = None, clearance_cache: bool = True,
+                 wall_band_mm: float = DEFAULT_WALL_BAND_MM):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -72,6 +92,9 @@ class KheperaEnv(gym.Env):
             raise ValueError(f"max_steps must be None or an integer >= 1, got {max_steps!r}")
         if not isinstance(max_speed, (int, np.integer)) or not 1 <= max_speed <= SPEED_OBS_LIMIT:
             raise ValueError(f"max_speed must be an integer in 1..{SPEED_OBS_LIMIT}, got {max_speed!r}")
+        if isinstance(wall_band_mm, bool) or not isinstance(wall_band_mm, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(wall_band_mm) or wall_band_mm < 0:
+            raise ValueError(f"wall_band_mm must be a finite number >= 0, got {wall_band_mm!r}")
         if render_mode == "human" and not _display_available():
             raise RuntimeError("render_mode='human' opens pybullet's GUI and needs a display, but neither "
                                "DISPLAY nor WAYLAND_DISPLAY is set; use render_mode='rgb_array' instead")
@@ -95,10 +118,12 @@ class KheperaEnv(gym.Env):
                         dtype=np.int32)
         self.observation_space = spaces.Box(low, high, shape=(K.FRAME_SIZE,), dtype=np.int32)
 
+        self.measures = Measures(self.spec_robot.tick_s, self.spec_robot.body_radius_mm, float(wall_band_mm))
         self._base_arena = load_arena(arena)
         self._offsets: dict[str, list[float]] = {}
         self.arena = self._base_arena
         self.world = StaticWorld(self.arena, gui=(render_mode == "human"))
+        self.measures.set_arena(self.arena)
         self._world_version = 0  # bumped whenever the solids change
         self._sensor_cache = None
         self._prepare_sensors()
@@ -135,7 +160,7 @@ class KheperaEnv(gym.Env):
         self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
         self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
         obs = self._read_sensors()
-        return obs, self._info(0, 0)
+        return obs, self._info()
 
     def step(self, action):
         try:
@@ -155,10 +180,11 @@ class KheperaEnv(gym.Env):
         else:
             z = None
             slip = (0.0, 0.0)
+        self.measures.begin_step()
         if self._physics is None:
-            bumps, dark_ticks = self._run_kinematic(cl, cr, float(slip[0]), float(slip[1]))
+            self._run_kinematic(cl, cr, float(slip[0]), float(slip[1]))
         else:
-            bumps, dark_ticks = self._run_physics(cl, cr, float(slip[0]), float(slip[1]))
+            self._run_physics(cl, cr, float(slip[0]), float(slip[1]))
         self.th = K.wrap_angle(self.th)
         self.steps += 1
         self._trail.append((self.x, self.y))
@@ -167,7 +193,7 @@ class KheperaEnv(gym.Env):
         truncated = self.max_steps is not None and self.steps >= self.max_steps
         if self.render_mode == "human":
             self._update_gui()
-        return obs, 0.0, False, bool(truncated), self._info(bumps, dark_ticks)
+        return obs, 0.0, False, bool(truncated), self._info()
 
     def render(self):
         if self.render_mode == "rgb_array":
@@ -213,12 +239,15 @@ class KheperaEnv(gym.Env):
         if self._overlaps(self.x, self.y):
             self._set_arena(self._base_arena, prev[1])
             raise ValueError(f"moving {name!r} by ({dx_mm}, {dy_mm}) mm would put it on the robot")
+        # the robot did not move: the band may now be elsewhere, but it was not left
+        self.measures.in_band = self.measures.distance(self.x, self.y) <= self.measures.band_mm
 
     def lift_to(self, arena, pose=None):
         """Put the robot into another arena (a name, path, dict or Arena) at `pose`
-        (x_mm, y_mm, theta_rad; None: the arena's start pose); counters are kept."""
+        (x_mm, y_mm, theta_rad; None: the arena's start pose); counters and measures are kept
+        (a contact in progress ends: the robot was lifted off)."""
         new = load_arena(arena)
-        old = (self._base_arena, dict(self._offsets), self.pose, self.in_contact)
+        old = (self._base_arena, dict(self._offsets), self.pose, self.in_contact, self.measures.get_state())
         self._set_arena(new, offsets={})
         try:
             self._place(pose)
@@ -226,6 +255,7 @@ class KheperaEnv(gym.Env):
             self._set_arena(old[0], old[1])  # refused: everything stays as it was
             self.x, self.y, self.th = old[2]
             self.in_contact = old[3]
+            self.measures.set_state(old[4])
             if self._physics is not None:
                 self._physics.place(self.x, self.y, self.th)
             raise
@@ -240,6 +270,7 @@ class KheperaEnv(gym.Env):
             "pose": [self.x, self.y, self.th],
             "encoders": [self.enc_l, self.enc_r], "speeds": [self.speed_l, self.speed_r],
             "in_contact": self.in_contact, "collisions": self.collisions, "ticks": self.ticks, "steps": self.steps,
+            "measures": self.measures.get_state(),
             "rng": _jsonable(self.np_random.bit_generator.state),
             "arena": arena_to_dict(self._base_arena), "arena_name": self._base_arena.name,
             "obstacle_offsets": {k: list(v) for k, v in self._offsets.items()},
@@ -263,7 +294,9 @@ class KheperaEnv(gym.Env):
         self.enc_l, self.enc_r = (int(v) for v in state["encoders"])
         self.speed_l, self.speed_r = (int(v) for v in state["speeds"])
         self.in_contact = bool(state["in_contact"])
-        self.collisions, self.ticks, self.steps = int(state["collisions"]), int(state["ticks"]), int(state["steps"])
+        self.ticks, self.steps = int(state["ticks"]), int(state["steps"])
+        self.measures.reset()
+        self.measures.set_state(state.get("measures", {"collisions": state["collisions"], "contact_run": int(self.in_contact)}))
         self._seeded_once = True
         self.np_random = np.random.Generator(getattr(np.random, state["rng"]["bit_generator"])())
         self.np_random.bit_generator.state = state["rng"]
@@ -279,13 +312,42 @@ class KheperaEnv(gym.Env):
     def pose(self):
         return (self.x, self.y, self.th)
 
+    @property
+    def collisions(self) -> int:
+        """Collisions since reset by the honest rule (see `measures`)."""
+        return self.measures.collisions
+
+    @property
+    def tick_s(self) -> float:
+        """Seconds per tick (the Khepera's 10 ms speed controller period)."""
+        return self.spec_robot.tick_s
+
+    @property
+    def max_speed(self) -> int:
+        """Motor commands are clipped to +-max_speed (Khepera speed units)."""
+        return self.spec_robot.max_speed
+
+    @property
+    def mm_per_pulse(self) -> float:
+        """Wheel travel per encoder pulse (mm); distance_left/right count pulses."""
+        return self.spec_robot.mm_per_pulse
+
+    @property
+    def speed_unit_mm_s(self) -> float:
+        """One speed unit (a pulse per 10 ms tick) in mm/s: 8 for the Khepera."""
+        return self.spec_robot.mm_per_pulse / self.spec_robot.tick_s
+
+    @property
+    def wall_band_mm(self) -> float:
+        return self.measures.band_mm
+
     # --------------------------------------------------------------- internals
     def _reset_counters(self):
         self.x = self.y = self.th = 0.0
         self.enc_l = self.enc_r = 0
         self.speed_l = self.speed_r = 0
         self.in_contact = False
-        self.collisions = 0
+        self.measures.reset()
         self.ticks = 0
         self.steps = 0
         self._clear, self._travel = -math.inf, 0.0
@@ -298,6 +360,7 @@ class KheperaEnv(gym.Env):
         self._offsets = {k: list(v) for k, v in offsets.items()}
         self.arena = arena.with_offsets({k: tuple(v) for k, v in offsets.items()}) if offsets else arena
         self.world.set_arena(self.arena)
+        self.measures.set_arena(self.arena)
         self._world_version += 1
         self._blocked_key = None
         self._clear, self._travel = -math.inf, 0.0
@@ -313,6 +376,7 @@ class KheperaEnv(gym.Env):
         self.x, self.y, self.th = x, y, K.wrap_angle(th)
         self._clear, self._travel = -math.inf, 0.0
         self.in_contact = False
+        self.measures.place(self.x, self.y)
         if self._physics is not None:
             self._physics.place(self.x, self.y, self.th)
 
@@ -323,7 +387,7 @@ class KheperaEnv(gym.Env):
         return self.world.clearance(x, y) - R < 0.0 or point_clearance_2d(self.arena, (x, y)) - R < 0.0
 
     def _run_kinematic(self, cl: int, cr: int, slip_l: float, slip_r: float):
-        """One step of exact arcs, tick by tick; returns (bumps, ticks in the dark).
+        """One step of exact arcs, tick by tick (each tick counted in `self.measures`).
 
         Every tick's new pose is tested for overlap with the arena's static body; on
         overlap the pose is reverted (the wheels stall) and a bump counted if the robot
@@ -347,8 +411,7 @@ class KheperaEnv(gym.Env):
         x, y, th = self.x, self.y, self.th
         clear, acc = self._clear, self._travel
         in_contact = self.in_contact
-        bumps = 0
-        dark_ticks = 0
+        meas = self.measures
         has_dark = bool(arena.dark_areas)
         enc_l, enc_r = self.enc_l, self.enc_r
         sl = sr = 0
@@ -371,6 +434,12 @@ class KheperaEnv(gym.Env):
                 if k >= 2 or (k >= 1 and travel == 0.0):
                     fx, fy, fth = K.arc_chord(dl * k, dr * k, spec.wheel_base_mm)
                     c, s = cos(th), sin(th)
+                    if meas.band_settled(k * travel):
+                        meas.free_run(k, travel)
+                    else:  # the measures see each tick's pose (the path is still one arc)
+                        for j in range(1, k + 1):
+                            jx, jy, _ = K.arc_chord(dl * j, dr * j, spec.wheel_base_mm)
+                            meas.tick(x + c * jx - s * jy, y + s * jx + c * jy, travel, False, False)
                     x, y, th = x + c * fx - s * fy, y + s * fx + c * fy, th + fth
                     acc += k * travel
                     enc_l += k * cl
@@ -410,10 +479,10 @@ class KheperaEnv(gym.Env):
                 # the pose is reverted; the wheels stall against the obstacle
                 sl = sr = 0
                 clear, acc = -math.inf, 0.0
-                if not in_contact:
-                    bumps += 1
-                    in_contact = True
+                in_contact = True
+                moved = 0.0
             else:
+                moved = travel
                 x, y, th = nx, ny, nth
                 enc_l += cl
                 enc_r += cr
@@ -429,39 +498,34 @@ class KheperaEnv(gym.Env):
                         checks += 1
                         clear, acc = world.clearance(x, y) - R, 0.0
                         in_contact = clear < CONTACT_RELEASE_MM
-            if has_dark and arena.in_dark(x, y):
-                dark_ticks += 1
+            meas.tick(x, y, moved, in_contact, has_dark and arena.in_dark(x, y))
         self.x, self.y, self.th = x, y, th
         self._clear, self._travel = clear, acc
         self._blocked_key = blocked_key
         self.in_contact = in_contact
         self.enc_l, self.enc_r = enc_l, enc_r
         self.speed_l, self.speed_r = sl, sr
-        self.collisions += bumps
         self.ticks += n
         self.exact_checks += checks
-        return bumps, dark_ticks
 
     def _run_physics(self, cl, cr, slip_l, slip_r):
         ph = self._physics
-        bumps = dark_ticks = 0
+        meas = self.measures
         ph.set_speeds(cl, cr)
         n = self.ticks_per_step
-        dark = bool(self.arena.dark_areas)
+        arena = self.arena
+        dark = bool(arena.dark_areas)
+        x, y = ph.x, ph.y
         for k in range(n):
             # the measured speed is the last tick's: read the encoders before and after it
-            contact = ph.tick(read_encoders=k >= n - 2, read_pose=dark or k == n - 1)
-            if contact and not self.in_contact:
-                bumps += 1
+            contact = ph.tick(read_encoders=k >= n - 2, read_pose=True)
+            meas.tick(ph.x, ph.y, math.hypot(ph.x - x, ph.y - y), contact, dark and arena.in_dark(ph.x, ph.y))
+            x, y = ph.x, ph.y
             self.in_contact = contact
-            if dark and self.arena.in_dark(ph.x, ph.y):
-                dark_ticks += 1
         self.x, self.y, self.th = ph.x, ph.y, ph.th
         self.enc_l, self.enc_r = ph.enc_l, ph.enc_r
         self.speed_l, self.speed_r = (max(-SPEED_OBS_LIMIT, min(SPEED_OBS_LIMIT, v)) for v in (ph.speed_l, ph.speed_r))
-        self.collisions += bumps
         self.ticks += self.ticks_per_step
-        return bumps, dark_ticks
 
     def _prepare_sensors(self):
         """Robot-frame geometry of the rays (stacked so that one product places them all)
@@ -589,25 +653,26 @@ class KheperaEnv(gym.Env):
         frame += (self.speed_l, self.speed_r, K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r))
         return np.array(frame, dtype=np.int32)
 
-    def _info(self, bumps: int, dark_ticks: int) -> dict[str, Any]:
+    def _info(self) -> dict[str, Any]:
         R = self.spec_robot.body_radius_mm
-        if self._travel == 0.0 and -math.inf < self._clear < CLEARANCE_HORIZON_MM - R - 1.0:
-            wd = self._clear  # pybullet's, measured at this very pose
-        else:
-            # the exact 2D distance (plain Python, cheaper than a pybullet query); as a
-            # bound for skipping overlap tests it is shrunk by more than the meshes'
+        meas = self.measures
+        # the exact 2D distance (plain Python, cheaper than a pybullet query)
+        wd = meas.distance(self.x, self.y)
+        if not (self._travel == 0.0 and -math.inf < self._clear < CLEARANCE_HORIZON_MM - R - 1.0):
+            # as a bound for skipping overlap tests it is shrunk by more than the meshes'
             # polygon error, so it never skips a test pybullet would fail
-            wd = point_clearance_2d(self.arena, (self.x, self.y)) - R
             if self._physics is None and self.clearance_cache:
-                self._clear, self._travel = wd - self.world.mesh_tolerance_mm, 0.0
-        return {
-            "bumps": int(bumps), "collisions": int(self.collisions), "in_contact": bool(self.in_contact),
+                self._clear, self._travel = meas._d - self.world.mesh_tolerance_mm, 0.0
+        info = {
+            "bumps": int(meas.step_bumps), "in_contact": bool(self.in_contact),
             "pose": (float(self.x), float(self.y), float(self.th)),
             "in_dark": bool(self.arena.in_dark(self.x, self.y)),
-            "dark_time": dark_ticks * self.spec_robot.tick_s,
-            "wall_distance": float(max(wd, 0.0)),
+            "dark_time": meas.step_dark_ticks * self.spec_robot.tick_s,
+            "in_band": bool(meas.in_band), "wall_distance": float(wd),
             "time": self.ticks * self.spec_robot.tick_s, "ticks": int(self.ticks), "arena": self.arena.name,
         }
+        info.update(meas.info())
+        return info
 
     def _update_gui(self):
         if self.world is None or not self.world.gui:

@@ -10,6 +10,7 @@ import cgps_sim
 from cgps_sim import khepera as K
 
 INFO_KEYS = {"bumps", "collisions", "in_contact", "pose", "in_dark", "dark_time", "wall_distance", "time",
+             "in_band", "contact_s", "mm_travelled", "dark_s", "band_exits", "mm_in_band",
              "ticks", "arena"}
 
 
@@ -124,3 +125,16 @@ def test_sensor_frame_layout():
     assert obs[K.DISTANCE_LEFT] == 30 and obs[K.DISTANCE_RIGHT] == -20
     assert obs[K.PROXIMITY][2] > 500 and obs[K.PROXIMITY][6] < 20  # facing the wall, 8 mm away
     assert np.all((obs[K.AMBIENT] > 40) & (obs[K.AMBIENT] < 150))  # evenly lit
+
+
+def test_robot_facts_are_env_attributes():
+    from cgps_sim import frame
+    env = cgps_sim.KheperaEnv(ticks_per_step=30, max_speed=15)
+    assert env.tick_s == K.SPEED_REGULATION_S == 0.01 and env.ticks_per_step == 30 and env.max_speed == 15
+    assert env.speed_unit_mm_s == pytest.approx(K.SPEED_UNIT_MM_S) == 8.0
+    assert env.mm_per_pulse == K.ENCODER_MM_PER_PULSE == 0.08
+    assert env.frame is frame and frame.FRAME_SIZE == len(frame.NAMES) == 20
+    assert frame.NAMES[frame.AMBIENT] == frame.AMBIENT_NAMES and frame.NAMES[frame.PROXIMITY][3] == "ir3"
+    assert [frame.NAMES[i] for i in (frame.SPEED_LEFT, frame.SPEED_RIGHT, frame.DISTANCE_LEFT, frame.DISTANCE_RIGHT)] \
+        == ["speed_left", "speed_right", "distance_left", "distance_right"]
+    assert K.AMBIENT is frame.AMBIENT and K.FRAME_SIZE == frame.FRAME_SIZE  # one definition

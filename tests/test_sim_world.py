@@ -8,6 +8,14 @@ import cgps_sim
 from cgps_sim import khepera as K
 
 R = K.BODY_RADIUS_MM
+
+
+def _honest(contact_s):
+    """Collisions of one unbroken contact lasting contact_s: its start, then one per further full second."""
+    ticks = round(contact_s / K.SPEED_REGULATION_S)
+    return 0 if ticks == 0 else 1 + (ticks - 1) // 100
+
+
 INNER = 10.0  # the empty box's walls' inner faces are at 10 and 590 mm
 
 
@@ -28,33 +36,40 @@ def test_scripted_drive_into_a_wall_counts_bumps(cache):
         _, _, _, _, info = env.step([20, 20])
         infos.append(info)
         assert env.unwrapped.pose[0] <= 590.0 - R + 1e-9
-    assert sum(i["bumps"] for i in infos) == 1
-    assert infos[-1]["collisions"] == 1 and infos[-1]["in_contact"]
-    assert infos[-1]["wall_distance"] < 1.6  # stopped within one tick's travel of the wall
     first = next(k for k, i in enumerate(infos) if i["bumps"])
     assert first == 16  # 262.5 mm at 1.6 mm per tick: contact in the 165th tick
+    # ticks 165..300 in contact: the start, and one more after a full second (tick 265)
+    assert infos[-1]["contact_s"] == pytest.approx(1.36)
+    assert sum(i["bumps"] for i in infos) == 2 and [i["bumps"] for i in infos[16:]].count(1) == 2
+    assert infos[-1]["collisions"] == 2 and infos[-1]["in_contact"]
+    assert infos[-1]["wall_distance"] < 1.6  # stopped within one tick's travel of the wall
     obs, *_ = env.step([20, 20])
     assert obs[K.SPEED_LEFT] == 0 and obs[K.SPEED_RIGHT] == 0  # the wheels stall
-    # pushing on does not count again; backing off and coming back does
+    # pushing on counts once more when the second full second is over (contact tick 201)
     for _ in range(5):
         _, _, _, _, info = env.step([20, 20])
-        assert info["bumps"] == 0
+        assert info["bumps"] == 0  # up to contact tick 196
+    _, _, _, _, info = env.step([20, 20])
+    assert info["bumps"] == 1 and info["collisions"] == 3
+    # backing off ends the contact; coming back is a new one
     for _ in range(5):
         _, _, _, _, info = env.step([-10, -10])
     assert not info["in_contact"]
     for _ in range(10):
         _, _, _, _, info = env.step([20, 20])
-    assert info["collisions"] == 2
+    assert info["collisions"] == 4
 
 
-def test_turning_against_a_wall_is_one_bump():
+def test_turning_against_a_wall_is_one_unbroken_contact():
     env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=5, noise=False)
     env.reset(seed=0, options={"pose": (590.0 - R - 0.5, 300.0, 0.0)})
     total = 0
-    for k in range(40):
+    for k in range(18):  # 0.9 s, pushing and turning (at heading 1.36 it slides along the wall)
         _, _, _, _, info = env.step([20, 20] if k % 2 == 0 else [-10, 10])
         total += info["bumps"]
-    assert total == 1
+        assert info["in_contact"]
+    assert info["contact_s"] == pytest.approx(0.9)
+    assert total == info["collisions"] == 1  # less than a second: its start only
 
 
 def test_no_tunnelling_through_a_thin_wall_at_full_speed():
@@ -65,7 +80,7 @@ def test_no_tunnelling_through_a_thin_wall_at_full_speed():
         for _ in range(20):
             _, _, _, _, info = env.step([max_speed, max_speed])
             assert env.unwrapped.pose[0] < 399.0 - R + 1e-9
-        assert info["collisions"] == 1
+        assert info["in_contact"] and info["collisions"] == _honest(info["contact_s"]) >= 1
 
 
 def test_collisions_random_drive_never_overlap():
@@ -144,7 +159,7 @@ def test_physics_bumps_on_a_wall():
     env.reset(seed=0, options={"pose": (500.0, 300.0, 0.0)})
     for _ in range(20):
         _, _, _, _, info = env.step([20, 20])
-    assert info["collisions"] == 1 and info["in_contact"]
+    assert info["in_contact"] and info["collisions"] == _honest(info["contact_s"]) == 2
     assert env.unwrapped.pose[0] == pytest.approx(590.0 - R, abs=0.3)
     x, y, th = info["pose"]
     assert abs(y - 300.0) < 25 and abs(th) < 0.2  # pressed on (sliding a little along it), no bounce
@@ -197,3 +212,134 @@ def test_physics_body_is_55_mm_against_walls():
                                           [0, 0, 0, 1])
         d = min(q[8] for q in c.getClosestPoints(body, u.world.body, 0.02, linkIndexA=-1)) * 1000
         assert d == pytest.approx(gap, abs=0.15)
+
+
+# --- the honest measures (cgps_sim/measures.py) --------------------------------------------------
+
+@pytest.mark.parametrize("seconds", [1, 3, 120])
+def test_pressed_against_a_wall_for_n_seconds_collides_n_times(seconds):
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=100, noise=False)
+    env.reset(seed=0, options={"pose": (590.0 - R - 0.5, 300.0, 0.0)})  # the first tick touches
+    for _ in range(seconds):
+        _, _, _, _, info = env.step([20, 20])
+        assert info["in_contact"]
+    assert info["contact_s"] == pytest.approx(seconds)
+    assert info["collisions"] == seconds
+    _, _, _, _, info = env.step([20, 20])  # one tick into the next second: one more
+    assert info["collisions"] == seconds + 1 and info["bumps"] == 1
+    assert info["mm_travelled"] == 0.0  # the wheels stalled all along
+
+
+def test_physics_pressed_against_a_wall_collides_once_per_second():
+    env = cgps_sim.KheperaEnv(arena="empty", mode="physics", ticks_per_step=50, noise=False)
+    env.reset(seed=0, options={"pose": (590.0 - R - 0.4, 300.0, 0.0)})
+    for _ in range(7):
+        _, _, _, _, info = env.step([20, 20])
+    assert info["in_contact"] and info["contact_s"] > 3.0
+    assert info["collisions"] == _honest(info["contact_s"])
+
+
+def test_standing_still_in_the_open_counts_nothing():
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=100)
+    env.reset(seed=0)
+    for _ in range(30):
+        _, _, _, _, info = env.step([0, 0])
+    assert info["collisions"] == 0 and info["contact_s"] == 0.0 and info["mm_travelled"] == 0.0
+    assert info["dark_s"] == 0.0 and info["band_exits"] == 0 and info["mm_in_band"] == 0.0
+    assert not info["in_band"] and info["time"] == pytest.approx(30.0)
+
+
+def test_mm_travelled_is_the_centre_path_length():
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10, noise=False)
+    env.reset(seed=0, options={"pose": (100.0, 300.0, 0.0)})
+    for _ in range(10):
+        _, _, _, _, info = env.step([10, 10])  # 0.8 mm per tick
+    assert info["mm_travelled"] == pytest.approx(80.0) and info["pose"][0] == pytest.approx(180.0)
+    for _ in range(10):
+        _, _, _, _, info = env.step([-7, 7])  # turning on the spot: the centre stays
+    assert info["mm_travelled"] == pytest.approx(80.0)
+    for _ in range(10):
+        _, _, _, _, info = env.step([6, 14])  # an arc: its length, not its chord
+    assert info["mm_travelled"] == pytest.approx(80.0 + 100 * 0.08 * 10)
+
+
+def test_dark_seconds_accumulate_and_survive_a_lift():
+    env = cgps_sim.KheperaEnv(arena="default", ticks_per_step=30, noise=False)
+    env.reset(seed=0, options={"pose": (150.0, 120.0, 0.0)})  # in the bay
+    for _ in range(10):
+        _, _, _, _, info = env.step([0, 0])
+    assert info["dark_s"] == pytest.approx(3.0) and info["dark_time"] == pytest.approx(0.3)
+    env.unwrapped.lift_to("empty")
+    _, _, _, _, info = env.step([0, 0])
+    assert info["dark_s"] == pytest.approx(3.0) and info["dark_time"] == 0.0 and info["ticks"] == 330
+
+
+def test_band_exits_and_mm_in_band():
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=50, noise=False)
+    env.reset(seed=0, options={"pose": (590.0 - R - 60.0, 300.0, 0.0)})  # 60 mm from the east wall
+    assert not env.unwrapped.measures.in_band
+    _, _, _, _, info = env.step([10, 10])  # 40 mm on: in the band from the 25th tick (d = 40)
+    assert info["in_band"] and info["band_exits"] == 0 and info["wall_distance"] == pytest.approx(20.0)
+    _, _, _, _, info = env.step([-10, -10])  # back out: one exit
+    assert not info["in_band"] and info["band_exits"] == 1
+    assert info["mm_in_band"] == pytest.approx(26 * 0.8 + 25 * 0.8)
+    wide = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=50, noise=False, wall_band_mm=70.0)
+    wide.reset(seed=0, options={"pose": (590.0 - R - 60.0, 300.0, 0.0)})
+    assert wide.step([-10, -10])[4]["band_exits"] == 1 and wide.wall_band_mm == 70.0  # 60 mm: inside a 70 mm band
+    with pytest.raises(ValueError, match="wall_band_mm"):
+        cgps_sim.KheperaEnv(wall_band_mm=-1)
+
+
+@pytest.mark.parametrize("arena", ["cluttered", "default"])
+def test_measures_match_a_per_tick_reference(arena):
+    """The counters of 30-tick steps (free-running arcs composed in closed form) equal those
+    recomputed here from the poses of a 1-tick run along the same path."""
+    from cgps_sim.arena import point_clearance_2d
+    rng = np.random.default_rng(7)
+    acts = [rng.uniform(-20, 20, 2) if k % 3 else np.array([20.0, 20.0]) for k in range(90)]
+    fine = cgps_sim.KheperaEnv(arena=arena, ticks_per_step=1, noise=False)
+    fine.reset(seed=0)
+    coarse = cgps_sim.KheperaEnv(arena=arena, ticks_per_step=30, noise=False)
+    coarse.reset(seed=0)
+    a = fine.unwrapped.arena
+    prev = fine.unwrapped.pose
+    was_in = point_clearance_2d(a, prev[:2]) - R <= 40.0
+    run = collisions = exits = dark = 0
+    mm = mm_band = 0.0
+    for act in acts:
+        info = coarse.step(act)[4]
+        for _ in range(30):
+            fi = fine.step(act)[4]
+            x, y, _ = fi["pose"]
+            moved = math.hypot(x - prev[0], y - prev[1])  # chords: short ticks, about the arc
+            prev = fi["pose"]
+            run = run + 1 if fi["in_contact"] else 0
+            collisions += run > 0 and (run - 1) % 100 == 0
+            inside = point_clearance_2d(a, (x, y)) - R <= 40.0
+            exits += was_in and not inside
+            was_in = inside
+            mm += moved
+            mm_band += moved if inside else 0.0
+            dark += a.in_dark(x, y)
+        assert info["pose"] == pytest.approx(fi["pose"], abs=1e-6)
+    assert info["collisions"] == fi["collisions"] == collisions > 0
+    assert info["band_exits"] == fi["band_exits"] == exits > 0
+    assert info["contact_s"] == pytest.approx(fi["contact_s"])
+    assert info["mm_travelled"] == pytest.approx(mm, rel=1e-4) and info["mm_in_band"] == pytest.approx(mm_band, rel=1e-3)
+    assert info["dark_s"] == pytest.approx(dark * 0.01)
+
+
+def test_measures_resume_exactly_mid_contact():
+    import json
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10, noise=False)
+    env.reset(seed=0, options={"pose": (590.0 - R - 0.5, 300.0, 0.0)})
+    for _ in range(7):  # 0.7 s pressed
+        env.step([20, 20])
+    state = json.loads(json.dumps(env.get_state()))
+    other = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10, noise=False)
+    other.reset(seed=0)
+    other.set_state(state)
+    for _ in range(5):
+        a, b = env.step([20, 20])[4], other.step([20, 20])[4]
+        assert a == b
+    assert b["collisions"] == 2  # the contact went on through the resume
