@@ -112,11 +112,11 @@ def test_dark_areas_read_dark_and_bright_floor_reads_bright():
         u.lift_to("default", pose=(x, y, 0.3))
         amb, _ = u.sensor_values(noise=False)
         assert min(amb) > 450, name
-        assert u._info(0, 0)["in_dark"]
+        assert u._info()["in_dark"]
     u.lift_to("default", pose=(500.0, 650.0, 0.0))
     amb, _ = u.sensor_values(noise=False)
     assert max(amb) < 150
-    assert not u._info(0, 0)["in_dark"]
+    assert not u._info()["in_dark"]
     # near the lamp: brighter still
     u.lift_to("default", pose=(560.0, 230.0, -math.pi / 2))
     amb_lamp, _ = u.sensor_values(noise=False)
