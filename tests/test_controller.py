@@ -35,9 +35,11 @@ def test_time_model_counts():
     assert c.select_population.tournaments == 3
     # every evaluation went to a primitive's tournament: settled, full and
     # awaiting the next evaluation's carried pain (the avoid task), or pending
-    unsettled = 0 if c._unsettled is None else len(c._unsettled[1].fits)
-    assert sum(TOURNAMENT_SIZE * p.tournaments for p in c.populations) + unsettled + sum(
-        len(p.fits) for p in c._pending if p is not None) == 120
+    # (each contestant is in control for evals_per_contestant evaluations in a row)
+    k = c.config.evals_per_contestant
+    unsettled = 0 if c._unsettled is None else k * len(c._unsettled[1].fits)
+    assert sum(k * TOURNAMENT_SIZE * p.tournaments for p in c.populations) + unsettled + sum(
+        k * len(p.fits) + p.n for p in c._pending if p is not None) == 120
     assert abs(c.sim_seconds - 120 * 0.3) < 1e-9
     for w in c.windows:
         assert abs(sum(w.primitive_share) - 1) < 1e-9
@@ -76,9 +78,6 @@ def test_checkpoint_resumes_exactly():
         assert [i.fitness for i in p.individuals] == [i.fitness for i in q.individuals]
 
 
-@pytest.mark.xfail(reason="issue 11: counted honestly (one more collision per further second of contact, "
-                          "cgps_sim/measures.py) the robots that park against walls score badly; learning "
-                          "that lowers honest collisions is the learning work's", strict=False)
 def test_learning_happens_collisions_fall():
     """600 cycles of AVOID OBSTACLE from random programs: clearly fewer bumps at the end, over seeds.
 

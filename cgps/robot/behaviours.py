@@ -355,6 +355,10 @@ AMB_SHIFT = 2
 DARK_GRADIENT_GAIN = 4.0
 
 
+#: Weight of the darkness itself (the mean ambient reading / 50) in FIND DARK's fitness.
+DARK_LEVEL_GAIN = 1.0
+
+
 #: Where it is light, FIND DARK is paid for moving (pleasure * this, scaled by
 #: how light it is): the room is evenly lit away from the dark places, so
 #: there is no gradient to follow until the robot has wandered near one.
@@ -397,7 +401,7 @@ class FindDark(Primitive):
         now = amb / AMB_BRIGHT
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
         light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
-        return (now + DARK_GRADIENT_GAIN * (now - was) + light * EXPLORE_GAIN * speed_straight(ev.speeds)
+        return (DARK_LEVEL_GAIN * now + DARK_GRADIENT_GAIN * (now - was) + light * EXPLORE_GAIN * speed_straight(ev.speeds)
                 - self.bump_pain(ev))
 
     def bump_pain(self, ev):

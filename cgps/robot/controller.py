@@ -55,13 +55,22 @@ TICK_S = 0.01
 TICKS_PER_EVAL = 30
 #: Individuals per population.  Table 1 gives 36 as the maximum ("The
 #: controlling algorithm has a small population size, typically less than 40
-#: individuals"); with 36 the robot does not learn here.  Measured, avoid
-#: task, seeds 200-215, collisions per 100 cycles in the last 3 windows (mean):
-#: 20: 7.7; 28: 18.7; 36: 23.4, flat from the first window, and still flat
-#: after 3000 cycles (8 seeds); 20 for the primitives with 36 for SELECT
-#: ACTION: 14.5.  The single 0.3 s evaluations are noisy, and a large
-#: population does not converge under such weak selection.
-POPULATION_SIZE = 20
+#: individuals").  Chosen by what one tournament can tell apart: a single
+#: 0.3 s evaluation says little about an individual (measured with learning
+#: off, seeds 1000-1002, default arena: the share of fitness variance between
+#: individuals is 0.08 for AVOID OBSTACLE, 0.12 for GO AHEAD, 0.04 for FIND
+#: DARK, and the better individual wins a single match 61 %, 64 % and 50 % of
+#: the time), so selection is weak and a large population hardly moves.  With
+#: EVALS_PER_CONTESTANT = 5, avoid task, seeds 1000-1007, honest collisions
+#: over the last 3 windows (mean, median; runs learned): size 8: 18.6, 1.7, 7/8;
+#: 12: 7.4, 2.8, 7/8; 20: 25.5, 14.3, 4/8 (docs/results.md).
+POPULATION_SIZE = 12
+#: Evaluations in a row per contestant of a primitive's tournament (its fitness
+#: is their mean): averaging 5 raises the between-individual share of the
+#: variance from about 0.08 to about 0.3.  Measured, avoid task, seeds
+#: 1000-1007, population 12: 1: no run learned (defaults before, size 20);
+#: 3: 4/8; 5: 7/8; 8: 3/8; 10: 3/8 learned (docs/results.md).
+EVALS_PER_CONTESTANT = 5
 #: Off by default: an individual that has won before may compete with a
 #: running average of its fitness (m * last + (1 - m) * now).  Measured with
 #: m = 0.5 on the avoid task: no better than the single evaluation the paper
@@ -111,6 +120,9 @@ class ControllerConfig:
     """Share of an evaluation's bump pain charged also to the primitive
     individual in control before it (0: none; None: the task's choice,
     cgps.robot.tasks: the avoid task carries CARRY_PAIN, the others none)."""
+    evals_per_contestant: int = EVALS_PER_CONTESTANT
+    """Evaluations in a row that each contestant of a primitive's tournament is in control; its
+    fitness is their mean (1: the paper's single evaluation)."""
     learn: bool = True
     """False: the control of an experiment, tournaments are run and scored but
     never settled, so the random initial programs stay (learning off)."""
@@ -118,6 +130,8 @@ class ControllerConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.slow_factor, int) or self.slow_factor < 1:
             raise ValueError(f"slow_factor must be an int >= 1, got {self.slow_factor!r}")
+        if not isinstance(self.evals_per_contestant, int) or self.evals_per_contestant < 1:
+            raise ValueError(f"evals_per_contestant must be an int >= 1, got {self.evals_per_contestant!r}")
         if not isinstance(self.window_cycles, int) or self.window_cycles < 1:
             raise ValueError(f"window_cycles must be an int >= 1, got {self.window_cycles!r}")
 
@@ -143,7 +157,7 @@ class ControllerConfig:
                 "select_gp": None if self.select_gp is None else self.select_gp.to_dict(),
                 "slow_factor": self.slow_factor, "window_cycles": self.window_cycles,
                 "repick": self.repick, "fitness_memory": self.fitness_memory, "carry_pain": self.carry_pain,
-                "learn": self.learn}
+                "evals_per_contestant": self.evals_per_contestant, "learn": self.learn}
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ControllerConfig":
@@ -160,7 +174,8 @@ class ControllerConfig:
                    slow_factor=int(d.get("slow_factor", SLOW_FACTOR)),
                    window_cycles=int(d.get("window_cycles", WINDOW_CYCLES)), repick=d.get("repick"),
                    fitness_memory=float(d.get("fitness_memory", FITNESS_MEMORY)),
-                   carry_pain=None if cp is None else float(cp), learn=bool(d.get("learn", True)))
+                   carry_pain=None if cp is None else float(cp), learn=bool(d.get("learn", True)),
+                   evals_per_contestant=int(d.get("evals_per_contestant", EVALS_PER_CONTESTANT)))
 
 
 @dataclass
@@ -189,16 +204,23 @@ class Window:
 
 
 class _Pending:
-    """A tournament under way: the four chosen indices and the fitness so far."""
+    """A tournament under way: the four chosen indices, the fitness so far, the evaluations of
+    the contestant in control (``acc``, ``n``: summed over its ``evals_per_contestant`` evaluations)."""
 
-    __slots__ = ("idx", "fits")
+    __slots__ = ("idx", "fits", "acc", "n")
 
-    def __init__(self, idx, fits=None):
+    def __init__(self, idx, fits=None, acc=0.0, n=0):
         self.idx = [int(i) for i in idx]
         self.fits = list(fits or [])
+        self.acc = float(acc)
+        self.n = int(n)
 
     def to_dict(self):
-        return {"idx": self.idx, "fits": self.fits}
+        return {"idx": self.idx, "fits": self.fits, "acc": self.acc, "n": self.n}
+
+    @classmethod
+    def from_dict(cls, d):
+        return cls(d["idx"], d["fits"], d.get("acc", 0.0), d.get("n", 0))
 
     @property
     def full(self) -> bool:
@@ -345,18 +367,28 @@ class OnlineController:
         (``_unsettled``) before it is settled.
         """
         carry = self.config.carry_pain
+        k = self.config.evals_per_contestant
         if carry:
             if self._prev is not None:  # the one before handed this one the bump
                 q, slot = self._prev
                 qp = self._unsettled[1] if self._unsettled is not None and self._unsettled[0] == q \
                     else self._pending[q]
-                qp.fits[slot] -= carry * self.primitives[q].bump_pain(ev)
+                pain = carry * self.primitives[q].bump_pain(ev)
+                if slot < len(qp.fits):
+                    qp.fits[slot] -= pain / k
+                else:  # still in control of its evaluations
+                    qp.acc -= pain
             if self._unsettled is not None:
                 self._settle(self.populations[self._unsettled[0]], self._unsettled[1])
                 self._unsettled = None
-        pend.fits.append(self._remembered(ind, fit))
         self.last_fitness[p] = fit
-        self._prev = (p, len(pend.fits) - 1)
+        self._prev = (p, len(pend.fits))
+        pend.acc += fit
+        pend.n += 1
+        if pend.n < k:
+            return
+        pend.fits.append(self._remembered(ind, pend.acc / k))
+        pend.acc, pend.n = 0.0, 0
         if pend.full:
             if carry:
                 self._unsettled = (p, pend)
@@ -501,14 +533,14 @@ class OnlineController:
         self.task.load_state_dict(d["task_state"])
         self.populations = [Population.from_state_dict(s) for s in d["populations"]]
         self.select_population = Population.from_state_dict(d["select_population"])
-        self._pending = [None if p is None else _Pending(p["idx"], p["fits"]) for p in d["pending"]]
+        self._pending = [None if p is None else _Pending.from_dict(p) for p in d["pending"]]
         sp = d["select_pending"]
-        self._sel_pending = None if sp is None else _Pending(sp["idx"], sp["fits"])
+        self._sel_pending = None if sp is None else _Pending.from_dict(sp)
         self._sel_left = int(d["select_left"])
         self._sel_reward = float(d["select_reward"])
         self._choice = int(d["choice"])
         u = d.get("unsettled")
-        self._unsettled = None if u is None else (int(u[0]), _Pending(u[1]["idx"], u[1]["fits"]))
+        self._unsettled = None if u is None else (int(u[0]), _Pending.from_dict(u[1]))
         self._prev = None if d.get("prev") is None else (int(d["prev"][0]), int(d["prev"][1]))
         self.last_fitness = list(d["last_fitness"])
         self.evaluations = int(d["evaluations"])
