@@ -71,6 +71,22 @@ def violations(top: str = "cgps") -> list[str]:
     return bad
 
 
+def test_common_sits_below_every_layer():
+    """cgps/common.py (shared helpers) imports nothing from cgps: every layer may use it."""
+    path = ROOT / "cgps" / "common.py"
+    bad = [f"cgps/common.py:{line} imports {mod}" for line, mod in imported_modules(path, "cgps")
+           if mod == "cgps" or mod.startswith("cgps.") or mod.startswith("cgps_sim")]
+    assert bad == []
+
+
+def test_a_wrong_import_in_common_is_caught(tmp_path, monkeypatch):
+    (tmp_path / "cgps").mkdir()
+    (tmp_path / "cgps" / "common.py").write_text("from .gp import fit\n")
+    monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path)
+    with pytest.raises(AssertionError):
+        test_common_sits_below_every_layer()
+
+
 def test_cgps_layers_import_only_downward():
     assert violations("cgps") == []
 
