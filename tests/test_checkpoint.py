@@ -124,7 +124,7 @@ def test_other_files_are_refused(tmp_path):
         load_checkpoint(p)
     d = tmp_path / "dir"
     d.mkdir()
-    with pytest.raises(CheckpointError, match="cannot be read"):
+    with pytest.raises(CheckpointError, match="is a directory"):
         load_checkpoint(d)
 
 
@@ -134,3 +134,111 @@ def test_overwrites_keep_one_file(tmp_path):
         save_checkpoint(path, {"i": i})
     assert load_checkpoint(path) == {"i": 4}
     assert os.listdir(tmp_path) == ["run.ckpt"]
+
+
+# ---- issue 15: a checkpoint from someone else is refused or loaded, never obeyed ----------
+def _pop_state(size=4, backend="numpy"):
+    rng = np.random.default_rng(2)
+    pop = Population(2, 1, GPConfig(size=size, backend=backend), rng)
+    for _ in range(6):
+        pop.tournament(lambda ind: float(len(ind.program)), rng)
+    pop.select(rng)  # a prefetch in the state
+    return pop.state_dict()
+
+
+def _write_raw(path, state):
+    path.write_bytes(C.encode(state))  # a valid checksum over whatever the state is
+    return path
+
+
+def test_a_bit_generator_name_is_never_looked_up_on_numpy(tmp_path, monkeypatch):
+    """Today's main calls getattr(np.random, name)(): 'test' ran numpy's test suite."""
+    called = []
+    monkeypatch.setattr(np.random, "test", lambda *a, **k: called.append(1), raising=False)
+    for name in ("test", "seed", "default_rng", "__class__", 3, None):
+        with pytest.raises(CheckpointError, match="bit_generator"):
+            C.rng_from_state({"bit_generator": name, "state": {}})
+    assert called == []
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda d: d["config"].__setitem__("size", 10**9), "state.config"),
+    (lambda d: d["individuals"][0].__setitem__("words", [2**70]), "state.individuals[0].words[0]"),
+    (lambda d: d["individuals"][0].__setitem__("words", [1.9]), "state.individuals[0].words[0]"),
+    (lambda d: d["individuals"][0].__setitem__("words", [True]), "state.individuals[0].words[0]"),
+    (lambda d: d["individuals"][0].__setitem__("words", ["5"]), "state.individuals[0].words[0]"),
+    (lambda d: d["individuals"][0].__setitem__("words", []), "state.individuals[0].words"),
+    (lambda d: d["individuals"][0].__setitem__("words", [8 << 10]), "state.individuals[0].words[0]"),
+    (lambda d: d.__setitem__("tournaments", -1), "state.tournaments"),
+    (lambda d: d.__setitem__("individuals", {"a": 1}), "state.individuals"),
+    (lambda d: d.__setitem__("config", [1]), "state.config"),
+    (lambda d: d["individuals"].pop(), "state.individuals"),
+    (lambda d: d["prefetch"].__setitem__("indices", [0, 1, 2, 99]), "state.prefetch.indices"),
+    (lambda d: d["prefetch"].__setitem__("u", [0.5] * 8), "state.prefetch.u"),
+    (lambda d: d.__setitem__("n_inputs", 9), "state.n_inputs"),
+    (lambda d: d.pop("next_id"), "state.next_id"),
+    (lambda d: d.__setitem__("next_id", 0), "state.next_id"),
+    (lambda d: d.__setitem__("extra", 0), "state.extra"),
+    (lambda d: d["individuals"][1].__setitem__("id", d["individuals"][0]["id"]), "state.individuals"),
+    (lambda d: d["individuals"][0].__setitem__("fitness", "1"), "state.individuals[0].fitness"),
+    (lambda d: d["config"].__setitem__("backend", "os.system"), "state.config"),
+])
+def test_population_states_are_validated_field_by_field(tmp_path, mutate, field):
+    d = _pop_state()
+    mutate(d)
+    p = _write_raw(tmp_path / "c", d)
+    with pytest.raises(CheckpointError) as e:
+        load_checkpoint(p, C.POPULATION_STATE)
+    msg = str(e.value)
+    assert f"field {field}" in msg and "\n" not in msg
+
+
+def test_a_sound_population_state_passes_and_loads(tmp_path):
+    d = _pop_state()
+    p = _write_raw(tmp_path / "c", d)
+    assert Population.from_state_dict(load_checkpoint(p, C.POPULATION_STATE)).state_dict() == d
+
+
+def test_only_regular_files_are_read(tmp_path):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    with pytest.raises(CheckpointError, match="not a regular file"):  # did hang on today's main
+        load_checkpoint(fifo)
+    with pytest.raises(CheckpointError, match="not a regular file"):
+        load_checkpoint("/dev/zero")
+
+
+def test_size_limit(tmp_path, monkeypatch):
+    p = tmp_path / "big"
+    save_checkpoint(p, {"x": "y" * 5000})
+    monkeypatch.setattr(C, "MAX_BYTES", 1000)
+    with pytest.raises(CheckpointError, match="more than the 1000"):
+        C.read_limited(p, limit=C.MAX_BYTES)
+
+
+def test_stale_temporary_files_are_cleaned_by_the_next_save(tmp_path):
+    path = tmp_path / "run.ckpt"
+    (tmp_path / ".run.ckpt.999999999.deadbeef.tmp").write_bytes(b"half a checkpoint")
+    save_checkpoint(path, {"i": 1})
+    assert os.listdir(tmp_path) == ["run.ckpt"]
+
+
+def test_fitter_states_are_validated(tmp_path):
+    from cgps.gp.fit import Fitter
+    X = np.arange(20, dtype=np.int32).reshape(10, 2)
+    y = X[:, 0].astype(np.int64) * 2
+    f = Fitter(X, y, seed=1, config=GPConfig(size=8, backend="numpy"))
+    for _ in range(10):
+        f.step()
+    d = f.state_dict()
+    validate_ok = C.validate(d, C.FITTER_STATE)
+    assert validate_ok is None
+    for mutate, field in [(lambda s: s.__setitem__("evaluations", -3), "state.evaluations"),
+                          (lambda s: s["rng"].__setitem__("bit_generator", "test"), "state.rng"),
+                          (lambda s: s.__setitem__("populations", []), "state.populations"),
+                          (lambda s: s.__setitem__("history", [[1, -1.0]]), "state.history[0][1]"),
+                          (lambda s: s.__setitem__("data_sha256", "x"), "state.data_sha256")]:
+        s = f.state_dict()
+        mutate(s)
+        with pytest.raises(CheckpointError, match=rf"field {__import__('re').escape(field)}"):
+            C.validate(s, C.FITTER_STATE)
