@@ -33,7 +33,7 @@ import numpy as np
 
 from ..machine import isa
 from ..machine.backends import CompiledProgram, compile
-from .checkpoint import CheckpointError, load_checkpoint, rng_from_state, rng_state, save_checkpoint
+from .checkpoint import FITTER_STATE, CheckpointError, load_checkpoint, rng_from_state, rng_state, save_checkpoint
 from .population import GPConfig, Individual, Population
 from ..machine.program import Program
 
@@ -340,7 +340,7 @@ def fit(X, y, *, tournaments: int | None = None, generations: int | None = None,
         error: str | ErrorFn = "sad", backend: str = "auto", config: GPConfig | None = None,
         n_populations: int = 1, restart_after: int | None = RESTART_AFTER, migrate_every: int = 500,
         progress: bool = True, checkpoint: str | Path | None = None, checkpoint_every: int = 5000,
-        resume: bool = False) -> FitResult:
+        resume: bool = False, stop: Callable[[], bool] | None = None) -> FitResult:
     """Evolve a program mapping the integer columns of X (at most 8) to the integer target y.
 
     The budget is ``tournaments`` (default 40000) or ``generations`` (one
@@ -358,7 +358,9 @@ def fit(X, y, *, tournaments: int | None = None, generations: int | None = None,
     With ``checkpoint`` the run's state is saved there every
     ``checkpoint_every`` tournaments and at the end; with ``resume=True`` and
     an existing checkpoint the run goes on from it, giving exactly the run
-    that would have happened without the stop.
+    that would have happened without the stop.  ``stop()``, asked between
+    tournaments, ends the run early when it returns True (the checkpoint is
+    saved as at the end).
     """
     if tournaments is not None and generations is not None:
         raise ValueError("give tournaments or generations, not both")
@@ -373,7 +375,7 @@ def fit(X, y, *, tournaments: int | None = None, generations: int | None = None,
         raise ValueError(f"checkpoint_every must be >= 1, got {checkpoint_every}")
     fitter = None
     if resume and checkpoint is not None and Path(checkpoint).exists():
-        state = load_checkpoint(checkpoint)
+        state = load_checkpoint(checkpoint, FITTER_STATE)
         if isinstance(error, str) and state.get("error") != error:
             raise CheckpointError(f"the checkpointed run minimises {state.get('error')!r}, not {error!r}")
         fitter = Fitter.from_state_dict(state, X, y, error=None if isinstance(error, str) else error,
@@ -390,7 +392,7 @@ def fit(X, y, *, tournaments: int | None = None, generations: int | None = None,
                    dynamic_ncols=True)
     try:
         shown = math.inf
-        while fitter.tournaments < budget and not fitter.done:
+        while fitter.tournaments < budget and not fitter.done and not (stop is not None and stop()):
             fitter.step()
             if checkpoint is not None and fitter.tournaments % checkpoint_every == 0:
                 save_checkpoint(checkpoint, fitter.state_dict())
