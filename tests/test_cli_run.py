@@ -16,7 +16,7 @@ def test_run_checkpoint_resume_and_show(tmp_path, capsys):
     assert ck.exists()
     out = capsys.readouterr().out
     assert "15 cycles" in out
-    assert main(["run", "avoid", "--cycles", "10", "--quiet", "--checkpoint", str(ck)]) == 0
+    assert main(["run", "avoid", "--cycles", "25", "--quiet", "--checkpoint", str(ck)]) == 0
     out = capsys.readouterr().out
     assert "resumed" in out and "25 cycles" in out
     assert main(["show", str(ck)]) == 0

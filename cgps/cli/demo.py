@@ -9,7 +9,11 @@ import numpy as np
 
 def run(args: argparse.Namespace) -> int:
     from .. import Program, available_backends, compile
+    from ..machine import isa
+    from . import checks
 
+    checks.seed(args.seed)
+    checks.at_least(args.length, 1, "--length", isa.MAX_LENGTH)
     rng = np.random.default_rng(args.seed)
     prog = Program.random(rng, length=args.length)
     print(f"# a random program of {len(prog)} instructions (seed {args.seed})")
@@ -28,6 +32,6 @@ def run(args: argparse.Namespace) -> int:
 
 def register(sub) -> None:
     d = sub.add_parser("demo", help="compile a random program and show it on every backend")
-    d.add_argument("--seed", type=int, default=1, help="random seed")
+    d.add_argument("--seed", type=int, default=1, help="seed of the program and its inputs")
     d.add_argument("--length", type=int, default=12, help="instructions in the program")
     d.set_defaults(func=run)

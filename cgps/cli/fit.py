@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import UsageError
+from .signals import GracefulStop
 
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 
@@ -76,8 +77,11 @@ def run(args: argparse.Namespace) -> int:
     from ..gp.fit import ERRORS, fit
     from ..machine.native import BackendUnavailable
 
-    inputs = [s.strip() for s in args.inputs.split(",")] if args.inputs else None
-    X, y, names = read_csv(args.data, args.target, inputs)
+    from . import checks
+    from ..common import dumps
+    from ..gp.checkpoint import FITTER_STATE, load_checkpoint
+
+    checks.seed(args.seed)
     if args.tournaments < 1:
         raise UsageError("--tournaments must be at least 1")
     if args.error not in ERRORS:
@@ -86,12 +90,44 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"unknown --backend {args.backend!r}; choose from {', '.join(BACKENDS + ('auto',))}")
     if args.resume and not args.checkpoint:
         raise UsageError("--resume needs --checkpoint PATH")
-    try:
-        res = fit(X, y, tournaments=args.tournaments, seed=args.seed, error=args.error,
-                  backend=args.backend, progress=not args.quiet,
-                  checkpoint=args.checkpoint, resume=args.resume)
-    except (BackendUnavailable, CheckpointError) as e:
-        raise UsageError(str(e)) from None
+    checks.at_least(args.save_every, 1, "--save-every")
+    checks.output_file(args.checkpoint, "--checkpoint")
+    inputs = [s.strip() for s in args.inputs.split(",")] if args.inputs else None
+    X, y, names = read_csv(args.data, args.target, inputs)
+    seed = 0 if args.seed is None else args.seed
+    if args.resume and Path(args.checkpoint).exists():
+        try:  # the settings a checkpoint fixes: refused when the flags contradict them
+            state = load_checkpoint(args.checkpoint, FITTER_STATE)
+        except CheckpointError as e:
+            raise UsageError(str(e)) from None
+        if args.seed is not None and state["seed"] != args.seed:
+            raise UsageError(f"{args.checkpoint} is a run of seed {state['seed']}: --seed {args.seed} "
+                             f"contradicts it (leave --seed out to resume)")
+        if state["error"] != args.error:
+            raise UsageError(f"{args.checkpoint} minimises {state['error']!r}: --error {args.error} "
+                             f"contradicts it")
+        seed = state["seed"]
+    elif not args.resume and args.checkpoint and Path(args.checkpoint).exists():
+        raise UsageError(f"{args.checkpoint} exists: add --resume to go on from it, or remove it")
+    with GracefulStop() as stop:
+        try:
+            res = fit(X, y, tournaments=args.tournaments, seed=seed, error=args.error,
+                      backend=args.backend, progress=args.progress,
+                      checkpoint=args.checkpoint, resume=args.resume,
+                      checkpoint_every=args.save_every, stop=lambda: stop.requested)
+        except (BackendUnavailable, CheckpointError) as e:
+            raise UsageError(str(e)) from None
+    if stop.requested:
+        print(f"stopped after {res.tournaments} tournaments"
+              + (f"; checkpoint: {args.checkpoint}" if args.checkpoint else ""), file=sys.stderr)
+        raise stop.stopped()
+    if args.json:
+        print(dumps({"inputs": names, "target": args.target, "program": str(res.program).splitlines(),
+                     "words": res.program.words, "effective": res.program.effective_mask(1),
+                     "error_name": res.error_name, "error": res.error, "exact": res.found,
+                     "cases": len(y), "tournaments": res.tournaments, "evaluations": res.evaluations,
+                     "seconds": res.seconds, "seed": seed}, indent=1))
+        return 0
     prog = res.program
     mask = prog.effective_mask(1)
     print(f"# inputs: {', '.join(f'r{i} = {n}' for i, n in enumerate(names))}; output: r0 -> {args.target}")
@@ -107,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"{ins}    # not effective")
     print(f"# error ({res.error_name}): {res.error:g} over {len(y)} cases"
           f"{' (exact)' if res.found else ''}; {res.tournaments} tournaments, "
-          f"{res.evaluations} evaluations, {res.seconds:.1f} s, seed {args.seed}")
+          f"{res.evaluations} evaluations, {res.seconds:.1f} s, seed {seed}")
     if args.show_machine_code:
         try:
             fn = compile_program(prog, len(names), 1, backend="jit", effective=True)
@@ -130,14 +166,17 @@ def register(sub) -> None:
     d.add_argument("--inputs", metavar="A,B,...",
                    help="the input columns, at most 8 (default: every column but the target)")
     d.add_argument("--tournaments", type=int, default=40000, metavar="N",
-                   help="budget in tournaments (default 40000; stops early at error 0)")
-    d.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
-    d.add_argument("--error", default="sad", help="error to minimise: sad (default), sse, max, misses")
-    d.add_argument("--backend", default="auto", help="backend to evaluate programs on (default auto)")
+                   help="total budget in tournaments, resumptions included (stops early at error 0)")
+    d.add_argument("--seed", type=int, default=None, metavar="S",
+                   help="random seed (default 0; on resume the checkpoint's)")
+    d.add_argument("--error", default="sad", help="error to minimise: sad, sse, max, misses")
+    d.add_argument("--backend", default="auto", help="backend to evaluate programs on")
     d.add_argument("--checkpoint", metavar="PATH", help="save the run's state there now and then")
+    d.add_argument("--save-every", type=int, default=5000, metavar="N",
+                   help="with --checkpoint: save every N tournaments (and on exit)")
     d.add_argument("--resume", action="store_true", help="go on from --checkpoint if it exists")
+    d.add_argument("--json", action="store_true", help="print the result as JSON")
     d.add_argument("--full", action="store_true", help="list the non-effective instructions too")
     d.add_argument("--show-machine-code", action="store_true",
                    help="print the x86-64 machine code of the best program")
-    d.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     d.set_defaults(func=run)

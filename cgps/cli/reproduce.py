@@ -6,39 +6,100 @@ import argparse
 import os
 from pathlib import Path
 
+from ..common import ConfigError
 from ..robot import paper
+from . import checks, config
 
 TASK_CHOICES = ("avoid", "dark", "wall", "all", "adapt")
 
 
+#: The protocol's settings a --config file may give beside the controller's (cgps.robot.experiments).
+PROTOCOL_KEYS = ("task", "runs", "cycles", "seed", "arena")
+
+
+def protocol_from_file(path: str) -> dict:
+    """The protocol a file describes: a ``results.json`` of an earlier reproduce, or TOML.
+
+    From results.json: its task, the number of its runs, the cycles learned,
+    the first seed, the arena and the controller's whole configuration (so
+    the same experiment runs again).  From TOML: ``task``, ``runs``,
+    ``cycles``, ``seed``, ``arena`` at the top and the controller's settings
+    under ``[controller]`` (all optional).
+    """
+    from ..common import load_config, loads
+
+    d = load_config(path)  # checks the file, takes results.json's "config"
+    out: dict = {}
+    if not str(path).lower().endswith(".toml"):
+        top = loads(Path(path).read_bytes())
+        if "task" in top:
+            out["task"] = top["task"]
+        if "seeds" in d:
+            out["runs"] = len(d["seeds"])
+        if "cycles_learned" in d:
+            out["cycles"] = d["cycles_learned"]
+    for k in PROTOCOL_KEYS:
+        if k in d:
+            out[k] = d[k]
+    out["controller"] = config.controller_section(d) if "controller" in d else {}
+    for k, v in out.items():
+        want = str if k in ("task", "arena") else dict if k == "controller" else int
+        if not isinstance(v, want) or isinstance(v, bool):
+            raise ConfigError(f"config file {path}: {k} must be {want.__name__}, got {v!r}")
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
+    from ..common import from_dict
     from .errors import UsageError
+    from ..robot.controller import ControllerConfig
     from ..robot.experiments import reproduce
     from ..robot.report import write_report
 
-    if args.runs < 1:
-        raise UsageError(f"--runs must be at least 1, got {args.runs}")
-    if args.cycles < 0:
-        raise UsageError(f"--cycles must be >= 0, got {args.cycles}")
+    proto = {"task": None, "runs": paper.RUNS, "cycles": paper.CYCLES, "seed": 0, "arena": "default"}
+    base = None
+    if args.config:
+        f = protocol_from_file(args.config)
+        base = from_dict(ControllerConfig, f.pop("controller"))
+        proto.update(f)
+    for k in PROTOCOL_KEYS:  # a flag given on the command line wins over the file
+        if getattr(args, k) is not None:
+            proto[k] = getattr(args, k)
+    if proto["task"] is None:
+        raise UsageError("give the task (avoid, dark, wall, all, adapt) or a --config results.json")
+    if proto["task"] not in TASK_CHOICES:
+        raise UsageError(f"unknown task {proto['task']!r}; choose from {', '.join(TASK_CHOICES)}")
+    cfg = config.override_only(args, base)
+    checks.at_least(proto["runs"], 1, "--runs")
+    checks.at_least(proto["cycles"], 0, "--cycles")
+    checks.seed(proto["seed"])
+    checks.at_least(args.jobs, 1, "--jobs")
     if args.executor == "dask" and not args.scheduler:
         raise UsageError("--executor dask needs --scheduler ADDRESS (e.g. tcp://host:8786)")
-    if args.jobs < 1:
-        raise UsageError(f"--jobs must be at least 1, got {args.jobs}")
-    if not (args.arena in _arena_names() or os.path.exists(args.arena)):
-        raise UsageError(f"unknown arena {args.arena!r}; choose from "
-                         f"{', '.join(_arena_names())} or give an arena JSON file")
+    checks.arena(proto["arena"])
+    checks.output_dir(args.out, "--out")
+    if args.executor == "dask":
+        checks.scheduler(args.scheduler)
     out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     try:
-        done = reproduce(args.task, runs=args.runs, cycles=args.cycles, seed=args.seed,
-                         arena=args.arena, jobs=args.jobs, executor=args.executor,
-                         scheduler=args.scheduler, show_progress=not args.quiet)
-    except (ValueError, RuntimeError) as e:
-        raise UsageError(str(e)) from None
+        done = reproduce(proto["task"], runs=proto["runs"], cycles=proto["cycles"], seed=proto["seed"],
+                         arena=proto["arena"], jobs=args.jobs, executor=args.executor,
+                         scheduler=args.scheduler, config=cfg, show_progress=args.progress)
+    except (ValueError, RuntimeError, OSError) as e:
+        raise UsageError(checks._one_line(e)) from None
+    if args.json:
+        from ..common import dumps
+        for task, (results, raw) in done.items():
+            d = out / task if len(done) > 1 else out
+            write_report(d, results, raw, walls=_walls(proto["arena"]))
+        print(dumps({task: results for task, (results, raw) in done.items()}, indent=1))
+        return 0
     several = len(done) > 1
     summary = []
     for task, (results, raw) in done.items():
         d = out / task if several else out
-        paths = write_report(d, results, raw, walls=_walls(args.arena))
+        paths = write_report(d, results, raw, walls=_walls(proto["arena"]))
         summary.append(paths["md"].read_text())
         print(paths["md"].read_text())
         print("written: " + ", ".join(str(p) for p in paths.values()) + "\n")
@@ -46,15 +107,6 @@ def run(args: argparse.Namespace) -> int:
         (out / "results.md").write_text("\n".join(summary))
         print(f"all tables: {out / 'results.md'}")
     return 0
-
-
-def _arena_names() -> list[str]:
-    try:
-        import cgps_sim
-
-        return list(cgps_sim.list_arenas())
-    except Exception:  # the sim decides; a bad name fails there with its own message
-        return ["default", "empty", "cluttered"]
 
 
 def _walls(arena: str):
@@ -72,17 +124,24 @@ def register(sub) -> None:
                        description="The paper's protocol: RUNS runs of CYCLES tournament cycles "
                                    "with different seeds, the best and the worst not counted; "
                                    "writes results.json, results.md and PNG plots.")
-    d.add_argument("task", choices=TASK_CHOICES, help="the task (all: avoid, dark and wall)")
-    d.add_argument("--out", default="runs", help="output directory (default: runs)")
-    d.add_argument("--runs", type=int, default=paper.RUNS, help="runs per task (default 6)")
-    d.add_argument("--cycles", type=int, default=paper.CYCLES,
-                   help="tournament cycles learned (default 1000; one more window is measured)")
-    d.add_argument("--seed", type=int, default=0, help="seed of the first run (then +1, +2, ...)")
-    d.add_argument("--arena", default="default", help="arena name or JSON file (default: default)")
+    d.add_argument("task", nargs="?", default=None, metavar="TASK",
+                   help=f"the task: {', '.join(TASK_CHOICES)} (all: avoid, dark and wall); "
+                        f"with --config, the file's")
+    d.add_argument("--out", default="runs", help="output directory")
+    d.add_argument("--runs", type=int, default=None,
+                   help=f"runs per task (default {paper.RUNS}, or the --config file's)")
+    d.add_argument("--cycles", type=int, default=None,
+                   help=f"tournament cycles learned (default {paper.CYCLES}, or the --config file's; "
+                        f"one more window is measured)")
+    d.add_argument("--seed", type=int, default=None,
+                   help="seed of the first run, then +1, +2, ... (default 0, or the --config file's)")
+    d.add_argument("--arena", default=None,
+                   help="arena name or JSON file (default: default, or the --config file's)")
     d.add_argument("--jobs", type=int, default=os.cpu_count() or 2,
                    help="local worker processes (default: the number of cores)")
     d.add_argument("--executor", choices=("local", "dask"), default="local",
                    help="local processes, or a Dask distributed cluster")
     d.add_argument("--scheduler", default=None, help="Dask scheduler address (with --executor dask)")
-    d.add_argument("--quiet", action="store_true", help="no progress bar")
+    d.add_argument("--json", action="store_true", help="print the results as JSON, not tables")
+    config.add_options(d)
     d.set_defaults(func=run)

@@ -1,40 +1,143 @@
-"""``cgps run TASK``: one robot learning on-line, with a progress bar and live figures."""
+"""``cgps run TASK``: one robot learning on-line, with a progress bar and live figures.
+
+``--cycles`` is the run's total (resumptions included, as ``fit
+--tournaments``); a resumed run keeps its seed, arena and settings, and
+refuses flags that contradict them.  SIGINT, SIGTERM and SIGHUP stop it
+between two evaluations, save the checkpoint and exit 128 + the signal.
+"""
 
 from __future__ import annotations
 
 import argparse
+import io
 import os
 import time
 from pathlib import Path
 
+from ..common import ConfigError, atomic_write, dumps, to_dict
+from ..gp import checkpoint as C
+from . import checks, config
+from .errors import UsageError
+from .signals import GracefulStop
+
 #: What a ``cgps run`` checkpoint holds besides the controller's state.
 CHECKPOINT_KIND = "cgps-run"
+#: The tasks a run learns (cgps.robot.tasks).
+TASKS = ("avoid", "dark", "wall")
+#: Most primitives a controller may hold (the paper has four).
+MAX_PRIMITIVES = 16
+
+
+def _controller_config(d):
+    from ..robot.controller import ControllerConfig
+
+    from ..common import from_dict
+    try:
+        cfg = from_dict(ControllerConfig, d)
+    except ConfigError as e:
+        raise ValueError(str(e)) from None
+    for g in (cfg.gp, cfg.select_gp):
+        if g is not None and g.size > C.MAX_POPULATION:
+            raise ValueError(f"gp.size {g.size} exceeds {C.MAX_POPULATION}")
+
+
+#: A tournament under way (fewer than 4 fitness values so far) and one awaiting the carried pain (4).
+_PENDING = C.Dict({"idx": C.List(C.Int(0, C.MAX_POPULATION), 4, 4), "fits": C.List(C.NUMBER, 0, 3)})
+_FULL = C.Dict({"idx": C.List(C.Int(0, C.MAX_POPULATION), 4, 4), "fits": C.List(C.NUMBER, 4, 4)})
+_K = C.Int(0, MAX_PRIMITIVES - 1)
+
+
+def _controller_rules(d: dict, where: str) -> None:
+    k = len(d["populations"])
+    for name in ("pending", "last_fitness"):
+        if len(d[name]) != k:
+            C.fail(f"{where}.{name}", f"{len(d[name])} items for {k} primitives")
+    if len(d["window_acc"]["counts"]) != k:
+        C.fail(f"{where}.window_acc.counts", f"{len(d['window_acc']['counts'])} items for {k} primitives")
+    prims = d["config"].get("primitives")
+    if prims is not None and len(prims) != k:
+        C.fail(f"{where}.config.primitives", f"{len(prims)} primitives for {k} populations")
+    for name, v in (("choice", d["choice"]), ("prev", d["prev"] and d["prev"][0]),
+                    ("unsettled", d["unsettled"] and d["unsettled"][0])):
+        if v is not None and v is not False and v >= k:
+            C.fail(f"{where}.{name}", f"primitive {v} of {k}")
+
+    def pending_ok(p, pop, at):
+        if p is None:
+            return
+        size = len(pop["individuals"])
+        if len(set(p["idx"])) != 4 or max(p["idx"]) >= size:
+            C.fail(f"{at}.idx", f"4 distinct positions below {size} expected, got {p['idx']}")
+    for i, p in enumerate(d["pending"]):
+        pending_ok(p, d["populations"][i], f"{where}.pending[{i}]")
+    pending_ok(d["select_pending"], d["select_population"], f"{where}.select_pending")
+    if d["unsettled"] is not None:
+        pending_ok(d["unsettled"][1], d["populations"][d["unsettled"][0]], f"{where}.unsettled[1]")
+
+
+#: ``OnlineController.state_dict()`` (cgps.robot.controller): kept in step with it by
+#: tests/test_cli_run.py, which checks a fresh state against this schema.
+CONTROLLER_STATE = C.Dict({
+    "version": C.Int(0, 1000),
+    "task": C.Str(TASKS),
+    "task_state": C.AnyDict(),
+    "seed": C.Int(0, checks.MAX_SEED),
+    "config": C.Custom(_controller_config),
+    "populations": C.List(C.POPULATION_STATE, 1, MAX_PRIMITIVES),
+    "select_population": C.POPULATION_STATE,
+    "pending": C.List(C.Optional(_PENDING), 1, MAX_PRIMITIVES),
+    "select_pending": C.Optional(_PENDING),
+    "select_left": C.Int(0, 1 << 20),
+    "select_reward": C.NUMBER,
+    "choice": _K,
+    "unsettled": C.Optional(C.Tuple(_K, _FULL)),
+    "prev": C.Optional(C.Tuple(_K, C.Int(0, 3))),
+    "last_fitness": C.List(C.Optional(C.NUMBER), 1, MAX_PRIMITIVES),
+    "evaluations": C.COUNT,
+    "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
+                              "secondary": C.NUMBER,
+                              "primitive_share": C.List(C.Float(0.0, 1.0), 0, MAX_PRIMITIVES)})),
+    "window_acc": C.Dict({"measure": C.NUMBER, "secondary": C.NUMBER,
+                          "counts": C.List(C.COUNT, 1, MAX_PRIMITIVES)}),
+    "cycle_acc": C.NUMBER,
+    "obs": C.List(C.Int(-(2**31), 2**31 - 1), 1, 256),
+    "rng": C.RNG_STATE,
+    "env": C.AnyDict(),
+}, then=_controller_rules)
+
+#: A ``cgps run`` checkpoint file's state.
+RUN_STATE = C.Dict({"kind": C.Const(CHECKPOINT_KIND), "arena": C.Str(max_len=4096),
+                    "controller": CONTROLLER_STATE})
 
 
 def _save(path: str, ctrl, arena: str) -> None:
-    from ..gp.checkpoint import save_checkpoint
-
-    save_checkpoint(path, {"kind": CHECKPOINT_KIND, "arena": arena,
-                           "controller": ctrl.state_dict()})
+    C.save_checkpoint(path, {"kind": CHECKPOINT_KIND, "arena": arena,
+                             "controller": ctrl.state_dict()})
 
 
 def load_run(path: str, render_mode=None):
-    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included."""
-    from ..gp.checkpoint import CheckpointError, load_checkpoint
-    from .errors import UsageError
+    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included; UsageError if unsound."""
     from ..robot.controller import OnlineController, make_env
 
     try:
-        d = load_checkpoint(path)
-    except CheckpointError as e:
+        d = C.load_checkpoint(path)
+        if not isinstance(d, dict) or d.get("kind") != CHECKPOINT_KIND:
+            raise UsageError(f"{path}: not a 'cgps run' checkpoint")
+        C.validate(d, RUN_STATE, f"checkpoint {path}")
+    except C.CheckpointError as e:
         raise UsageError(str(e)) from None
-    if not isinstance(d, dict) or d.get("kind") != CHECKPOINT_KIND:
-        raise UsageError(f"{path}: not a 'cgps run' checkpoint")
-    env = make_env(d["arena"], render_mode=render_mode)
+    try:
+        env = make_env(d["arena"], render_mode=render_mode)
+    except RecursionError:
+        raise UsageError(f"{path}: its arena is nested too deeply") from None
+    except (ValueError, TypeError, KeyError, OSError, OverflowError) as e:
+        raise UsageError(f"{path}: its arena {d['arena']!r} cannot be made: {checks._one_line(e)}") from None
     try:
         return OnlineController.from_state_dict(env, d["controller"]), d["arena"]
-    except (KeyError, ValueError, TypeError) as e:
-        raise UsageError(f"{path}: cannot resume this checkpoint: {e}") from None
+    except (KeyError, ValueError, TypeError, IndexError, AttributeError, OverflowError,
+            C.CheckpointError) as e:
+        env.close()
+        raise UsageError(f"{path}: cannot resume this checkpoint: {checks._one_line(e)}") from None
 
 
 def _live_figure(ctrl, path: Path) -> None:
@@ -58,96 +161,155 @@ def _live_figure(ctrl, path: Path) -> None:
         b.set_aspect("equal")
     b.set_title(f"cycle {ctrl.cycle}: the last 100 cycles", fontsize=8)
     fig.tight_layout()
-    tmp = path.with_suffix(".tmp.png")
-    fig.savefig(tmp)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
     plt.close(fig)
-    os.replace(tmp, path)
+    atomic_write(path, buf.getvalue())
+
+
+def _check(args: argparse.Namespace) -> None:
+    """Everything the run needs, checked before it starts (paths it writes included)."""
+    checks.at_least(args.cycles, 0, "--cycles")
+    checks.at_least(args.save_every, 0, "--save-every")
+    checks.seed(args.seed)
+    if args.save_every and not args.checkpoint:
+        raise UsageError("--save-every needs --checkpoint PATH")
+    checks.output_file(args.checkpoint, "--checkpoint")
+    checks.output_dir(args.live, "--live")
+    if args.live and os.path.exists(os.path.join(args.live, "live.png")) \
+            and not os.path.isfile(os.path.join(args.live, "live.png")):
+        raise UsageError(f"--live {args.live}: live.png there is not a regular file")
+    if args.gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise UsageError("--gui needs a display (DISPLAY is not set); "
+                         "use --live DIR for figures written as PNG files")
+
+
+def _resume_conflicts(args, ctrl, arena: str) -> None:
+    """Flags that contradict the checkpoint: refused, never silently ignored."""
+    if args.task != ctrl.task.name:
+        raise UsageError(f"{args.checkpoint} holds a '{ctrl.task.name}' run, not '{args.task}'")
+    if args.seed is not None and args.seed != ctrl.seed:
+        raise UsageError(f"{args.checkpoint} is a run of seed {ctrl.seed}: --seed {args.seed} "
+                         f"contradicts it (leave --seed out to resume)")
+    if args.arena is not None and args.arena != arena:
+        raise UsageError(f"{args.checkpoint} is a run in arena {arena!r}: --arena {args.arena} "
+                         f"contradicts it (leave --arena out to resume)")
+    if config.given(args):
+        wanted = config.resolve(args, base=ctrl.config)
+        if wanted != ctrl.config:
+            raise UsageError(f"{args.checkpoint} fixes the run's settings: --config/--set change them "
+                             f"(leave them out to resume)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
+    from ..robot.controller import TOURNAMENT_SIZE, OnlineController, make_env
 
-    from .errors import UsageError
-    from ..robot.controller import OnlineController, make_env
-
-    if args.cycles < 0:
-        raise UsageError(f"--cycles must be >= 0 (0: forever), got {args.cycles}")
-    render_mode = None
-    if args.gui:
-        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise UsageError("--gui needs a display (DISPLAY is not set); "
-                             "use --live DIR for figures written as PNG files")
-        render_mode = "human"
-    if args.checkpoint and os.path.exists(args.checkpoint):
+    _check(args)
+    render_mode = "human" if args.gui else None
+    resumed = bool(args.checkpoint and os.path.exists(args.checkpoint))
+    if resumed:
         ctrl, arena = load_run(args.checkpoint, render_mode)
-        if args.task != ctrl.task.name:
-            raise UsageError(f"{args.checkpoint} holds a '{ctrl.task.name}' run, not '{args.task}'")
+        _resume_conflicts(args, ctrl, arena)
         print(f"resumed {args.checkpoint} at cycle {ctrl.cycle}")
     else:
-        arena = args.arena
+        arena = args.arena if args.arena is not None else "default"
+        checks.arena(arena)
+        cfg = config.resolve(args)
         try:
             env = make_env(arena, render_mode=render_mode)
-        except (ValueError, FileNotFoundError, KeyError) as e:
-            raise UsageError(f"cannot make the robot's world: {e}") from None
-        ctrl = OnlineController(env, args.task, seed=args.seed)
+        except (ValueError, OSError, KeyError, TypeError, OverflowError) as e:
+            raise UsageError(f"cannot make the robot's world: {checks._one_line(e)}") from None
+        try:
+            ctrl = OnlineController(env, args.task, cfg, seed=args.seed or 0)
+        except (ValueError, TypeError, KeyError) as e:
+            env.close()
+            raise UsageError(f"cannot make the controller: {checks._one_line(e)}") from None
     live = Path(args.live) if args.live else None
     if live is not None:
         live.mkdir(parents=True, exist_ok=True)
         ctrl.trace = []
     t0 = time.perf_counter()
     sim0 = ctrl.sim_seconds
-    start = ctrl.cycle
-    bar = tqdm(total=args.cycles or None, desc=f"{args.task}", unit="cycle", disable=args.quiet)
-    shown = {"windows": len(ctrl.windows)}
+    total = args.cycles or None
+    bar = None
+    if args.progress:
+        from tqdm import tqdm
+        bar = tqdm(total=total, initial=ctrl.cycle, desc=args.task, unit="cycle")
+    shown = len(ctrl.windows)
 
     def each_cycle(c):
-        bar.update(1)
+        nonlocal shown
+        if bar is not None:
+            bar.update(1)
         if args.realtime:  # pace simulated time at wall-clock speed
             ahead = (c.sim_seconds - sim0) - (time.perf_counter() - t0)
             if ahead > 0:
                 time.sleep(ahead)
-        if len(c.windows) > shown["windows"]:
-            shown["windows"] = len(c.windows)
-            w = c.windows[-1]
-            bar.set_postfix({c.task.metric: round(w.measure, 2)})
+        if len(c.windows) > shown:
+            shown = len(c.windows)
+            if bar is not None:
+                bar.set_postfix({c.task.metric: round(c.windows[-1].measure, 2)})
             if live is not None:
                 _live_figure(c, live / "live.png")
-        if args.checkpoint and args.save_every and (c.cycle - start) % args.save_every == 0:
+        if args.save_every and c.cycle % args.save_every == 0:
             _save(args.checkpoint, c, arena)
 
-    try:
-        ctrl.run(args.cycles or None, callback=each_cycle)
-    except KeyboardInterrupt:
-        bar.close()
-        print(f"\nstopped at cycle {ctrl.cycle}")
-    finally:
-        bar.close()
+    with GracefulStop() as stop:
+        try:
+            # one evaluation at a time, so that a signal stops the run between two of them
+            while (total is None or ctrl.cycle < total) and not stop.requested:
+                ctrl.step()
+                if ctrl.evaluations % TOURNAMENT_SIZE == 0:
+                    each_cycle(ctrl)
+        finally:
+            if bar is not None:
+                bar.close()
         if args.checkpoint:
             _save(args.checkpoint, ctrl, arena)
-            print(f"checkpoint: {args.checkpoint} (cycle {ctrl.cycle})")
-    for w in ctrl.windows:
-        print(f"cycles {w.start_cycle:5d}-{w.start_cycle + ctrl.config.window_cycles - 1:5d}: "
-              f"{ctrl.task.metric} {w.measure:g}, {ctrl.task.secondary} {w.secondary:.0f}")
-    print(f"{ctrl.cycle} cycles, {ctrl.sim_seconds:.1f} simulated s, "
-          f"{time.perf_counter() - t0:.1f} s wall")
+            print(f"checkpoint: {args.checkpoint} (cycle {ctrl.cycle}, "
+                  f"evaluation {ctrl.evaluations})")
+    if stop.requested:
+        print(f"stopped at cycle {ctrl.cycle} (evaluation {ctrl.evaluations})")
+    if args.json:
+        print(dumps({"task": ctrl.task.name, "seed": ctrl.seed, "arena": arena,
+                     "cycles": ctrl.cycle, "evaluations": ctrl.evaluations,
+                     "sim_seconds": ctrl.sim_seconds, "metric": ctrl.task.metric,
+                     "secondary_metric": ctrl.task.secondary,
+                     "windows": [to_dict(w) for w in ctrl.windows],
+                     "config": to_dict(ctrl.config)}, indent=1))
+    else:
+        for w in ctrl.windows:
+            print(f"cycles {w.start_cycle:5d}-{w.start_cycle + ctrl.config.window_cycles - 1:5d}: "
+                  f"{ctrl.task.metric} {w.measure:g}, {ctrl.task.secondary} {w.secondary:.0f}")
+        print(f"{ctrl.cycle} cycles, {ctrl.sim_seconds:.1f} simulated s, "
+              f"{time.perf_counter() - t0:.1f} s wall")
     ctrl.env.close()
+    if stop.requested:
+        raise stop.stopped()
     return 0
 
 
 def register(sub) -> None:
-    d = sub.add_parser("run", help="one robot learning on-line (progress bar, live figures)")
-    d.add_argument("task", choices=("avoid", "dark", "wall"), help="the task it is rewarded for")
+    d = sub.add_parser("run", help="one robot learning on-line (progress bar, live figures)",
+                       description="One robot learning on-line.  --cycles is the run's total, "
+                                   "counted from its start: resuming a checkpoint of 600 cycles "
+                                   "with --cycles 1000 runs 400 more.  Ctrl-C, SIGTERM and SIGHUP "
+                                   "stop it between two evaluations and save the checkpoint.")
+    d.add_argument("task", choices=TASKS, help="the task it is rewarded for")
     d.add_argument("--cycles", type=int, default=1000,
-                   help="tournament cycles to run (0: forever, until Ctrl-C)")
-    d.add_argument("--seed", type=int, default=0, help="the run's seed")
-    d.add_argument("--arena", default="default", help="arena name or JSON file")
-    d.add_argument("--checkpoint", default=None,
+                   help="total tournament cycles of the run (0: forever, until Ctrl-C)")
+    d.add_argument("--seed", type=int, default=None,
+                   help="the run's seed (default 0; on resume the checkpoint's)")
+    d.add_argument("--arena", default=None,
+                   help="arena name or JSON file (default: default; on resume the checkpoint's)")
+    d.add_argument("--checkpoint", default=None, metavar="FILE",
                    help="resume from this file if it exists; save to it on exit")
     d.add_argument("--save-every", type=int, default=0, metavar="N",
-                   help="also save the checkpoint every N cycles")
+                   help="also save the checkpoint every N cycles (0: only on exit)")
     d.add_argument("--realtime", action="store_true", help="pace the robot at wall-clock speed")
     d.add_argument("--gui", action="store_true", help="show pybullet's window (needs a display)")
     d.add_argument("--live", default=None, metavar="DIR",
                    help="rewrite DIR/live.png after every window (measure, last path)")
-    d.add_argument("--quiet", action="store_true", help="no progress bar")
+    d.add_argument("--json", action="store_true", help="print the windows as JSON, not a table")
+    config.add_options(d)
     d.set_defaults(func=run)

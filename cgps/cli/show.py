@@ -42,9 +42,12 @@ def show(ctrl) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from . import checks
     from .run import load_run
     from ..robot.controller import OnlineController, make_env
 
+    checks.seed(args.seed)
+    checks.at_least(args.cycles, 0, "--cycles")
     if args.checkpoint:
         ctrl, _ = load_run(args.checkpoint)
     else:

@@ -1,0 +1,100 @@
+"""Checks a command makes before it starts work: every one fails as a UsageError of one line.
+
+A run that would fail at its end (a checkpoint directory that does not
+exist, an output path that is a file) is refused before its first
+evaluation, so no work is lost to a bad path.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from pathlib import Path
+from urllib.parse import urlparse
+
+from ..common import writable_dir_problem, writable_file_problem
+from .errors import UsageError
+
+#: The largest arena file read (the built-in ones are a few KiB).
+MAX_ARENA_BYTES = 4 << 20
+#: Seconds to wait for a Dask scheduler to answer before refusing the address.
+SCHEDULER_TIMEOUT_S = 5.0
+#: Seeds: numpy's SeedSequence takes any non-negative integer; we keep them to 64 bits.
+MAX_SEED = 2**64 - 1
+
+
+def output_file(path: str | os.PathLike | None, flag: str) -> None:
+    """A file the command will write at ``path`` (given by ``flag``) can be written."""
+    if path is None:
+        return
+    why = writable_file_problem(path)
+    if why:
+        raise UsageError(f"{flag} {path}: {why}")
+
+
+def output_dir(path: str | os.PathLike | None, flag: str) -> None:
+    """``path`` (given by ``flag``) is or can be made a writable directory."""
+    if path is None:
+        return
+    why = writable_dir_problem(path)
+    if why:
+        raise UsageError(f"{flag} {path}: {why}")
+
+
+def seed(value: int | None, flag: str = "--seed") -> None:
+    if value is not None and not 0 <= value <= MAX_SEED:
+        raise UsageError(f"{flag} must be 0..2**64-1, got {value}")
+
+
+def at_least(value: int | None, lo: int, flag: str, hi: int | None = None) -> None:
+    if value is not None and (value < lo or (hi is not None and value > hi)):
+        rng = f"at least {lo}" if hi is None else f"{lo}..{hi}"
+        raise UsageError(f"{flag} must be {rng}, got {value}")
+
+
+def arena(name: str) -> None:
+    """``name`` is a built-in arena or a readable arena JSON file that the simulator accepts."""
+    import cgps_sim
+
+    names = cgps_sim.list_arenas()
+    if name in names:
+        return
+    p = Path(name)
+    if not p.exists():
+        raise UsageError(f"unknown arena {name!r}; choose from {', '.join(names)} or give an arena JSON file")
+    if p.is_dir():
+        raise UsageError(f"arena {name}: is a directory, not an arena JSON file")
+    if not p.is_file():
+        raise UsageError(f"arena {name}: not a regular file")
+    if not os.access(p, os.R_OK):
+        raise UsageError(f"arena {name}: not readable (permission denied)")
+    if p.stat().st_size > MAX_ARENA_BYTES:
+        raise UsageError(f"arena {name}: larger than {MAX_ARENA_BYTES >> 20} MiB")
+    try:
+        cgps_sim.load_arena(name)
+    except RecursionError:
+        raise UsageError(f"arena {name}: nested too deeply") from None
+    except (ValueError, TypeError, KeyError, OSError, OverflowError, UnicodeDecodeError) as e:
+        raise UsageError(f"arena {name}: {_one_line(e)}") from None
+
+
+def scheduler(address: str) -> None:
+    """A Dask scheduler answers at ``address`` (tcp://host:port), within SCHEDULER_TIMEOUT_S."""
+    u = urlparse(address if "://" in address else f"tcp://{address}")
+    try:
+        host, port = u.hostname, u.port
+    except ValueError:
+        host, port = None, None
+    if u.scheme not in ("tcp", "tls") or not host or not port:
+        raise UsageError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+    try:
+        with socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT_S):
+            pass
+    except OSError as e:
+        raise UsageError(f"--scheduler {address}: no scheduler answers there "
+                         f"({getattr(e, 'strerror', None) or type(e).__name__})") from None
+
+
+def _one_line(e: BaseException) -> str:
+    s = str(e).strip()
+    return s.splitlines()[0] if s else type(e).__name__
