@@ -136,7 +136,7 @@ def test_speeds_from_output_splits_and_scales():
 
 def test_cli_runs_and_writes_json_and_chart(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(bench, "QUICK", TINY.replace(quick=True))
-    assert main(["bench", "--quick", "--out", str(tmp_path), "--silent", "--no-sim",
+    assert main(["bench", "--quick", "--out", str(tmp_path), "-q", "--no-sim",
                  "--no-online"]) == 0
     out = capsys.readouterr().out
     assert "cgps bench --quick" in out and "ns/(i*c)" in out

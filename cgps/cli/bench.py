@@ -19,10 +19,18 @@ def run(args: argparse.Namespace) -> int:
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise UsageError(f"cannot show {args.show}: {type(e).__name__}: {e}") from None
         return 0
+    from . import checks
+    checks.seed(args.seed)
+    checks.output_dir(args.out, "--out")
     cfg = bench.QUICK if args.quick else bench.FULL
     kw = {}
     if args.backends:
+        from ..machine.backends import BACKENDS
         kw["backends"] = tuple(b.strip() for b in args.backends.split(",") if b.strip())
+        unknown = [b for b in kw["backends"] if b not in BACKENDS]
+        if unknown or not kw["backends"]:
+            raise UsageError(f"--backends: {'unknown backend ' + repr(unknown[0]) if unknown else 'none given'}; "
+                             f"choose from {', '.join(BACKENDS)}")
     if args.repeats is not None:
         if args.repeats < 1:
             raise UsageError(f"--repeats must be at least 1, got {args.repeats}")
@@ -42,7 +50,7 @@ def run(args: argparse.Namespace) -> int:
     if args.no_online:
         kw["online"] = False
     cfg = cfg.replace(**kw)
-    progress = None if args.silent else (lambda s: print(f"  ... {s}", file=sys.stderr, flush=True))
+    progress = None if not args.progress else (lambda s: print(f"  ... {s}", file=sys.stderr, flush=True))
     bench.main_run(cfg, Path(args.out), progress=progress)
     return 0
 
@@ -67,5 +75,4 @@ def register(sub) -> None:
     b.add_argument("--no-sim", action="store_true", help="leave out the simulation")
     b.add_argument("--no-online", action="store_true", help="leave out the on-line loop")
     b.add_argument("--show", metavar="JSON", help="print the report of a saved bench.json and stop")
-    b.add_argument("--silent", action="store_true", help="no progress lines on stderr")
     b.set_defaults(func=run)
