@@ -24,10 +24,16 @@ class Program:
         if isinstance(words, np.ndarray):
             arr = words
         else:
-            try:
-                arr = np.array(list(words), dtype=np.int64)
-            except (TypeError, ValueError, OverflowError) as e:
-                raise TypeError(f"instruction words must be integers: {e}") from None
+            if isinstance(words, (str, bytes, bytearray, memoryview)) or not isinstance(words, Iterable):
+                raise TypeError(f"a program takes a sequence of integer words, got {type(words).__name__}")
+            ws = list(words)
+            for i, w in enumerate(ws):
+                # exact integers only: 1.0, '5', True, Decimal and Fraction are refused, not rounded
+                if not isinstance(w, (int, np.integer)) or isinstance(w, (bool, np.bool_)):
+                    raise TypeError(f"word {i}: instruction words must be integers, got {type(w).__name__} {w!r}")
+                if not 0 <= w <= isa.MASK32:
+                    raise ValueError(f"word {i} ({int(w)}): {isa.word_error(int(w))}")
+            arr = np.array([int(w) for w in ws], dtype=np.int64)
         if arr.ndim != 1:
             raise ValueError(f"a program is a 1-D sequence of words, got shape {arr.shape}")
         if arr.dtype.kind not in "iu":
@@ -94,12 +100,20 @@ class Program:
 
     @classmethod
     def from_text(cls, text: str) -> "Program":
-        """Parse the text form (one ``rD = rS OP x`` a line; ``#`` starts a comment)."""
+        """Parse the text form (one ``rD = rS OP x`` a line; ``#`` starts a comment).
+
+        ``text`` is a str of ASCII characters (a digit of another script is refused).
+        """
+        if not isinstance(text, str):
+            raise TypeError(f"Program.from_text takes a str, got {type(text).__name__}")
         words = []
         for lineno, raw in enumerate(text.splitlines(), 1):
             line = raw.split("#", 1)[0].strip()
             if not line:
                 continue
+            if not line.isascii():
+                bad = next(c for c in line if not c.isascii())
+                raise ValueError(f"line {lineno}: {bad!r} (U+{ord(bad):04X}) is not ASCII")
             try:
                 words.append(isa.parse_line(line))
             except ValueError as e:
