@@ -98,7 +98,7 @@ int cgps_x64_gp_register(int gp);
  * (the default) BMI2 when the CPU has it, 2 only asks.  Applies to later
  * compiles and to cgps_x64_encode_gp; returns the mode in effect (0/1). */
 int cgps_x64_set_bmi2(int mode);
-/* Benchmark support: compile words `count` times (scalar target), in batches
+/* Benchmark support (fn.c): compile words `count` times (scalar target), in batches
  * of `batch` (1..1024) programs that are sealed ready to run and then freed:
  * the cost of emit + seal without Python in the way. */
 int cgps_x64_compile_many(const uint32_t *words, size_t n_words, int n_inputs,

@@ -1,35 +1,10 @@
-/* codebuf.c: a bounds-checked byte writer for emitters, and listing text. */
+/* codebuf.c: listing text (the byte writer is inline, in internal.h). */
 #include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
 #include "internal.h"
-
-void cgps_cb_byte(cgps_codebuf *cb, uint8_t b)
-{
-    if (cb->len >= cb->cap) {
-        cb->overflow = 1;
-        return;
-    }
-    cb->p[cb->len++] = b;
-}
-
-void cgps_cb_bytes(cgps_codebuf *cb, const uint8_t *src, size_t n)
-{
-    if (n > cb->cap - cb->len) {
-        cb->overflow = 1;
-        return;
-    }
-    memcpy(cb->p + cb->len, src, n);
-    cb->len += n;
-}
-
-void cgps_cb_u32(cgps_codebuf *cb, uint32_t v)
-{
-    uint8_t b[4] = {(uint8_t)v, (uint8_t)(v >> 8), (uint8_t)(v >> 16), (uint8_t)(v >> 24)};
-    cgps_cb_bytes(cb, b, 4);
-}
 
 /* Room for n more bytes and the NUL (grows by doubling); 0 when out of memory. */
 static int text_reserve(cgps_text *t, size_t n)

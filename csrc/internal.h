@@ -41,9 +41,31 @@ typedef struct {
     int overflow;    /* set once a write would pass cap; further writes dropped */
 } cgps_codebuf;
 
-void cgps_cb_byte(cgps_codebuf *cb, uint8_t b);
-void cgps_cb_bytes(cgps_codebuf *cb, const uint8_t *src, size_t n);
-void cgps_cb_u32(cgps_codebuf *cb, uint32_t v);
+/* Inline: an emitter writes thousands of bytes per program. */
+static inline void cgps_cb_byte(cgps_codebuf *cb, uint8_t b)
+{
+    if (__builtin_expect(cb->len >= cb->cap, 0)) {
+        cb->overflow = 1;
+        return;
+    }
+    cb->p[cb->len++] = b;
+}
+
+static inline void cgps_cb_bytes(cgps_codebuf *cb, const uint8_t *src, size_t n)
+{
+    if (__builtin_expect(n > cb->cap - cb->len, 0)) {
+        cb->overflow = 1;
+        return;
+    }
+    __builtin_memcpy(cb->p + cb->len, src, n);
+    cb->len += n;
+}
+
+static inline void cgps_cb_u32(cgps_codebuf *cb, uint32_t v)
+{
+    uint8_t b[4] = {(uint8_t)v, (uint8_t)(v >> 8), (uint8_t)(v >> 16), (uint8_t)(v >> 24)};
+    cgps_cb_bytes(cb, b, 4);
+}
 
 /* ---- listing: growable text of the emitted instructions (codebuf.c) ---- */
 typedef struct {
@@ -58,29 +80,20 @@ void cgps_text_printf(cgps_text *t, const char *fmt, ...)
 void cgps_text_free(cgps_text *t);
 
 /* ---- executable memory (exec_mem.c) ----
- * Code is written into a slot while its pages are read-write (never
- * executable), then sealed read+execute (never writable again).  Small
- * slots share pages; a slot's memory returns to the OS when the last slot of
- * its chunk is released. */
+ * Emitters write code into their own (plain) memory; cgps_xmem_copy_in
+ * copies the finished bytes into pages that are read-write and never
+ * executable, shared with other programs; cgps_xmem_make_exec seals them
+ * read+execute (never writable again), with every program copied in beside
+ * them, in one mprotect.  A runner must check cgps_xmem_is_exec, and else
+ * call cgps_xmem_make_exec, before entering the code. */
 typedef struct cgps_xslot cgps_xslot;
 
-/* 1 if this OS lets us map pages executable (probed once). */
+/* 1 if this OS lets us map pages executable (probed once, at load). */
 int cgps_exec_available(void);
-/* Reserve up to max_bytes of writable code space. */
-int cgps_xmem_reserve(size_t max_bytes, uint8_t **write_ptr, cgps_xslot **slot);
-/* Done writing `used` bytes: shrink the slot and seal it read+execute. */
-int cgps_xmem_seal(cgps_xslot *slot, size_t used);
-void cgps_xmem_release(cgps_xslot *slot);
-
-/* ---- batched sealing (exec_mem.c; added with the scalar JIT) ----
- * cgps_xmem_seal = cgps_xmem_finish + cgps_xmem_make_exec.  A back end may
- * instead finish (done writing: the slot shrinks, its pages stay read-write
- * and NOT executable) and seal lazily: before entering the code its runner
- * must check cgps_xmem_is_exec and else call cgps_xmem_make_exec, which seals
- * every finished slot of the chunk with one mprotect. */
-int cgps_xmem_finish(cgps_xslot *slot, size_t used);
+int cgps_xmem_copy_in(const uint8_t *code, size_t size, cgps_xslot **slot, uint8_t **addr);
 int cgps_xmem_make_exec(cgps_xslot *slot);
 int cgps_xmem_is_exec(const cgps_xslot *slot);
+void cgps_xmem_release(cgps_xslot *slot);
 
 /* ---- compiled programs ---- */
 typedef int (*cgps_runner)(cgps_fn *fn, const int32_t *x, int32_t *y,
@@ -108,9 +121,12 @@ cgps_fn *cgps_fn_new(int target, int n_inputs, int n_outputs, size_t n_words);
 /* Target back ends: fill fn (entry, run, slot, code, code_size, listing). */
 int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn);
 int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn);
+/* Emit-only vector code into plain heap memory (fn->aux), for inspection. */
+int cgps_simd_emit_plain(const uint32_t *words, size_t n_words, cgps_fn *fn);
 
-/* cpu.c */
+/* cpu.c: features detected once, when the module loads */
 int cgps_cpu_has_avx2(void);
 int cgps_cpu_has_avx512(void);   /* avx512f + OS zmm state */
+int cgps_cpu_has_bmi2(void);     /* shlx/shrx */
 
 #endif

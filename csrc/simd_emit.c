@@ -30,12 +30,14 @@
  * listing; a compile makes neither.
  * Vector instructions share one encoder, vinsn(), for VEX and EVEX.
  */
+#include <stddef.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
 #include "internal.h"
+#include "x86_regs.h"
 
 /* ---- the instructions this file may ever emit ---- */
 static const char *const WHITELIST_AVX2[] = {
@@ -45,8 +47,7 @@ static const char *const WHITELIST_AVX512[] = {
     "vmovdqu32", "vpxord", "vpaddd", "vpsubd", "vpmulld", "vpslld", "vpsrld",
     "vpsllvd", "vpsrlvd", "vpord", "vpandd", "add", "dec", "jne", "vzeroupper", "ret", NULL};
 
-/* ---- hardware numbers ---- */
-enum { RSP = 4, RSI = 6, RDI = 7, RDX = 2 };
+/* ---- hardware numbers (GP registers: x86_regs.h) ---- */
 enum { MAP_0F = 1, MAP_0F38 = 2 };          /* VEX.mmmmm / EVEX.mm */
 enum { PP_NONE = 0, PP_66 = 1, PP_F3 = 2 }; /* implied prefix */
 
@@ -96,6 +97,13 @@ static const simd_shape SHAPES[3] = {
 #define POOL_MAX (CGPS_MAX_WORDS + 1)   /* every immediate distinct, plus the mask 31 */
 #define POOL_HASH 1024
 
+/* A rip displacement to patch: its disp32 at `at`, the instruction ending at
+ * `end`, reading pool entry `idx`. */
+typedef struct {
+    uint32_t at, end, idx;
+} fixup;
+#define FIX_MAX (4 * CGPS_MAX_WORDS)   /* a pool operand per GP instruction and block */
+
 typedef struct {
     const simd_shape *sh;
     cgps_codebuf cb;
@@ -107,6 +115,8 @@ typedef struct {
     const char *approved[32];/* mnemonics already found in the whitelist (by address) */
     int n_approved;
     int err;
+    int nfix;                /* rip-relative operands to patch once the pool's place is known */
+    fixup fix[FIX_MAX];
 } emitter;
 
 static int pool_index(emitter *e, uint32_t v)
@@ -171,7 +181,6 @@ static void t_vreg(tline *t, const emitter *e, int r)
     t_str(t, r < 10 ? name + 1 : name);   /* register numbers are decimal */
 }
 
-static const char *const GP64[8] = {"rax", "rcx", "rdx", "rbx", "rsp", "rbp", "rsi", "rdi"};
 
 /* A vector operand in ModRM.rm: a register, or memory. */
 typedef struct {
@@ -192,7 +201,7 @@ static void t_rm(tline *t, const emitter *e, const rmop *rm, long ripdisp)
     }
     t_str(t, rm->bcst ? "dword ptr [" : e->sh->evex ? "zmmword ptr [" : "ymmword ptr [");
     long d = rm->kind == RM_RIP ? ripdisp : rm->disp;
-    t_str(t, rm->kind == RM_RIP ? "rip" : GP64[rm->reg]);
+    t_str(t, rm->kind == RM_RIP ? "rip" : X86_NAME64[rm->reg]);
     if (d) {
         t_str(t, d < 0 ? " - " : " + ");
         t_num(t, d < 0 ? -d : d);
@@ -240,70 +249,11 @@ static void list(emitter *e, size_t at, const char *mn, const tline *ops)
     cgps_text_append(e->lst, t.s, t.n);
 }
 
-/* Emit one VEX- or EVEX-encoded instruction:
- *   opcode in `map` with implied prefix `pp`, ModRM.reg = `reg` (a register or
- *   an opcode /digit), vvvv = `vvvv` (-1: unused, 1111b), ModRM.rm = `rm`,
- *   then an imm8 when imm8 >= 0.
- * `form` spells the operands for the listing, Intel order: 'v' the next of
- * `vals` as a vector register, 'm' the rm operand, 'i' the imm8. */
-static void vinsn(emitter *e, const char *mn, int map, int pp, uint8_t opcode, int reg,
-                  int vvvv, rmop rm, int imm8, const char *form, const int *vals)
+/* The listing half of vinsn (only in a listing pass; kept out of line). */
+static void __attribute__((noinline, cold))
+vinsn_list(emitter *e, size_t at, const char *mn, rmop rm, int imm8, long ripdisp,
+           const char *form, const int *vals)
 {
-    cgps_codebuf *cb = &e->cb;
-    size_t at = cb->len;
-    int rmreg = rm.kind == RM_REG ? rm.reg : rm.kind == RM_BASE ? rm.reg : 0;
-    int v = vvvv < 0 ? 0 : vvvv;
-    if (!e->sh->evex) {
-        uint8_t r_ = !(reg & 8), b_ = !(rmreg & 8), vv = (uint8_t)(~v & 15);
-        if (map == MAP_0F && b_) {
-            cgps_cb_byte(cb, 0xC5);                                        /* VEX, 2 bytes */
-            cgps_cb_byte(cb, (uint8_t)(r_ << 7 | vv << 3 | 1 << 2 | pp));  /* R vvvv L=1 pp */
-        } else {
-            cgps_cb_byte(cb, 0xC4);                                        /* VEX, 3 bytes */
-            cgps_cb_byte(cb, (uint8_t)(r_ << 7 | 1 << 6 | b_ << 5 | map)); /* R X B mmmmm */
-            cgps_cb_byte(cb, (uint8_t)(0 << 7 | vv << 3 | 1 << 2 | pp));   /* W=0 vvvv L=1 pp */
-        }
-    } else {
-        /* EVEX: 62, then R X B R' 0 0 m m; W vvvv 1 pp; z L'L b V' aaa. */
-        uint8_t r_ = !(reg & 8), rr_ = !(reg & 16);
-        uint8_t b_ = !(rmreg & 8);
-        uint8_t x_ = rm.kind == RM_REG ? !(rmreg & 16) : 1;   /* X extends a register rm */
-        uint8_t vv = (uint8_t)(~v & 15), vh_ = !(v & 16);
-        cgps_cb_byte(cb, 0x62);                                              /* EVEX */
-        cgps_cb_byte(cb, (uint8_t)(r_ << 7 | x_ << 6 | b_ << 5 | rr_ << 4 | map)); /* R X B R' mm */
-        cgps_cb_byte(cb, (uint8_t)(0 << 7 | vv << 3 | 1 << 2 | pp));         /* W=0 vvvv 1 pp */
-        cgps_cb_byte(cb, (uint8_t)(0 << 7 | 2 << 5 | (rm.bcst ? 1 : 0) << 4 | vh_ << 3 | 0)); /* z L'L=512 b V' k0 */
-    }
-    cgps_cb_byte(cb, opcode);
-    long ripdisp = 0;
-    if (rm.kind == RM_REG) {
-        cgps_cb_byte(cb, (uint8_t)(0xC0 | (reg & 7) << 3 | (rm.reg & 7)));   /* mod=11 */
-    } else if (rm.kind == RM_RIP) {
-        cgps_cb_byte(cb, (uint8_t)(0x05 | (reg & 7) << 3));                  /* mod=00 rm=101 */
-        size_t end = cb->len + 4 + (imm8 >= 0);
-        ripdisp = (long)(e->pool_at + (size_t)rm.disp * (size_t)e->sh->pool_entry) - (long)end;
-        cgps_cb_u32(cb, (uint32_t)ripdisp);                                  /* disp32 */
-    } else {
-        /* base + disp; EVEX scales a disp8 by the vector size (no broadcast here) */
-        int n = e->sh->evex ? e->sh->vbytes : 1;
-        int sib = (rm.reg & 7) == RSP;
-        if (rm.disp == 0 && (rm.reg & 7) != 5) {
-            cgps_cb_byte(cb, (uint8_t)(0x00 | (reg & 7) << 3 | (rm.reg & 7)));  /* mod=00 */
-            if (sib) cgps_cb_byte(cb, 0x24);                                   /* SIB: [rsp] */
-        } else if (rm.disp % n == 0 && rm.disp / n >= -128 && rm.disp / n <= 127) {
-            cgps_cb_byte(cb, (uint8_t)(0x40 | (reg & 7) << 3 | (rm.reg & 7)));  /* mod=01 */
-            if (sib) cgps_cb_byte(cb, 0x24);                                   /* SIB: [rsp] */
-            cgps_cb_byte(cb, (uint8_t)(int8_t)(rm.disp / n));                  /* disp8 (*N) */
-        } else {
-            cgps_cb_byte(cb, (uint8_t)(0x80 | (reg & 7) << 3 | (rm.reg & 7)));  /* mod=10 */
-            if (sib) cgps_cb_byte(cb, 0x24);                                   /* SIB: [rsp] */
-            cgps_cb_u32(cb, (uint32_t)rm.disp);                                /* disp32 */
-        }
-    }
-    if (imm8 >= 0)
-        cgps_cb_byte(cb, (uint8_t)imm8);                                     /* ib */
-    if (!e->lst)
-        return;
     check_whitelist(e, mn);
     tline t; t.n = 0;   /* (not = {0}: no memset of the line) */
     for (const char *f = form; *f; f++) {
@@ -319,6 +269,94 @@ static void vinsn(emitter *e, const char *mn, int map, int pp, uint8_t opcode, i
     list(e, at, mn, &t);
 }
 
+/* Emit one VEX- or EVEX-encoded instruction:
+ *   opcode in `map` with implied prefix `pp`, ModRM.reg = `reg` (a register or
+ *   an opcode /digit), vvvv = `vvvv` (-1: unused, 1111b), ModRM.rm = `rm`,
+ *   then an imm8 when imm8 >= 0.
+ * `form` spells the operands for the listing, Intel order: 'v' the next of
+ * `vals` as a vector register, 'm' the rm operand, 'i' the imm8. */
+static inline __attribute__((always_inline)) void
+vinsn(emitter *e, const char *mn, int map, int pp, uint8_t opcode, int reg, int vvvv, rmop rm,
+      int imm8, const char *form, const int *vals)
+{
+    cgps_codebuf *cb = &e->cb;
+    size_t at = cb->len;
+    /* One bound check per instruction (at most 15 bytes), then bytes through
+     * a local cursor that stays in a register. */
+    if (cb->overflow || cb->cap - cb->len < 16) {
+        cb->overflow = 1;
+        return;
+    }
+    const int evex = e->sh->evex, vbytes = e->sh->vbytes;
+    uint8_t *const q0 = cb->p + at;
+    uint8_t *q = q0;
+    int rmreg = rm.kind == RM_REG ? rm.reg : rm.kind == RM_BASE ? rm.reg : 0;
+    int v = vvvv < 0 ? 0 : vvvv;
+    if (!evex) {
+        uint8_t r_ = !(reg & 8), b_ = !(rmreg & 8), vv = (uint8_t)(~v & 15);
+        if (map == MAP_0F && b_) {
+            *q++ = 0xC5;                                                   /* VEX, 2 bytes */
+            *q++ = (uint8_t)(r_ << 7 | vv << 3 | 1 << 2 | pp);             /* R vvvv L=1 pp */
+        } else {
+            *q++ = 0xC4;                                                   /* VEX, 3 bytes */
+            *q++ = (uint8_t)(r_ << 7 | 1 << 6 | b_ << 5 | map);            /* R X B mmmmm */
+            *q++ = (uint8_t)(0 << 7 | vv << 3 | 1 << 2 | pp);              /* W=0 vvvv L=1 pp */
+        }
+    } else {
+        /* EVEX: 62, then R X B R' 0 0 m m; W vvvv 1 pp; z L'L b V' aaa. */
+        uint8_t r_ = !(reg & 8), rr_ = !(reg & 16);
+        uint8_t b_ = !(rmreg & 8);
+        uint8_t x_ = rm.kind == RM_REG ? !(rmreg & 16) : 1;   /* X extends a register rm */
+        uint8_t vv = (uint8_t)(~v & 15), vh_ = !(v & 16);
+        *q++ = 0x62;                                                         /* EVEX */
+        *q++ = (uint8_t)(r_ << 7 | x_ << 6 | b_ << 5 | rr_ << 4 | map);      /* R X B R' mm */
+        *q++ = (uint8_t)(0 << 7 | vv << 3 | 1 << 2 | pp);                    /* W=0 vvvv 1 pp */
+        *q++ = (uint8_t)(0 << 7 | 2 << 5 | (rm.bcst ? 1 : 0) << 4 | vh_ << 3 | 0); /* z L'L=512 b V' k0 */
+    }
+    *q++ = opcode;
+    long ripdisp = 0;
+    if (rm.kind == RM_REG) {
+        *q++ = (uint8_t)(0xC0 | (reg & 7) << 3 | (rm.reg & 7));              /* mod=11 */
+    } else if (rm.kind == RM_RIP) {
+        *q++ = (uint8_t)(0x05 | (reg & 7) << 3);                             /* mod=00 rm=101 */
+        size_t end = at + (size_t)(q - q0) + 4 + (imm8 >= 0);
+        if (e->pool_at) {
+            ripdisp = (long)(e->pool_at + (size_t)rm.disp * (size_t)e->sh->pool_entry) - (long)end;
+        } else if (e->nfix < FIX_MAX) {   /* the pool's place is not known yet: patch later */
+            e->fix[e->nfix++] = (fixup){(uint32_t)(at + (size_t)(q - q0)), (uint32_t)end,
+                                        (uint32_t)rm.disp};
+        } else {
+            e->err = cgps_fail(CGPS_ERR_CODE_SPACE, "too many constant references");
+        }
+        uint32_t d32 = (uint32_t)ripdisp;
+        memcpy(q, &d32, 4);                                                  /* disp32 */
+        q += 4;
+    } else {
+        /* base + disp; EVEX scales a disp8 by the vector size (no broadcast here) */
+        int n = evex ? vbytes : 1;
+        int sib = (rm.reg & 7) == RSP;
+        if (rm.disp == 0 && (rm.reg & 7) != 5) {
+            *q++ = (uint8_t)(0x00 | (reg & 7) << 3 | (rm.reg & 7));            /* mod=00 */
+            if (sib) *q++ = 0x24;                                             /* SIB: [rsp] */
+        } else if (rm.disp % n == 0 && rm.disp / n >= -128 && rm.disp / n <= 127) {
+            *q++ = (uint8_t)(0x40 | (reg & 7) << 3 | (rm.reg & 7));            /* mod=01 */
+            if (sib) *q++ = 0x24;                                             /* SIB: [rsp] */
+            *q++ = (uint8_t)(int8_t)(rm.disp / n);                            /* disp8 (*N) */
+        } else {
+            *q++ = (uint8_t)(0x80 | (reg & 7) << 3 | (rm.reg & 7));            /* mod=10 */
+            if (sib) *q++ = 0x24;                                             /* SIB: [rsp] */
+            uint32_t d32 = (uint32_t)rm.disp;
+            memcpy(q, &d32, 4);                                               /* disp32 */
+            q += 4;
+        }
+    }
+    if (imm8 >= 0)
+        *q++ = (uint8_t)imm8;                                                /* ib */
+    cb->len = at + (size_t)(q - q0);
+    if (__builtin_expect(e->lst != NULL, 0))
+        vinsn_list(e, at, mn, rm, imm8, ripdisp, form, vals);
+}
+
 /* ---- instructions in the vocabulary of the back end ---- */
 
 static const char *mn(const emitter *e, const char *avx2, const char *avx512)
@@ -327,14 +365,14 @@ static const char *mn(const emitter *e, const char *avx2, const char *avx512)
 }
 
 /* op d, s, rm  (three-operand form: d in ModRM.reg, s in vvvv) */
-static void v3(emitter *e, const vop *op, int d, int s, rmop rm)
+static inline __attribute__((always_inline)) void v3(emitter *e, const vop *op, int d, int s, rmop rm)
 {
     vinsn(e, mn(e, op->avx2, op->avx512), op->map, PP_66, op->opcode, d, s, rm, -1, "vvm",
           (const int[]){d, s});
 }
 
 /* vpslld/vpsrld d, s, imm8 */
-static void vshift_imm(emitter *e, int which, int d, int s, int count)
+static inline __attribute__((always_inline)) void vshift_imm(emitter *e, int which, int d, int s, int count)
 {
     vinsn(e, SHIFT_IMM[which].name, MAP_0F, PP_66, 0x72, SHIFT_IMM[which].digit, d, R(s),
           count, "vmi", (const int[]){d});
@@ -361,7 +399,7 @@ static void vzero(emitter *e, int v)
 }
 
 /* A pool constant as an rm operand. */
-static rmop K(emitter *e, uint32_t v)
+static inline rmop K(emitter *e, uint32_t v)
 {
     return (rmop){RM_RIP, 0, pool_index(e, v), e->sh->evex};
 }
@@ -384,7 +422,7 @@ static void add_imm(emitter *e, int r, int32_t imm)
     if (e->lst) {
         check_whitelist(e, "add");
         tline t; t.n = 0;   /* (not = {0}: no memset of the line) */
-        t_str(&t, GP64[r]);
+        t_str(&t, X86_NAME64[r]);
         t_str(&t, ", ");
         t_num(&t, imm);
         list(e, at, "add", &t);
@@ -401,7 +439,7 @@ static void dec_r64(emitter *e, int r)
     if (e->lst) {
         check_whitelist(e, "dec");
         tline t; t.n = 0;   /* (not = {0}: no memset of the line) */
-        t_str(&t, GP64[r]);
+        t_str(&t, X86_NAME64[r]);
         list(e, at, "dec", &t);
     }
 }
@@ -448,7 +486,7 @@ static void epilogue(emitter *e)
 /* Registers of block b: GP register r lives in vector register b*8 + r. */
 #define VR(b, r) ((b) * CGPS_NREGS + (r))
 
-static void gp_insn(emitter *e, uint32_t w, int blk)
+static inline __attribute__((always_inline)) void gp_insn(emitter *e, uint32_t w, int blk)
 {
     int op = CGPS_OP(w), rd = CGPS_RD(w), rs = CGPS_RS(w), x = CGPS_X(w);
     int d = VR(blk, rd), s = VR(blk, rs);
@@ -524,32 +562,46 @@ static size_t image_bound(const simd_shape *sh, size_t n_words)
     return code_bound(sh, n_words) + 64 + POOL_MAX * (size_t)sh->pool_entry;
 }
 
-/* Two passes: the first sizes the code (rip displacements need the pool's
- * offset), the second writes the final bytes and the listing. */
+/* Emit body into buf: code, int3 padding to a cache line, the constant pool.
+ * rip displacements need the pool's offset, which needs the code's size:
+ * a compile emits once and patches them (fixups); with a listing (whose
+ * text spells the displacements) the code is emitted twice, the first pass
+ * sizing it, and both ways give the same bytes. */
 typedef void (*body_fn)(emitter *e, const void *arg);
 
 static int emit_two_pass(const simd_shape *sh, uint8_t *buf, size_t cap, body_fn body,
                          const void *arg, cgps_text *lst, size_t *code_len, size_t *total)
 {
-    emitter *e = calloc(1, sizeof *e);
+    emitter *e = malloc(sizeof *e);
     if (!e)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     int rc = CGPS_OK;
-    size_t len = 0;
-    for (int pass = 0; pass < 2; pass++) {
-        size_t pool_at = (len + 63) & ~(size_t)63;
-        memset(e, 0, sizeof *e);
+    size_t len = 0, pool_at = 0;
+    for (int pass = 0; pass < (lst ? 2 : 1); pass++) {
+        /* only what a pass reads starts at zero (not the fixup table) */
+        memset(e, 0, offsetof(emitter, fix));
         e->sh = sh;
         e->cb = (cgps_codebuf){buf, 0, cap, 0};
         e->lst = pass ? lst : NULL;
         e->pool_at = pool_at;
         body(e, arg);
         if (e->err) { rc = e->err; break; }
+        if (e->cb.overflow) { rc = cgps_fail(CGPS_ERR_CODE_SPACE, "the code buffer would overflow"); break; }
         if (pass && e->cb.len != len) { rc = cgps_fail(CGPS_ERR_CODE_SPACE, "code size changed"); break; }
         len = e->cb.len;
-        if (pass) {
+        pool_at = (len + 63) & ~(size_t)63;
+        if (!pool_at)
+            pool_at = 64;   /* (never: there is always code) */
+        if (pass == 0)
+            for (int i = 0; i < e->nfix; i++) {   /* the one pass of a compile: patch */
+                const fixup *f = &e->fix[i];
+                uint32_t d32 = (uint32_t)((long)(pool_at + (size_t)f->idx * (size_t)sh->pool_entry)
+                                          - (long)f->end);
+                memcpy(buf + f->at, &d32, 4);
+            }
+        if (pass == (lst ? 1 : 0)) {
             size_t end = pool_at + (size_t)e->npool * (size_t)sh->pool_entry;
-            if (e->cb.overflow || end > cap) {
+            if (end > cap) {
                 rc = cgps_fail(CGPS_ERR_CODE_SPACE, "the code buffer would overflow");
                 break;
             }
@@ -559,9 +611,6 @@ static int emit_two_pass(const simd_shape *sh, uint8_t *buf, size_t cap, body_fn
                     memcpy(buf + pool_at + (size_t)(i * sh->pool_entry + 4 * j), &e->pool[i], 4);
             *code_len = len;
             *total = end;
-        } else if (e->cb.overflow) {
-            rc = cgps_fail(CGPS_ERR_CODE_SPACE, "the code buffer would overflow");
-            break;
         }
     }
     free(e);
@@ -800,19 +849,19 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     fn->aux = aux;   /* freed with fn */
     aux->n_words = n_words;
     memcpy(aux->words, words, n_words * sizeof *words);
-    /* Reserve the bound, emit, then give back the unused tail (finish), so
-     * programs pack densely into pages; sealed at the first run, many
-     * programs with one mprotect. */
-    uint8_t *buf;
-    int rc = cgps_xmem_reserve(cap, &buf, &fn->slot);
-    if (rc < 0)
-        return rc;
+    /* Emit into scratch, then copy the image into code memory, packed
+     * beside other programs; sealed at the first run, many programs with
+     * one mprotect. */
+    uint8_t *scratch = malloc(cap), *buf;
+    if (!scratch)
+        return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     struct kernel_args a = {words, n_words, fn->n_inputs, fn->n_outputs};
     size_t code_len, total;
-    rc = emit_two_pass(sh, buf, cap, kernel_body, &a, NULL, &code_len, &total);
+    int rc = emit_two_pass(sh, scratch, cap, kernel_body, &a, NULL, &code_len, &total);
+    if (rc == CGPS_OK)
+        rc = cgps_xmem_copy_in(scratch, total, &fn->slot, &buf);
+    free(scratch);
     if (rc < 0)
-        return rc;
-    if ((rc = cgps_xmem_finish(fn->slot, total)) < 0)
         return rc;
     aux->image_size = total;
     fn->entry = buf;
@@ -825,39 +874,31 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
 
 /* ---- own block of cgps.h: emit only, whitelist, ceiling ---- */
 
-int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs, int n_outputs,
-                        int target, cgps_fn **out)
+/* fn.c's cgps_simd_emit_only: fn is made and freed there; this fills it. */
+int cgps_simd_emit_plain(const uint32_t *words, size_t n_words, cgps_fn *fn)
 {
-    int rc = cgps_validate_compile(words, n_words, n_inputs, n_outputs, out);
-    if (rc < 0)
-        return rc;
-    if (target != CGPS_TARGET_AVX2 && target != CGPS_TARGET_AVX512)
-        return cgps_fail(CGPS_ERR_ARG, "simd: unknown target %d", target);
-    const simd_shape *sh = &SHAPES[target];
-    cgps_fn *fn = cgps_fn_new(target, n_inputs, n_outputs, n_words);
+    if (fn->target != CGPS_TARGET_AVX2 && fn->target != CGPS_TARGET_AVX512)
+        return cgps_fail(CGPS_ERR_ARG, "simd: unknown target %d", fn->target);
+    const simd_shape *sh = &SHAPES[fn->target];
     size_t cap = image_bound(sh, n_words);
     struct simd_aux *aux = malloc(sizeof *aux + cap);
-    if (!fn || !aux) {
-        free(fn);
-        free(aux);
+    if (!aux)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
-    }
-    uint8_t *buf = aux->bytes;
     fn->aux = aux;   /* plain heap memory, never executable; freed with fn */
-    struct kernel_args a = {words, n_words, n_inputs, n_outputs};
+    aux->n_words = n_words;
+    memcpy(aux->words, words, n_words * sizeof *words);
+    uint8_t *buf = aux->bytes;
+    struct kernel_args a = {words, n_words, fn->n_inputs, fn->n_outputs};
     size_t code_len, total;
-    rc = emit_two_pass(sh, buf, cap, kernel_body, &a, &fn->listing, &code_len, &total);
+    int rc = emit_two_pass(sh, buf, cap, kernel_body, &a, &fn->listing, &code_len, &total);
     if (rc == CGPS_OK && fn->listing.oom)
         rc = cgps_fail(CGPS_ERR_NOMEM, "out of memory for the listing");
-    if (rc < 0) {
-        cgps_fn_free(fn);
+    if (rc < 0)
         return rc;
-    }
     aux->image_size = total;
     fn->code = buf;
     fn->code_size = code_len;
     fn->run = refuse_run;
-    *out = fn;
     return CGPS_OK;
 }
 
@@ -932,17 +973,19 @@ int cgps_simd_ceiling(int target, uint64_t iterations, uint32_t seed, double *se
     }
     const simd_shape *sh = &SHAPES[target];
     size_t cap = image_bound(sh, local.n);
-    uint8_t *buf;
-    cgps_xslot *slot;
-    int rc = cgps_xmem_reserve(cap, &buf, &slot);
-    if (rc < 0)
-        return rc;
+    uint8_t *scratch = malloc(cap), *buf = NULL;
+    cgps_xslot *slot = NULL;
+    if (!scratch)
+        return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     cgps_text lst = {0};
     size_t code_len, total;
-    rc = emit_two_pass(sh, buf, cap, ceiling_body, &local, &lst, &code_len, &total);
+    int rc = emit_two_pass(sh, scratch, cap, ceiling_body, &local, &lst, &code_len, &total);
     cgps_text_free(&lst);
     if (rc == CGPS_OK)
-        rc = cgps_xmem_seal(slot, total);
+        rc = cgps_xmem_copy_in(scratch, total, &slot, &buf);
+    free(scratch);
+    if (rc == CGPS_OK)
+        rc = cgps_xmem_make_exec(slot);
     if (rc < 0) {
         cgps_xmem_release(slot);
         return rc;

@@ -53,18 +53,10 @@
 #include <string.h>
 
 #include "internal.h"
+#include "x86_regs.h"
 
-#if defined(__x86_64__)
-#include <cpuid.h>
-#endif
 
-/* ---- registers: hardware numbers ---- */
-enum reg {
-    RAX = 0, RCX, RDX, RBX, RSP, RBP, RSI, RDI,
-    R8, R9, R10, R11, R12, R13, R14, R15
-};
-#define REX_B(r) (((r) >> 3) & 1)  /* the REX extension bit of a register */
-#define LOW3(r) ((r) & 7)          /* its ModRM/SIB field */
+/* ---- registers: hardware numbers (x86_regs.h) ---- */
 
 /* Where the GP registers r0..r7 live for the whole run: six registers that
  * need no REX prefix, then r8d and r9d.  rcx is scratch (shift counts). */
@@ -74,12 +66,6 @@ static const uint8_t gp_hw[CGPS_NREGS] = {RAX, RDX, RBX, RBP, RSI, RDI, R8, R9};
 #define COUNT R12   /* cases left (callee-saved: pushed) */
 #define SCRATCH RCX
 
-static const char *const name32[16] = {
-    "eax", "ecx", "edx", "ebx", "esp", "ebp", "esi", "edi",
-    "r8d", "r9d", "r10d", "r11d", "r12d", "r13d", "r14d", "r15d"};
-static const char *const name64[16] = {
-    "rax", "rcx", "rdx", "rbx", "rsp", "rbp", "rsi", "rdi",
-    "r8", "r9", "r10", "r11", "r12", "r13", "r14", "r15"};
 
 /* ---- the encodings, as data: the whitelist ---- */
 enum kind {
@@ -218,8 +204,8 @@ LISTING list_line(emitter *e, size_t at, const char *fmt, ...)
 /* op dst, src (32 or 64 bits): ADD OR AND SUB XOR MOV */
 LISTING list_op_rr(emitter *e, size_t at, int k, int w, int dst, int src)
 {
-    list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst],
-              (w ? name64 : name32)[src]);
+    list_line(e, at, "%s %s, %s", enc[k].name, (w ? X86_NAME64 : X86_NAME32)[dst],
+              (w ? X86_NAME64 : X86_NAME32)[src]);
 }
 
 ENCODER uint8_t *op_rr(emitter *e, uint8_t *q, int k, int w, int dst, int src)
@@ -240,7 +226,7 @@ LISTING list_op_ri(emitter *e, size_t at, int k, int w, int dst, int32_t imm)
 {
     char s[24];
     imm_text(s, sizeof s, imm);
-    list_line(e, at, "%s %s, %s", enc[k].name, (w ? name64 : name32)[dst], s);
+    list_line(e, at, "%s %s, %s", enc[k].name, (w ? X86_NAME64 : X86_NAME32)[dst], s);
 }
 
 ENCODER uint8_t *op_ri(emitter *e, uint8_t *q, int k, int w, int dst, int32_t imm)
@@ -275,13 +261,13 @@ LISTING list_mov_mem(emitter *e, size_t at, int store, int r, int base, int disp
     char m[40], s[24];
     imm_text(s, sizeof s, disp);
     if (disp)
-        snprintf(m, sizeof m, "dword ptr [%s + %s]", name64[base], s);
+        snprintf(m, sizeof m, "dword ptr [%s + %s]", X86_NAME64[base], s);
     else
-        snprintf(m, sizeof m, "dword ptr [%s]", name64[base]);
+        snprintf(m, sizeof m, "dword ptr [%s]", X86_NAME64[base]);
     if (store)
-        list_line(e, at, "mov %s, %s", m, name32[r]);
+        list_line(e, at, "mov %s, %s", m, X86_NAME32[r]);
     else
-        list_line(e, at, "mov %s, %s", name32[r], m);
+        list_line(e, at, "mov %s, %s", X86_NAME32[r], m);
 }
 
 ENCODER uint8_t *mov_mem(emitter *e, uint8_t *q, int store, int r, int base, int disp)
@@ -309,7 +295,7 @@ ENCODER uint8_t *mov_mem(emitter *e, uint8_t *q, int store, int r, int base, int
 /* imul dst, src */
 LISTING list_imul_rr(emitter *e, size_t at, int dst, int src)
 {
-    list_line(e, at, "imul %s, %s", name32[dst], name32[src]);
+    list_line(e, at, "imul %s, %s", X86_NAME32[dst], X86_NAME32[src]);
 }
 
 ENCODER uint8_t *imul_rr(emitter *e, uint8_t *q, int dst, int src)
@@ -330,7 +316,7 @@ LISTING list_imul_rri(emitter *e, size_t at, int dst, int src, int32_t imm)
 {
     char s[24];
     imm_text(s, sizeof s, imm);
-    list_line(e, at, "imul %s, %s, %s", name32[dst], name32[src], s);
+    list_line(e, at, "imul %s, %s, %s", X86_NAME32[dst], X86_NAME32[src], s);
 }
 
 ENCODER uint8_t *imul_rri(emitter *e, uint8_t *q, int dst, int src, int32_t imm)
@@ -358,7 +344,7 @@ LISTING list_shift(emitter *e, size_t at, int k, int dst, int count)
 {
     char s[24];
     imm_text(s, sizeof s, count);
-    list_line(e, at, "%s %s, %s", enc[k].name, name32[dst], count < 0 ? "cl" : s);
+    list_line(e, at, "%s %s, %s", enc[k].name, X86_NAME32[dst], count < 0 ? "cl" : s);
 }
 
 ENCODER uint8_t *shift(emitter *e, uint8_t *q, int k, int dst, int count)
@@ -386,7 +372,7 @@ ENCODER uint8_t *shift(emitter *e, uint8_t *q, int k, int dst, int count)
 /* push r64 / pop r64 / dec r64 */
 LISTING list_op_r64(emitter *e, size_t at, int k, int r)
 {
-    list_line(e, at, "%s %s", enc[k].name, name64[r]);
+    list_line(e, at, "%s %s", enc[k].name, X86_NAME64[r]);
 }
 
 ENCODER uint8_t *op_r64(emitter *e, uint8_t *q, int k, int r)
@@ -457,10 +443,10 @@ LISTING list_lea(emitter *e, size_t at, int d, int base, int index, int32_t disp
     char m[48], s[24];
     imm_text(s, sizeof s, disp < 0 ? -(long)disp : disp);
     if (index >= 0)
-        snprintf(m, sizeof m, "[%s + %s]", name64[base], name64[index]);
+        snprintf(m, sizeof m, "[%s + %s]", X86_NAME64[base], X86_NAME64[index]);
     else
-        snprintf(m, sizeof m, "[%s %c %s]", name64[base], disp < 0 ? '-' : '+', s);
-    list_line(e, at, "lea %s, %s", name32[d], m);
+        snprintf(m, sizeof m, "[%s %c %s]", X86_NAME64[base], disp < 0 ? '-' : '+', s);
+    list_line(e, at, "lea %s, %s", X86_NAME32[d], m);
 }
 
 ENCODER uint8_t *lea(emitter *e, uint8_t *q, int d, int base, int index, int32_t disp)
@@ -499,7 +485,7 @@ ENCODER uint8_t *lea(emitter *e, uint8_t *q, int d, int base, int index, int32_t
 LISTING list_shiftx(emitter *e, size_t at, int k, int d, int s, int t)
 {
     int kx = k == K_SHL ? K_SHLX : K_SHRX;
-    list_line(e, at, "%s %s, %s, %s", enc[kx].name, name32[d], name32[s], name32[t]);
+    list_line(e, at, "%s %s, %s, %s", enc[kx].name, X86_NAME32[d], X86_NAME32[s], X86_NAME32[t]);
 }
 
 ENCODER uint8_t *shiftx(emitter *e, uint8_t *q, int k, int d, int s, int t)
@@ -521,7 +507,7 @@ ENCODER uint8_t *shiftx(emitter *e, uint8_t *q, int k, int d, int s, int t)
 /* neg d32 */
 LISTING list_neg(emitter *e, size_t at, int d)
 {
-    list_line(e, at, "neg %s", name32[d]);
+    list_line(e, at, "neg %s", X86_NAME32[d]);
 }
 
 ENCODER uint8_t *neg(emitter *e, uint8_t *q, int d)
@@ -768,35 +754,19 @@ static void emit_function(emitter *e, const uint32_t *words, size_t n_words, int
 
 /* ---- CPU features ---- */
 
-/* cpuid traps to the hypervisor in a VM (tens of microseconds): ask once. */
-static int cpu_bmi2(void)
-{
-    static int has = -1;
-    int h = __atomic_load_n(&has, __ATOMIC_RELAXED);
-    if (h < 0) {
-        h = 0;
-#if defined(__x86_64__)
-        unsigned a, b, c, d;
-        if (__get_cpuid_count(7, 0, &a, &b, &c, &d))
-            h = (b & bit_BMI2) != 0;
-#endif
-        __atomic_store_n(&has, h, __ATOMIC_RELAXED);
-    }
-    return h;
-}
 
 static int bmi2_mode = -1;  /* -1: use it when the CPU has it */
 
 int cgps_x64_set_bmi2(int mode)
 {
-    if (mode == 1 && !cpu_bmi2())
+    if (mode == 1 && !cgps_cpu_has_bmi2())
         return cgps_fail(CGPS_ERR_UNSUPPORTED, "this CPU has no BMI2 (shlx/shrx)");
     if (mode >= -1 && mode <= 1)
         __atomic_store_n(&bmi2_mode, mode, __ATOMIC_RELAXED);
     else if (mode != 2)
         return cgps_fail(CGPS_ERR_ARG, "mode must be -1, 0, 1 or 2 (query), got %d", mode);
     int m = __atomic_load_n(&bmi2_mode, __ATOMIC_RELAXED);
-    return m < 0 ? cpu_bmi2() : m;
+    return m < 0 ? cgps_cpu_has_bmi2() : m;
 }
 
 static int emitter_status(const emitter *e)
@@ -847,16 +817,16 @@ int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
         memcpy(aux->words, words, n_words * sizeof *words);
     fn->aux = aux;
 
+    /* Emit into scratch on the stack, then copy the bytes into code memory. */
+    uint8_t scratch[FRAME_MAX_BYTES + CGPS_MAX_WORDS * GP_MAX_BYTES];
     size_t cap = max_code_bytes(n_words);
-    uint8_t *p;
-    int rc = cgps_xmem_reserve(cap, &p, &fn->slot);
+    emitter e = {.cb = {.p = scratch, .cap = cap}, .bmi2 = aux->bmi2};
+    emit_function(&e, words, n_words, fn->n_inputs, fn->n_outputs);
+    int rc = emitter_status(&e);
     if (rc < 0)
         return rc;
-    emitter e = {.cb = {.p = p, .cap = cap}, .bmi2 = aux->bmi2};
-    emit_function(&e, words, n_words, fn->n_inputs, fn->n_outputs);
-    if ((rc = emitter_status(&e)) < 0)
-        return rc;
-    if ((rc = cgps_xmem_finish(fn->slot, e.cb.len)) < 0)
+    uint8_t *p;
+    if ((rc = cgps_xmem_copy_in(scratch, e.cb.len, &fn->slot, &p)) < 0)
         return rc;
     fn->entry = p;
     fn->code = p;
@@ -924,35 +894,4 @@ int cgps_x64_encode_gp(int op, int hw_rd, int hw_rs, int is_imm, int x, uint8_t 
         return cgps_fail(CGPS_ERR_CODE_SPACE, "%zu bytes do not fit in %zu", e.cb.len, cap);
     memcpy(buf, tmp, e.cb.len);
     return (int)e.cb.len;
-}
-
-/* ---- benchmark support: many compiles in one call ---- */
-
-#define COMPILE_MANY_MAX_BATCH 1024
-
-int cgps_x64_compile_many(const uint32_t *words, size_t n_words, int n_inputs, int n_outputs,
-                          size_t count, size_t batch)
-{
-    cgps_fn *fns[COMPILE_MANY_MAX_BATCH];
-    if (batch < 1 || batch > COMPILE_MANY_MAX_BATCH)
-        return cgps_fail(CGPS_ERR_ARG, "batch must be 1..%d, got %zu", COMPILE_MANY_MAX_BATCH,
-                         batch);
-    for (size_t done = 0; done < count;) {
-        size_t b = count - done < batch ? count - done : batch, made = 0;
-        int rc = CGPS_OK;
-        for (; made < b && rc == CGPS_OK; made++)
-            rc = cgps_compile(words, n_words, n_inputs, n_outputs, CGPS_TARGET_SCALAR, &fns[made]);
-        if (rc < 0)
-            made--;  /* the failed one holds nothing */
-        /* seal as a first run would: one mprotect covers the batch */
-        for (size_t i = 0; i < made && rc == CGPS_OK; i++)
-            if (!cgps_xmem_is_exec(fns[i]->slot))
-                rc = cgps_xmem_make_exec(fns[i]->slot);
-        for (size_t i = 0; i < made; i++)
-            cgps_fn_free(fns[i]);
-        if (rc < 0)
-            return rc;
-        done += b;
-    }
-    return CGPS_OK;
 }
