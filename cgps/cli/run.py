@@ -100,6 +100,7 @@ CONTROLLER_STATE = C.Dict({
     "window_acc": C.Dict({"measure": C.NUMBER, "secondary": C.NUMBER,
                           "counts": C.List(C.COUNT, 1, MAX_PRIMITIVES)}),
     "cycle_acc": C.NUMBER,
+    "counter": C.AnyDict(),  # cgps.robot.measures.MeasureCounter: its load_state_dict checks it
     "obs": C.List(C.Int(-(2**31), 2**31 - 1), 1, 256),
     "rng": C.RNG_STATE,
     "env": C.AnyDict(),
