@@ -42,8 +42,11 @@ def _controller_config(d):
 
 
 #: A tournament under way (fewer than 4 fitness values so far) and one awaiting the carried pain (4).
-_PENDING = C.Dict({"idx": C.List(C.Int(0, C.MAX_POPULATION), 4, 4), "fits": C.List(C.NUMBER, 0, 3)})
-_FULL = C.Dict({"idx": C.List(C.Int(0, C.MAX_POPULATION), 4, 4), "fits": C.List(C.NUMBER, 4, 4)})
+#: ``acc``/``n``: the contestant in control's evaluations so far (ControllerConfig.evals_per_contestant).
+_PENDING = C.Dict({"idx": C.List(C.Int(0, C.MAX_POPULATION), 4, 4), "fits": C.List(C.NUMBER, 0, 3),
+                   "acc": C.NUMBER, "n": C.COUNT}, optional=("acc", "n"))
+_FULL = C.Dict({"idx": C.List(C.Int(0, C.MAX_POPULATION), 4, 4), "fits": C.List(C.NUMBER, 4, 4),
+                "acc": C.NUMBER, "n": C.COUNT}, optional=("acc", "n"))
 _K = C.Int(0, MAX_PRIMITIVES - 1)
 
 
@@ -96,7 +99,8 @@ CONTROLLER_STATE = C.Dict({
     "evaluations": C.COUNT,
     "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
                               "secondary": C.NUMBER,
-                              "primitive_share": C.List(C.Float(0.0, 1.0), 0, MAX_PRIMITIVES)})),
+                              "primitive_share": C.List(C.Float(0.0, 1.0), 0, MAX_PRIMITIVES),
+                              "measures": C.AnyDict()}, optional=("measures",))),
     "window_acc": C.Dict({"measure": C.NUMBER, "secondary": C.NUMBER,
                           "counts": C.List(C.COUNT, 1, MAX_PRIMITIVES)}),
     "cycle_acc": C.NUMBER,
