@@ -183,10 +183,10 @@ class KheperaEnv(gym.Env):
 
     # ------------------------------------------------------------ extensions
     def render_top_view(self, width_px: int = 600) -> np.ndarray:
-        """A top-view RGB image (arena, walls, dark areas, lamps, robot, trail), whatever the render mode."""
-        from .render import render_top_view
-        return render_top_view(self.arena, (self.x, self.y, self.th), self._trail, self._trail_colors,
-                               self.spec_robot.body_radius_mm, width_px, self.spec_robot.sensor_angle_rad)
+        """A top-view RGB image (arena, walls, dark areas, lamps, robot, trail, collisions), whatever
+        the render mode (cgps_sim.render.env_frame: numpy, the arena drawn once)."""
+        from .render import env_frame
+        return env_frame(self, width_px)
 
     def set_trail_color(self, rgb):
         """Colour (r, g, b in 0..1, or 0..255 ints) of the trail segments drawn from now on."""
