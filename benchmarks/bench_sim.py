@@ -18,7 +18,7 @@ import numpy as np
 import cgps_sim
 from cgps_sim import khepera as K
 
-EVAL_TICKS = 30  # DESIGN.md "Time model": an evaluation is 0.3 s, 30 ticks
+EVAL_TICKS = 30  # docs/design.md "Time model": an evaluation is 0.3 s, 30 ticks
 
 
 def _driver(seed):

@@ -27,7 +27,7 @@ from cgps.bench import limit as ceiling
 #: The workload of issues 2 and 3: "256 random instructions x 16384 cases".
 N_INSTRUCTIONS = 256
 N_CASES = 16384
-#: Inputs per case: the robot's behaviours take 3 to 6 (DESIGN.md).
+#: Inputs per case: the robot's behaviours take 3 to 6 (docs/design.md).
 N_INPUTS = 4
 SEED = 2024
 

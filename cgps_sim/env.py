@@ -43,7 +43,7 @@ _HAS_DISPLAY = _display_available()
 
 
 class KheperaEnv(gym.Env):
-    """A Khepera I robot in an arena (see DESIGN.md "The robot" and "Time model").
+    """A Khepera I robot in an arena (see docs/design.md "The robot" and "Time model").
 
     One `step(action)` holds the two motor speeds (Khepera units of 8 mm/s,
     clipped to +-max_speed and rounded to integers) for `ticks_per_step` 10 ms

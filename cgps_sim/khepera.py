@@ -9,7 +9,7 @@ import numpy as np
 # --- Geometry and drive -------------------------------------------------------
 # Sources: K-Team, "Khepera User Manual" (v5.02, 1999; "The Khepera robot",
 # "Motors and motor control", "Infra-red proximity sensors"), as summarised in
-# DESIGN.md "The robot" and issue 5. Body: 55 mm across, 30 mm high (base and
+# docs/design.md "The robot" and issue 5. Body: 55 mm across, 30 mm high (base and
 # CPU boards, no turret), about 70 g.
 BODY_DIAMETER_MM = 55.0
 BODY_RADIUS_MM = BODY_DIAMETER_MM / 2.0
@@ -28,7 +28,7 @@ WHEEL_RADIUS_MM = ENCODER_PULSES_PER_TURN * ENCODER_MM_PER_PULSE / (2.0 * math.p
 # 0.08 mm / 10 ms = 8 mm/s.
 SPEED_REGULATION_S = 0.010
 SPEED_UNIT_MM_S = ENCODER_MM_PER_PULSE / SPEED_REGULATION_S  # 8 mm/s
-# DESIGN.md "The robot": commands are clipped to +-20 units by default (160 mm/s).
+# docs/design.md "The robot": commands are clipped to +-20 units by default (160 mm/s).
 MAX_SPEED_UNITS = 20
 # The real robot's wheel position counters are 32-bit signed (User Manual).
 INT32_MIN, INT32_MAX = -(2 ** 31), 2 ** 31 - 1
@@ -64,7 +64,7 @@ def _sensor_layout():
 
 SENSOR_POS_MM, SENSOR_ANGLE_RAD = _sensor_layout()
 
-# Sensor frame (DESIGN.md "The robot"): ambient[0..7], proximity[0..7],
+# Sensor frame (docs/design.md "The robot"): ambient[0..7], proximity[0..7],
 # speed_left, speed_right, distance_left, distance_right.
 FRAME_SIZE = 20
 AMBIENT = slice(0, 8)

@@ -12,11 +12,11 @@ from . import khepera as K
 
 FIT_FILE = Path(__file__).resolve().parent / "data" / "sensor_fit.json"
 
-# DESIGN.md "The robot" (after the Khepera User Manual, section 5.3): ambient
+# docs/design.md "The robot" (after the Khepera User Manual, section 5.3): ambient
 # readings are about 500 in the dark and about 50 in bright light.
 AMBIENT_DARK = 500
 AMBIENT_BRIGHT = 50
-# DESIGN.md: noise about 10 % on proximity, 5 % on ambient light.
+# docs/design.md: noise about 10 % on proximity, 5 % on ambient light.
 PROXIMITY_NOISE_REL = 0.10
 AMBIENT_NOISE_REL = 0.05
 # Real sensors facing nothing read a few units (khepera-wall.sample: 0..13 of 1023).

@@ -9,7 +9,7 @@
  * thread-local message (cgps_last_error) and, for CGPS_ERR_OS, errno
  * (cgps_last_errno); cgps/native.py turns those into Python exceptions.
  *
- * The machine (DESIGN.md): registers r0..r7 of 32 bits; instruction word:
+ * The machine (docs/design.md): registers r0..r7 of 32 bits; instruction word:
  * op bits 0-2, rd bits 3-5, rs bits 6-8, immediate flag bit 9, x bits 10-22,
  * bits 23-31 zero.  ADD SUB MUL wrap mod 2^32; shifts use x & 31; SHR is
  * logical.  r0..r(k-1) hold the inputs, the rest start at 0; outputs are

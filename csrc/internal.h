@@ -7,7 +7,7 @@
 
 #include "cgps.h"
 
-/* ---- instruction word fields (DESIGN.md, "The machine") ---- */
+/* ---- instruction word fields (docs/design.md, "The machine") ---- */
 #define CGPS_OP(w) ((int)((w) & 7u))
 #define CGPS_RD(w) ((int)(((w) >> 3) & 7u))
 #define CGPS_RS(w) ((int)(((w) >> 6) & 7u))

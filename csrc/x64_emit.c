@@ -23,7 +23,7 @@
  *
  Semantics: 32-bit operations wrap and imul r32 keeps the low 32 bits (the
  * machine's ADD, SUB, MUL); x86 masks a 32-bit shift count by 31, which is
- * the machine's `x & 31` (DESIGN.md), for shl/shr and for BMI2 shlx/shrx.
+ * the machine's `x & 31` (docs/design.md), for shl/shr and for BMI2 shlx/shrx.
  * Without BMI2, a shift by a register moves the count to ecx first (ecx holds
  * no GP register), before rd may be overwritten.  SUB with rd == rt != rs is
  * neg rd; add rd, rs.
@@ -127,7 +127,7 @@ static const struct encoding {
     [K_NEG] = {"neg", F_ONE, 0xF7, 3, 0},
 };
 
-/* GP opcode -> the x86 instruction that does it (DESIGN.md order). */
+/* GP opcode -> the x86 instruction that does it (docs/design.md order). */
 static const uint8_t gp_kind[8] = {K_ADD, K_SUB, K_IMUL, K_SHL, K_SHR, K_XOR, K_OR, K_AND};
 
 const char *cgps_x64_whitelist(void)

@@ -35,15 +35,15 @@ from . import limit as ceiling
 from ..machine.program import Program
 
 #: One simulation tick: "The Khepera regulates its wheel speeds every 10 ms"
-#: (DESIGN.md, time model), so real time = ticks x 10 ms.
+#: (docs/design.md, time model), so real time = ticks x 10 ms.
 TICK_S = 0.010
 
-#: The 20 ints of a sensor frame (DESIGN.md, the robot): ambient[0..7],
+#: The 20 ints of a sensor frame (docs/design.md, the robot): ambient[0..7],
 #: proximity[0..7], speed_left, speed_right, distance_left, distance_right.
 FRAME_LEN = 20
-#: Khepera IR readings are 10 bits, 0..1023 (DESIGN.md, the robot).
+#: Khepera IR readings are 10 bits, 0..1023 (docs/design.md, the robot).
 IR_MAX = 1023
-#: Motor commands are clipped to +-20 speed units by default (DESIGN.md).
+#: Motor commands are clipped to +-20 speed units by default (docs/design.md).
 SPEED_MAX = 20
 
 SCHEMA = "cgps-bench/1"
@@ -655,7 +655,7 @@ def _call_overhead(runners: list[Runner], cfg: BenchConfig, x: np.ndarray) -> li
 
 
 def make_frames(rng: np.random.Generator, n: int) -> np.ndarray:
-    """``n`` plausible sensor frames (DESIGN.md's 20 ints), int32."""
+    """``n`` plausible sensor frames (docs/design.md's 20 ints), int32."""
     f = np.empty((n, FRAME_LEN), dtype=np.int32)
     f[:, 0:8] = rng.integers(50, 501, size=(n, 8))        # ambient: about 50 (bright) .. 500 (dark)
     f[:, 8:16] = rng.integers(0, IR_MAX + 1, size=(n, 8))  # proximity 0..1023

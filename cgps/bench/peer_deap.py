@@ -48,7 +48,7 @@ def version() -> str | None:
     return getattr(_deap, "__version__", None) if _deap is not None else None
 
 
-# The function set with the machine's semantics (DESIGN.md, "The machine"):
+# The function set with the machine's semantics (docs/design.md, "The machine"):
 # operands are unsigned 32-bit values; "& _M" wraps Python ints and is a
 # no-op on numpy uint32, which wraps by itself.
 def add(a, b):

@@ -1,6 +1,6 @@
 """The instruction set of the GP machine: word layout, operators, text form.
 
-The contract is DESIGN.md, "The machine"; every backend obeys it.  A word is
+The contract is docs/design.md, "The machine"; every backend obeys it.  A word is
 a uint32: op bits 0-2, rd bits 3-5, rs bits 6-8, immediate flag bit 9, x bits
 10-22 (register index when the flag is clear), bits 23-31 zero.
 """
@@ -10,14 +10,14 @@ from __future__ import annotations
 import re
 from typing import NamedTuple
 
-#: Registers r0..r7, 32 bits each (DESIGN.md).
+#: Registers r0..r7, 32 bits each (docs/design.md).
 N_REGISTERS = 8
 #: Largest constant: the paper's terminal set is "Integers from 0 to 8191" (Table 1).
 IMM_MAX = 8191
 #: Longest program: "Maximum number of instructions: 256" (Table 1).
 MAX_LENGTH = 256
 
-#: The function set of Table 1, in the opcode order of DESIGN.md.
+#: The function set of Table 1, in the opcode order of docs/design.md.
 OPS = ("ADD", "SUB", "MUL", "SHL", "SHR", "XOR", "OR", "AND")
 ADD, SUB, MUL, SHL, SHR, XOR, OR, AND = range(8)
 #: The operator symbols of the text form, by opcode.

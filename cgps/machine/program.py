@@ -12,7 +12,7 @@ _U32 = np.dtype(np.uint32)
 
 
 class Program:
-    """A linear GP program of 1 to 256 instruction words (DESIGN.md).
+    """A linear GP program of 1 to 256 instruction words (docs/design.md).
 
     Immutable: the words are a read-only ``np.uint32`` array, so a program can
     be hashed, shared between populations and compiled once.

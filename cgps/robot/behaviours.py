@@ -44,7 +44,7 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-# --- the sensor frame (sim contract, DESIGN.md "The robot") -------------------
+# --- the sensor frame (sim contract, docs/design.md "The robot") -------------------
 #: Ambient light sensors 0..7 (about 50 bright .. 500 dark).
 AMB = slice(0, 8)
 #: Proximity (reflected IR) sensors 0..7 (0..1023, high = near); 0-5 front
@@ -55,13 +55,13 @@ FRONT_PROX = slice(8, 14)
 SPEED_L, SPEED_R, DIST_L, DIST_R = 16, 17, 18, 19
 FRAME_SIZE = 20
 
-#: Motor commands are clipped to +-20 units of 8 mm/s (DESIGN.md, the Khepera's
+#: Motor commands are clipped to +-20 units of 8 mm/s (docs/design.md, the Khepera's
 #: practical speed range; the sim contract's action space is Box(-20, 20)).
 MAX_SPEED = 20
 #: Largest proximity reading (Khepera manual: 10-bit IR readings, 0..1023).
 PROX_MAX = 1023
 #: Ambient light readings: about 50 in bright light, about 500 in the dark
-#: (Khepera manual; DESIGN.md).
+#: (Khepera manual; docs/design.md).
 AMB_BRIGHT, AMB_DARK = 50, 500
 
 #: A bump (a new collision) costs as much as five evaluations of full pleasure

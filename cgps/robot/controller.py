@@ -7,7 +7,7 @@ current sensor frame, its two outputs drive the motors, and its fitness is
 computed from what happened (stochastic sampling: every individual meets its
 own situation).
 
-Time scales (DESIGN.md, "Time model"):
+Time scales (docs/design.md, "Time model"):
 
 - A primitive's tournament (cgps.gp.population) collects the fitness of its
   four individuals over the evaluations in which that primitive is in
@@ -48,9 +48,9 @@ TOURNAMENT_SIZE = 4
 SLOW_FACTOR = 10
 #: The paper's measurements are per window of 100 tournament cycles (Tables 2, 3).
 WINDOW_CYCLES = 100
-#: Khepera speed regulation every 10 ms (DESIGN.md): one sim tick.
+#: Khepera speed regulation every 10 ms (docs/design.md): one sim tick.
 TICK_S = 0.01
-#: One evaluation: 0.3 s = 30 ticks (DESIGN.md, "Time model").
+#: One evaluation: 0.3 s = 30 ticks (docs/design.md, "Time model").
 TICKS_PER_EVAL = 30
 #: Individuals per population.  Table 1 gives 36 as the maximum ("The
 #: controlling algorithm has a small population size, typically less than 40

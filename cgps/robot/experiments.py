@@ -25,7 +25,7 @@ from . import paper
 from .controller import (TICK_S, TICKS_PER_EVAL, TOURNAMENT_SIZE, ControllerConfig, OnlineController,
                          make_env)
 
-#: One evaluation (s): the period an individual is in control (DESIGN.md, time model).
+#: One evaluation (s): the period an individual is in control (docs/design.md, time model).
 EVAL_PERIOD_S = TICKS_PER_EVAL * TICK_S
 from .tasks import TASKS, get_task
 
@@ -251,7 +251,7 @@ def counted(scores: Sequence[float], lower_is_better: bool) -> list[int]:
 
 
 def summarize(task: str, runs: list[dict], cycles: int, config: dict) -> dict[str, Any]:
-    """results.json for one task (DESIGN.md, "Results of an experiment")."""
+    """results.json for one task (docs/design.md, "Results of an experiment")."""
     t = get_task(task)
     per_run = [r["measures"] for r in runs]
     n_win = min(len(m) for m in per_run)
