@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+import tempfile
 import textwrap
 
 import numpy as np
@@ -124,6 +125,8 @@ def test_mmap_failure_is_an_oserror_with_errno():
             assert e.errno == errno.ENOMEM and "mmap" in str(e), e
             print("ok")
     """)
+    # run outside the source tree, so that it imports the installed cgps (an unpacked sdist
+    # has the sources without the built module)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                         timeout=120, cwd=os.path.dirname(os.path.dirname(__file__)))
+                         timeout=120, cwd=tempfile.gettempdir())
     assert out.returncode == 0 and out.stdout.startswith("ok"), out.stderr[-2000:]
