@@ -245,7 +245,7 @@ def _stats(per_run: list[list[float]]) -> dict[str, list[float]]:
 def summarize(task: str, runs: list[dict], cycles: int, config: dict,
               controls: list[dict] | None = None, chance_s: float | None = None,
               rule: ClassRule = ClassRule()) -> dict[str, Any]:
-    """results.json for one task (DESIGN.md, "Results of an experiment").
+    """results.json for one task (docs/design.md, "Results of an experiment").
 
     ``controls``: the same seeds with learning off; ``chance_s``: the dark
     task's chance level (seconds in the dark per window, see measures.dark_share).
