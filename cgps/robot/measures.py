@@ -1,6 +1,6 @@
 """Honest measures of a run, from the environment's own counters, and the rule that classes a run.
 
-The sim counts what an observer would (DESIGN.md, "The robot"): a collision is
+The sim counts what an observer would (docs/design.md, "The robot"): a collision is
 the start of a contact plus one more per further full second of unbroken
 contact, so a robot pressed against a wall collides 120 times in a 120 s
 window.  Its ``info`` dict carries cumulative counters since reset
@@ -28,7 +28,7 @@ MEASURES = ("collisions", "contact_s", "mm_travelled", "dark_s", "band_exits", "
 
 #: Encoder resolution: 0.08 mm per pulse (Khepera manual, section 2.2).
 MM_PER_PULSE = 0.08
-#: Sensor-frame positions of the wheel encoders (DESIGN.md sensor frame: ...,
+#: Sensor-frame positions of the wheel encoders (docs/design.md sensor frame: ...,
 #: distance_left, distance_right); used only when the env has no mm counter.
 _DIST_L, _DIST_R = 18, 19
 
