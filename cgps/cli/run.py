@@ -102,7 +102,8 @@ CONTROLLER_STATE = C.Dict({
                               "primitive_share": C.List(C.Float(0.0, 1.0), 0, MAX_PRIMITIVES),
                               "measures": C.AnyDict()}, optional=("measures",))),
     "window_acc": C.Dict({"measure": C.NUMBER, "secondary": C.NUMBER,
-                          "counts": C.List(C.COUNT, 1, MAX_PRIMITIVES)}),
+                          "counts": C.List(C.COUNT, 1, MAX_PRIMITIVES),
+                          "dark_counts": C.List(C.COUNT, 1, MAX_PRIMITIVES)}, optional=("dark_counts",)),
     "cycle_acc": C.NUMBER,
     "counter": C.AnyDict(),  # cgps.robot.measures.MeasureCounter: its load_state_dict checks it
     "obs": C.List(C.Int(-(2**31), 2**31 - 1), 1, 256),

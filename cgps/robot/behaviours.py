@@ -265,6 +265,16 @@ AWAY_PAYS = True
 CONTACT_PAIN = 40.0
 
 
+def wall_pain(ev: Evaluation) -> float:
+    """AVOID OBSTACLE's pain of nearness: the summed proximity after * PROX_PAIN plus its change
+    during the evaluation * APPROACH_PAIN (coming closer hurts, getting away pays if AWAY_PAYS)."""
+    near = _total(ev.after[PROX])
+    closer = near - _total(ev.before[PROX])
+    if not AWAY_PAYS:
+        closer = max(0.0, closer)
+    return near * PROX_PAIN + closer * APPROACH_PAIN
+
+
 def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
     """Free space on the left (sensors 0-2), right (3-5), front (2-3) and rear (6-7).
 
@@ -359,6 +369,11 @@ DARK_GRADIENT_GAIN = 4.0
 DARK_LEVEL_GAIN = 1.0
 
 
+#: Weight of AVOID OBSTACLE's pain of nearness (wall_pain) in FIND DARK's fitness: the searching
+#: robot is hurt by coming close to walls as the avoiding one is.
+DARK_WALL_PAIN = 1.0
+#: FIND DARK's pain for an evaluation that ends pressed against a wall.
+DARK_CONTACT_PAIN = 10.0
 #: Where it is light, FIND DARK is paid for moving (pleasure * this, scaled by
 #: how light it is): the room is evenly lit away from the dark places, so
 #: there is no gradient to follow until the robot has wandered near one.
@@ -369,21 +384,27 @@ EXPLORE_GAIN = 0.1
 class FindDark(Primitive):
     """FIND DARK: "the robot searches for a dark gradient to head towards".
 
-    Inputs (5): r0 the ambient light of the right side (sensors 3+4+5) >> 2,
+    Inputs (6): r0 the ambient light of the right side (sensors 3+4+5) >> 2,
     r1 of the left side (0+1+2) >> 2 (higher = darker; crossed, so that
-    ``r0 = r0 - c`` turns toward the darker side), r2 of the rear (6+7) >> 2,
-    r3 the left minus the right, r4 the free space in front (as AVOID's).
-    Fitness: the mean ambient reading after the evaluation / 50 (about
-    1..10: darker is better, so staying in the dark pays), plus
-    DARK_GRADIENT_GAIN times its increase during the evaluation (heading
-    toward the dark pays), plus EXPLORE_GAIN * speed_straight of the measured
-    speeds scaled by how light it is (0 in the dark, 1 at 50: exploring pays
-    where there is no gradient yet), minus BUMP_PAIN / 4 per new collision.
+    ``r0 = r0 - c`` turns toward the darker side), r2 the left minus the right,
+    r3 the free space on the right and r4 on the left (crossed as AVOID's, so
+    that the same programs that turn toward the dark turn away from walls),
+    r5 the free space in front.  Without the free space on the sides a
+    program cannot see the walls it meets while it searches: measured with
+    FIND DARK alone, seeds 1000-1007, the robots ended pressed against a wall
+    (100 % of the last window in contact).
+    Fitness: DARK_LEVEL_GAIN times the mean ambient reading after the
+    evaluation / 50 (about 1..10: darker is better, so staying in the dark
+    pays), plus DARK_GRADIENT_GAIN times its increase during the evaluation
+    (heading toward the dark pays), plus EXPLORE_GAIN * speed_straight of the
+    measured speeds scaled by how light it is (0 in the dark, 1 at 50:
+    exploring pays where there is no gradient yet), minus DARK_CONTACT_PAIN if
+    it ends pressed against a wall, minus BUMP_PAIN / 4 per collision.
     SELECT ACTION sees it times fitness_scale (4).
     """
 
     name = "find_dark"
-    input_names = ("amb_right", "amb_left", "amb_rear", "amb_left_minus_right", "free_front")
+    input_names = ("amb_right", "amb_left", "amb_left_minus_right", "free_right", "free_left", "free_front")
     #: Its fitness (about 1..10 from the darkness) is fed to SELECT ACTION times
     #: 4, on the scale of AVOID's (0..40 of pleasure), so that the plain choice
     #: "the primitive with the best last fitness" takes FIND DARK in the dark.
@@ -394,15 +415,18 @@ class FindDark(Primitive):
     def inputs(self, frame):
         a = frame[AMB].tolist()
         left, right = (a[0] + a[1] + a[2]) >> AMB_SHIFT, (a[3] + a[4] + a[5]) >> AMB_SHIFT
-        return _i32(right, left, (a[6] + a[7]) >> AMB_SHIFT, left - right, free_space(frame)[2])
+        fl, fr, ff, _ = free_space(frame)
+        return _i32(right, left, left - right, fr, fl, ff)
 
     def fitness(self, ev):
         amb = (_total(ev.after[AMB]) / 8.0)
         now = amb / AMB_BRIGHT
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
         light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
-        return (DARK_LEVEL_GAIN * now + DARK_GRADIENT_GAIN * (now - was) + light * EXPLORE_GAIN * speed_straight(ev.speeds)
-                - self.bump_pain(ev))
+        return (DARK_LEVEL_GAIN * now + DARK_GRADIENT_GAIN * (now - was)
+                + light * EXPLORE_GAIN * speed_straight(ev.speeds)
+                - DARK_CONTACT_PAIN * bool(ev.info.get("in_contact", False)) - self.bump_pain(ev)
+                - DARK_WALL_PAIN * wall_pain(ev))
 
     def bump_pain(self, ev):
         return BUMP_PAIN / 4 * ev.bumps

@@ -299,7 +299,8 @@ class OnlineController:
         return self.config.window_cycles * TOURNAMENT_SIZE * self.eval_period
 
     def _new_window_acc(self) -> dict[str, Any]:
-        return {"measure": 0.0, "secondary": 0.0, "counts": [0] * len(self.primitives)}
+        k = len(self.primitives)
+        return {"measure": 0.0, "secondary": 0.0, "counts": [0] * k, "dark_counts": [0] * k}
 
     # ---- one evaluation --------------------------------------------------
     def step(self) -> Step:
@@ -335,7 +336,7 @@ class OnlineController:
             self.counter.rebase(info)
             self.task.reset()
         self.evaluations += 1
-        self._count(p, measure)
+        self._count(p, measure, bool(info.get("in_dark", False)))
         return Step(self.evaluations, (self.evaluations - 1) // TOURNAMENT_SIZE, p, action, fit,
                     reward, measure, info)
 
@@ -415,11 +416,13 @@ class OnlineController:
         else:
             pop.score(pend.idx, pend.fits)
 
-    def _count(self, p: int, measure: float) -> None:
+    def _count(self, p: int, measure: float, in_dark: bool) -> None:
         """Add this evaluation to the window figures; close the window at its end."""
         w = self._win
         w["measure"] += measure
         w["counts"][p] += 1
+        if in_dark:
+            w.setdefault("dark_counts", [0] * len(self.primitives))[p] += 1
         self._cycle_acc += measure
         if self.evaluations % TOURNAMENT_SIZE == 0:
             if self.cycle_measures is not None:
@@ -428,6 +431,13 @@ class OnlineController:
         if self.evaluations % (self.config.window_cycles * TOURNAMENT_SIZE) == 0:
             n = sum(w["counts"]) or 1
             m = self.counter.take()
+            dc = w.get("dark_counts", [0] * len(self.primitives))
+            nd = sum(dc)
+            lc = [c - d for c, d in zip(w["counts"], dc)]
+            nl = sum(lc)
+            # the share of each primitive while the robot was in the dark / in the light (-1: never)
+            m.update({f"share_dark_{q.name}": dc[i] / nd if nd else -1.0 for i, q in enumerate(self.primitives)})
+            m.update({f"share_light_{q.name}": lc[i] / nl if nl else -1.0 for i, q in enumerate(self.primitives)})
             self.windows.append(Window(start_cycle=self.cycle - self.config.window_cycles,
                                        measure=m[self.task.measure_key],
                                        secondary=m[self.task.secondary_key],

@@ -234,6 +234,23 @@ def _window_measures(runs: list[dict], n_win: int) -> dict[str, Any]:
     return out
 
 
+def _shares_by_light(runs: list[dict], n_win: int) -> dict[str, Any]:
+    """Each primitive's share of control while the robot was in the dark and in the light:
+    per window, the mean over the runs that were there at all (None: no run was)."""
+    out = {}
+    for where in ("dark", "light"):
+        rows = []
+        for j in range(n_win):
+            row = []
+            for name in runs[0]["primitives"]:
+                v = [r["window_measures"][j].get(f"share_{where}_{name}", -1.0) for r in runs]
+                v = [x for x in v if x >= 0]
+                row.append(round(float(np.mean(v)), 3) if v else None)
+            rows.append(row)
+        out[f"in_{where}"] = rows
+    return out
+
+
 def _stats(per_run: list[list[float]]) -> dict[str, list[float]]:
     """Median over all runs and its bootstrap 95 % interval, per window."""
     arr = np.asarray(per_run, dtype=float)
@@ -284,6 +301,7 @@ def summarize(task: str, runs: list[dict], cycles: int, config: dict,
                                axis=0).round(3).tolist()},
     }
     if has_measures:
+        out["primitive_share"].update(_shares_by_light(runs, n_win))
         out["measures"] = _window_measures(runs, n_win)
         out["classes"] = [classify(task, r["window_measures"][:n_win], r["window_s"], rule) for r in runs]
         out["class_rule"] = rule.describe()

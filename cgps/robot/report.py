@@ -78,6 +78,11 @@ def markdown_table(results: dict[str, Any]) -> str:
         last = share["average"][-1]
         lines += ["", "Primitive in control in the last window: " + ", ".join(
             f"{n} {100 * s:.0f} %" for n, s in zip(share["primitives"], last))]
+        for where in ("dark", "light"):
+            rows = share.get(f"in_{where}")
+            if rows and any(v is not None for v in rows[-1]):
+                lines.append(f"- while in the {where}: " + ", ".join(
+                    f"{n} {'-' if v is None else f'{100 * v:.0f} %'}" for n, v in zip(share["primitives"], rows[-1])))
     lines += _measures_section(results)
     lines += ["", f"Wall time: {results['config'].get('wall_seconds', '?')} s"]
     return "\n".join(lines) + "\n"

@@ -123,6 +123,12 @@ class CollisionAvoidance(Task):
         return reward, float(ev.bumps), self.travelled_mm(ev)
 
 
+#: SELECT ACTION's pay per second in the dark (dark task).
+SELECT_DARK_PAY = 10.0
+#: Whether SELECT ACTION is paid for the change of the time in the dark (True) or for the time itself.
+SELECT_DARK_CHANGE = True
+
+
 class HideInDark(Task):
     """Hiding in the dark (Table 3): seconds spent in a dark area in the window.
 
@@ -138,10 +144,30 @@ class HideInDark(Task):
     lower_is_better = False
     primitives = ("avoid_obstacle", "find_dark")
 
+    def __init__(self):
+        self.was_dark = 0.0
+
+    def reset(self):
+        self.was_dark = 0.0
+
     def observe(self, ev):
         dark = float(ev.info.get("dark_time", 0.0))
-        reward = 10.0 * dark + (_total(ev.after[AMB]) / 8.0) / AMB_BRIGHT - BUMP_PAIN / 4 * ev.bumps
+        amb_gain = ((_total(ev.after[AMB]) - _total(ev.before[AMB])) / 8.0) / AMB_BRIGHT
+        if SELECT_DARK_CHANGE:
+            # the change of the time in the dark from the evaluation before: entering pays,
+            # leaving costs, staying (in the dark or the light) is 0, whoever brought it there
+            reward = SELECT_DARK_PAY * (dark - self.was_dark) + amb_gain
+        else:
+            reward = SELECT_DARK_PAY * dark + (_total(ev.after[AMB]) / 8.0) / AMB_BRIGHT
+        self.was_dark = dark
+        reward -= BUMP_PAIN / 4 * ev.bumps
         return reward, dark, self.travelled_mm(ev)
+
+    def state_dict(self):
+        return {"was_dark": self.was_dark}
+
+    def load_state_dict(self, d):
+        self.was_dark = float(d.get("was_dark", 0.0))
 
 
 class WallFollowing(Task):
