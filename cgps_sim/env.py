@@ -17,21 +17,14 @@ from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROX
                       PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, AMBIENT_BRIGHT, AMBIENT_DARK, SensorModel,
                       ambient_reading_scalar, ray_layout)
 from .measures import DEFAULT_WALL_BAND_MM, Measures
-from .world import CLEARANCE_HORIZON_MM, MM, StaticWorld
+from .kinematic import KinematicRobot
+from .world import MM, StaticWorld
 
 MODES = ("kinematic", "physics")
 # Wheel slip against the floor (relative s.d. of each wheel's travel, redrawn every
 # step) when noise is on: the encoders count the regulated wheel speed exactly, the
 # pose drifts a little from odometry, as on the real robot.
 WHEEL_SLIP_SD = 0.02
-# A contact ends when the body is this far from every solid again; touching a
-# wall while wiggling against it is one bump, not one per tick.
-CONTACT_RELEASE_MM = 1.0
-# The kinematic robot's disc is tested against the world at most this far apart
-# along its path (mm); a tick that moves further is split.
-MAX_CHECK_TRAVEL_MM = 4.0
-# Safety margin on cached clearances (mm).
-_EPS_MM = 1e-6
 # Measured speeds are reported within the speed register's range.
 SPEED_OBS_LIMIT = 127
 TRAIL_MAX_POINTS = 50000
@@ -106,10 +99,6 @@ class KheperaEnv(gym.Env):
         self.spec_robot = K.RobotSpec(max_speed=int(max_speed))
         self.sensor_model = sensor_model or SensorModel.load()
         self._init_seed = seed
-        # Kinematic mode: skip a tick's pybullet overlap test when it cannot fail (see
-        # _run_kinematic); the outcome is identical, off: a pybullet test every tick.
-        self.clearance_cache = bool(clearance_cache)
-        self.exact_checks = 0  # pybullet overlap tests done (for the benchmark)
         self._seeded_once = False
 
         self.action_space = spaces.Box(-float(max_speed), float(max_speed), shape=(2,), dtype=np.float32)
@@ -130,7 +119,12 @@ class KheperaEnv(gym.Env):
         self._physics = None
         if mode == "physics":
             from .physics import PhysicsRobot
-            self._physics = PhysicsRobot(self.world, self.spec_robot, dt=physics_dt, **(physics_options or {}))
+            self.robot = self._physics = PhysicsRobot(self.world, self.spec_robot, dt=physics_dt,
+                                                      **(physics_options or {}))
+        else:
+            # clearance_cache: skip a tick's pybullet overlap test when it cannot fail (see
+            # KinematicRobot.run); the outcome is identical, off: a pybullet test every tick.
+            self.robot = KinematicRobot(self.world, self.spec_robot, clearance_cache)
         self._gui_robot = None
         self._reset_counters()
         self._trail_color = (0.2, 0.7, 1.0)
@@ -181,11 +175,10 @@ class KheperaEnv(gym.Env):
             z = None
             slip = (0.0, 0.0)
         self.measures.begin_step()
-        if self._physics is None:
-            self._run_kinematic(cl, cr, float(slip[0]), float(slip[1]))
-        else:
-            self._run_physics(cl, cr, float(slip[0]), float(slip[1]))
-        self.th = K.wrap_angle(self.th)
+        robot = self.robot
+        robot.run(cl, cr, float(slip[0]), float(slip[1]), self.ticks_per_step, self.measures)
+        self.ticks += self.ticks_per_step
+        robot.th = K.wrap_angle(robot.th)
         self.steps += 1
         self._trail.append((self.x, self.y))
         self._trail_colors.append(self._trail_color)
@@ -253,11 +246,9 @@ class KheperaEnv(gym.Env):
             self._place(pose)
         except ValueError:
             self._set_arena(old[0], old[1])  # refused: everything stays as it was
-            self.x, self.y, self.th = old[2]
+            self.robot.place(*old[2])
             self.in_contact = old[3]
             self.measures.set_state(old[4])
-            if self._physics is not None:
-                self._physics.place(self.x, self.y, self.th)
             raise
         # a new arena, a new trail (the old one's coordinates mean nothing here)
         self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
@@ -275,12 +266,11 @@ class KheperaEnv(gym.Env):
             "arena": arena_to_dict(self._base_arena), "arena_name": self._base_arena.name,
             "obstacle_offsets": {k: list(v) for k, v in self._offsets.items()},
             "trail_color": list(self._trail_color),
-            # the clearance cache decides only which ticks are tested; kept so that a
-            # resumed run takes the very same (floating-point) path
-            "clearance_cache": [None if self._clear == -math.inf else self._clear, self._travel],
         }
         if self._physics is not None:
             st["physics"] = self._physics.get_state()
+        else:
+            st.update(self.robot.get_state())
         return st
 
     def set_state(self, state: dict):
@@ -303,14 +293,33 @@ class KheperaEnv(gym.Env):
         self._trail_color = tuple(state.get("trail_color", self._trail_color))
         self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
         self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
-        clear, travel = state.get("clearance_cache", [None, 0.0])
-        self._clear, self._travel = (-math.inf if clear is None else float(clear)), float(travel)
         if self._physics is not None:
             self._physics.set_state(state["physics"])
+        else:
+            self.robot.set_state(state)
 
     @property
     def pose(self):
-        return (self.x, self.y, self.th)
+        return (self.robot.x, self.robot.y, self.robot.th)
+
+    # the robot's state, held by the robot (kinematic or physics)
+    x = property(lambda self: self.robot.x, lambda self, v: setattr(self.robot, "x", v))
+    y = property(lambda self: self.robot.y, lambda self, v: setattr(self.robot, "y", v))
+    th = property(lambda self: self.robot.th, lambda self, v: setattr(self.robot, "th", v))
+    enc_l = property(lambda self: self.robot.enc_l, lambda self, v: setattr(self.robot, "enc_l", v))
+    enc_r = property(lambda self: self.robot.enc_r, lambda self, v: setattr(self.robot, "enc_r", v))
+    speed_l = property(lambda self: self.robot.speed_l, lambda self, v: setattr(self.robot, "speed_l", v))
+    speed_r = property(lambda self: self.robot.speed_r, lambda self, v: setattr(self.robot, "speed_r", v))
+    in_contact = property(lambda self: self.robot.in_contact, lambda self, v: setattr(self.robot, "in_contact", v))
+
+    @property
+    def exact_checks(self) -> int:
+        """pybullet overlap tests the kinematic robot has done (for the benchmark)."""
+        return self.robot.exact_checks
+
+    @property
+    def clearance_cache(self) -> bool:
+        return getattr(self.robot, "clearance_cache", False)
 
     @property
     def collisions(self) -> int:
@@ -343,15 +352,12 @@ class KheperaEnv(gym.Env):
 
     # --------------------------------------------------------------- internals
     def _reset_counters(self):
-        self.x = self.y = self.th = 0.0
-        self.enc_l = self.enc_r = 0
-        self.speed_l = self.speed_r = 0
-        self.in_contact = False
+        self.robot.place(0.0, 0.0, 0.0)
+        self.robot.reset_counters()
+        self.robot.forget()
         self.measures.reset()
         self.ticks = 0
         self.steps = 0
-        self._clear, self._travel = -math.inf, 0.0
-        self._blocked_key = None
         self._trail = collections.deque(maxlen=TRAIL_MAX_POINTS)
         self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
 
@@ -362,8 +368,7 @@ class KheperaEnv(gym.Env):
         self.world.set_arena(self.arena)
         self.measures.set_arena(self.arena)
         self._world_version += 1
-        self._blocked_key = None
-        self._clear, self._travel = -math.inf, 0.0
+        self.robot.forget()
 
     def _place(self, pose):
         if pose is None:
@@ -373,159 +378,14 @@ class KheperaEnv(gym.Env):
             x, y, th = (float(v) for v in pose)
         if self._overlaps(x, y):
             raise ValueError(f"pose ({x:.1f}, {y:.1f}) mm puts the robot inside a solid of arena {self.arena.name!r}")
-        self.x, self.y, self.th = x, y, K.wrap_angle(th)
-        self._clear, self._travel = -math.inf, 0.0
-        self.in_contact = False
-        self.measures.place(self.x, self.y)
-        if self._physics is not None:
-            self._physics.place(self.x, self.y, self.th)
+        self.robot.place(x, y, K.wrap_angle(th))
+        self.measures.place(x, y)
 
     def _overlaps(self, x, y) -> bool:
         """Whether the body's disc at (x, y) overlaps a solid (also when its centre is inside
         one, which the hollow meshes' distance query cannot tell)."""
         R = self.spec_robot.body_radius_mm
         return self.world.clearance(x, y) - R < 0.0 or point_clearance_2d(self.arena, (x, y)) - R < 0.0
-
-    def _run_kinematic(self, cl: int, cr: int, slip_l: float, slip_r: float):
-        """One step of exact arcs, tick by tick (each tick counted in `self.measures`).
-
-        Every tick's new pose is tested for overlap with the arena's static body; on
-        overlap the pose is reverted (the wheels stall) and a bump counted if the robot
-        was not already in contact. pybullet decides every test that could fail; a
-        test that cannot is skipped: while the distance moved since a known clearance
-        is below it (a conservative-advancement bound), or when the exact 2D distance
-        to the solids exceeds the meshes' tolerance. A move refused from the same pose
-        is refused again without asking. A step that cannot touch anything nor enter
-        a dark area is one closed-form arc. Off (`clearance_cache=False`), pybullet
-        tests every tick; outcomes are the same (tests/test_sim_world.py)."""
-        spec = self.spec_robot
-        R = spec.body_radius_mm
-        world = self.world
-        arena = self.arena
-        dl = cl * spec.mm_per_pulse * (1.0 + slip_l)
-        dr = cr * spec.mm_per_pulse * (1.0 + slip_r)
-        travel = abs(0.5 * (dl + dr))  # bounds how far the centre moves in a tick
-        n_sub = max(1, math.ceil(travel / MAX_CHECK_TRAVEL_MM))
-        lx, ly, dth = K.arc_chord(dl / n_sub, dr / n_sub, spec.wheel_base_mm)
-        sub_travel = travel / n_sub
-        x, y, th = self.x, self.y, self.th
-        clear, acc = self._clear, self._travel
-        in_contact = self.in_contact
-        meas = self.measures
-        has_dark = bool(arena.dark_areas)
-        enc_l, enc_r = self.enc_l, self.enc_r
-        sl = sr = 0
-        cache = self.clearance_cache
-        tol = self.world.mesh_tolerance_mm
-        clearance_2d = point_clearance_2d
-        checks = 0
-        cos, sin = math.cos, math.sin
-        n = self.ticks_per_step
-        total = travel * n
-        # the centre stays within `total` of where it is: no dark area that far, no dark ticks
-        has_dark = has_dark and arena.dark_area_near(x, y, total)
-        blocked_key = self._blocked_key
-        remaining = n
-        while remaining > 0:
-            if cache and n_sub == 1 and not in_contact and not has_dark and clear > -math.inf:
-                # free running: ticks that cannot touch a solid (nor enter a dark area) are
-                # identical arcs, composed in closed form
-                k = remaining if travel == 0.0 else min(remaining, math.ceil((clear - _EPS_MM - acc) / travel) - 1)
-                if k >= 2 or (k >= 1 and travel == 0.0):
-                    fx, fy, fth = K.arc_chord(dl * k, dr * k, spec.wheel_base_mm)
-                    c, s = cos(th), sin(th)
-                    if meas.band_settled(k * travel):
-                        meas.free_run(k, travel)
-                    else:  # the measures see each tick's pose (the path is still one arc)
-                        for j in range(1, k + 1):
-                            jx, jy, _ = K.arc_chord(dl * j, dr * j, spec.wheel_base_mm)
-                            meas.tick(x + c * jx - s * jy, y + s * jx + c * jy, travel, False, False)
-                    x, y, th = x + c * fx - s * fy, y + s * fx + c * fy, th + fth
-                    acc += k * travel
-                    enc_l += k * cl
-                    enc_r += k * cr
-                    sl, sr = cl, cr
-                    remaining -= k
-                    continue
-            remaining -= 1
-            nx, ny, nth = x, y, th
-            blocked = False
-            if cache and blocked_key is not None and blocked_key == (x, y, th, lx, ly, dth, n_sub):
-                # the same move from the same pose was just refused: it is refused again
-                blocked, n_sub_run = True, 0
-            else:
-                n_sub_run = n_sub
-            for _s in range(n_sub_run):
-                c, s = cos(nth), sin(nth)
-                nx, ny, nth = nx + c * lx - s * ly, ny + s * lx + c * ly, nth + dth
-                if sub_travel > 0.0:
-                    if cache and acc + sub_travel < clear - _EPS_MM:
-                        acc += sub_travel
-                        continue
-                    if cache:
-                        # the exact 2D distance settles every case but a near touch
-                        q2 = clearance_2d(arena, (nx, ny)) - R
-                        if q2 > tol:
-                            clear, acc = q2 - tol, 0.0
-                            continue
-                    checks += 1  # pybullet decides
-                    q = world.clearance(nx, ny) - R
-                    if q < 0.0:
-                        blocked = True
-                        blocked_key = (x, y, th, lx, ly, dth, n_sub)
-                        break
-                    clear, acc = q, 0.0
-            if blocked:
-                # the pose is reverted; the wheels stall against the obstacle
-                sl = sr = 0
-                clear, acc = -math.inf, 0.0
-                in_contact = True
-                moved = 0.0
-            else:
-                moved = travel
-                x, y, th = nx, ny, nth
-                enc_l += cl
-                enc_r += cr
-                sl, sr = cl, cr
-                if in_contact:  # released once CONTACT_RELEASE_MM clear, as pybullet measures it
-                    q2 = clearance_2d(arena, (x, y)) - R if cache else 0.0
-                    if cache and q2 - tol >= CONTACT_RELEASE_MM:
-                        in_contact = False
-                        clear, acc = q2 - tol, 0.0
-                    elif cache and q2 + tol < CONTACT_RELEASE_MM:
-                        clear, acc = q2 - tol, 0.0  # a lower bound (maybe negative)
-                    else:
-                        checks += 1
-                        clear, acc = world.clearance(x, y) - R, 0.0
-                        in_contact = clear < CONTACT_RELEASE_MM
-            meas.tick(x, y, moved, in_contact, has_dark and arena.in_dark(x, y))
-        self.x, self.y, self.th = x, y, th
-        self._clear, self._travel = clear, acc
-        self._blocked_key = blocked_key
-        self.in_contact = in_contact
-        self.enc_l, self.enc_r = enc_l, enc_r
-        self.speed_l, self.speed_r = sl, sr
-        self.ticks += n
-        self.exact_checks += checks
-
-    def _run_physics(self, cl, cr, slip_l, slip_r):
-        ph = self._physics
-        meas = self.measures
-        ph.set_speeds(cl, cr)
-        n = self.ticks_per_step
-        arena = self.arena
-        dark = bool(arena.dark_areas)
-        x, y = ph.x, ph.y
-        for k in range(n):
-            # the measured speed is the last tick's: read the encoders before and after it
-            contact = ph.tick(read_encoders=k >= n - 2, read_pose=True)
-            meas.tick(ph.x, ph.y, math.hypot(ph.x - x, ph.y - y), contact, dark and arena.in_dark(ph.x, ph.y))
-            x, y = ph.x, ph.y
-            self.in_contact = contact
-        self.x, self.y, self.th = ph.x, ph.y, ph.th
-        self.enc_l, self.enc_r = ph.enc_l, ph.enc_r
-        self.speed_l, self.speed_r = (max(-SPEED_OBS_LIMIT, min(SPEED_OBS_LIMIT, v)) for v in (ph.speed_l, ph.speed_r))
-        self.ticks += self.ticks_per_step
 
     def _prepare_sensors(self):
         """Robot-frame geometry of the rays (stacked so that one product places them all)
@@ -650,19 +510,16 @@ class KheperaEnv(gym.Env):
         amax, pmax = K.AMBIENT_MAX, K.PROXIMITY_MAX
         frame = [0 if v < 0.5 else (amax if v >= amax else round(v)) for v in amb]
         frame += [0 if v < 0.5 else (pmax if v >= pmax else round(v)) for v in prox]
-        frame += (self.speed_l, self.speed_r, K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r))
+        lim = SPEED_OBS_LIMIT
+        frame += (max(-lim, min(lim, self.speed_l)), max(-lim, min(lim, self.speed_r)),
+                  K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r))
         return np.array(frame, dtype=np.int32)
 
     def _info(self) -> dict[str, Any]:
-        R = self.spec_robot.body_radius_mm
         meas = self.measures
         # the exact 2D distance (plain Python, cheaper than a pybullet query)
         wd = meas.distance(self.x, self.y)
-        if not (self._travel == 0.0 and -math.inf < self._clear < CLEARANCE_HORIZON_MM - R - 1.0):
-            # as a bound for skipping overlap tests it is shrunk by more than the meshes'
-            # polygon error, so it never skips a test pybullet would fail
-            if self._physics is None and self.clearance_cache:
-                self._clear, self._travel = meas._d - self.world.mesh_tolerance_mm, 0.0
+        self.robot.note_clearance(meas._d)
         info = {
             "bumps": int(meas.step_bumps), "in_contact": bool(self.in_contact),
             "pose": (float(self.x), float(self.y), float(self.th)),

@@ -1,12 +1,14 @@
 """Physics mode: the Khepera as a pybullet multibody with two velocity-controlled wheel joints (for validating the kinematic mode)."""
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 
 from ._pybullet import pybullet as p
 
 from . import khepera as K
+from .measures import Measures
 from .world import GROUP_FLOOR, GROUP_ROBOT, GROUP_SOLIDS, MM, StaticWorld
 
 # Physics step (s). At 30 ms the 70 g robot bounces on its wheels and casters;
@@ -103,6 +105,8 @@ class PhysicsRobot:
         self.speed_l = self.speed_r = 0
         self._angles = [0.0, 0.0]
         self.x = self.y = self.th = 0.0
+        self.in_contact = False
+        self.exact_checks = 0  # (the kinematic robot's overlap tests; none here)
 
     def rebuild(self):
         """(Re)load the robot body: a fresh body has no contact history, so that a
@@ -139,6 +143,28 @@ class PhysicsRobot:
             c.resetJointState(self.body, j, 0.0, 0.0)
         self._angles = [0.0, 0.0]
         self.x, self.y, self.th = x, y, th
+        self.in_contact = False
+
+    def forget(self):
+        """The solids changed: nothing cached here (the body meets the new ones)."""
+
+    def note_clearance(self, d_mm: float):
+        """(The kinematic robot's overlap-test cache; nothing to note here.)"""
+
+    def run(self, cl: int, cr: int, slip_l: float, slip_r: float, n_ticks: int, measures: Measures):
+        """n_ticks ticks at wheel speeds (cl, cr) units, each counted in `measures` (the
+        wheels' slip comes from the contact model itself: `slip_l`, `slip_r` are unused)."""
+        self.set_speeds(cl, cr)
+        arena = self.world.arena
+        dark = bool(arena.dark_areas)
+        x, y = self.x, self.y
+        for k in range(n_ticks):
+            # the measured speed is the last tick's: read the encoders before and after it
+            contact = self.tick(read_encoders=k >= n_ticks - 2, read_pose=True)
+            measures.tick(self.x, self.y, math.hypot(self.x - x, self.y - y), contact,
+                          dark and arena.in_dark(self.x, self.y))
+            x, y = self.x, self.y
+            self.in_contact = contact
 
     def set_speeds(self, cl: int, cr: int):
         """Command the wheels (units); the velocity motors hold it like the Khepera's 10 ms PID."""
