@@ -52,6 +52,8 @@ MIN_THICKNESS_MM = 2.0
 # Solids must stand above the robot's collision height and its sensors (15 mm).
 MIN_HEIGHT_MM = 20.0
 DEFAULT_AMBIENT_LIGHT = 0.9
+# An arena file larger than this is refused unread (the built-in ones are a few kB).
+MAX_FILE_BYTES = 16 * 1024 * 1024
 DEFAULT_DARK_GRADIENT_MM = 120.0
 
 
@@ -333,10 +335,23 @@ def load_arena(arena) -> Arena:
     path = builtin if (os.sep not in s and not s.endswith(".json") and builtin.exists()) else Path(s)
     if not path.exists():
         raise ArenaError(f"no arena {s!r}: not a built-in ({', '.join(list_arenas())}) nor a file")
+    if not path.is_file():
+        raise ArenaError(f"{path}: not a regular file")
     try:
-        data = json.loads(path.read_text())
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ArenaError(f"{path}: {size} bytes, more than an arena file may have ({MAX_FILE_BYTES})")
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise ArenaError(f"{path}: cannot read it: {e.strerror or e}") from None
+    except UnicodeDecodeError:
+        raise ArenaError(f"{path}: not UTF-8 text") from None
+    try:
+        data = json.loads(text)
     except json.JSONDecodeError as e:
         raise ArenaError(f"{path}: not valid JSON: {e}") from None
+    except RecursionError:
+        raise ArenaError(f"{path}: nested too deeply to be an arena") from None
     return arena_from_dict(data, source=str(path))
 
 
@@ -380,6 +395,13 @@ def _list(src, where, v):
 
 def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
     """Validate a parsed arena description and build the `Arena`."""
+    try:
+        return _arena_from_dict(data, source)
+    except RecursionError:
+        raise ArenaError(f"{source}: nested too deeply to be an arena") from None
+
+
+def _arena_from_dict(data: dict, source: str) -> Arena:
     src = source
     _keys(src, "arena", data, ["name", "size", "start"],
           ["description", "ambient_light", "dark_gradient_mm", "walls", "obstacles", "lamps", "dark_areas"])
@@ -472,6 +494,9 @@ def arena_from_dict(data: dict, source: str = "<dict>") -> Arena:
         _fail(src, "description", "expected a string")
     arena = Arena(name, size, tuple(walls), tuple(obstacles), tuple(lamps), tuple(darks), spos, heading,
                   srad, amb, grad, desc, source, copy.deepcopy(data))
+    inside = solid_at(arena, spos)
+    if inside is not None:
+        _fail(src, "start.position", f"{list(spos)} is inside {inside!r}")
     return arena
 
 
@@ -524,6 +549,26 @@ def ray_distance_2d(arena: Arena, origin, direction, max_dist: float) -> float:
                 if t >= 0 and 0 <= u <= 1:
                     best = min(best, t)
     return best if best <= max_dist else math.inf
+
+
+def solid_at(arena: Arena, p) -> str | None:
+    """The name of the first solid whose inside (or edge) holds the point, or None."""
+    for s, d in zip(arena.solids, _solid_distances(arena, p)):
+        if d <= 0.0:
+            return s.name
+    return None
+
+
+def _solid_distances(arena: Arena, p):
+    px, py = float(p[0]), float(p[1])
+    for cyl, cx, cy, c, sn, hx, hy in arena._solid_params:
+        dx, dy = px - cx, py - cy
+        if cyl:
+            yield math.sqrt(dx * dx + dy * dy) - hx
+        else:
+            qx = abs(c * dx + sn * dy) - hx
+            qy = abs(c * dy - sn * dx) - hy
+            yield math.sqrt(qx * qx + qy * qy) if qx > 0.0 and qy > 0.0 else (qx if qx > qy else qy)
 
 
 def point_clearance_2d(arena: Arena, p) -> float:

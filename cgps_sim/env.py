@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import collections
 import math
+import numbers
 import os
 from typing import Any
 
@@ -12,11 +13,12 @@ from gymnasium import spaces
 
 from . import frame
 from . import khepera as K
-from .arena import Arena, arena_to_dict, load_arena, point_clearance_2d
+from .arena import Arena, ArenaError, arena_to_dict, load_arena, point_clearance_2d
 from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
                       PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, AMBIENT_BRIGHT, AMBIENT_DARK, SensorModel,
                       ambient_reading_scalar, ray_layout)
 from .measures import DEFAULT_WALL_BAND_MM, Measures
+from .faults import apply_faults, faults_to_json, parse_faults
 from .kinematic import KinematicRobot
 from .world import MM, StaticWorld
 
@@ -60,6 +62,12 @@ class KheperaEnv(gym.Env):
     one per further full second of it), `contact_s`, `mm_travelled` (the body
     centre's path), `dark_s`, `band_exits` (ticks that leave the band),
     `mm_in_band`. All of it is in `get_state()`.
+
+    The floor's edge stops the robot like a wall (that its sensors do not see); an
+    arena whose start pose puts the body on a solid or over the edge is an ArenaError.
+    `faults` ({"ir3": "dead" | "stuck" | "noisy" or {"kind": ..., "at_s": s}}) breaks
+    sensors of the frame from a moment on (see `cgps_sim.faults`; `set_faults` changes
+    them while running). Actions are two real numbers; strings and booleans are refused.
     """
 
     frame = frame  # the sensor frame's layout
@@ -73,7 +81,7 @@ class KheperaEnv(gym.Env):
                  max_steps: int | None = None, max_speed: int = K.MAX_SPEED_UNITS,
                  sensor_model: SensorModel | None = None, physics_dt: float | None = None,
                  physics_options: dict | None = None, clearance_cache: bool = True,
-                 wall_band_mm: float = DEFAULT_WALL_BAND_MM):
+                 wall_band_mm: float = DEFAULT_WALL_BAND_MM, faults: dict | None = None):
         super().__init__()
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
@@ -107,8 +115,10 @@ class KheperaEnv(gym.Env):
                         dtype=np.int32)
         self.observation_space = spaces.Box(low, high, shape=(K.FRAME_SIZE,), dtype=np.int32)
 
+        self._faults = parse_faults(faults)
+        self._held: dict[str, int] = {}
         self.measures = Measures(self.spec_robot.tick_s, self.spec_robot.body_radius_mm, float(wall_band_mm))
-        self._base_arena = load_arena(arena)
+        self._base_arena = self._check_start(load_arena(arena))
         self._offsets: dict[str, list[float]] = {}
         self.arena = self._base_arena
         self.world = StaticWorld(self.arena, gui=(render_mode == "human"))
@@ -142,7 +152,7 @@ class KheperaEnv(gym.Env):
         self._seeded_once = True
         options = options or {}
         if "arena" in options:
-            self._set_arena(load_arena(options["arena"]), offsets={})
+            self._set_arena(self._check_start(load_arena(options["arena"])), offsets={})
         pose = options.get("pose")
         self._reset_counters()
         if self._physics is not None:
@@ -157,11 +167,7 @@ class KheperaEnv(gym.Env):
         return obs, self._info()
 
     def step(self, action):
-        try:
-            a0, a1 = action
-            a0, a1 = float(a0), float(a1)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be two motor speeds, got {action!r}") from None
+        a0, a1 = _speeds(action)
         if not (math.isfinite(a0) and math.isfinite(a1)):
             raise ValueError(f"action must be finite, got {[a0, a1]}")
         ms = self.spec_robot.max_speed
@@ -240,6 +246,8 @@ class KheperaEnv(gym.Env):
         (x_mm, y_mm, theta_rad; None: the arena's start pose); counters and measures are kept
         (a contact in progress ends: the robot was lifted off)."""
         new = load_arena(arena)
+        if pose is None:
+            self._check_start(new)
         old = (self._base_arena, dict(self._offsets), self.pose, self.in_contact, self.measures.get_state())
         self._set_arena(new, offsets={})
         try:
@@ -254,6 +262,19 @@ class KheperaEnv(gym.Env):
         self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
         self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
 
+    @property
+    def faults(self) -> dict:
+        """The sensor faults in force or to come ({sensor: {"kind", "at_s"}}; see `cgps_sim.faults`)."""
+        return faults_to_json(self._faults)
+
+    def set_faults(self, faults: dict | None):
+        """Replace the sensor faults (onsets in seconds since reset; a stuck sensor already
+        stuck keeps its held reading if it stays stuck)."""
+        new = parse_faults(faults)
+        keep = {f.sensor for f in new if f.kind == "stuck"}
+        self._faults = new
+        self._held = {k: v for k, v in self._held.items() if k in keep}
+
     def get_state(self) -> dict:
         """Everything needed to resume this run exactly, JSON-serialisable."""
         st = {
@@ -266,6 +287,7 @@ class KheperaEnv(gym.Env):
             "arena": arena_to_dict(self._base_arena), "arena_name": self._base_arena.name,
             "obstacle_offsets": {k: list(v) for k, v in self._offsets.items()},
             "trail_color": list(self._trail_color),
+            "faults": faults_to_json(self._faults), "held": dict(self._held),
         }
         if self._physics is not None:
             st["physics"] = self._physics.get_state()
@@ -291,6 +313,8 @@ class KheperaEnv(gym.Env):
         self.np_random = np.random.Generator(getattr(np.random, state["rng"]["bit_generator"])())
         self.np_random.bit_generator.state = state["rng"]
         self._trail_color = tuple(state.get("trail_color", self._trail_color))
+        self._faults = parse_faults(state.get("faults", {}))
+        self._held = {str(k): int(v) for k, v in state.get("held", {}).items()}
         self._trail = collections.deque([(self.x, self.y)], maxlen=TRAIL_MAX_POINTS)
         self._trail_colors = collections.deque(maxlen=TRAIL_MAX_POINTS - 1)
         if self._physics is not None:
@@ -352,6 +376,7 @@ class KheperaEnv(gym.Env):
 
     # --------------------------------------------------------------- internals
     def _reset_counters(self):
+        self._held = {}
         self.robot.place(0.0, 0.0, 0.0)
         self.robot.reset_counters()
         self.robot.forget()
@@ -377,15 +402,30 @@ class KheperaEnv(gym.Env):
         else:
             x, y, th = (float(v) for v in pose)
         if self._overlaps(x, y):
-            raise ValueError(f"pose ({x:.1f}, {y:.1f}) mm puts the robot inside a solid of arena {self.arena.name!r}")
+            raise ValueError(f"pose ({x:.1f}, {y:.1f}) mm puts the robot inside a solid of arena {self.arena.name!r}"
+                             " or over the floor's edge")
         self.robot.place(x, y, K.wrap_angle(th))
         self.measures.place(x, y)
 
+    def _check_start(self, arena: Arena) -> Arena:
+        """The arena, if its start pose leaves the robot's body clear of every solid and on the
+        floor (exact 2D geometry); else an ArenaError naming the arena."""
+        R = self.spec_robot.body_radius_mm
+        (x, y), (W, H) = arena.start_position, arena.size
+        d = min(point_clearance_2d(arena, (x, y)), x, W - x, y, H - y) - R
+        if d < 0.0:
+            raise ArenaError(f"{arena.source or arena.name}: start.position: the robot's body (radius {R} mm) at "
+                             f"[{x:g}, {y:g}] overlaps a wall or obstacle or reaches over the floor's edge "
+                             f"(by {-d:.2f} mm)")
+        return arena
+
     def _overlaps(self, x, y) -> bool:
         """Whether the body's disc at (x, y) overlaps a solid (also when its centre is inside
-        one, which the hollow meshes' distance query cannot tell)."""
+        one, which the hollow meshes' distance query cannot tell) or reaches over the floor's edge."""
         R = self.spec_robot.body_radius_mm
-        return self.world.clearance(x, y) - R < 0.0 or point_clearance_2d(self.arena, (x, y)) - R < 0.0
+        W, H = self.arena.size
+        return (min(x, W - x, y, H - y) - R < 0.0 or point_clearance_2d(self.arena, (x, y)) - R < 0.0
+                or self.world.clearance(x, y) - R < 0.0)
 
     def _prepare_sensors(self):
         """Robot-frame geometry of the rays (stacked so that one product places them all)
@@ -513,6 +553,8 @@ class KheperaEnv(gym.Env):
         lim = SPEED_OBS_LIMIT
         frame += (max(-lim, min(lim, self.speed_l)), max(-lim, min(lim, self.speed_r)),
                   K.wrap_int32(self.enc_l), K.wrap_int32(self.enc_r))
+        if self._faults:
+            apply_faults(self._faults, frame, self.ticks * self.spec_robot.tick_s, self._held, self.np_random)
         return np.array(frame, dtype=np.int32)
 
     def _info(self) -> dict[str, Any]:
@@ -544,6 +586,27 @@ class KheperaEnv(gym.Env):
             self._gui_robot = c.createMultiBody(baseMass=0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis)
         c.resetBasePositionAndOrientation(self._gui_robot, [self.x / 1000, self.y / 1000, 0.015],
                                           p.getQuaternionFromEuler([0, 0, self.th]))
+
+
+def _speeds(action) -> tuple[float, float]:
+    """The two motor speeds of an action: two real numbers (ints, floats, numpy numbers, an
+    array of shape (2,) of them); strings, bytes, booleans and the like are refused."""
+    if isinstance(action, np.ndarray):
+        if action.shape != (2,) or action.dtype.kind not in "iuf":
+            raise ValueError(f"action must be two motor speeds (numbers), got an array of shape {action.shape} "
+                             f"and dtype {action.dtype}")
+        return float(action[0]), float(action[1])
+    if isinstance(action, (str, bytes, bytearray, dict)):
+        raise ValueError(f"action must be two motor speeds (numbers), got {action!r}")
+    try:
+        a0, a1 = action
+    except (TypeError, ValueError):
+        raise ValueError(f"action must be two motor speeds (numbers), got {action!r}") from None
+    for v in (a0, a1):
+        if type(v) is not float and type(v) is not int and (
+                isinstance(v, (bool, np.bool_)) or not isinstance(v, (numbers.Real, np.integer, np.floating))):
+            raise ValueError(f"action must be two motor speeds (numbers), got {action!r}")
+    return float(a0), float(a1)
 
 
 def _jsonable(obj):

@@ -52,6 +52,11 @@ class KinematicRobot:
         self._clear, self._travel = -math.inf, 0.0
         self.in_contact = False
 
+    def edge_clearance(self, x: float, y: float) -> float:
+        """Distance from the body's edge at (x, y) to the floor's edge (negative: beyond it)."""
+        W, H = self.world.arena.size
+        return min(x, W - x, y, H - y) - self.spec.body_radius_mm
+
     def note_clearance(self, d_mm: float):
         """The exact 2D distance from the body's edge to the solids at the current pose
         (measured by the env at the end of a step): a bound for skipping overlap tests,
@@ -60,6 +65,7 @@ class KinematicRobot:
         R = self.spec.body_radius_mm
         if not (self._travel == 0.0 and -math.inf < self._clear < CLEARANCE_HORIZON_MM - R - 1.0):
             if self.clearance_cache:
+                d_mm = min(d_mm, self.edge_clearance(self.x, self.y))
                 self._clear, self._travel = d_mm - self.world.mesh_tolerance_mm, 0.0
 
     def get_state(self) -> dict:
@@ -76,9 +82,12 @@ class KinematicRobot:
         """n_ticks ticks of exact arcs at wheel speeds (cl, cr) units, each wheel's travel
         scaled by (1 + slip); every tick counted in `measures`.
 
-        Every tick's new pose is tested for overlap with the arena's static body; on
-        overlap the pose is reverted (the wheels stall) and the robot is in contact until
-        it is CONTACT_RELEASE_MM clear again. pybullet decides every test that could fail;
+        Every tick's new pose is tested for overlap with the arena's static body, with the
+        exact 2D solids and with the floor's edge; on overlap the pose is reverted (the
+        wheels stall) and the robot is in contact until it is CONTACT_RELEASE_MM clear
+        again. The robot is never inside a solid by either geometry (pybullet's cylinders
+        are polygons whose edges cut up to `mesh_tolerance_mm` into the true circle) and
+        never beyond the floor. pybullet decides every test the exact distance leaves open;
         a test that cannot is skipped: while the distance moved since a known clearance
         is below it (a conservative-advancement bound), or when the exact 2D distance
         to the solids exceeds the meshes' tolerance. A move refused from the same pose
@@ -104,6 +113,7 @@ class KinematicRobot:
         sl = sr = 0
         cache = self.clearance_cache
         tol = world.mesh_tolerance_mm
+        W, H = arena.size  # the floor's edge stops the robot like a wall (the sensors see nothing there)
         clearance_2d = point_clearance_2d
         checks = 0
         cos, sin = math.cos, math.sin
@@ -149,19 +159,22 @@ class KinematicRobot:
                     if cache and acc + sub_travel < clear - _EPS_MM:
                         acc += sub_travel
                         continue
-                    if cache:
-                        # the exact 2D distance settles every case but a near touch
-                        q2 = clearance_2d(arena, (nx, ny)) - R
-                        if q2 > tol:
-                            clear, acc = q2 - tol, 0.0
-                            continue
-                    checks += 1  # pybullet decides
-                    q = world.clearance(nx, ny) - R
-                    if q < 0.0:
+                    # the exact 2D distance to the solids and the floor's edge
+                    q2 = clearance_2d(arena, (nx, ny)) - R
+                    e = min(nx, W - nx, ny, H - ny) - R
+                    if e < q2:
+                        q2 = e
+                    if cache and q2 > tol:  # settles every case but a near touch
+                        clear, acc = q2 - tol, 0.0
+                        continue
+                    if q2 >= 0.0:
+                        checks += 1  # pybullet decides
+                        q = world.clearance(nx, ny) - R
+                    if q2 < 0.0 or q < 0.0:
                         blocked = True
                         blocked_key = (x, y, th, lx, ly, dth, n_sub)
                         break
-                    clear, acc = q, 0.0
+                    clear, acc = (q if q < q2 else q2), 0.0
             if blocked:
                 # the pose is reverted; the wheels stall against the obstacle
                 sl = sr = 0
@@ -174,16 +187,20 @@ class KinematicRobot:
                 enc_l += cl
                 enc_r += cr
                 sl, sr = cl, cr
-                if in_contact:  # released once CONTACT_RELEASE_MM clear, as pybullet measures it
-                    q2 = clearance_2d(arena, (x, y)) - R if cache else 0.0
+                if in_contact:  # released once CONTACT_RELEASE_MM clear, exactly and as pybullet measures it
+                    q2 = clearance_2d(arena, (x, y)) - R
+                    e = min(x, W - x, y, H - y) - R
+                    if e < q2:
+                        q2 = e
                     if cache and q2 - tol >= CONTACT_RELEASE_MM:
                         in_contact = False
                         clear, acc = q2 - tol, 0.0
-                    elif cache and q2 + tol < CONTACT_RELEASE_MM:
+                    elif cache and q2 < CONTACT_RELEASE_MM:
                         clear, acc = q2 - tol, 0.0  # a lower bound (maybe negative)
                     else:
                         checks += 1
-                        clear, acc = world.clearance(x, y) - R, 0.0
+                        q = world.clearance(x, y) - R
+                        clear, acc = (q if q < q2 else q2), 0.0
                         in_contact = clear < CONTACT_RELEASE_MM
             meas.tick(x, y, moved, in_contact, has_dark and arena.in_dark(x, y))
         self.x, self.y, self.th = x, y, th

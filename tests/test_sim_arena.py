@@ -102,3 +102,70 @@ def test_rectangle_fast_path_matches_the_polygon_rule():
     vec = r.signed_distance(pts)
     assert np.allclose([r.signed_distance_at(*p) for p in pts], vec, atol=1e-9)
     assert np.allclose([q.signed_distance_at(*p) for p in pts], q.signed_distance(pts), atol=1e-9)
+
+
+def test_start_inside_a_solid_is_an_arena_error():
+    bad = copy.deepcopy(GOOD)
+    bad["start"]["position"] = [200, 205]  # inside box "b"
+    with pytest.raises(ArenaError, match=r"start.position.*inside 'b'"):
+        arena_from_dict(bad)
+    near = copy.deepcopy(GOOD)
+    near["start"]["position"] = [200, 240]  # the centre is clear, the body (27.5 mm) is not
+    a = arena_from_dict(near)
+    with pytest.raises(ArenaError, match="start.position: the robot's body") as e:
+        cgps_sim.KheperaEnv(arena=a)
+    assert "\n" not in str(e.value)
+    edge = copy.deepcopy(GOOD)
+    edge["start"]["position"] = [250, 390]  # over the floor's edge (no wall there)
+    with pytest.raises(ArenaError, match="floor's edge"):
+        cgps_sim.KheperaEnv(arena=edge)
+    env = cgps_sim.KheperaEnv(arena=GOOD)
+    env.reset(seed=0)
+    with pytest.raises(ArenaError):
+        env.reset(options={"arena": near})
+    with pytest.raises(ArenaError):
+        env.lift_to(near)
+    assert env.arena.name == "t"
+
+
+def test_absurd_files_are_arena_errors(tmp_path):
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(ArenaError, match="nested too deeply"):
+        load_arena(str(deep))
+    nested = {"name": "x"}
+    for _ in range(100_000):
+        nested = {"name": "x", "size": nested}
+    with pytest.raises(ArenaError):
+        arena_from_dict(nested)
+    with pytest.raises(ArenaError, match="not a regular file"):
+        load_arena(str(tmp_path))
+    binary = tmp_path / "bin.json"
+    binary.write_bytes(b"\xff\xfe\x00garbage")
+    with pytest.raises(ArenaError, match="UTF-8"):
+        load_arena(str(binary))
+
+
+def test_arena_without_walls_or_obstacles_runs_and_keeps_to_the_floor():
+    bare = {"name": "bare", "size": [400, 300], "start": {"position": [200, 150], "heading": 0}}
+    env = cgps_sim.KheperaEnv(arena=bare, ticks_per_step=30)
+    env.reset(seed=0)
+    R = env.spec_robot.body_radius_mm
+    for k in range(200):
+        _, _, _, _, info = env.step([20, 20] if k % 10 else [20, -20])
+        x, y, _ = info["pose"]
+        assert R <= x <= 400 - R and R <= y <= 300 - R
+    assert info["collisions"] > 0  # the floor's edge stops it like a wall
+    assert info["wall_distance"] == float("inf") and not info["in_band"]  # no solids to be near
+
+
+def test_floor_edge_is_enforced_with_one_far_obstacle():
+    one = {"name": "one", "size": [1000, 1000], "start": {"position": [500, 500], "heading": 90},
+           "obstacles": [{"shape": "cylinder", "center": [100, 100], "radius": 20}]}
+    env = cgps_sim.KheperaEnv(arena=one, ticks_per_step=30, max_speed=127)
+    env.reset(seed=0)
+    for _ in range(100):  # 30 s at 1 m/s: would be 30 m north
+        _, _, _, _, info = env.step([127, 127])
+    assert info["pose"][1] <= 1000 - env.spec_robot.body_radius_mm and info["in_contact"]
+    with pytest.raises(ValueError, match="floor's edge"):
+        env.lift_to(one, pose=(10.0, 500.0, 0.0))

@@ -138,3 +138,76 @@ def test_robot_facts_are_env_attributes():
     assert [frame.NAMES[i] for i in (frame.SPEED_LEFT, frame.SPEED_RIGHT, frame.DISTANCE_LEFT, frame.DISTANCE_RIGHT)] \
         == ["speed_left", "speed_right", "distance_left", "distance_right"]
     assert K.AMBIENT is frame.AMBIENT and K.FRAME_SIZE == frame.FRAME_SIZE  # one definition
+
+
+@pytest.mark.parametrize("action", [["5", "5"], "55", b"55", [True, False], [1, True], np.array([True, False]),
+                                    np.array(["1", "2"]), [1, 2, 3], [1], 5, None, {"l": 1, "r": 2},
+                                    [1, [2]], [1, 1j], np.zeros((2, 1))])
+def test_actions_must_be_two_numbers(action):
+    env = cgps_sim.KheperaEnv()
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be two motor speeds") as e:
+        env.step(action)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("action", [[5, 5], (5.0, -3), np.array([5, 5], dtype=np.int16),
+                                    np.array([5.5, 2], dtype=np.float32), [np.int64(3), np.float32(2.5)]])
+def test_numeric_actions_are_taken(action):
+    env = cgps_sim.KheperaEnv(noise=False)
+    env.reset(seed=0)
+    obs, *_ = env.step(action)
+    assert obs[K.SPEED_LEFT] == round(float(action[0]))
+
+
+def _readings(env, n, act=(0, 0)):
+    return [env.step(act)[0] for _ in range(n)]
+
+
+def test_sensor_faults_dead_stuck_noisy():
+    pose = {"pose": (590.0 - K.BODY_RADIUS_MM - 8.0, 300.0, 0.0)}  # facing the east wall, 8 mm away
+    ok = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10)
+    ok.reset(seed=0, options=pose)
+    healthy = np.array(_readings(ok, 20))
+    assert healthy[:, K.PROXIMITY][:, 3].min() > 500
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10,
+                              faults={"ir3": "dead", "ir2": "stuck", "ir4": "noisy"})
+    obs, _ = env.reset(seed=0, options=pose)
+    held = obs[8 + 2]
+    assert held > 500
+    faulty = np.array(_readings(env, 20, (-10, -10)))  # backing off 160 mm: the stuck sensor does not notice
+    backed = np.array(_readings(ok, 20, (-10, -10)))
+    assert (faulty[:, 8 + 3] == 0).all()
+    assert (faulty[:, 8 + 2] == held).all() and backed[-1, 8 + 2] < 50
+    assert np.array_equal(faulty[:, K.AMBIENT].mean(0) > 0, backed[:, K.AMBIENT].mean(0) > 0)
+    noisy = np.array(_readings(env, 200))[:, 8 + 4]
+    assert noisy.std() > 100 and noisy.min() >= 0 and noisy.max() <= 1023
+    assert env.faults["ir3"] == {"kind": "dead", "at_s": 0.0}
+
+
+def test_sensor_fault_starting_mid_run_and_resuming():
+    pose = {"pose": (590.0 - K.BODY_RADIUS_MM - 8.0, 300.0, 0.0)}
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10, faults={"ir3": {"kind": "dead", "at_s": 1.0},
+                                                                          "ir4": {"kind": "stuck", "at_s": 0.5}})
+    env.reset(seed=0, options=pose)
+    before = np.array(_readings(env, 9))  # up to 0.9 s
+    assert before[:, 8 + 3].min() > 500
+    state = json.loads(json.dumps(env.get_state()))
+    after = np.array(_readings(env, 10, (-10, -10)))
+    assert (after[:, 8 + 3] == 0).all() and (after[:, 8 + 4] == before[4, 8 + 4]).all()
+    other = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10)
+    other.reset(seed=5)
+    other.set_state(state)
+    assert np.array_equal(np.array(_readings(other, 10, (-10, -10))), after)
+    env.set_faults(None)
+    assert env.step([0, 0])[0][8 + 3] > 0
+
+
+@pytest.mark.parametrize("faults, match", [({"ir9": "dead"}, "no sensor named 'ir9'"), ({"ir3": "broken"}, "kind"),
+                                           ({"ir3": {"kind": "dead", "at_s": -1}}, "at_s"),
+                                           ({"ir3": {"kind": "dead", "when": 3}}, "unknown field"),
+                                           ({"ir3": 3}, "expected a kind"), (["ir3"], "dict"),
+                                           ({"ir3": {"kind": "dead", "at_s": True}}, "at_s")])
+def test_bad_faults_are_clear_errors(faults, match):
+    with pytest.raises(ValueError, match=match):
+        cgps_sim.KheperaEnv(faults=faults)

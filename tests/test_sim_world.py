@@ -343,3 +343,46 @@ def test_measures_resume_exactly_mid_contact():
         a, b = env.step([20, 20])[4], other.step([20, 20])[4]
         assert a == b
     assert b["collisions"] == 2  # the contact went on through the resume
+
+
+POSTS = {"name": "posts", "size": [400, 400],
+         "walls": [{"from": [5, 5], "to": [395, 5]}, {"from": [395, 5], "to": [395, 395]},
+                   {"from": [395, 395], "to": [5, 395]}, {"from": [5, 395], "to": [5, 5]}],
+         "obstacles": [{"shape": "cylinder", "center": [120, 130], "radius": 40},
+                       {"shape": "cylinder", "center": [280, 150], "radius": 25},
+                       {"shape": "cylinder", "center": [200, 300], "radius": 60},
+                       {"shape": "box", "center": [300, 300], "size": [30, 50], "angle": 30}],
+         "start": {"position": [200, 200], "heading": 90}}
+
+
+def test_never_inside_a_solid_over_100k_fast_steps():
+    """10^5 one-tick steps at full speed (127 units: 10 mm per tick), mostly straight into
+    things, 4 seeds, with wheel slip: the body is never inside a solid by the exact 2D
+    geometry (pybullet's polygonal posts alone let it in by up to 0.04 mm; main did 90 times
+    in 2 x 10^4 env steps of this), nor off the floor. The robot is stepped directly, without
+    reading its sensors, to keep the test fast."""
+    from cgps_sim.arena import point_clearance_2d
+    bad = []
+    for seed in range(4):
+        env = cgps_sim.KheperaEnv(arena=POSTS, ticks_per_step=1, seed=seed, max_speed=127)
+        env.reset()
+        rob, meas, a = env.robot, env.measures, env.arena
+        rng = np.random.default_rng(seed)
+        acts = np.where(rng.random((25_000, 2)) < 0.8, 127, -127).tolist()
+        slips = (0.02 * rng.standard_normal((25_000, 2))).tolist()
+        for (cl, cr), (sl, sr) in zip(acts, slips):
+            rob.run(cl, cr, sl, sr, 1, meas)
+            if point_clearance_2d(a, (rob.x, rob.y)) < R or not (R <= rob.x <= 400 - R and R <= rob.y <= 400 - R):
+                bad.append((seed, rob.x, rob.y))
+        assert meas.collisions > 100
+    assert bad == []
+
+
+def test_never_inside_a_solid_through_the_env():
+    from cgps_sim.arena import point_clearance_2d
+    env = cgps_sim.KheperaEnv(arena=POSTS, ticks_per_step=3, seed=1, max_speed=127)
+    env.reset()
+    rng = np.random.default_rng(1)
+    for act in np.where(rng.random((3000, 2)) < 0.8, 127.0, -127.0):
+        x, y, _ = env.step(act)[4]["pose"]
+        assert point_clearance_2d(env.arena, (x, y)) >= R
