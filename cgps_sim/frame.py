@@ -1,4 +1,4 @@
-"""The sensor frame's layout (DESIGN.md "The robot"): 20 ints, defined here once.
+"""The sensor frame's layout (docs/design.md "The robot"): 20 ints, defined here once.
 
 Order: ambient[0..7], proximity[0..7], speed_left, speed_right,
 distance_left, distance_right. Speeds are in Khepera units (8 mm/s, see
