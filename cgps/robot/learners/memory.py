@@ -1,0 +1,609 @@
+"""The memory-based learner: a world model evolved on remembered events, and planning with it.
+
+After Nordin, Banzhaf and Brameier, "Evolution of a world model for a
+miniature robot using genetic programming" (Robotics and Autonomous Systems
+25, 1998), the next step the paper's authors took (paper, FURTHER WORK: "a
+world model would be essential ... by adding memory access to our GP
+system").  The on-line GP learns only as fast as the world answers, one
+0.3 s evaluation per individual; here the robot's experience is stored and
+the programs are evolved on it, decoupled from robot time:
+
+- **Memory.**  An event is (the model's inputs at time t: sensor aggregates
+  and the motor speeds chosen, the utility that followed: the task's
+  pleasure and pain over the evaluation period).  The memory is bounded
+  (``memory_size``).  When it is full a new event replaces the *most similar*
+  event of its kind, so the memory keeps covering the situations and actions
+  seen rather than the last few seconds; painful events (a bump, contact, or
+  a utility below ``pain_below``) are never replaced by painless ones, and
+  while they are fewer than ``pain_share`` of the memory they are never
+  replaced at all (past that share a new painful event replaces the most
+  similar painful one, so no kind of pain is forgotten).
+- **World models.**  A population of linear GP programs (cgps.Program,
+  compiled at birth like every individual) maps (sensor aggregates,
+  candidate speeds, the pleasure those speeds would give) to the predicted
+  utility.  They are evolved by the paper's steady-state tournaments of four
+  (cgps.gp.population) with fitness = minus the prediction error over the
+  whole memory, one call of the compiled code per program.
+- **Planning.**  At each control step the model with the lowest error is run
+  on the current frame with every candidate speed pair (9 x 9 = 81 by
+  default, one call) and the best is driven; with probability ``explore`` a
+  pair drawn from the ``explore_top`` best is driven instead, so that the
+  memory keeps seeing new actions without driving into walls at random.
+- **Learning time.**  ``tournaments_per_step`` tournaments after every step
+  (reproducible), or as many as fit in ``step_budget_s`` of wall time
+  (``cgps run --realtime``: the 0.3 s step on one core).
+
+The learner replaces the whole hierarchy of the paper (four primitives and
+SELECT ACTION) with one model of the task's own utility: the task's reward
+already is the pleasure and pain SELECT ACTION is paid for, a planner that
+picks among 81 speed pairs at every step subsumes switching between
+primitives (wall following's "oscillating task switching between obstacle
+avoidance and obstacle seeking" is a choice of speeds per step), and SELECT
+ACTION's ten-times-slower time scale exists only because its credit needs
+robot time, which remembered events do not.  The same learner learns one
+primitive at a time when ``utility`` names it: the events' utility is then
+that primitive's fitness (e.g. ``utility="avoid_obstacle"``).
+
+Robot time is counted as the on-line controller counts it: one control step
+is one evaluation period, four steps are one tournament cycle, so results,
+windows and measures line up with the on-line learner's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterator, NamedTuple
+
+import numpy as np
+
+from ...gp.population import GPConfig, Population
+from ..behaviours import (AMB, AMB_SHIFT, MAX_SPEED, Evaluation, PRIMITIVES, free_space, get_primitive)
+from ..controller import TICK_S, TICKS_PER_EVAL, TOURNAMENT_SIZE, WINDOW_CYCLES, Window, _jsonable
+from ..tasks import Task, get_task
+
+#: Checkpoint format of the learner's state.
+STATE_VERSION = 1
+
+#: Events remembered (the issue: "bounded (50 to a few hundred events)").
+#: Measured, avoid task, seeds 0-3 (collisions per 100 cycles from cycle 200):
+#: see docs/results.md and benchmarks/bench_memory.py.
+MEMORY_SIZE = 200
+#: World models.  A batch-fitting population (cgps.gp.fit.FIT_CONFIG's habits:
+#: every child mutated in its effective code, crossover on one pair in five,
+#: short programs) rather than the robot's Table 1 values: the memory is a
+#: fixed data set between two control steps, which Table 1's settings lose
+#: their diversity on (see cgps.gp.fit.FIT_CONFIG).
+MODEL_GP = GPConfig(size=64, p_crossover=0.2, p_mutation=1.0, init_length=(2, 12), max_length=32,
+                    p_immediate=0.25, effective_mutation=True)
+#: Tournaments after every control step in the reproducible mode.
+TOURNAMENTS_PER_STEP = 40
+#: Candidate speeds per wheel (-20..20 in 9 steps of 5: 81 pairs, the issue's "e.g. 81").
+SPEEDS_PER_WHEEL = 9
+#: Probability of driving a pair drawn from the EXPLORE_TOP best predicted instead of the best.
+EXPLORE = 0.1
+EXPLORE_TOP = 9
+#: At most this share of the memory is painful events (the rest stays for the world as it is).
+PAIN_SHARE = 0.5
+#: Utilities are in units of the pleasure of one evaluation (straight at full
+#: speed: 40, as the primitives' pleasure; behaviours.speed_straight); the
+#: task's reward is multiplied by UTILITY_SCALE[task] to get there
+#: (cgps.robot.tasks: the avoid reward counts full speed as 1, the others as 40).
+UTILITY_SCALE = {"avoid": 40.0, "dark": 1.0, "wall": 1.0}
+#: An event is painful below this utility (a whole evaluation of pleasure lost), or with a bump.
+PAIN_BELOW = -40.0
+
+
+@dataclass(frozen=True)
+class MemoryConfig:
+    """The memory-based learner's settings (defaults: the module's constants)."""
+
+    memory_size: int = MEMORY_SIZE
+    """Events the memory holds."""
+    gp: GPConfig = field(default_factory=lambda: MODEL_GP)
+    """The world models' population."""
+    tournaments_per_step: int = TOURNAMENTS_PER_STEP
+    """Tournaments after each control step (with step_budget_s 0)."""
+    step_budget_s: float = 0.0
+    """> 0: instead, as many tournaments as fit until this many wall seconds after the step
+    began (real time; not reproducible)."""
+    speeds_per_wheel: int = SPEEDS_PER_WHEEL
+    """Candidate speeds per wheel, evenly from -MAX_SPEED to +MAX_SPEED (n x n pairs)."""
+    explore: float = EXPLORE
+    """Probability of driving a pair drawn from the explore_top best instead of the best."""
+    explore_top: int = EXPLORE_TOP
+    """How many of the best predicted pairs exploration draws from."""
+    pain_share: float = PAIN_SHARE
+    """Most of the memory painful events may hold."""
+    pain_below: float = PAIN_BELOW
+    """An event is painful when its utility is below this (or it had a bump)."""
+    error: str = "sse"
+    """Prediction error: "sse" (mean squared: the planner maximises the expected utility)
+    or "sad" (mean absolute: the median)."""
+    utility: str = "task"
+    """"task": the task's reward (its pleasure and pain); a primitive's name: its fitness."""
+    learning: bool = True
+    """False: no tournaments; each step plans with a random initial model (the control)."""
+    window_cycles: int = WINDOW_CYCLES
+    """Tournament cycles (4 control steps each) per measurement window."""
+
+    def __post_init__(self) -> None:
+        def bad(msg):
+            raise ValueError(f"MemoryConfig: {msg}")
+        if self.memory_size < 4:
+            bad(f"memory_size must be >= 4, got {self.memory_size}")
+        if self.tournaments_per_step < 0:
+            bad(f"tournaments_per_step must be >= 0, got {self.tournaments_per_step}")
+        if self.step_budget_s < 0:
+            bad(f"step_budget_s must be >= 0, got {self.step_budget_s}")
+        if self.speeds_per_wheel < 2:
+            bad(f"speeds_per_wheel must be >= 2, got {self.speeds_per_wheel}")
+        if not 0.0 <= self.explore <= 1.0 or not 0.0 <= self.pain_share <= 1.0:
+            bad("explore and pain_share are probabilities in [0, 1]")
+        if not 1 <= self.explore_top <= self.speeds_per_wheel ** 2:
+            bad(f"explore_top must be 1..{self.speeds_per_wheel ** 2}, got {self.explore_top}")
+        if self.error not in ERRORS:
+            bad(f"error must be one of {sorted(ERRORS)}, got {self.error!r}")
+        if self.utility != "task" and self.utility not in PRIMITIVES:
+            bad(f"utility must be 'task' or a primitive ({', '.join(sorted(PRIMITIVES))}), "
+                f"got {self.utility!r}")
+        if self.window_cycles < 1:
+            bad(f"window_cycles must be >= 1, got {self.window_cycles}")
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["gp"] = self.gp.to_dict()
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "MemoryConfig":
+        d = dict(d)
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"MemoryConfig: unknown fields {sorted(unknown)}")
+        if "gp" in d:
+            d["gp"] = GPConfig.from_dict(d["gp"])
+        return cls(**d)
+
+
+# ---------------------------------------------------------------------------
+# The model's inputs
+# ---------------------------------------------------------------------------
+
+def _pleasure_any(l, r):
+    """behaviours.speed_straight, vectorised: |l| + |r| - |l - r| (ahead or back)."""
+    return np.abs(l) + np.abs(r) - np.abs(l - r)
+
+
+def _pleasure_forward(l, r):
+    """behaviours.forward_straight, vectorised: l + r - |l - r| (forward only)."""
+    return l + r - np.abs(l - r)
+
+
+def _free(frame):
+    """free_space as (left, right, front, rear, the least of them): -64 touching .. +63 clear."""
+    f = free_space(frame)
+    return f + (min(f),)
+
+
+def _ambient(frame):
+    """FIND DARK's view: ambient right, left, rear (>> AMB_SHIFT; higher = darker), free front, least free."""
+    a = frame[AMB].tolist()
+    left, right = (a[0] + a[1] + a[2]) >> AMB_SHIFT, (a[3] + a[4] + a[5]) >> AMB_SHIFT
+    f = free_space(frame)
+    return right, left, (a[6] + a[7]) >> AMB_SHIFT, f[2], min(f)
+
+
+class ModelView(NamedTuple):
+    """What a world model sees: sensor aggregates from the frame, and the pleasure of the speeds."""
+
+    sensor_names: tuple[str, ...]
+    sensors: Callable[[np.ndarray], tuple[int, ...]]
+    pleasure: Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        return self.sensor_names + ("speed_left", "speed_right", "pleasure")
+
+
+#: A task's model inputs: r0..r4 sensor aggregates (the last: the least free
+#: space in any direction, so that "near something and fast" is one product),
+#: r5 r6 the candidate speeds, r7 the pleasure those speeds give if the
+#: wheels turn as commanded (the task's: wall following pays forward motion only).
+_FREE = ("free_left", "free_right", "free_front", "free_rear", "free_least")
+VIEWS = {
+    "avoid": ModelView(_FREE, _free, _pleasure_any),
+    "wall": ModelView(_FREE, _free, _pleasure_forward),
+    "dark": ModelView(("amb_right", "amb_left", "amb_rear", "free_front", "free_least"), _ambient,
+                      _pleasure_any),
+}
+
+
+# ---------------------------------------------------------------------------
+# Prediction error over the memory
+# ---------------------------------------------------------------------------
+
+def _sse(pred: np.ndarray, y: np.ndarray) -> float:
+    d = (pred - y).astype(np.float64)
+    return float(d @ d) / max(1, d.shape[0])
+
+
+def _sad(pred: np.ndarray, y: np.ndarray) -> float:
+    return float(np.abs(pred - y).sum()) / max(1, pred.shape[0])
+
+
+#: Errors by name: (predictions int64 (n,), utilities int64 (n,)) -> mean error >= 0.
+ERRORS = {"sse": _sse, "sad": _sad}
+
+
+def model_errors(fns, cases: np.ndarray, target: np.ndarray, error: str = "sse") -> np.ndarray:
+    """The error of each compiled model over all the cases, one call per program.
+
+    The one place that runs models on the memory: when cgps.compile_many lands
+    this becomes one call per tournament (``batch(cases)``).
+    """
+    err = ERRORS[error]
+    out = np.empty(len(fns), dtype=np.float64)
+    if cases.shape[0] == 0:
+        out[:] = 0.0
+        return out
+    for i, fn in enumerate(fns):
+        out[i] = err(fn(cases)[:, 0].astype(np.int64), target)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# The memory
+# ---------------------------------------------------------------------------
+
+class Memory:
+    """A bounded memory of events: model inputs (n, k) int32, utility int64, painful bool."""
+
+    def __init__(self, size: int, n_inputs: int, pain_share: float = PAIN_SHARE):
+        self.size = int(size)
+        self.pain_share = float(pain_share)
+        self.X = np.zeros((self.size, n_inputs), dtype=np.int32)
+        self.y = np.zeros(self.size, dtype=np.int64)
+        self.painful = np.zeros(self.size, dtype=bool)
+        self.n = 0
+        self.added = 0      # events ever offered
+        self.version = 0    # changes whenever an event is added or replaced
+
+    def cases(self) -> tuple[np.ndarray, np.ndarray]:
+        """(inputs (n, k), utilities (n,)) of the events held (views, no copy)."""
+        return self.X[:self.n], self.y[:self.n]
+
+    def slot_for(self, x: np.ndarray, painful: bool) -> int:
+        """Where a new event goes: the next free slot, else the most similar event of the kind it may replace."""
+        if self.n < self.size:
+            return self.n
+        pain = self.painful
+        n_pain = int(pain.sum())
+        if painful and n_pain < int(self.pain_share * self.size):
+            pool = ~pain            # pain never yields to the painless
+        elif painful:
+            pool = pain             # over its share: the most similar pain goes
+        else:
+            pool = ~pain
+        if not pool.any():          # (only with pain_share 1: a memory full of pain)
+            pool = pain
+        X = self.X.astype(np.int64)
+        # columns on one scale: each divided by its spread in the memory
+        scale = np.maximum(X.max(axis=0) - X.min(axis=0), 1).astype(np.float64)
+        dist = (np.abs(X - x.astype(np.int64)) / scale).sum(axis=1)
+        dist[~pool] = np.inf
+        return int(np.argmin(dist))
+
+    def add(self, x: np.ndarray, utility: int, painful: bool) -> int:
+        """Remember an event; returns its slot."""
+        i = self.slot_for(x, painful)
+        self.X[i] = x
+        self.y[i] = utility
+        self.painful[i] = painful
+        if i == self.n:
+            self.n += 1
+        self.added += 1
+        self.version += 1
+        return i
+
+    def state_dict(self) -> dict[str, Any]:
+        n = self.n
+        return {"size": self.size, "pain_share": self.pain_share, "n": n, "added": self.added,
+                "version": self.version, "X": self.X[:n].tolist(), "y": self.y[:n].tolist(),
+                "painful": self.painful[:n].tolist()}
+
+    @classmethod
+    def from_state_dict(cls, d: dict[str, Any], n_inputs: int) -> "Memory":
+        m = cls(d["size"], n_inputs, d["pain_share"])
+        n = m.n = int(d["n"])
+        if n:
+            m.X[:n] = np.asarray(d["X"], dtype=np.int32)
+            m.y[:n] = np.asarray(d["y"], dtype=np.int64)
+            m.painful[:n] = np.asarray(d["painful"], dtype=bool)
+        m.added, m.version = int(d["added"]), int(d["version"])
+        return m
+
+
+class _Mode(NamedTuple):
+    """Stands in for a primitive in the results: how the step's action was chosen."""
+
+    name: str
+
+
+#: The "primitives" of a memory run's primitive_share: planned (the best
+#: predicted pair) and explored.
+MODES = (_Mode("planned"), _Mode("explored"))
+
+
+class MemoryLearner:
+    """The memory-based learner driving one robot (the interface of OnlineController).
+
+    ``env``: a cgps_sim.KheperaEnv made with ticks_per_step = the evaluation
+    period (cgps.robot.controller.make_env); ``task``: "avoid", "dark",
+    "wall" or a Task; ``seed``: the one seed of the run.
+    """
+
+    def __init__(self, env, task: str | Task = "avoid", config: MemoryConfig | None = None,
+                 seed: int = 0, *, _reset: bool = True):
+        self.env = env
+        self.task = get_task(task)
+        self.config = config or MemoryConfig()
+        if self.task.name not in VIEWS:
+            raise ValueError(f"the memory learner has no model inputs for task {self.task.name!r}")
+        self.view = VIEWS[self.task.name]
+        self.seed = int(seed)
+        env_seq, gp_seq = np.random.SeedSequence(self.seed).spawn(2)
+        self.rng = np.random.default_rng(gp_seq)
+        cfg = self.config
+        self.n_inputs = len(self.view.input_names)
+        self.population = Population(self.n_inputs, 1, cfg.gp, rng=self.rng)
+        self.memory = Memory(cfg.memory_size, self.n_inputs, cfg.pain_share)
+        self._utility_of = None if cfg.utility == "task" else get_primitive(cfg.utility)
+        speeds = np.rint(np.linspace(-MAX_SPEED, MAX_SPEED, cfg.speeds_per_wheel)).astype(np.int32)
+        self.candidates = np.array([(l, r) for l in speeds for r in speeds], dtype=np.int32)
+        self._cand_pleasure = self.view.pleasure(self.candidates[:, 0].astype(np.int64),
+                                                 self.candidates[:, 1].astype(np.int64))
+        k_s = len(self.view.sensor_names)
+        self._cases = np.zeros((len(self.candidates), self.n_inputs), dtype=np.int32)
+        self._cases[:, k_s:k_s + 2] = self.candidates
+        self._cases[:, k_s + 2] = self._cand_pleasure
+        self.primitives = MODES
+        self._errors: np.ndarray | None = None     # per position, for memory.version _errors_at
+        self._errors_at = -1
+        self.evaluations = 0
+        self.windows: list[Window] = []
+        self._win = self._new_window_acc()
+        self.trace: list[tuple[float, float, int]] | None = None
+        self.cycle_measures: list[float] | None = None
+        self._cycle_acc = 0.0
+        self.tournaments = 0
+        self.tournaments_min: int | None = None
+        self.tournaments_max = 0
+        self.worst_step_s = 0.0
+        self.obs: np.ndarray | None = None
+        if _reset:
+            self.obs, _ = env.reset(seed=int(env_seq.generate_state(1)[0]))
+            self.obs = np.asarray(self.obs, dtype=np.int32)
+
+    # ---- counters (as OnlineController's) --------------------------------
+    @property
+    def cycle(self) -> int:
+        """Completed tournament cycles of robot time (4 control steps each)."""
+        return self.evaluations // TOURNAMENT_SIZE
+
+    @property
+    def eval_period(self) -> float:
+        ticks = getattr(self.env.unwrapped, "ticks_per_step", TICKS_PER_EVAL)
+        return ticks * TICK_S
+
+    @property
+    def sim_seconds(self) -> float:
+        return self.evaluations * self.eval_period
+
+    def _new_window_acc(self) -> dict[str, Any]:
+        return {"measure": 0.0, "secondary": 0.0, "counts": [0] * len(MODES)}
+
+    # ---- the models on the memory ----------------------------------------
+    def errors(self) -> np.ndarray:
+        """Every model's prediction error over the whole memory (cached per memory version)."""
+        if self._errors is None or self._errors_at != self.memory.version:
+            X, y = self.memory.cases()
+            self._errors = model_errors([ind.fn for ind in self.population.individuals], X, y,
+                                        self.config.error)
+            self._errors_at = self.memory.version
+            for ind, e in zip(self.population.individuals, self._errors.tolist()):
+                ind.fitness = -e
+        return self._errors
+
+    def best_model(self):
+        """The world model with the lowest error over the memory."""
+        return self.population.individuals[int(np.argmin(self.errors()))]
+
+    def predict(self, frame: np.ndarray, model=None) -> np.ndarray:
+        """Predicted utility of every candidate pair at ``frame`` (one call of the model)."""
+        model = model or self.best_model()
+        cases = self._cases
+        cases[:, :len(self.view.sensor_names)] = self.view.sensors(frame)
+        return model.fn(cases)[:, 0].astype(np.int64)
+
+    def learn(self, deadline: float | None = None) -> int:
+        """Tournaments on the memory; returns how many ran."""
+        errs = self.errors()
+        pop, rng, err_name = self.population, self.rng, self.config.error
+        X, y = self.memory.cases()
+        n = 0
+        while True:
+            if deadline is None:
+                if n >= self.config.tournaments_per_step:
+                    break
+            elif n and time.perf_counter() >= deadline:
+                break
+            idx = pop.select(rng)
+            res = pop.replace(idx, [-float(errs[i]) for i in idx], rng)
+            lose = res.losers
+            new = model_errors([pop.individuals[lose[0]].fn, pop.individuals[lose[1]].fn], X, y,
+                               err_name)
+            for pos, e in zip(lose, new.tolist()):
+                errs[pos] = e
+                pop.individuals[pos].fitness = -e
+            n += 1
+        self.tournaments += n
+        return n
+
+    # ---- one control step ---------------------------------------------------
+    def step(self):
+        """Plan, drive the chosen speeds for one evaluation period, remember, learn."""
+        t0 = time.perf_counter()
+        cfg, rng = self.config, self.rng
+        obs = self.obs
+        u = rng.random(3).tolist()
+        if cfg.learning:
+            model = self.best_model()
+        else:  # the control: a random initial model each step, never evolved
+            model = self.population.individuals[int(u[2] * len(self.population))]
+        pred = self.predict(obs, model)
+        # best first; among equal predictions the more pleasant, then the first
+        order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
+        explored = u[0] < cfg.explore
+        c = int(order[int(u[1] * cfg.explore_top)] if explored else order[0])
+        x = self._cases[c].copy()
+        action = self.candidates[c].astype(np.float32)
+
+        after, _, terminated, truncated, info = self.env.step(action)
+        after = np.asarray(after, dtype=np.int32)
+        ev = Evaluation(obs, after, action, info)
+        reward, measure, secondary = self.task.observe(ev)
+        if self._utility_of is None:
+            utility = reward * UTILITY_SCALE.get(self.task.name, 1.0)
+        else:
+            utility = float(self._utility_of.fitness(ev))
+        utility = int(round(utility))
+        self.memory.add(x, utility, ev.bumps > 0 or utility < cfg.pain_below)
+
+        mode = int(explored)
+        if self.trace is not None and "pose" in info:
+            self.trace.append((float(info["pose"][0]), float(info["pose"][1]), mode))
+        self.obs = after
+        if terminated or truncated:  # never stop: the robot is put back and goes on learning
+            self.obs = np.asarray(self.env.reset()[0], dtype=np.int32)
+            self.task.reset()
+        self.evaluations += 1
+        w = self._win
+        w["measure"] += measure
+        w["secondary"] += secondary
+        w["counts"][mode] += 1
+        self._cycle_acc += measure
+        if self.evaluations % TOURNAMENT_SIZE == 0:
+            if self.cycle_measures is not None:
+                self.cycle_measures.append(self._cycle_acc)
+            self._cycle_acc = 0.0
+        if self.evaluations % (cfg.window_cycles * TOURNAMENT_SIZE) == 0:
+            n = sum(w["counts"]) or 1
+            self.windows.append(Window(start_cycle=self.cycle - cfg.window_cycles,
+                                       measure=w["measure"], secondary=w["secondary"],
+                                       primitive_share=[k / n for k in w["counts"]]))
+            self._win = self._new_window_acc()
+
+        if cfg.learning:
+            deadline = t0 + cfg.step_budget_s if cfg.step_budget_s > 0 else None
+            n_t = self.learn(deadline)
+            self.tournaments_min = n_t if self.tournaments_min is None else min(self.tournaments_min, n_t)
+            self.tournaments_max = max(self.tournaments_max, n_t)
+        self.worst_step_s = max(self.worst_step_s, time.perf_counter() - t0)
+        return action, utility, measure, info
+
+    # ---- running (as OnlineController) --------------------------------------
+    def cycles(self) -> Iterator[int]:
+        """An endless generator: four control steps (one tournament cycle of robot time), yield its number."""
+        while True:
+            for _ in range(TOURNAMENT_SIZE - self.evaluations % TOURNAMENT_SIZE):
+                self.step()
+            yield self.cycle
+
+    def run(self, cycles: int | None, callback: Callable[[Any], Any] | None = None,
+            stop: Callable[[], bool] | None = None) -> "MemoryLearner":
+        """Run ``cycles`` more cycles (None or 0: until ``stop()`` or Ctrl-C); ``callback(self)`` after each."""
+        forever = not cycles
+        target = self.cycle + (cycles or 0)
+        for c in self.cycles():
+            if callback is not None:
+                callback(self)
+            if (not forever and c >= target) or (stop is not None and stop()):
+                break
+        return self
+
+    def tournaments_per_step(self) -> float:
+        """Mean tournaments per control step so far."""
+        return self.tournaments / max(1, self.evaluations)
+
+    def report_lines(self) -> list[str]:
+        """What ``cgps run`` prints about the learner after the windows."""
+        return [f"memory learner: {len(self.population)} world models, memory {self.memory.n}/"
+                f"{self.memory.size} events ({int(self.memory.painful[:self.memory.n].sum())} painful), "
+                f"{self.tournaments} tournaments, {self.tournaments_per_step():.1f} per step "
+                f"(min {self.tournaments_min}, max {self.tournaments_max}), "
+                f"worst step {self.worst_step_s * 1000:.1f} ms of {self.eval_period * 1000:.0f} ms"]
+
+    # ---- changing the world -------------------------------------------------
+    def lift_to(self, arena, pose=None) -> None:
+        """Pick the robot up and put it into another arena; learning goes on (the memory too)."""
+        result = self.env.unwrapped.lift_to(arena, pose)
+        obs = result[0] if isinstance(result, tuple) else result
+        if obs is None and hasattr(self.env.unwrapped, "observe"):
+            obs = self.env.unwrapped.observe()
+        if obs is not None:
+            self.obs = np.asarray(obs, dtype=np.int32)
+        self.task.reset()
+
+    def move_obstacle(self, name_or_index, dx_mm: float, dy_mm: float) -> None:
+        self.env.unwrapped.move_obstacle(name_or_index, dx_mm, dy_mm)
+
+    # ---- results ------------------------------------------------------------
+    def best(self) -> dict[str, Any]:
+        return {"world_model": self.best_model()}
+
+    def measures(self) -> list[float]:
+        return [w.measure for w in self.windows]
+
+    # ---- checkpoints -----------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to go on exactly, JSON-able: the memory, the models, the env."""
+        return {
+            "learner": "memory",
+            "version": STATE_VERSION,
+            "task": self.task.name,
+            "task_state": self.task.state_dict(),
+            "seed": self.seed,
+            "config": self.config.to_dict(),
+            "population": self.population.state_dict(),
+            "memory": self.memory.state_dict(),
+            "evaluations": self.evaluations,
+            "tournaments": self.tournaments,
+            "windows": [dataclasses.asdict(w) for w in self.windows],
+            "window_acc": self._win,
+            "cycle_acc": self._cycle_acc,
+            "obs": self.obs.tolist(),
+            "rng": _jsonable(self.rng.bit_generator.state),
+            "env": self.env.unwrapped.get_state(),
+        }
+
+    @classmethod
+    def from_state_dict(cls, env, d: dict[str, Any]) -> "MemoryLearner":
+        """Rebuild a learner from ``state_dict()`` on ``env`` (its state is restored too)."""
+        if d.get("learner") != "memory" or d.get("version") != STATE_VERSION:
+            raise ValueError(f"not a memory learner state of version {STATE_VERSION}")
+        self = cls(env, d["task"], MemoryConfig.from_dict(d["config"]), seed=d["seed"], _reset=False)
+        self.task.load_state_dict(d["task_state"])
+        self.population = Population.from_state_dict(d["population"])
+        self.memory = Memory.from_state_dict(d["memory"], self.n_inputs)
+        self.evaluations = int(d["evaluations"])
+        self.tournaments = int(d["tournaments"])
+        self.windows = [Window(**w) for w in d["windows"]]
+        self._win = d["window_acc"]
+        self._cycle_acc = float(d["cycle_acc"])
+        self.obs = np.asarray(d["obs"], dtype=np.int32)
+        self.rng.bit_generator.state = d["rng"]
+        env.unwrapped.set_state(d["env"])
+        return self

@@ -1,0 +1,157 @@
+"""The memory-based learner: its memory's replacement rule, the models' fitness, planning, exact resume."""
+
+import json
+
+import numpy as np
+import pytest
+
+from cgps import available_backends
+from cgps.gp.population import GPConfig
+from cgps.robot import experiments as X
+from cgps.robot.controller import make_env
+from cgps.robot.learners import make_learner, learner_from_state_dict
+from cgps.robot.learners.memory import (MODEL_GP, Memory, MemoryConfig, MemoryLearner, model_errors)
+from cgps.machine.program import Program
+
+from fake_env import FakeKhepera
+
+BACKEND = "auto" if "jit" in available_backends() else "python"
+
+
+def config(**kw):
+    kw.setdefault("gp", GPConfig(**dict(MODEL_GP.to_dict(), size=16, backend=BACKEND,
+                                        init_length=(2, 12))))
+    kw.setdefault("tournaments_per_step", 5)
+    return MemoryConfig(**kw)
+
+
+def test_memory_is_bounded_and_replaces_the_most_similar_painless_event():
+    m = Memory(4, 2, pain_share=0.5)
+    for i, x in enumerate(([0, 0], [10, 0], [0, 10], [10, 10])):
+        assert m.add(np.array(x), i, painful=False) == i
+    assert m.n == 4
+    # full: a new painless event takes the place of the one nearest to it
+    assert m.add(np.array([9, 1]), 7, painful=False) == 1
+    assert m.y.tolist() == [0, 7, 2, 3] and m.n == 4
+
+
+def test_painful_events_are_never_forgotten_for_painless_ones():
+    m = Memory(4, 1, pain_share=0.5)
+    m.add(np.array([0]), -1000, painful=True)
+    for v in (1, 2, 3):
+        m.add(np.array([v]), 5, painful=False)
+    for v in range(20):  # a flood of painless events right on top of the painful one
+        m.add(np.array([0]), 5, painful=False)
+    assert m.painful.sum() == 1 and -1000 in m.y.tolist()
+    # pain below its share goes in over a painless event ...
+    m.add(np.array([2]), -900, painful=True)
+    assert sorted(m.y.tolist())[:2] == [-1000, -900]
+    # ... and past its share replaces the most similar pain, keeping the memory mixed
+    m.add(np.array([0]), -800, painful=True)
+    assert m.painful.sum() == 2 and sorted(m.y.tolist())[:2] == [-900, -800]
+
+
+def test_model_error_is_over_the_whole_memory():
+    prog = Program.from_text("r0 = r0 + r1")
+    fn = __import__("cgps").compile(prog, 2, 1, backend=BACKEND)
+    Xc = np.array([[1, 2], [3, 4], [5, 6]], dtype=np.int32)
+    y = np.array([3, 7, 10], dtype=np.int64)  # exact, exact, one off
+    assert model_errors([fn], Xc, y, "sad").tolist() == [1 / 3]
+    assert model_errors([fn], Xc, y, "sse").tolist() == [1 / 3]
+    y2 = np.array([0, 7, 11], dtype=np.int64)
+    assert model_errors([fn, fn], Xc, y2, "sse").tolist() == [(9 + 0 + 0) / 3] * 2
+
+
+def test_planning_drives_the_pair_the_model_predicts_best():
+    env = FakeKhepera(seed=1)
+    L = MemoryLearner(env, "avoid", config(explore=0.0), seed=0)
+    # a model whose prediction is the candidate's left speed minus its right one
+    prog = Program.from_text("r0 = r5 - r6")
+    ind = L.population.individuals[0]
+    ind.program, ind.fn = prog, L.population.compile(prog)
+    pred = L.predict(L.obs, ind)
+    c = int(np.argmax(pred))
+    assert L.candidates[c].tolist() == [20, -20]
+    assert len(L.candidates) == 81
+
+
+def test_learning_runs_tournaments_and_fills_the_memory():
+    L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(memory_size=30, window_cycles=10), seed=1)
+    L.run(20)
+    assert L.cycle == 20 and L.evaluations == 80 and len(L.windows) == 2
+    assert L.memory.n == 30 and L.memory.added == 80
+    assert L.population.tournaments == L.tournaments == 5 * 80
+    errs = L.errors()
+    X_, y = L.memory.cases()
+    best = L.best_model()
+    assert model_errors([best.fn], X_, y)[0] == errs.min()
+    for w in L.windows:
+        assert abs(sum(w.primitive_share) - 1) < 1e-9
+
+
+def test_learning_off_control_runs_no_tournament():
+    L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(learning=False, window_cycles=10), seed=1)
+    L.run(10)
+    assert L.population.tournaments == 0 and L.memory.n > 0
+
+
+def test_checkpoint_resumes_exactly_memory_included():
+    def fresh():
+        return make_learner("memory", make_env("default"), "wall", config(window_cycles=10), seed=4)
+
+    full = fresh()
+    full.run(40)
+    first = fresh()
+    first.run(17)
+    state = json.loads(json.dumps(first.state_dict()))  # the checkpoint is JSON
+    assert state["memory"]["n"] == first.memory.n > 0
+    first.env.close()
+    resumed = learner_from_state_dict(make_env("default"), state)
+    assert isinstance(resumed, MemoryLearner)
+    resumed.run(23)
+    assert resumed.cycle == full.cycle == 40
+    assert resumed.measures() == full.measures()
+    assert resumed.obs.tolist() == full.obs.tolist()
+    assert resumed.env.unwrapped.pose == full.env.unwrapped.pose
+    assert resumed.memory.state_dict() == full.memory.state_dict()
+    assert [i.program for i in resumed.population] == [i.program for i in full.population]
+    full.env.close()
+    resumed.env.close()
+
+
+def test_same_seed_same_run():
+    def run(seed):
+        L = MemoryLearner(FakeKhepera(seed=0), "avoid", config(), seed=seed)
+        L.run(15)
+        return L.memory.state_dict(), L.obs.tolist()
+
+    assert run(3) == run(3)
+    assert run(3) != run(4)
+
+
+def test_utility_can_be_one_primitive_fitness():
+    L = MemoryLearner(FakeKhepera(seed=0), "avoid", config(utility="avoid_obstacle"), seed=0)
+    L.run(3)
+    assert L.memory.n == 12
+    with pytest.raises(ValueError, match="utility"):
+        MemoryConfig(utility="fly")
+
+
+def test_bad_config():
+    with pytest.raises(ValueError, match="memory_size"):
+        MemoryConfig(memory_size=1)
+    with pytest.raises(ValueError, match="error"):
+        MemoryConfig(error="l7")
+    with pytest.raises(ValueError, match="unknown fields"):
+        MemoryConfig.from_dict({"nope": 1})
+    assert MemoryConfig.from_dict(MemoryConfig().to_dict()) == MemoryConfig()
+
+
+def test_reproduce_with_the_memory_learner_writes_the_same_results():
+    done = X.reproduce("avoid", runs=3, cycles=10, jobs=1, config=config(window_cycles=5),
+                       show_progress=False, trace=False, learner="memory")
+    results, raw = done["avoid"]
+    assert results["runs"] == 3 and results["cycles"] == [0, 5, 10]
+    assert results["config"]["learner"] == "memory"
+    assert len(results["per_run"]) == 3 and all(len(r) == 3 for r in results["per_run"])
+    assert results["primitive_share"]["primitives"] == ["planned", "explored"]
