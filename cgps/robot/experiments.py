@@ -28,6 +28,7 @@ from .controller import (TICK_S, TICKS_PER_EVAL, TOURNAMENT_SIZE, ControllerConf
 #: One evaluation (s): the period an individual is in control (DESIGN.md, time model).
 EVAL_PERIOD_S = TICKS_PER_EVAL * TICK_S
 from .tasks import TASKS, get_task
+from .learners import config_from_dict, default_config, make_learner
 
 #: The arena the robot is lifted to in ``reproduce adapt``, and the obstacle
 #: moves made there afterwards (index, dx mm, dy mm).
@@ -51,6 +52,7 @@ class RunSpec:
     trace: bool = False
     kind: str = "learn"          # "learn" or "adapt"
     adapt_arena: str = ADAPT_ARENA
+    learner: str = "online"      # cgps.robot.learners.LEARNERS; ``config`` is its configuration
 
 
 def _progress_hook(queue, every: int = 20):
@@ -69,10 +71,10 @@ def _progress_hook(queue, every: int = 20):
 def run_one(spec: RunSpec, queue=None) -> dict[str, Any]:
     """Run one robot as ``spec`` says; returns its per-window figures (JSON-able)."""
     t0 = time.perf_counter()
-    config = ControllerConfig.from_dict(spec.config)
+    config = config_from_dict(spec.learner, spec.config)
     env = make_env(spec.arena)
     try:
-        ctrl = OnlineController(env, spec.task, config, seed=spec.seed)
+        ctrl = make_learner(spec.learner, env, spec.task, config, seed=spec.seed)
         if spec.trace:
             ctrl.trace = []
         hook = _progress_hook(queue)
@@ -215,7 +217,7 @@ def run_specs(specs: Sequence[RunSpec], *, executor: str = "local", jobs: int = 
     """Run every spec on the chosen executor; results in the order of ``specs``."""
     from tqdm import tqdm
 
-    per_run = [s.cycles + (0 if s.kind == "adapt" else ControllerConfig.from_dict(s.config)
+    per_run = [s.cycles + (0 if s.kind == "adapt" else config_from_dict(s.learner, s.config)
                            .window_cycles) for s in specs]
     with tqdm(total=sum(per_run), desc=desc, unit="cycle", disable=not show_progress,
               smoothing=0.1) as bar:
@@ -293,7 +295,8 @@ def run_seeds(seed: int, runs: int) -> list[int]:
 def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int = paper.CYCLES,
               seed: int = 0, arena: str = "default", jobs: int = 2, executor: str = "local",
               scheduler: str | None = None, config: ControllerConfig | None = None,
-              show_progress: bool = True, trace: bool = True) -> dict[str, tuple[dict, list]]:
+              show_progress: bool = True, trace: bool = True,
+              learner: str = "online") -> dict[str, tuple[dict, list]]:
     """The paper's protocol for each task; {task: (results dict, raw runs)}.
 
     All the runs of all the tasks go to the executor together, so that the
@@ -307,12 +310,12 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
             raise ValueError(f"unknown task {task!r}; choose from {', '.join(TASKS)}, adapt, all")
     if runs < 1 or cycles < 0:
         raise ValueError(f"runs must be >= 1 and cycles >= 0, got runs={runs}, cycles={cycles}")
-    cconf = (config or ControllerConfig()).to_dict()
+    cconf = (config or default_config(learner)).to_dict()
     specs: list[RunSpec] = []
     for task in tasks:
         kind = "adapt" if task == "adapt" else "learn"
         base_task = "avoid" if task == "adapt" else task
-        specs += [RunSpec(base_task, s, cycles, arena, cconf, trace=trace, kind=kind)
+        specs += [RunSpec(base_task, s, cycles, arena, cconf, trace=trace, kind=kind, learner=learner)
                   for s in run_seeds(seed, runs)]
     t0 = time.perf_counter()
     raw = run_specs(specs, executor=executor, jobs=jobs, scheduler=scheduler,
@@ -324,7 +327,7 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
         meta = {"arena": arena, "seed": seed, "cycles_learned": cycles, "executor": executor,
                 "jobs": jobs, "wall_seconds": round(wall, 2),
                 "run_wall_seconds": [round(r["wall_seconds"], 2) for r in mine],
-                "controller": cconf, "eval_period_s": EVAL_PERIOD_S,
+                "controller": cconf, "learner": learner, "eval_period_s": EVAL_PERIOD_S,
                 "evaluations_per_cycle": TOURNAMENT_SIZE}
         if task == "adapt":
             out[task] = (summarize_adapt(mine, meta), mine)
