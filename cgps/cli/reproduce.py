@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 
 from ..robot import paper
+from ..robot.learners import LEARNERS
 
 TASK_CHOICES = ("avoid", "dark", "wall", "all", "adapt")
 
@@ -31,7 +32,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         done = reproduce(args.task, runs=args.runs, cycles=args.cycles, seed=args.seed,
                          arena=args.arena, jobs=args.jobs, executor=args.executor,
-                         scheduler=args.scheduler, show_progress=not args.quiet)
+                         scheduler=args.scheduler, show_progress=not args.quiet,
+                         learner=args.learner)
     except (ValueError, RuntimeError) as e:
         raise UsageError(str(e)) from None
     several = len(done) > 1
@@ -85,4 +87,6 @@ def register(sub) -> None:
                    help="local processes, or a Dask distributed cluster")
     d.add_argument("--scheduler", default=None, help="Dask scheduler address (with --executor dask)")
     d.add_argument("--quiet", action="store_true", help="no progress bar")
+    d.add_argument("--learner", choices=LEARNERS, default="online",
+                   help="online: the paper's GP; memory: world models evolved on remembered events")
     d.set_defaults(func=run)

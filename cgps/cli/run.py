@@ -7,6 +7,8 @@ import os
 import time
 from pathlib import Path
 
+from ..robot.learners import LEARNERS
+
 #: What a ``cgps run`` checkpoint holds besides the controller's state.
 CHECKPOINT_KIND = "cgps-run"
 
@@ -22,7 +24,8 @@ def load_run(path: str, render_mode=None):
     """(controller, arena) resumed from a ``cgps run`` checkpoint, env included."""
     from ..gp.checkpoint import CheckpointError, load_checkpoint
     from .errors import UsageError
-    from ..robot.controller import OnlineController, make_env
+    from ..robot.controller import make_env
+    from ..robot.learners import learner_from_state_dict
 
     try:
         d = load_checkpoint(path)
@@ -32,7 +35,7 @@ def load_run(path: str, render_mode=None):
         raise UsageError(f"{path}: not a 'cgps run' checkpoint")
     env = make_env(d["arena"], render_mode=render_mode)
     try:
-        return OnlineController.from_state_dict(env, d["controller"]), d["arena"]
+        return learner_from_state_dict(env, d["controller"]), d["arena"]
     except (KeyError, ValueError, TypeError) as e:
         raise UsageError(f"{path}: cannot resume this checkpoint: {e}") from None
 
@@ -68,7 +71,8 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from .errors import UsageError
-    from ..robot.controller import OnlineController, make_env
+    from ..robot.controller import make_env
+    from ..robot.learners import make_learner, pace_for_realtime
 
     if args.cycles < 0:
         raise UsageError(f"--cycles must be >= 0 (0: forever), got {args.cycles}")
@@ -89,7 +93,9 @@ def run(args: argparse.Namespace) -> int:
             env = make_env(arena, render_mode=render_mode)
         except (ValueError, FileNotFoundError, KeyError) as e:
             raise UsageError(f"cannot make the robot's world: {e}") from None
-        ctrl = OnlineController(env, args.task, seed=args.seed)
+        ctrl = make_learner(args.learner, env, args.task, seed=args.seed)
+    if args.realtime:
+        pace_for_realtime(ctrl)
     live = Path(args.live) if args.live else None
     if live is not None:
         live.mkdir(parents=True, exist_ok=True)
@@ -130,6 +136,8 @@ def run(args: argparse.Namespace) -> int:
               f"{ctrl.task.metric} {w.measure:g}, {ctrl.task.secondary} {w.secondary:.0f}")
     print(f"{ctrl.cycle} cycles, {ctrl.sim_seconds:.1f} simulated s, "
           f"{time.perf_counter() - t0:.1f} s wall")
+    for line in getattr(ctrl, "report_lines", list)():
+        print(line)
     ctrl.env.close()
     return 0
 
@@ -150,4 +158,6 @@ def register(sub) -> None:
     d.add_argument("--live", default=None, metavar="DIR",
                    help="rewrite DIR/live.png after every window (measure, last path)")
     d.add_argument("--quiet", action="store_true", help="no progress bar")
+    d.add_argument("--learner", choices=LEARNERS, default="online",
+                   help="online: the paper's GP; memory: world models evolved on remembered events")
     d.set_defaults(func=run)
