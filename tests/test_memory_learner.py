@@ -90,7 +90,7 @@ def test_learning_runs_tournaments_and_fills_the_memory():
 
 
 def test_learning_off_control_runs_no_tournament():
-    L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(learning=False, window_cycles=10), seed=1)
+    L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(learn=False, window_cycles=10), seed=1)
     L.run(10)
     assert L.population.tournaments == 0 and L.memory.n > 0
 
@@ -155,3 +155,7 @@ def test_reproduce_with_the_memory_learner_writes_the_same_results():
     assert results["config"]["learner"] == "memory"
     assert len(results["per_run"]) == 3 and all(len(r) == 3 for r in results["per_run"])
     assert results["primitive_share"]["primitives"] == ["planned", "explored"]
+    assert set(results["measures"]) >= {"collisions", "contact_s", "mm_travelled"}
+    assert len(results["classes"]) == 3
+    assert set(results["classes"]) <= {"learned", "parked", "not_learned"}
+    assert len(results["controls"]["per_run"]) == 3  # the same seeds with learning off

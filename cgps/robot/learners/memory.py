@@ -60,7 +60,8 @@ import numpy as np
 
 from ...gp.population import GPConfig, Population
 from ..behaviours import (AMB, AMB_SHIFT, MAX_SPEED, Evaluation, PRIMITIVES, free_space, get_primitive)
-from ..controller import TICK_S, TICKS_PER_EVAL, TOURNAMENT_SIZE, WINDOW_CYCLES, Window, _jsonable
+from ..controller import TOURNAMENT_SIZE, WINDOW_CYCLES, Window, _jsonable, env_eval_period
+from ..measures import MeasureCounter
 from ..tasks import Task, get_task
 
 #: Checkpoint format of the learner's state.
@@ -123,8 +124,9 @@ class MemoryConfig:
     or "sad" (mean absolute: the median)."""
     utility: str = "task"
     """"task": the task's reward (its pleasure and pain); a primitive's name: its fitness."""
-    learning: bool = True
-    """False: no tournaments; each step plans with a random initial model (the control)."""
+    learn: bool = True
+    """False: the control, learning off: no tournaments, each step plans with a model drawn
+    from the random initial ones."""
     window_cycles: int = WINDOW_CYCLES
     """Tournament cycles (4 control steps each) per measurement window."""
 
@@ -150,6 +152,14 @@ class MemoryConfig:
                 f"got {self.utility!r}")
         if self.window_cycles < 1:
             bad(f"window_cycles must be >= 1, got {self.window_cycles}")
+
+    @classmethod
+    def for_task(cls, task: "str | Task", config: "MemoryConfig | None" = None) -> "MemoryConfig":
+        """``config`` for ``task`` (nothing is left to the task: the same config), checked."""
+        t = get_task(task)
+        if t.name not in VIEWS:
+            raise ValueError(f"the memory learner has no model inputs for task {t.name!r}")
+        return config or cls()
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -375,6 +385,7 @@ class MemoryLearner:
         self.evaluations = 0
         self.windows: list[Window] = []
         self._win = self._new_window_acc()
+        self.counter = MeasureCounter()
         self.trace: list[tuple[float, float, int]] | None = None
         self.cycle_measures: list[float] | None = None
         self._cycle_acc = 0.0
@@ -384,8 +395,9 @@ class MemoryLearner:
         self.worst_step_s = 0.0
         self.obs: np.ndarray | None = None
         if _reset:
-            self.obs, _ = env.reset(seed=int(env_seq.generate_state(1)[0]))
+            self.obs, info = env.reset(seed=int(env_seq.generate_state(1)[0]))
             self.obs = np.asarray(self.obs, dtype=np.int32)
+            self.counter.rebase(info)
 
     # ---- counters (as OnlineController's) --------------------------------
     @property
@@ -395,8 +407,12 @@ class MemoryLearner:
 
     @property
     def eval_period(self) -> float:
-        ticks = getattr(self.env.unwrapped, "ticks_per_step", TICKS_PER_EVAL)
-        return ticks * TICK_S
+        """Seconds of robot time per control step, as the env says."""
+        return env_eval_period(self.env)
+
+    @property
+    def window_seconds(self) -> float:
+        return self.config.window_cycles * TOURNAMENT_SIZE * self.eval_period
 
     @property
     def sim_seconds(self) -> float:
@@ -459,7 +475,7 @@ class MemoryLearner:
         cfg, rng = self.config, self.rng
         obs = self.obs
         u = rng.random(3).tolist()
-        if cfg.learning:
+        if cfg.learn:
             model = self.best_model()
         else:  # the control: a random initial model each step, never evolved
             model = self.population.individuals[int(u[2] * len(self.population))]
@@ -474,7 +490,7 @@ class MemoryLearner:
         after, _, terminated, truncated, info = self.env.step(action)
         after = np.asarray(after, dtype=np.int32)
         ev = Evaluation(obs, after, action, info)
-        reward, measure, secondary = self.task.observe(ev)
+        reward, measure, _ = self.task.observe(ev)
         if self._utility_of is None:
             utility = reward * UTILITY_SCALE.get(self.task.name, 1.0)
         else:
@@ -485,14 +501,16 @@ class MemoryLearner:
         mode = int(explored)
         if self.trace is not None and "pose" in info:
             self.trace.append((float(info["pose"][0]), float(info["pose"][1]), mode))
+        self.counter.update(info, obs, after, self.eval_period, self.task.band_mm)
         self.obs = after
         if terminated or truncated:  # never stop: the robot is put back and goes on learning
-            self.obs = np.asarray(self.env.reset()[0], dtype=np.int32)
+            obs, info = self.env.reset()
+            self.obs = np.asarray(obs, dtype=np.int32)
+            self.counter.rebase(info)
             self.task.reset()
         self.evaluations += 1
         w = self._win
         w["measure"] += measure
-        w["secondary"] += secondary
         w["counts"][mode] += 1
         self._cycle_acc += measure
         if self.evaluations % TOURNAMENT_SIZE == 0:
@@ -501,12 +519,14 @@ class MemoryLearner:
             self._cycle_acc = 0.0
         if self.evaluations % (cfg.window_cycles * TOURNAMENT_SIZE) == 0:
             n = sum(w["counts"]) or 1
+            m = self.counter.take()
             self.windows.append(Window(start_cycle=self.cycle - cfg.window_cycles,
-                                       measure=w["measure"], secondary=w["secondary"],
-                                       primitive_share=[k / n for k in w["counts"]]))
+                                       measure=m[self.task.measure_key],
+                                       secondary=m[self.task.secondary_key],
+                                       primitive_share=[k / n for k in w["counts"]], measures=m))
             self._win = self._new_window_acc()
 
-        if cfg.learning:
+        if cfg.learn:
             deadline = t0 + cfg.step_budget_s if cfg.step_budget_s > 0 else None
             n_t = self.learn(deadline)
             self.tournaments_min = n_t if self.tournaments_min is None else min(self.tournaments_min, n_t)
@@ -556,6 +576,8 @@ class MemoryLearner:
         if obs is not None:
             self.obs = np.asarray(obs, dtype=np.int32)
         self.task.reset()
+        if isinstance(result, tuple) and len(result) > 1 and isinstance(result[1], dict):
+            self.counter.rebase(result[1])
 
     def move_obstacle(self, name_or_index, dx_mm: float, dy_mm: float) -> None:
         self.env.unwrapped.move_obstacle(name_or_index, dx_mm, dy_mm)
@@ -584,6 +606,7 @@ class MemoryLearner:
             "windows": [dataclasses.asdict(w) for w in self.windows],
             "window_acc": self._win,
             "cycle_acc": self._cycle_acc,
+            "counter": self.counter.state_dict(),
             "obs": self.obs.tolist(),
             "rng": _jsonable(self.rng.bit_generator.state),
             "env": self.env.unwrapped.get_state(),
@@ -603,6 +626,7 @@ class MemoryLearner:
         self.windows = [Window(**w) for w in d["windows"]]
         self._win = d["window_acc"]
         self._cycle_acc = float(d["cycle_acc"])
+        self.counter.load_state_dict(d["counter"])
         self.obs = np.asarray(d["obs"], dtype=np.int32)
         self.rng.bit_generator.state = d["rng"]
         env.unwrapped.set_state(d["env"])
