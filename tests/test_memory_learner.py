@@ -159,3 +159,17 @@ def test_reproduce_with_the_memory_learner_writes_the_same_results():
     assert len(results["classes"]) == 3
     assert set(results["classes"]) <= {"learned", "parked", "not_learned"}
     assert len(results["controls"]["per_run"]) == 3  # the same seeds with learning off
+
+
+def test_cli_run_memory_learner_checkpoints_and_resumes(tmp_path, capsys):
+    from cgps.cli.main import main
+
+    ck = str(tmp_path / "run.ckpt")
+    args = ["run", "avoid", "--learner", "memory", "--checkpoint", ck,
+            "--set", "tournaments_per_step=3", "--set", "window_cycles=5"]
+    assert main(args + ["--cycles", "6"]) == 0
+    assert "memory learner" in capsys.readouterr().out
+    assert main(["run", "avoid", "--learner", "memory", "--checkpoint", ck, "--cycles", "10"]) == 0
+    out = capsys.readouterr().out
+    assert "resumed" in out and "10 cycles" in out and "worst step" in out
+    assert main(args[:3] + ["--set", "no_such_field=1"]) == 2

@@ -69,3 +69,8 @@ def pace_for_realtime(learner) -> None:
     if getattr(learner, "config", None) is not None and hasattr(learner.config, "step_budget_s"):
         learner.config = dataclasses.replace(learner.config,
                                              step_budget_s=REALTIME_SHARE * learner.eval_period)
+
+
+def config_class(name: str) -> type:
+    """The configuration dataclass of learner ``name``."""
+    return type(default_config(name))

@@ -631,3 +631,59 @@ class MemoryLearner:
         self.rng.bit_generator.state = d["rng"]
         env.unwrapped.set_state(d["env"])
         return self
+
+
+# ---------------------------------------------------------------------------
+# The checkpoint's schema (cgps.gp.checkpoint): a resumed file is checked field by field
+# ---------------------------------------------------------------------------
+
+def _config_ok(d) -> None:
+    MemoryConfig.from_dict(d)
+
+
+def _state_rules(d: dict, where: str) -> None:
+    from ...gp import checkpoint as C
+
+    m, size = d["memory"], d["config"]["memory_size"]
+    n, k = m["n"], len(VIEWS[d["task"]].input_names)
+    if m["size"] != size or n > size:
+        C.fail(f"{where}.memory", f"{n} events in a memory of {m['size']} (config: {size})")
+    if not len(m["X"]) == len(m["y"]) == len(m["painful"]) == n:
+        C.fail(f"{where}.memory", f"X, y and painful must hold n = {n} events each")
+    if any(len(x) != k for x in m["X"]):
+        C.fail(f"{where}.memory.X", f"each event has {k} model inputs")
+    if d["population"]["n_inputs"] != k or d["population"]["n_outputs"] != 1:
+        C.fail(f"{where}.population", f"world models map {k} inputs to 1 output")
+    if len(d["window_acc"]["counts"]) != len(MODES):
+        C.fail(f"{where}.window_acc.counts", f"{len(MODES)} items expected")
+
+
+def state_schema():
+    """The schema of ``MemoryLearner.state_dict()`` (cgps.gp.checkpoint.validate checks a file with it)."""
+    from ...gp import checkpoint as C
+
+    i32 = C.Int(-(2**31), 2**31 - 1)
+    return C.Dict({
+        "learner": C.Const("memory"),
+        "version": C.Const(STATE_VERSION),
+        "task": C.Str(tuple(VIEWS)),
+        "task_state": C.AnyDict(),
+        "seed": C.Int(0, 2**63),
+        "config": C.Custom(_config_ok),
+        "population": C.POPULATION_STATE,
+        "memory": C.Dict({"size": C.Int(4, 1 << 20), "pain_share": C.Float(0.0, 1.0), "n": C.COUNT,
+                          "added": C.COUNT, "version": C.COUNT, "X": C.List(C.List(i32, 1, 8)),
+                          "y": C.List(C.Int(-(2**62), 2**62)), "painful": C.List(C.Bool())}),
+        "evaluations": C.COUNT,
+        "tournaments": C.COUNT,
+        "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
+                                  "secondary": C.NUMBER, "primitive_share": C.List(C.Float(0.0, 1.0), 0, 2),
+                                  "measures": C.AnyDict()}, optional=("measures",))),
+        "window_acc": C.Dict({"measure": C.NUMBER, "secondary": C.NUMBER,
+                              "counts": C.List(C.COUNT, 1, 8)}),
+        "cycle_acc": C.NUMBER,
+        "counter": C.AnyDict(),
+        "obs": C.List(i32, 1, 256),
+        "rng": C.RNG_STATE,
+        "env": C.AnyDict(),
+    }, then=_state_rules)
