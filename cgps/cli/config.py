@@ -36,15 +36,16 @@ def controller_section(d: dict[str, Any]) -> dict[str, Any]:
     return d
 
 
-def resolve(args: argparse.Namespace, base=None):
-    """The ControllerConfig that ``--config`` and ``--set`` describe (``base`` or defaults first)."""
+def resolve(args: argparse.Namespace, base=None, cls=None):
+    """The ControllerConfig (or ``cls``) that ``--config`` and ``--set`` describe (``base`` or defaults first)."""
     from ..robot.controller import ControllerConfig
 
+    cls = cls or (type(base) if base is not None else ControllerConfig)
     if "help" in args.settings:
-        raise ConfigError("settings: " + ", ".join(field_names(ControllerConfig)))
-    cfg = base if base is not None else ControllerConfig()
+        raise ConfigError("settings: " + ", ".join(field_names(cls)))
+    cfg = base if base is not None else cls()
     if args.config:
-        cfg = from_dict(ControllerConfig, controller_section(load_config(args.config)))
+        cfg = from_dict(cls, controller_section(load_config(args.config)))
     return override(cfg, args.settings)
 
 
@@ -53,10 +54,11 @@ def given(args: argparse.Namespace) -> bool:
     return bool(args.config or args.settings)
 
 
-def override_only(args: argparse.Namespace, base=None):
-    """``base`` (or the defaults) changed by ``--set``; ``--config`` already read by the caller."""
+def override_only(args: argparse.Namespace, base=None, cls=None):
+    """``base`` (or the defaults of ``cls``) changed by ``--set``; ``--config`` already read by the caller."""
     from ..robot.controller import ControllerConfig
 
+    cls = cls or (type(base) if base is not None else ControllerConfig)
     if "help" in args.settings:
-        raise ConfigError("settings: " + ", ".join(field_names(ControllerConfig)))
-    return override(base if base is not None else ControllerConfig(), args.settings)
+        raise ConfigError("settings: " + ", ".join(field_names(cls)))
+    return override(base if base is not None else cls(), args.settings)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..common import ConfigError
 from ..robot import paper
+from ..robot.learners import LEARNERS
 from . import checks, config
 
 TASK_CHOICES = ("avoid", "dark", "wall", "all", "adapt")
@@ -52,15 +53,15 @@ def protocol_from_file(path: str) -> dict:
 def run(args: argparse.Namespace) -> int:
     from ..common import from_dict
     from .errors import UsageError
-    from ..robot.controller import ControllerConfig
     from ..robot.experiments import reproduce
+    from ..robot.learners import config_class
     from ..robot.report import write_report
 
     proto = {"task": None, "runs": paper.RUNS, "cycles": paper.CYCLES, "seed": 0, "arena": "default"}
     base = None
     if args.config:
         f = protocol_from_file(args.config)
-        base = from_dict(ControllerConfig, f.pop("controller"))
+        base = from_dict(config_class(args.learner), f.pop("controller"))
         proto.update(f)
     for k in PROTOCOL_KEYS:  # a flag given on the command line wins over the file
         if getattr(args, k) is not None:
@@ -69,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("give the task (avoid, dark, wall, all, adapt) or a --config results.json")
     if proto["task"] not in TASK_CHOICES:
         raise UsageError(f"unknown task {proto['task']!r}; choose from {', '.join(TASK_CHOICES)}")
-    cfg = config.override_only(args, base)
+    cfg = config.override_only(args, base, cls=config_class(args.learner))
     checks.at_least(proto["runs"], 1, "--runs")
     checks.at_least(proto["cycles"], 0, "--cycles")
     checks.seed(proto["seed"])
@@ -85,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         done = reproduce(proto["task"], runs=proto["runs"], cycles=proto["cycles"], seed=proto["seed"],
                          arena=proto["arena"], jobs=args.jobs, executor=args.executor,
-                         scheduler=args.scheduler, config=cfg, show_progress=args.progress)
+                         scheduler=args.scheduler, config=cfg, show_progress=args.progress,
+                         learner=args.learner)
     except (ValueError, RuntimeError, OSError) as e:
         raise UsageError(checks._one_line(e)) from None
     if args.json:
@@ -143,5 +145,7 @@ def register(sub) -> None:
                    help="local processes, or a Dask distributed cluster")
     d.add_argument("--scheduler", default=None, help="Dask scheduler address (with --executor dask)")
     d.add_argument("--json", action="store_true", help="print the results as JSON, not tables")
+    d.add_argument("--learner", choices=LEARNERS, default="online",
+                   help="online: the paper's GP; memory: world models evolved on remembered events")
     config.add_options(d)
     d.set_defaults(func=run)

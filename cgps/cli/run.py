@@ -19,6 +19,7 @@ from ..gp import checkpoint as C
 from . import checks, config
 from .errors import UsageError
 from .signals import GracefulStop
+from ..robot.learners import LEARNERS
 
 #: What a ``cgps run`` checkpoint holds besides the controller's state.
 CHECKPOINT_KIND = "cgps-run"
@@ -115,6 +116,16 @@ RUN_STATE = C.Dict({"kind": C.Const(CHECKPOINT_KIND), "arena": C.Str(max_len=409
                     "controller": CONTROLLER_STATE})
 
 
+def _run_state(d) -> C.Schema:
+    """The schema of a checkpoint's state: the on-line controller's, or the memory learner's."""
+    c = d.get("controller")
+    if isinstance(c, dict) and c.get("learner") == "memory":
+        from ..robot.learners.memory import state_schema
+        return C.Dict({"kind": C.Const(CHECKPOINT_KIND), "arena": C.Str(max_len=4096),
+                       "controller": state_schema()})
+    return RUN_STATE
+
+
 def _save(path: str, ctrl, arena: str) -> None:
     C.save_checkpoint(path, {"kind": CHECKPOINT_KIND, "arena": arena,
                              "controller": ctrl.state_dict()})
@@ -122,13 +133,14 @@ def _save(path: str, ctrl, arena: str) -> None:
 
 def load_run(path: str, render_mode=None):
     """(controller, arena) resumed from a ``cgps run`` checkpoint, env included; UsageError if unsound."""
-    from ..robot.controller import OnlineController, make_env
+    from ..robot.controller import make_env
+    from ..robot.learners import learner_from_state_dict
 
     try:
         d = C.load_checkpoint(path)
         if not isinstance(d, dict) or d.get("kind") != CHECKPOINT_KIND:
             raise UsageError(f"{path}: not a 'cgps run' checkpoint")
-        C.validate(d, RUN_STATE, f"checkpoint {path}")
+        C.validate(d, _run_state(d), f"checkpoint {path}")
     except C.CheckpointError as e:
         raise UsageError(str(e)) from None
     try:
@@ -138,7 +150,7 @@ def load_run(path: str, render_mode=None):
     except (ValueError, TypeError, KeyError, OSError, OverflowError) as e:
         raise UsageError(f"{path}: its arena {d['arena']!r} cannot be made: {checks._one_line(e)}") from None
     try:
-        return OnlineController.from_state_dict(env, d["controller"]), d["arena"]
+        return learner_from_state_dict(env, d["controller"]), d["arena"]
     except (KeyError, ValueError, TypeError, IndexError, AttributeError, OverflowError,
             C.CheckpointError) as e:
         env.close()
@@ -207,7 +219,8 @@ def _resume_conflicts(args, ctrl, arena: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..robot.controller import TOURNAMENT_SIZE, OnlineController, make_env
+    from ..robot.controller import TOURNAMENT_SIZE, make_env
+    from ..robot.learners import config_class, make_learner, pace_for_realtime
 
     _check(args)
     render_mode = "human" if args.gui else None
@@ -219,16 +232,18 @@ def run(args: argparse.Namespace) -> int:
     else:
         arena = args.arena if args.arena is not None else "default"
         checks.arena(arena)
-        cfg = config.resolve(args)
+        cfg = config.resolve(args, cls=config_class(args.learner))
         try:
             env = make_env(arena, render_mode=render_mode)
         except (ValueError, OSError, KeyError, TypeError, OverflowError) as e:
             raise UsageError(f"cannot make the robot's world: {checks._one_line(e)}") from None
         try:
-            ctrl = OnlineController(env, args.task, cfg, seed=args.seed or 0)
+            ctrl = make_learner(args.learner, env, args.task, cfg, seed=args.seed or 0)
         except (ValueError, TypeError, KeyError) as e:
             env.close()
             raise UsageError(f"cannot make the controller: {checks._one_line(e)}") from None
+    if args.realtime:
+        pace_for_realtime(ctrl)
     live = Path(args.live) if args.live else None
     if live is not None:
         live.mkdir(parents=True, exist_ok=True)
@@ -288,6 +303,8 @@ def run(args: argparse.Namespace) -> int:
                   f"{ctrl.task.metric} {w.measure:g}, {ctrl.task.secondary} {w.secondary:.0f}")
         print(f"{ctrl.cycle} cycles, {ctrl.sim_seconds:.1f} simulated s, "
               f"{time.perf_counter() - t0:.1f} s wall")
+        for line in getattr(ctrl, "report_lines", list)():
+            print(line)
     ctrl.env.close()
     if stop.requested:
         raise stop.stopped()
@@ -316,5 +333,7 @@ def register(sub) -> None:
     d.add_argument("--live", default=None, metavar="DIR",
                    help="rewrite DIR/live.png after every window (measure, last path)")
     d.add_argument("--json", action="store_true", help="print the windows as JSON, not a table")
+    d.add_argument("--learner", choices=LEARNERS, default="online",
+                   help="online: the paper's GP; memory: world models evolved on remembered events")
     config.add_options(d)
     d.set_defaults(func=run)
