@@ -133,7 +133,11 @@ class Measures:
                 "band_exits": self.band_exits, "mm_in_band": self.mm_in_band}
 
     def get_state(self) -> dict:
-        return {k: getattr(self, k) for k in _STATE_FIELDS}
+        st = {k: getattr(self, k) for k in _STATE_FIELDS}
+        # the band's distance cache decides which ticks are summed one by one: kept so
+        # that a resumed run adds the very same floating-point terms
+        st["band_cache"] = [self._d, None if self._acc == math.inf else self._acc]
+        return st
 
     def set_state(self, st: dict):
         for k in _STATE_FIELDS:
@@ -141,3 +145,7 @@ class Measures:
             setattr(self, k, bool(v) if k == "in_band" else (float(v) if k.startswith("mm_") else int(v)))
         self.begin_step()
         self._forget_distance()
+        cache = st.get("band_cache")
+        if cache is not None:
+            self._d = float(cache[0])
+            self._acc = math.inf if cache[1] is None else float(cache[1])
