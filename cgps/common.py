@@ -444,11 +444,15 @@ def load_config(path: str | os.PathLike) -> dict[str, Any]:
             d = tomllib.loads(raw.decode("utf-8"))
         except (UnicodeDecodeError, ValueError) as e:
             raise ConfigError(f"config file {path} is not valid TOML: {e}") from None
+        except RecursionError:
+            raise ConfigError(f"config file {path} is nested too deeply") from None
     else:
         try:
             d = loads(raw)
         except (UnicodeDecodeError, ValueError) as e:
             raise ConfigError(f"config file {path} is not valid JSON: {str(e).splitlines()[0]}") from None
+        except RecursionError:
+            raise ConfigError(f"config file {path} is nested too deeply") from None
     if not isinstance(d, dict):
         raise ConfigError(f"config file {path} does not hold a table of settings")
     if "config" in d and isinstance(d["config"], dict):

@@ -31,7 +31,7 @@ def protocol_from_file(path: str) -> dict:
     d = load_config(path)  # checks the file, takes results.json's "config"
     out: dict = {}
     if not str(path).lower().endswith(".toml"):
-        top = loads(Path(path).read_bytes())
+        top = loads(Path(path).read_bytes())  # load_config read it already: sound JSON
         if "task" in top:
             out["task"] = top["task"]
         if "seeds" in d:

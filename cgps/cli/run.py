@@ -103,7 +103,9 @@ CONTROLLER_STATE = C.Dict({
     "counter": C.AnyDict(),  # cgps.robot.measures.MeasureCounter: its load_state_dict checks it
     "obs": C.List(C.Int(-(2**31), 2**31 - 1), 1, 256),
     "rng": C.RNG_STATE,
-    "env": C.AnyDict(),
+    # the simulator checks its own state; its generator's name is checked here, as ours
+    # (cgps_sim's set_state looks the name up on numpy.random)
+    "env": C.Dict({"rng": C.RNG_STATE}, extra=True),
 }, then=_controller_rules)
 
 #: A ``cgps run`` checkpoint file's state.

@@ -99,8 +99,10 @@ def decode(data: bytes, name: str = "checkpoint") -> dict[str, Any]:
         raise CheckpointError(f"{name} is corrupted: checksum mismatch")
     try:
         state = loads(payload)
-    except ValueError as e:  # pragma: no cover - the checksum matched what we wrote
-        raise CheckpointError(f"{name} is corrupted: {e}") from None
+    except (ValueError, UnicodeDecodeError) as e:  # a checksum over bytes that are not JSON
+        raise CheckpointError(f"{name} is not a JSON state: {str(e).splitlines()[0]}") from None
+    except RecursionError:
+        raise CheckpointError(f"{name} is refused: the state is nested too deeply") from None
     if not isinstance(state, dict):
         raise CheckpointError(f"{name} is corrupted: the state is not a dict")
     return state
