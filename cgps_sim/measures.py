@@ -1,6 +1,6 @@
 """The honest measures of a run, counted per 10 ms tick inside the simulator (the one home of these facts).
 
-DESIGN.md "The robot": a collision is the start of a contact, plus one more
+docs/design.md "The robot": a collision is the start of a contact, plus one more
 for every further full second of unbroken contact (a robot pressed against a
 wall for 120 s collides 120 times). Beside it: seconds in contact, the path
 length of the body's centre, seconds in a dark area, and the wall band (the
@@ -14,7 +14,7 @@ import math
 
 from .arena import Arena, point_clearance_2d
 
-# DESIGN.md "The robot": every further full second of unbroken contact counts
+# docs/design.md "The robot": every further full second of unbroken contact counts
 # as one more collision.
 COLLISION_REPEAT_S = 1.0
 # The paper (section 4, wall following): "a narrow space (4 cm) between the robot

@@ -11,7 +11,7 @@ copied into four robots per change (lift to another arena; obstacles moved):
 - ``unchanged``: the learned robot, learning on, with no change at all.
 
 Each runs ``after_cycles`` more cycles; results.json gives their collisions
-per window (DESIGN.md's honest collisions) and their medians over seeds.
+per window (docs/design.md's honest collisions) and their medians over seeds.
 A run's recovery (the first 100-cycle window, sliding by ADAPT_STEP, at or
 below the class rule's collision bound) is counted only for seeds whose
 robot had ``learned`` before the change.
