@@ -1,18 +1,27 @@
-"""sim: a Khepera robot in pybullet (never imports cgps)."""
-import gymnasium as _gym
+"""cgps_sim: a Khepera robot in pybullet (never imports cgps).
 
+The environment classes (`KheperaEnv`, the task envs of `cgps_sim.tasks`) are
+imported when first used, so that ``import cgps_sim`` (and ``import cgps``,
+which registers the same gymnasium ids) does not load pybullet.
+"""
 from .arena import Arena, ArenaError, list_arenas, load_arena
-from .env import KheperaEnv
 from .khepera import RobotSpec
+from .registration import ENV_IDS, register_envs
 from .sensors import SensorModel
 
-__all__ = ["Arena", "ArenaError", "KheperaEnv", "RobotSpec", "SensorModel", "list_arenas", "load_arena"]
+__all__ = ["Arena", "ArenaError", "KheperaEnv", "KheperaAvoidEnv", "KheperaDarkEnv", "KheperaWallEnv",
+           "RobotSpec", "SensorModel", "ENV_IDS", "list_arenas", "load_arena", "register_envs"]
 
-_IDS = {
-    "cgps/Khepera-v0": {},
-    "cgps/KheperaPhysics-v0": {"mode": "physics"},
-    "cgps/KheperaEval-v0": {"ticks_per_step": 30},
-}
-for _id, _kw in _IDS.items():
-    if _id not in _gym.registry:
-        _gym.register(id=_id, entry_point="cgps_sim.env:KheperaEnv", kwargs=_kw)
+_LAZY = {"KheperaEnv": "env", "KheperaTaskEnv": "tasks", "KheperaAvoidEnv": "tasks", "KheperaDarkEnv": "tasks",
+         "KheperaWallEnv": "tasks"}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+register_envs()
