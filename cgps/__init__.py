@@ -12,6 +12,12 @@ from .gp.fit import FitResult, fit
 from .gp.population import GPConfig, Individual, Population, TournamentResult
 from .machine.program import Program
 
+# The simulated Khepera's gymnasium ids (cgps/KheperaAvoid-v0, ...), by entry-point
+# strings: pybullet is loaded by gym.make, not here.
+from cgps_sim.registration import register_envs as _register_envs
+
+_register_envs()
+
 __version__ = "0.1.0"
 
 __all__ = ["Program", "compile", "available_backends", "CompiledProgram", "BackendUnavailable",
