@@ -5,7 +5,8 @@ a robot with GP": linear programs of ADD SUB MUL SHL SHR XOR OR AND that run
 as x86-64 machine code, evolved on-line by steady-state tournaments.
 """
 
-from .machine.backends import CompiledProgram, available_backends, compile
+from .machine.backends import Batch, CompiledProgram, available_backends, compile, compile_many
+from .machine.cases import Cases
 from .machine.native import BackendUnavailable
 from .gp.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from .gp.fit import FitResult, fit
@@ -14,6 +15,7 @@ from .machine.program import Program
 
 __version__ = "0.1.0"
 
-__all__ = ["Program", "compile", "available_backends", "CompiledProgram", "BackendUnavailable",
+__all__ = ["Program", "compile", "compile_many", "Batch", "Cases", "available_backends",
+           "CompiledProgram", "BackendUnavailable",
            "GPConfig", "Individual", "Population", "TournamentResult", "fit", "FitResult",
            "save_checkpoint", "load_checkpoint", "CheckpointError", "__version__"]

@@ -58,6 +58,35 @@ int cgps_compile(const uint32_t *words, size_t n_words, int n_inputs,
 void cgps_fn_free(cgps_fn *fn);
 int cgps_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases);
 
+/* ---- prepared cases and many programs per call (fn.c) ----
+ * cgps_cases holds fitness cases converted once: rows (n x k row-major, as
+ * for cgps_run) and, for the vector targets, the same cases as column
+ * blocks of 8 (AVX2) or 16 (AVX-512) lanes ([block][input][lane]), padded
+ * with zero cases to a multiple of CGPS_CASES_PAD (made by
+ * cgps_cases_blocks; a NULL blocks pointer: the runner transposes from the
+ * rows itself).  The memory is the caller's and must outlive the calls. */
+#define CGPS_CASES_PAD 48
+typedef struct {
+    const int32_t *rows;
+    const int32_t *blocks8;
+    const int32_t *blocks16;
+    size_t n;
+    int k;
+} cgps_cases;
+
+/* out: round_up(n, CGPS_CASES_PAD) * k int32 values; lanes 8 or 16. */
+int cgps_cases_blocks(const int32_t *x, size_t n, int k, int lanes, int32_t *out);
+/* y: n x n_outputs row-major, the same values as cgps_run on c->rows. */
+int cgps_run_cases(cgps_fn *fn, const cgps_cases *c, int32_t *y);
+/* Every program of fns on the same cases: y is n_fns x n x m (each fn has
+ * n_outputs m); all fns must share the shape. */
+int cgps_batch_run(cgps_fn *const *fns, size_t n_fns, const cgps_cases *c, int32_t *y);
+/* err[p] = sum over cases and outputs of |y_p - target| as exact integers
+ * (each term < 2^32; refused when n x m >= 2^32, so the uint64 sum never
+ * wraps); target is n x m row-major int32.  No output is stored. */
+int cgps_batch_error(cgps_fn *const *fns, size_t n_fns, const cgps_cases *c,
+                     const int32_t *target, uint64_t *err);
+
 /* The bytes of the generated code, as they are executed. */
 const uint8_t *cgps_fn_code(const cgps_fn *fn, size_t *size);
 /* The address of the generated code (for the page-protection tests). */

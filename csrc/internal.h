@@ -98,6 +98,10 @@ void cgps_xmem_release(cgps_xslot *slot);
 /* ---- compiled programs ---- */
 typedef int (*cgps_runner)(cgps_fn *fn, const int32_t *x, int32_t *y,
                            size_t n_cases);
+/* Cases [start, start + count) of c (start a multiple of CGPS_CASES_PAD)
+ * into y, count x n_outputs row-major; the code is sealed already. */
+typedef void (*cgps_cases_runner)(cgps_fn *fn, const cgps_cases *c, size_t start,
+                                  size_t count, int32_t *y);
 
 struct cgps_fn {
     int target;
@@ -105,6 +109,7 @@ struct cgps_fn {
     size_t n_words;
     void *entry;            /* the generated code's entry point */
     cgps_runner run;        /* the target's calling convention around entry */
+    cgps_cases_runner run_cases;   /* the same on prepared cases (NULL: cannot run) */
     cgps_xslot *slot;       /* the memory holding the code */
     const uint8_t *code;
     size_t code_size;

@@ -804,6 +804,65 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
     return CGPS_OK;
 }
 
+/* Prepared cases: the kernel reads the column blocks as they are, and with
+ * one output writes the caller's rows directly (one output in blocks of
+ * lanes is row-major); only a last partial group goes through scratch. */
+static void simd_run_cases(cgps_fn *fn, const cgps_cases *c, size_t start, size_t count,
+                           int32_t *y)
+{
+    const simd_shape *sh = &SHAPES[fn->target];
+    const size_t L = (size_t)sh->lanes, G = L * (size_t)sh->nblocks;
+    const size_t k = (size_t)fn->n_inputs, m = (size_t)fn->n_outputs;
+    const uint32_t *blocks = (const uint32_t *)(L == 8 ? c->blocks8 : c->blocks16);
+    if (!blocks) {   /* not prepared for this width: from the rows */
+        simd_run(fn, c->rows + start * k, y, count);
+        return;
+    }
+    simd_kernel kern = (simd_kernel)fn->entry;
+    const tout_fn tout = (L == 8 ? TOUT8 : TOUT16)[m];
+    uint32_t ys[CHUNK_CASES * CGPS_NREGS] __attribute__((aligned(64)));
+    blocks += start * k;   /* start is a multiple of CGPS_CASES_PAD, so of L */
+    size_t whole = count / G * G;
+    if (m == 1) {
+        if (whole)
+            kern((const int32_t *)blocks, y, whole / G);
+    } else {
+        const size_t chunk = CHUNK_CASES / G * G;
+        for (size_t base = 0; base < whole; base += chunk) {
+            size_t nc = whole - base < chunk ? whole - base : chunk;
+            kern((const int32_t *)(blocks + base * k), (int32_t *)ys, nc / G);
+            tout(ys, (u32_any *)(y + base * m), nc / L);
+        }
+    }
+    if (whole < count) {   /* the padding makes one more whole group readable */
+        kern((const int32_t *)(blocks + whole * k), (int32_t *)ys, 1);
+        u32_any *out = (u32_any *)(y + whole * m);
+        for (size_t l = 0; l < count - whole; l++)
+            for (size_t r = 0; r < m; r++)
+                out[l * m + r] = ys[(l / L) * m * L + r * L + l % L];
+    }
+}
+
+int cgps_cases_blocks(const int32_t *x, size_t n, int k, int lanes, int32_t *out)
+{
+    if (!x || !out)
+        return cgps_fail(CGPS_ERR_ARG, "x or out is NULL");
+    if (k < 1 || k > CGPS_NREGS)
+        return cgps_fail(CGPS_ERR_ARG, "k must be 1..%d, got %d", CGPS_NREGS, k);
+    if (lanes != 8 && lanes != 16)
+        return cgps_fail(CGPS_ERR_ARG, "lanes must be 8 or 16, got %d", lanes);
+    const size_t L = (size_t)lanes, K = (size_t)k, whole = n / L;
+    const size_t padded = (n + CGPS_CASES_PAD - 1) / CGPS_CASES_PAD * CGPS_CASES_PAD;
+    (L == 8 ? TIN8 : TIN16)[k]((const u32_any *)x, (uint32_t *)out, whole);
+    uint32_t *blk = (uint32_t *)out + whole * L * K;
+    memset(blk, 0, (padded - whole * L) * K * sizeof *blk);
+    const u32_any *in = (const u32_any *)x + whole * L * K;
+    for (size_t l = 0; l < n - whole * L; l++)
+        for (size_t r = 0; r < K; r++)
+            blk[r * L + l] = in[l * K + r];
+    return CGPS_OK;
+}
+
 /* fn->aux of this back end: the size of the image (code, padding, pool) and,
  * for emit-only code, the image itself. */
 struct simd_aux {
@@ -868,6 +927,7 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     fn->code = buf;
     fn->code_size = code_len;
     fn->run = simd_run;
+    fn->run_cases = simd_run_cases;
     fn->render_listing = render_listing;
     return CGPS_OK;
 }

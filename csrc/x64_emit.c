@@ -797,6 +797,13 @@ static int x64_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
     return CGPS_OK;
 }
 
+static void x64_run_cases(cgps_fn *fn, const cgps_cases *c, size_t start, size_t count,
+                          int32_t *y)
+{
+    if (count)
+        ((entry_fn)fn->entry)(c->rows + start * (size_t)c->k, y, count);
+}
+
 /* What the program is, kept to emit it again for the listing. */
 static int render_listing(cgps_fn *fn);
 
@@ -832,6 +839,7 @@ int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     fn->code = p;
     fn->code_size = e.cb.len;
     fn->run = x64_run;
+    fn->run_cases = x64_run_cases;
     fn->render_listing = render_listing;
     return CGPS_OK;
 }

@@ -90,3 +90,87 @@ def test_reference_semantics_by_hand():
     assert run("r0 = r1 ^ r2", 0, 0b1100, 0b1010) == 0b0110
     assert run("r0 = r1 | 8191", 0, 1) == 8191
     assert run("r0 = r3 & r3\nr0 = r0 + 5", 9) == 5                # r3 starts at 0
+
+
+# ---- prepared cases and many programs per call ----
+
+@pytest.mark.parametrize("backend,opts", VARIANTS, ids=IDS)
+@given(data=st.data())
+def test_cases_match_arrays(backend, opts, data):
+    """fn(Cases(X)) == fn(X) bit for bit, every backend and ISA, tails and padding included."""
+    prog = cgps.Program(data.draw(words(max_len=64, n_regs=data.draw(st.sampled_from([2, 8]))),
+                                  label="words"))
+    k = data.draw(st.integers(1, 8), label="n_inputs")
+    m = data.draw(st.integers(1, 8), label="n_outputs")
+    n = data.draw(st.sampled_from([0, 1, 7, 16, 47, 48, 49, 95, 97, 600]), label="n_cases")
+    x = cases(data.draw, k, n)
+    fn = cgps.compile(prog, k, m, backend=backend, **opts)
+    want = cgps.compile(prog, k, m, backend="numpy")(x)
+    got = fn(cgps.Cases(x))
+    assert got.dtype == np.int32 and got.shape == (n, m)
+    np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("backend,opts", VARIANTS, ids=IDS)
+@given(data=st.data())
+def test_compile_many_matches_one_by_one(backend, opts, data):
+    """batch(cases)[p] == programs[p] run alone; batch.error == the exact sum of |y - t|."""
+    k = data.draw(st.integers(1, 8), label="n_inputs")
+    m = data.draw(st.integers(1, 4), label="n_outputs")
+    progs = [cgps.Program(w) for w in data.draw(st.lists(words(max_len=32), min_size=1,
+                                                         max_size=5), label="programs")]
+    n = data.draw(st.sampled_from([1, 5, 48, 50, 130, 1000]), label="n_cases")
+    x = cases(data.draw, k, n)
+    t = cases(data.draw, m, n)
+    batch = cgps.compile_many(progs, k, m, backend=backend, **opts)
+    y = batch(cgps.Cases(x))
+    assert y.dtype == np.int32 and y.shape == (len(progs), n, m)
+    for p, yp in zip(progs, y):
+        np.testing.assert_array_equal(yp, cgps.compile(p, k, m, backend="numpy")(x))
+    err = batch.error(cgps.Cases(x), t)
+    want = [int(np.abs(yp.astype(np.int64) - t.astype(np.int64)).sum()) for yp in y]
+    assert err.dtype == np.uint64 and [int(e) for e in err] == want
+    np.testing.assert_array_equal(batch(x), y)   # an array is prepared on the way
+
+
+@pytest.mark.parametrize("backend,opts", VARIANTS, ids=IDS)
+def test_batch_error_is_exact_on_extreme_values(backend, opts):
+    """Outputs and targets at the ends of int32: every term is up to 2^32 - 1 and the
+    sum passes 2^63 when it may; computed exactly (Python integers as the judge)."""
+    # r0 = r0 | 0 keeps the input, so the outputs are the inputs themselves
+    ident = cgps.Program.from_text("r0 = r0 | 0")
+    neg = cgps.Program.from_text("r0 = r0 ^ r0\nr0 = r0 - 1\nr0 = r0 << 31")  # -2^31
+    n = 4099
+    x = np.full((n, 1), 2**31 - 1, np.int32)
+    x[::3] = -(2**31)
+    t = np.where(x == -(2**31), 2**31 - 1, -(2**31)).astype(np.int32)
+    batch = cgps.compile_many([ident, neg, ident], 1, 1, backend=backend, **opts)
+    err = batch.error(cgps.Cases(x), t)
+    want = [sum(abs(int(a) - int(b)) for a, b in zip(y.ravel(), t.ravel()))
+            for y in (x, np.full_like(x, -(2**31)), x)]
+    assert [int(e) for e in err] == want and want[0] == n * (2**32 - 1)
+
+
+def test_batch_error_refuses_targets_outside_int32():
+    batch = cgps.compile_many([cgps.Program.from_text("r0 = r0 + 1")], 1, 1, backend="numpy")
+    with pytest.raises(ValueError, match="int32"):
+        batch.error(np.zeros((2, 1), np.int32), np.array([2**31, 0]))
+    with pytest.raises(ValueError, match="shape"):
+        batch.error(np.zeros((2, 1), np.int32), np.zeros(3, np.int32))
+    with pytest.raises(ValueError, match="inputs"):
+        batch(np.zeros((2, 2), np.int32))
+
+
+def test_cases_is_a_private_copy():
+    x = np.arange(12, dtype=np.int32).reshape(6, 2)
+    c = cgps.Cases(x)
+    x[:] = 0
+    fn = cgps.compile(cgps.Program.from_text("r0 = r0 + r1"), 2, 1, backend="numpy")
+    assert fn(c).ravel().tolist() == [1, 5, 9, 13, 17, 21]
+    assert (c.n, c.k, len(c)) == (6, 2, 6)
+    with pytest.raises(ValueError):
+        c.rows[0, 0] = 1
+    for bad, err in ((np.zeros((3,), np.int32), ValueError), (np.zeros((3, 9), np.int32), ValueError),
+                     (np.zeros((3, 2)), TypeError), (b"\0" * 8, TypeError)):
+        with pytest.raises(err):
+            cgps.Cases(bad)

@@ -14,6 +14,7 @@ import warnings
 import numpy as np
 
 from . import isa, native
+from .cases import Cases
 from .native import BackendUnavailable
 from .program import Program
 
@@ -168,12 +169,23 @@ class CompiledProgram:
         self.words = words  # what is actually run (all, or only the effective ones)
 
     def __call__(self, x) -> np.ndarray:
+        if type(x) is Cases:
+            return self._run_cases(self._check_cases(x))
         cases, single = as_cases(x, self.n_inputs)
         y = self._run(cases)
         return y[0] if single else y
 
+    def _check_cases(self, cases: Cases) -> Cases:
+        if cases.k != self.n_inputs:
+            raise ValueError(f"the cases have {cases.k} inputs, the program {self.n_inputs}")
+        return cases
+
     def _run(self, cases: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def _run_cases(self, cases: Cases) -> np.ndarray:
+        """Prepared cases: the backends without a layout of their own read the rows."""
+        return self._run(cases.rows)
 
     def __repr__(self) -> str:
         return (f"<{type(self).__name__} backend={self.backend} {len(self.words)}/{len(self.program)}"
@@ -235,7 +247,12 @@ class MachineCodeProgram(CompiledProgram):
                 y = np.empty((shape[0], self.n_outputs), _I32)
                 self._run_native(x, y, shape[0])
                 return y
+        elif type(x) is Cases and x.k == self.n_inputs and x._c is not None:
+            return self._code.run_cases(x._c)
         return CompiledProgram.__call__(self, x)
+
+    def _run_cases(self, cases: Cases) -> np.ndarray:
+        return self._code.run_cases(cases._c)
 
     @property
     def machine_code(self) -> bytes:  # type: ignore[override]
@@ -311,10 +328,15 @@ class AutoProgram(CompiledProgram):
         # The chosen program checks x itself, on its own fast path.
         if type(x) is np.ndarray and x.dtype is _I32 and 1 <= x.ndim <= 2:
             return self._impl(1 if x.ndim == 1 else x.shape[0])(x)
+        if type(x) is Cases:
+            return self._impl(x.n)(x)
         return CompiledProgram.__call__(self, x)
 
     def _run(self, cases):
         return self._impl(cases.shape[0])._run(cases)
+
+    def _run_cases(self, cases):
+        return self._impl(cases.n)._run_cases(cases)
 
 
 _warned_no_jit = False
@@ -396,3 +418,145 @@ def compile(program: Program, n_inputs: int, n_outputs: int = 1, backend: str = 
         return AutoProgram(program, n_inputs, n_outputs, words)
     raise ValueError(f"unknown backend {backend!r}; choose from {list(BACKENDS) + ['auto']}")
 
+
+
+# ---------------------------------------------------------------------------
+# Many programs, the same cases.
+# ---------------------------------------------------------------------------
+
+def as_target(target, n: int, n_outputs: int) -> np.ndarray:
+    """The targets as a C-contiguous int32 (n, n_outputs) array ((n,) for one output)."""
+    from .cases import as_int32
+    t = as_int32(target, "targets")
+    if t.ndim == 1 and n_outputs == 1:
+        t = t.reshape(-1, 1)
+    if t.shape != (n, n_outputs):
+        raise ValueError(f"targets must have shape ({n}, {n_outputs}), got {t.shape}")
+    return np.ascontiguousarray(t)
+
+
+class Batch:
+    """Programs of one shape compiled for one backend, run together on the same cases.
+
+    ``batch(cases)`` is int32 (P, n, m); ``batch.error(cases, target)`` is each
+    program's sum of absolute errors, uint64 (P,), computed exactly (the
+    machine-code backends do it in C, in one call, without storing outputs).
+    """
+
+    def __init__(self, programs, n_inputs: int, n_outputs: int, backend: str,
+                 effective: bool | None, simd_isa: str | None):
+        self.programs = list(programs)
+        if not self.programs:
+            raise ValueError("compile_many needs at least one program")
+        self.n_inputs, self.n_outputs, self.backend = n_inputs, n_outputs, backend
+        self._opts = {"effective": effective, "simd_isa": simd_isa}
+        self._by_backend: dict[str, tuple[list[CompiledProgram], native.NativeBatch | None]] = {}
+        if backend == "auto":
+            self._longest = max(len(p) for p in self.programs)
+        else:
+            self._get(backend)   # compile now: errors show here
+
+    def __len__(self) -> int:
+        return len(self.programs)
+
+    def _get(self, backend: str):
+        got = self._by_backend.get(backend)
+        if got is None:
+            opts = dict(self._opts)
+            if backend == "auto-jit" or backend == "auto-simd":
+                backend = backend[5:]
+                opts["effective"] = True if opts["effective"] is None else opts["effective"]
+            fns = [compile(p, self.n_inputs, self.n_outputs, backend, **opts)
+                   for p in self.programs]
+            nb = native.NativeBatch([f._code for f in fns]) \
+                if isinstance(fns[0], MachineCodeProgram) else None
+            got = self._by_backend[backend] = (fns, nb)
+        return got
+
+    def _pick(self, n: int):
+        if self.backend != "auto":
+            return self._get(self.backend)
+        if not native.target_supported("scalar"):
+            return self._get("interp" if native.available() else "numpy")
+        if best_simd_target() and n >= auto_simd_min_cases(self._longest):
+            return self._get("auto-simd")
+        return self._get("auto-jit")
+
+    def _cases(self, x) -> Cases:
+        cases = x if type(x) is Cases else Cases(x)
+        if cases.k != self.n_inputs:
+            raise ValueError(f"the cases have {cases.k} inputs, the programs {self.n_inputs}")
+        return cases
+
+    def __call__(self, x) -> np.ndarray:
+        cases = self._cases(x)
+        fns, nb = self._pick(cases.n)
+        if nb is not None:
+            return nb.run(cases._c)
+        out = np.empty((len(fns), cases.n, self.n_outputs), _I32)
+        for i, f in enumerate(fns):
+            out[i] = f._run_cases(cases)
+        return out
+
+    def error(self, x, target) -> np.ndarray:
+        cases = self._cases(x)
+        t = as_target(target, cases.n, self.n_outputs)
+        fns, nb = self._pick(cases.n)
+        if nb is not None:
+            return nb.error(cases._c, t)
+        y = self(cases).astype(np.int64)
+        return np.abs(y - t.astype(np.int64)).reshape(len(fns), -1).astype(np.uint64).sum(
+            axis=1, dtype=np.uint64)
+
+    def __repr__(self) -> str:
+        return (f"<Batch of {len(self)} programs, backend={self.backend}, "
+                f"{self.n_inputs} -> {self.n_outputs}>")
+
+
+def _native_codes(fns, n: int):
+    """The NativeCode behind each compiled program for n cases, or None if any has none."""
+    codes = []
+    for f in fns:
+        if isinstance(f, AutoProgram):
+            f = f._impl(n)
+        if not isinstance(f, MachineCodeProgram):
+            return None
+        codes.append(f._code)
+    return codes
+
+
+def run_many(fns: list[CompiledProgram], cases: Cases) -> np.ndarray:
+    """Already compiled programs of one shape on the same prepared cases: int32 (P, n, m),
+    in one native call when they are all machine code."""
+    codes = _native_codes(fns, cases.n) if cases._c is not None else None
+    if codes:
+        return native.NativeBatch(codes).run(cases._c)
+    return np.stack([f(cases) for f in fns]) if fns else np.empty((0, cases.n, 1), _I32)
+
+
+def errors_of_many(fns: list[CompiledProgram], cases: Cases, target) -> np.ndarray:
+    """Each program's exact sum of |y - target| (uint64 (P,)); target int32 (n, m)."""
+    m = fns[0].n_outputs if fns else 1
+    t = as_target(target, cases.n, m)
+    codes = _native_codes(fns, cases.n) if cases._c is not None else None
+    if codes:
+        return native.NativeBatch(codes).error(cases._c, t)
+    y = run_many(fns, cases).astype(np.int64)
+    return np.abs(y - t.astype(np.int64)).reshape(len(fns), -1).astype(np.uint64).sum(
+        axis=1, dtype=np.uint64)
+
+
+def compile_many(programs, n_inputs: int, n_outputs: int = 1, backend: str = "auto", *,
+                 effective: bool | None = None, simd_isa: str | None = None) -> Batch:
+    """Compile several programs for ``backend`` to run together on the same cases.
+
+    Same options as :func:`compile`; ``backend="auto"`` picks scalar or vector
+    code per call by the number of cases.
+    """
+    _check_shape(n_inputs, n_outputs)
+    if backend not in BACKENDS and backend != "auto":
+        raise ValueError(f"unknown backend {backend!r}; choose from {list(BACKENDS) + ['auto']}")
+    for p in programs if isinstance(programs, (list, tuple)) else ():
+        if not isinstance(p, Program):
+            raise TypeError(f"compile_many takes cgps.Program objects, got {type(p).__name__}")
+    return Batch(programs, int(n_inputs), int(n_outputs), backend, effective, simd_isa)

@@ -184,9 +184,96 @@ class NativeCode(_CodeView):
         if rc < 0:
             _raise(rc)
 
+    def run_cases(self, c) -> np.ndarray:
+        """Run on prepared cases (``native.cases_struct``): a new int32 (n, m)."""
+        n = int(c.n)
+        y = np.empty((n, self.n_outputs), np.int32)
+        rc = lib.cgps_run_cases(self._fn, c, _from_buffer(_I32_ARRAY, y, require_writable=True))
+        if rc:
+            _raise(rc)
+        return y
+
     @property
     def address(self) -> int:
         return int(lib.cgps_fn_address(self._fn))
+
+
+# ---- prepared cases and many programs per call ----
+def cases_blocks(rows: np.ndarray, lanes: int) -> np.ndarray:
+    """The rows as column blocks of ``lanes`` (8 or 16), padded (csrc: cgps_cases_blocks)."""
+    _require()
+    rows = _check_i32(rows, None, "rows")
+    n, k = rows.shape
+    pad = lib.CGPS_CASES_PAD
+    out = np.empty(((n + pad - 1) // pad * pad) * k, np.int32)
+    rc = lib.cgps_cases_blocks(_from_buffer(_I32_ARRAY, rows), n, k, lanes,
+                               _from_buffer(_I32_ARRAY, out, require_writable=True))
+    if rc < 0:
+        _raise(rc)
+    out.flags.writeable = False
+    return out
+
+
+def cases_struct(rows: np.ndarray, blocks8, blocks16):
+    """A ``cgps_cases`` pointing into the arrays, and what must stay alive with it."""
+    _require()
+    c = ffi.new("cgps_cases *")
+    keep = [rows]
+    c.rows = _from_buffer(_I32_ARRAY, rows)
+    keep.append(c.rows)
+    for name, arr in (("blocks8", blocks8), ("blocks16", blocks16)):
+        if arr is not None:
+            p = _from_buffer(_I32_ARRAY, arr)
+            setattr(c, name, p)
+            keep += [arr, p]
+    c.n, c.k = rows.shape
+    return c, tuple(keep)
+
+
+class NativeBatch:
+    """Several NativeCode programs of one shape, run on the same cases in one C call."""
+
+    __slots__ = ("codes", "_fns", "n_outputs")
+
+    def __init__(self, codes: list[NativeCode]):
+        self.codes = list(codes)
+        self._fns = ffi.new("cgps_fn *[]", [c._fn for c in self.codes] or 1)
+        self.n_outputs = self.codes[0].n_outputs if self.codes else 1
+
+    def run(self, c) -> np.ndarray:
+        """int32 (P, n, m)."""
+        y = np.empty((len(self.codes), int(c.n), self.n_outputs), np.int32)
+        rc = lib.cgps_batch_run(self._fns, len(self.codes), c,
+                                _from_buffer(_I32_ARRAY, y, require_writable=True))
+        if rc:
+            _raise(rc)
+        return y
+
+    def error(self, c, target: np.ndarray) -> np.ndarray:
+        """uint64 (P,): each program's exact sum of |y - target|; target int32 (n, m)."""
+        target = _check_i32(target, int(c.n) * self.n_outputs, "target")
+        err = np.empty(len(self.codes), np.uint64)
+        rc = lib.cgps_batch_error(self._fns, len(self.codes), c, _from_buffer(_I32_ARRAY, target),
+                                  ffi.from_buffer("uint64_t[]", err, require_writable=True))
+        if rc:
+            _raise(rc)
+        return err
+
+
+def _check_i32(a, need: int | None, what: str, writable: bool = False) -> np.ndarray:
+    """``a`` must be a C-contiguous int32 ndarray of at least ``need`` values (and writable):
+    the C side trusts sizes, so nothing else may pass."""
+    if type(a) is not np.ndarray:
+        raise TypeError(f"{what} must be a numpy int32 array, got {type(a).__name__}")
+    if a.dtype != np.int32:
+        raise TypeError(f"{what} must have dtype int32, got {a.dtype}")
+    if not a.flags.c_contiguous:
+        raise ValueError(f"{what} must be C-contiguous")
+    if need is not None and a.size < need:
+        raise ValueError(f"{what} holds {a.size} values, the call needs {need}")
+    if writable and not a.flags.writeable:
+        raise ValueError(f"{what} is read-only")
+    return a
 
 
 def effective_mask(words: np.ndarray, n_outputs: int) -> np.ndarray:
