@@ -108,6 +108,10 @@ def test_errors_and_custom_error():
     (np.zeros((3, 2), int), np.zeros(3), "integers"),
     (np.zeros((3, 2), int), np.zeros(4, int), "shape"),
     (np.full((3, 2), 2**40), np.zeros(3, int), "32-bit"),
+    # targets a 32-bit program can never hit, and whose int64 errors would wrap
+    (np.zeros((1, 1), int), np.array([-(2**63)]), "32-bit"),
+    (np.zeros((4, 1), int), np.full(4, 2**62), "32-bit"),
+    (np.zeros((1, 1), int), np.array([2**31]), "32-bit"),
 ])
 def test_bad_data(X, y, match):
     with pytest.raises((ValueError, TypeError), match=match):
@@ -189,3 +193,21 @@ def test_cli_fit_bad_files(tmp_path, capsys, content, args, match):
     err = capsys.readouterr().err
     assert rc == 2
     assert match in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_errors_are_exact_at_the_ends_of_int32():
+    """The largest possible errors: every term 2^32 - 1, summed exactly (in C for sad),
+    and the same through the batch path, the one-by-one path and plain Python."""
+    X = np.array([[-(2**31)], [2**31 - 1]] * 3, dtype=np.int64)
+    y = np.array([2**31 - 1, -(2**31)] * 3)
+    f = Fitter(X, y, seed=0, backend=BACKEND)
+    inds = [f.populations[0].individuals[i] for i in range(4)]
+    for ind in inds:
+        ind.fitness = None
+    errs = f.errors_of(inds)
+    for ind, e in zip(inds, errs):
+        pred = ind.fn(X.astype(np.int32))[:, 0]
+        want = sum(abs(int(a) - int(b)) for a, b in zip(pred, y))
+        assert e == float(want) and e >= 0
+    ident = cgps.compile(cgps.Program.from_text("r0 = r0 | 0"), 1, 1, backend=BACKEND)
+    assert ERRORS["sad"](ident(X.astype(np.int32))[:, 0], y) == 6 * (2**32 - 1)

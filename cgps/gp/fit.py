@@ -32,7 +32,8 @@ from typing import Any, Callable
 import numpy as np
 
 from ..machine import isa
-from ..machine.backends import CompiledProgram, compile
+from ..machine.backends import CompiledProgram, compile, errors_of_many, run_many
+from ..machine.cases import Cases
 from .checkpoint import CheckpointError, load_checkpoint, rng_from_state, rng_state, save_checkpoint
 from .population import GPConfig, Individual, Population
 from ..machine.program import Program
@@ -41,8 +42,10 @@ ErrorFn = Callable[[np.ndarray, np.ndarray], float]
 
 
 def sad(pred: np.ndarray, y: np.ndarray) -> float:
-    """Sum of absolute differences (the default error)."""
-    return float(np.abs(pred - y).sum())
+    """Sum of absolute differences (the default error), exact: int64 terms (inputs within
+    int32, as check_data makes them) summed as unsigned."""
+    return float(np.abs(np.asarray(pred, np.int64) - np.asarray(y, np.int64)).astype(np.uint64)
+                 .sum(dtype=np.uint64))
 
 
 def sse(pred: np.ndarray, y: np.ndarray) -> float:
@@ -148,8 +151,11 @@ def check_data(X, y) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"y must have shape ({n},) to match X, got {y.shape}")
     if X.min() < -(2**31) or X.max() > 2**31 - 1:
         raise ValueError("X values must fit in 32-bit signed integers")
-    if y.dtype == np.uint64 and y.max() > 2**63 - 1:
-        raise ValueError("y values must fit in 64-bit signed integers")
+    if y.min() < -(2**31) or y.max() > 2**31 - 1:
+        # a program's outputs are 32-bit: such a target can never be hit, and
+        # refusing it keeps every error exact (no int64 difference can wrap)
+        raise ValueError(f"y values must fit in 32-bit signed integers (a program's outputs are "
+                         f"int32), got {y.min()}..{y.max()}")
     return np.ascontiguousarray(X, dtype=np.int32), y.astype(np.int64)
 
 
@@ -173,6 +179,8 @@ class Fitter:
                  restart_after: int | None = RESTART_AFTER, migrate_every: int = 500,
                  rng: np.random.Generator | None = None, _init: bool = True):
         self.X, self.y = check_data(X, y)
+        self.cases = Cases(self.X)   # prepared once: every evaluation meets the same cases
+        self._y32 = self.y.astype(np.int32).reshape(-1, 1)
         cfg = config if config is not None else FIT_CONFIG
         if backend is not None:
             cfg = dataclasses.replace(cfg, backend=backend)
@@ -214,25 +222,54 @@ class Fitter:
                 self.pop_best.append(math.inf)
 
     # ---- one tournament -----------------------------------------------
-    def error_of(self, ind: Individual) -> float:
-        """The individual's error on all the cases (measured once: the cases never change)."""
-        if ind.fitness is not None:
-            return -ind.fitness
+    def _key(self, ind: Individual) -> bytes:
         # most children differ from a parent only in code that cannot reach
         # the output: the same effective code has the same error
-        key = ind.fn.words.tobytes() if self.config.effective else ind.program.words.tobytes()
-        e = self._seen.get(key)
-        if e is None:
-            pred = ind.fn(self.X)[:, 0].astype(np.int64)
-            e = float(self.error_fn(pred, self.y))
-            if e != e:  # NaN: the worst
-                e = math.inf
-            if len(self._seen) >= _SEEN_MAX:
-                self._seen.clear()
-            self._seen[key] = e
-        self.evaluations += 1
-        ind.fitness = -e
+        return ind.fn.words.tobytes() if self.config.effective else ind.program.words.tobytes()
+
+    def _remember(self, key: bytes, e: float) -> float:
+        if e != e:  # NaN: the worst
+            e = math.inf
+        if len(self._seen) >= _SEEN_MAX:
+            self._seen.clear()
+        self._seen[key] = e
         return e
+
+    def error_of(self, ind: Individual) -> float:
+        """The individual's error on all the cases (measured once: the cases never change)."""
+        return self.errors_of([ind])[0]
+
+    def errors_of(self, inds: list[Individual]) -> list[float]:
+        """The errors of several individuals; those not yet measured run together on the
+        prepared cases, in one native call where the backend allows (sad: in C, exactly)."""
+        out: list[float | None] = [None] * len(inds)
+        todo: dict[bytes, list[int]] = {}
+        for i, ind in enumerate(inds):
+            if ind.fitness is not None:
+                out[i] = -ind.fitness
+                continue
+            key = self._key(ind)
+            e = self._seen.get(key)
+            if e is None:
+                todo.setdefault(key, []).append(i)
+            else:
+                out[i] = e
+        if todo:
+            keys = list(todo)
+            fns = [inds[todo[k][0]].fn for k in keys]
+            if self.error_fn is sad:
+                errs = [float(e) for e in errors_of_many(fns, self.cases, self._y32)]
+            else:
+                preds = run_many(fns, self.cases)[:, :, 0].astype(np.int64)
+                errs = [float(self.error_fn(p, self.y)) for p in preds]
+            for k, e in zip(keys, errs):
+                e = self._remember(k, e)
+                for i in todo[k]:
+                    out[i] = e
+        for ind, e in zip(inds, out):
+            self.evaluations += 1
+            ind.fitness = -e
+        return out  # type: ignore[return-value]
 
     def step(self) -> None:
         """One tournament in the population whose turn it is, then migration and restarts."""
@@ -240,7 +277,10 @@ class Fitter:
         pop = self.populations[k]
         self.tournaments += 1
         t = self.tournaments
-        res = pop.tournament(lambda ind: -self.error_of(ind), self.rng)
+        # pop.tournament, with the four contestants evaluated together
+        idx = pop.select(self.rng)
+        errs = self.errors_of([pop.individuals[i] for i in idx])
+        res = pop.replace(idx, [-e for e in errs], self.rng)
         for i in res.winners:
             e = -pop.individuals[i].fitness
             if e < self.pop_best[k]:
