@@ -14,13 +14,12 @@ from gymnasium import spaces
 from . import frame
 from . import khepera as K
 from .arena import Arena, ArenaError, arena_to_dict, load_arena, point_clearance_2d
-from .sensors import (AMBIENT_LOOKAHEAD_MM, AMBIENT_NOISE_REL, IR_RANGE_MM, PROXIMITY_NOISE_ABS,
-                      PROXIMITY_NOISE_REL, RAY_START_INSIDE_MM, AMBIENT_BRIGHT, AMBIENT_DARK, SensorModel,
-                      ambient_reading_scalar, ray_layout)
-from .measures import DEFAULT_WALL_BAND_MM, Measures
 from .faults import apply_faults, faults_to_json, parse_faults
 from .kinematic import KinematicRobot
-from .world import MM, StaticWorld
+from .measures import DEFAULT_WALL_BAND_MM, Measures
+from .sensors import (AMBIENT_NOISE_REL, PROXIMITY_NOISE_ABS, PROXIMITY_NOISE_REL, SensorModel, clean_readings,
+                      sensor_rig)
+from .world import StaticWorld
 
 MODES = ("kinematic", "physics")
 # Wheel slip against the floor (relative s.d. of each wheel's travel, redrawn every
@@ -428,33 +427,7 @@ class KheperaEnv(gym.Env):
                 or self.world.clearance(x, y) - R < 0.0)
 
     def _prepare_sensors(self):
-        """Robot-frame geometry of the rays (stacked so that one product places them all)
-        and of the ambient sensors; per-reading work is then a few array operations and
-        plain-Python arithmetic for the rays that hit something."""
-        spec, m = self.spec_robot, self.sensor_model
-        o, u, t0 = ray_layout(m, spec)
-        n_per = o.shape[1]
-        o, u = o.reshape(-1, 2), u.reshape(-1, 2)
-        n = len(o)
-        self._n_ir = n
-        # homogeneous robot-frame points (x, y, 1): one product with
-        # [[c, s, 0], [-s, c, 0], [X, Y, Z]] places them in the world at sensor height
-        pts = np.ones((2 * n, 3))
-        pts[:n, :2] = o * MM
-        pts[n:, :2] = (o + u * IR_RANGE_MM) * MM
-        self._ray_pts_r = pts
-        w = m.ray_weights()
-        self._ray_info = tuple((float(u[j, 0]), float(u[j, 1]), float(t0.reshape(-1)[j]), float(w[j % n_per]),
-                                j // n_per) for j in range(n))
-        spos = np.asarray(spec.sensor_pos_mm, dtype=float)
-        sang = np.asarray(spec.sensor_angle_rad, dtype=float)
-        self._sensors_r = tuple((float(spos[i, 0]), float(spos[i, 1]), math.cos(sang[i]), math.sin(sang[i]))
-                                for i in range(len(spos)))
-        # beyond this distance a lamp adds less than 1e-3 of full light (under half a unit
-        # of ambient reading) and needs no ray
-        self._lamp_reach_mm = m.light_d50_mm + m.light_scale_mm * math.log(max(m.light_gain, 1e-3) / 1e-3) \
-            + spec.body_radius_mm
-        self._lamp_cmin = math.cos(math.radians(m.light_half_fov_deg))
+        self._rig = sensor_rig(self.sensor_model, self.spec_robot)
 
     def sensor_values(self, noise: bool | None = None, noise_z: list | None = None) -> tuple[list, list]:
         """(ambient, proximity) float readings at the current pose (noise: default the env's;
@@ -478,72 +451,7 @@ class KheperaEnv(gym.Env):
         return list(amb), list(prox)
 
     def _clean_sensor_values(self, x: float, y: float, th: float) -> tuple[list, list]:
-        m = self.sensor_model
-        c, s = math.cos(th), math.sin(th)
-        n = self._n_ir
-        zh = K.SENSOR_HEIGHT_MM * MM
-        P = self._ray_pts_r @ np.array([[c, s, 0.0], [-s, c, 0.0], [x * MM, y * MM, zh]])
-        fr, to = P[:n], P[n:]
-        arena = self.arena
-        lamps = [lp for lp in arena.lamps
-                 if math.hypot(lp.position[0] - x, lp.position[1] - y) < self._lamp_reach_mm * max(lp.intensity, 1.0)]
-        if lamps:
-            r_edge = self.spec_robot.body_radius_mm - RAY_START_INSIDE_MM
-            lf, lt = [], []
-            for lamp in lamps:
-                lx, ly = lamp.position
-                vx, vy = lx - x, ly - y
-                d = math.hypot(vx, vy) or 1e-9
-                lf.append(((x + vx / d * r_edge) * MM, (y + vy / d * r_edge) * MM, zh))
-                lt.append((lx * MM, ly * MM, zh))
-            fr, to = fr.tolist() + lf, to.tolist() + lt
-        body = self.world.body
-        res = self.world.ray_test_batch(fr, to) if body >= 0 else []
-        acc = [0.0] * K.N_SENSORS
-        if res:
-            refl = self.world.reflectivity_ext
-            t50, scale, p = m.ir_t50_mm, m.ir_scale_mm, m.ir_cos_power
-            info = self._ray_info
-            for r, (ux, uy, t0, wk, i) in zip(res, info):  # the first n results are the IR rays
-                if r[0] != body:
-                    continue
-                nrm = r[4]
-                ci = -((c * ux - s * uy) * nrm[0] + (s * ux + c * uy) * nrm[1])
-                if ci <= 0.0:
-                    continue
-                z = (t0 + r[2] * IR_RANGE_MM - t50) / scale
-                if z < 60.0:
-                    acc[i] += wk * refl[r[1] + 1] * (ci ** p) / (1.0 + math.exp(z))
-        gain, off, pmax = m.ir_gain, m.ir_offset, float(K.PROXIMITY_MAX)
-        prox = [min(pmax, pmax * min(1.0, gain * a_) + off) for a_ in acc]
-        # ambient light
-        room = arena.ambient_light
-        look = AMBIENT_LOOKAHEAD_MM
-        visible = [res[n + k][0] != body for k in range(len(lamps))] if res else [True] * len(lamps)
-        dark_near = arena.dark_areas and arena.darkness_may_reach(x, y, self.spec_robot.body_radius_mm + look)
-        if not dark_near and not lamps:
-            amb = [ambient_reading_scalar(room)] * K.N_SENSORS
-        else:
-            amb = []
-            lit = [(lp.position[0], lp.position[1], lp.intensity * m.light_gain)
-                   for k, lp in enumerate(lamps) if visible[k]]
-            cmin, cpow = self._lamp_cmin, m.light_cos_power
-            d50, lscale = m.light_d50_mm, m.light_scale_mm
-            dark, span = float(AMBIENT_DARK), float(AMBIENT_DARK - AMBIENT_BRIGHT)
-            for sx, sy, ux, uy in self._sensors_r:
-                px, py = x + c * sx - s * sy, y + s * sx + c * sy
-                dx, dy = c * ux - s * uy, s * ux + c * uy
-                light = room * (1.0 - arena.darkness_at(px + dx * look, py + dy * look)) if dark_near else room
-                for lx, ly, gain_i in lit:  # SensorModel.lamp_light, inlined
-                    vx, vy = lx - px, ly - py
-                    d = math.hypot(vx, vy) or 1e-9
-                    cp = (vx * dx + vy * dy) / d
-                    if cp > cmin:
-                        z = (d - d50) / lscale
-                        if z < 60.0:
-                            light += gain_i * min(1.0, (cp - cmin) / (1.0 - cmin)) ** cpow / (1.0 + math.exp(z))
-                amb.append(dark - span * (0.0 if light < 0.0 else (1.0 if light > 1.0 else light)))
-        return amb, prox
+        return clean_readings(self._rig, self.sensor_model, self.world, self.arena, x, y, th)
 
     def _read_sensors(self, z: list | None = None) -> np.ndarray:
         amb, prox = self.sensor_values(noise_z=z)

@@ -32,6 +32,7 @@ RAY_START_INSIDE_MM = 0.5
 # The ambient sensors look at the light a little ahead of themselves: sampling the
 # room light there turns the light field into a gradient across the body.
 AMBIENT_LOOKAHEAD_MM = 30.0
+_MM = 0.001  # pybullet works in metres (world.MM)
 
 
 @dataclass(frozen=True)
@@ -137,3 +138,122 @@ def ray_layout(model: SensorModel, spec: K.RobotSpec | None = None):
     disc = b * b - c
     t0 = np.where(disc >= 0.0, -b + np.sqrt(np.maximum(disc, 0.0)), 0.0)
     return p + t0[..., None] * u, u, t0
+
+
+# --- ray casting: the sensors in a world (the responses above turn hits into readings) -------
+
+@dataclass(frozen=True)
+class SensorRig:
+    """The sensors' robot-frame geometry, prepared once: the IR rays stacked so that one
+    product places them all, and each ambient sensor's position and axis."""
+
+    ray_pts: np.ndarray
+    """(2n, 3) homogeneous robot-frame points in m (x, y, 1): the n rays' starts, then their ends."""
+    rays: tuple
+    """Per ray (ux, uy, t0): its robot-frame direction and the sensor-to-start distance (mm)."""
+    n_per: int
+    """Rays per sensor."""
+    sensors: tuple
+    """Per sensor (x_mm, y_mm, cos, sin) of its position and axis in the robot frame."""
+    body_radius_mm: float
+    lamp_reach_mm: float
+    """Beyond this distance (times a lamp's intensity, if > 1) a lamp needs no ray."""
+    lamp_cmin: float
+    """Cosine of the ambient sensors' half field of view."""
+
+
+def sensor_rig(model: SensorModel, spec: K.RobotSpec) -> SensorRig:
+    o, u, t0 = ray_layout(model, spec)
+    n_per = o.shape[1]
+    o, u = o.reshape(-1, 2), u.reshape(-1, 2)
+    n = len(o)
+    # homogeneous robot-frame points (x, y, 1): one product with
+    # [[c, s, 0], [-s, c, 0], [X, Y, Z]] places them in the world at sensor height
+    pts = np.ones((2 * n, 3))
+    pts[:n, :2] = o * _MM
+    pts[n:, :2] = (o + u * IR_RANGE_MM) * _MM
+    t0 = t0.reshape(-1)
+    rays = tuple((float(u[j, 0]), float(u[j, 1]), float(t0[j])) for j in range(n))
+    spos = np.asarray(spec.sensor_pos_mm, dtype=float)
+    sang = np.asarray(spec.sensor_angle_rad, dtype=float)
+    sensors = tuple((float(spos[i, 0]), float(spos[i, 1]), math.cos(sang[i]), math.sin(sang[i]))
+                    for i in range(len(spos)))
+    # beyond this distance a lamp adds less than 1e-3 of full light (under half a unit
+    # of ambient reading) and needs no ray
+    reach = model.light_d50_mm + model.light_scale_mm * math.log(max(model.light_gain, 1e-3) / 1e-3) \
+        + spec.body_radius_mm
+    return SensorRig(pts, rays, n_per, sensors, float(spec.body_radius_mm), reach,
+                     math.cos(math.radians(model.light_half_fov_deg)))
+
+
+def clean_readings(rig: SensorRig, model: SensorModel, world, arena, x: float, y: float,
+                   th: float) -> tuple[list, list]:
+    """Noise-free (ambient, proximity) float readings of the robot at (x, y, th) in `world`
+    (a `world.StaticWorld`) holding `arena`.
+
+    Proximity: the IR rays cast in one `rayTestBatch` with the lamps' occlusion rays;
+    each hit's distance from its sensor, incidence cosine and the solid's reflectivity
+    go to `model.ir_reading` as (8, n_per) arrays. Ambient: the room light dimmed by the
+    dark areas, sampled AMBIENT_LOOKAHEAD_MM ahead of each sensor, plus the lamps each
+    sensor sees."""
+    c, s = math.cos(th), math.sin(th)
+    n = len(rig.rays)
+    zh = K.SENSOR_HEIGHT_MM * _MM
+    P = rig.ray_pts @ np.array([[c, s, 0.0], [-s, c, 0.0], [x * _MM, y * _MM, zh]])
+    fr, to = P[:n], P[n:]
+    reach = rig.lamp_reach_mm
+    lamps = [lp for lp in arena.lamps
+             if math.hypot(lp.position[0] - x, lp.position[1] - y) < reach * max(lp.intensity, 1.0)]
+    if lamps:
+        r_edge = rig.body_radius_mm - RAY_START_INSIDE_MM
+        lf, lt = [], []
+        for lamp in lamps:
+            lx, ly = lamp.position
+            vx, vy = lx - x, ly - y
+            d = math.hypot(vx, vy) or 1e-9
+            lf.append(((x + vx / d * r_edge) * _MM, (y + vy / d * r_edge) * _MM, zh))
+            lt.append((lx * _MM, ly * _MM, zh))
+        fr, to = fr.tolist() + lf, to.tolist() + lt
+    body = world.body
+    res = world.ray_test_batch(fr, to) if body >= 0 else []
+    t = np.full(n, np.inf)
+    cos_inc = np.zeros(n)
+    rho = np.zeros(n)
+    if res:
+        refl = world.reflectivity_ext
+        for j, (r, (ux, uy, t0)) in enumerate(zip(res, rig.rays)):  # the first n results are the IR rays
+            if r[0] != body:
+                continue
+            nrm = r[4]
+            t[j] = t0 + r[2] * IR_RANGE_MM
+            cos_inc[j] = -((c * ux - s * uy) * nrm[0] + (s * ux + c * uy) * nrm[1])
+            rho[j] = refl[r[1] + 1]
+    shape = (K.N_SENSORS, rig.n_per)
+    prox = model.ir_reading(t.reshape(shape), cos_inc.reshape(shape), rho.reshape(shape)).tolist()
+    # ambient light
+    room = arena.ambient_light
+    look = AMBIENT_LOOKAHEAD_MM
+    visible = [res[n + k][0] != body for k in range(len(lamps))] if res else [True] * len(lamps)
+    dark_near = arena.dark_areas and arena.darkness_may_reach(x, y, rig.body_radius_mm + look)
+    if not dark_near and not lamps:
+        return [ambient_reading_scalar(room)] * K.N_SENSORS, prox
+    amb = []
+    m = model
+    lit = [(lp.position[0], lp.position[1], lp.intensity * m.light_gain) for k, lp in enumerate(lamps) if visible[k]]
+    cmin, cpow = rig.lamp_cmin, m.light_cos_power
+    d50, lscale = m.light_d50_mm, m.light_scale_mm
+    dark, span = float(AMBIENT_DARK), float(AMBIENT_DARK - AMBIENT_BRIGHT)
+    for sx, sy, ux, uy in rig.sensors:
+        px, py = x + c * sx - s * sy, y + s * sx + c * sy
+        dx, dy = c * ux - s * uy, s * ux + c * uy
+        light = room * (1.0 - arena.darkness_at(px + dx * look, py + dy * look)) if dark_near else room
+        for lx, ly, gain_i in lit:  # SensorModel.lamp_light, inlined (plain Python on every reading)
+            vx, vy = lx - px, ly - py
+            d = math.hypot(vx, vy) or 1e-9
+            cp = (vx * dx + vy * dy) / d
+            if cp > cmin:
+                z = (d - d50) / lscale
+                if z < 60.0:
+                    light += gain_i * min(1.0, (cp - cmin) / (1.0 - cmin)) ** cpow / (1.0 + math.exp(z))
+        amb.append(dark - span * (0.0 if light < 0.0 else (1.0 if light > 1.0 else light)))
+    return amb, prox
