@@ -80,6 +80,9 @@ class StaticWorld:
             c.changeVisualShape(self.floor, -1, rgbaColor=[0.05, 0.05, 0.05, 1])
         self.body = -1
         self.arena = None
+        # collision shapes by geometry, reused by every rebuild (pybullet cannot free a
+        # shape a removed body used, so moving obstacles would otherwise pile them up)
+        self._shapes: dict[tuple, int] = {}
         self.set_arena(arena)
 
     def close(self):
@@ -112,7 +115,10 @@ class StaticWorld:
             # (GJK with rounded margins) are off by up to 0.7 mm (boxes, near corners)
             # and 1.8 mm (cylinders).
             verts, tris = _prism(s)
-            cols.append(c.createCollisionShape(p.GEOM_MESH, vertices=verts, indices=tris))
+            key = (s.shape, tuple(s.size), s.radius, s.height)
+            if key not in self._shapes:
+                self._shapes[key] = c.createCollisionShape(p.GEOM_MESH, vertices=verts, indices=tris)
+            cols.append(self._shapes[key])
             if self.gui:
                 viss.append(c.createVisualShape(p.GEOM_MESH, vertices=verts, indices=tris,
                                                 rgbaColor=[0.95, 0.95, 0.95, 1] if s.kind == "wall" else [0.9, 0.9, 0.8, 1]))

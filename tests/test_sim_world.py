@@ -386,3 +386,24 @@ def test_never_inside_a_solid_through_the_env():
     for act in np.where(rng.random((3000, 2)) < 0.8, 127.0, -127.0):
         x, y, _ = env.step(act)[4]["pose"]
         assert point_clearance_2d(env.arena, (x, y)) >= R
+
+
+def test_moving_obstacles_and_lifting_do_not_pile_up_collision_shapes():
+    from cgps_sim._pybullet import pybullet as p
+    env = cgps_sim.KheperaEnv(arena="default", ticks_per_step=10, noise=False)
+    env.reset(seed=0)
+    c = env.world.client
+
+    def next_shape_id():
+        return c.createCollisionShape(p.GEOM_SPHERE, radius=0.001)
+
+    env.lift_to("cluttered")  # its shapes are made once
+    env.lift_to("default")
+    first = next_shape_id()
+    for k in range(30):
+        env.move_obstacle("block", 1.0 if k % 2 else -1.0, 0.0)
+        env.step([5, 5])
+        env.lift_to("cluttered")
+        env.move_obstacle("p1", 0.0, 1.0)
+        env.lift_to("default")
+    assert next_shape_id() == first + 1  # nothing created but the probe itself
