@@ -1,0 +1,176 @@
+"""An evolved population as a C99 controller for the robot's own processor.
+
+``controller_c(state, population)`` turns the on-line controller's state (a
+``cgps run`` checkpoint's "controller") into one C file: a function per
+program of the population (cgps.machine.export_c), and, for an action
+primitive, the controller's mapping around them, the same arithmetic as
+cgps.robot.behaviours:
+
+- ``NAME_inputs(frame, in)``: the 20-int sensor frame (ambient 0-7,
+  proximity 8-15, speed left and right, position counters) to the
+  primitive's input registers;
+- ``cgps_motor_speeds(out, speeds)``: the output registers r0, r1 to the two
+  wheel speeds (each >> OUTPUT_SHIFT, an arithmetic shift, clipped to
+  +-MAX_SPEED), the D command's arguments;
+- ``NAME_step(frame, speeds)``: one decision with the best program (by last
+  fitness), ``NAME_program(i, ...)`` any of them by index.
+
+SELECT ACTION's programs are exported with ``cgps_choose`` (the largest
+output wins, ties to the first); its fitness inputs come from the host's
+evaluations, so it has no step function.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ...machine.export_c import c_identifier, module_c, program_c
+from ...machine.program import Program
+from ..behaviours import (AMB_SHIFT, FREE_HALF, FREE_SHIFT, MAX_SPEED, OUTPUT_SHIFT, PROX, PROX_MAX,
+                          SPEED_L, SPEED_R, get_primitive)
+
+_P = PROX.start
+
+#: Helpers of the mapping: Python's >> on a negative int rounds down, C's is
+#: implementation-defined, so the mapping shifts through cgps_asr.
+_MAPPING_PRELUDE = f"""\
+/* v >> s rounded down (Python's >>), defined for negative v too. */
+static int32_t cgps_asr(int32_t v, unsigned s)
+{{
+    return v >= 0 ? (int32_t)(v >> s) : (int32_t)(-1 - ((-1 - v) >> s));
+}}
+
+static int32_t cgps_max3(int32_t a, int32_t b, int32_t c)
+{{
+    int32_t m = a > b ? a : b;
+    return m > c ? m : c;
+}}
+
+/* Free space over some proximity sensors: ((1023 - the largest) >> {FREE_SHIFT}) - {FREE_HALF}. */
+static int32_t cgps_free(int32_t nearest)
+{{
+    return cgps_asr({PROX_MAX} - nearest, {FREE_SHIFT}u) - {FREE_HALF};
+}}
+
+/* The output registers r0 (left), r1 (right) as wheel speeds: >> {OUTPUT_SHIFT}, clipped to +-{MAX_SPEED}. */
+void cgps_motor_speeds(const int32_t out[2], int32_t speeds[2])
+{{
+    int k;
+    for (k = 0; k < 2; k++) {{
+        int32_t v = cgps_asr(out[k], {OUTPUT_SHIFT}u);
+        speeds[k] = v < -{MAX_SPEED} ? -{MAX_SPEED} : (v > {MAX_SPEED} ? {MAX_SPEED} : v);
+    }}
+}}
+"""
+
+_FREE = {
+    "left": f"cgps_free(cgps_max3(frame[{_P}], frame[{_P + 1}], frame[{_P + 2}]))",
+    "right": f"cgps_free(cgps_max3(frame[{_P + 3}], frame[{_P + 4}], frame[{_P + 5}]))",
+    "front": f"cgps_free(frame[{_P + 2}] > frame[{_P + 3}] ? frame[{_P + 2}] : frame[{_P + 3}])",
+    "rear": f"cgps_free(frame[{_P + 6}] > frame[{_P + 7}] ? frame[{_P + 6}] : frame[{_P + 7}])",
+}
+
+#: The input mapping of each built-in primitive, in C (one expression per input register).
+INPUTS_C: dict[str, tuple[str, ...]] = {
+    "go_ahead": (f"frame[{SPEED_L}]", f"frame[{SPEED_R}]", f"frame[{_P + 2}] + frame[{_P + 3}]"),
+    "avoid_obstacle": (_FREE["right"], _FREE["left"], _FREE["front"], _FREE["rear"],
+                       f"frame[{SPEED_L}] + frame[{SPEED_R}]"),
+    "seek_obstacle": (_FREE["left"], _FREE["right"], _FREE["front"], _FREE["rear"]),
+    "find_dark": (f"cgps_asr(frame[3] + frame[4] + frame[5], {AMB_SHIFT}u)",
+                  f"cgps_asr(frame[0] + frame[1] + frame[2], {AMB_SHIFT}u)",
+                  f"cgps_asr(frame[6] + frame[7], {AMB_SHIFT}u)",
+                  f"cgps_asr(frame[0] + frame[1] + frame[2], {AMB_SHIFT}u)"
+                  f" - cgps_asr(frame[3] + frame[4] + frame[5], {AMB_SHIFT}u)",
+                  _FREE["front"]),
+}
+
+SELECT_ACTION = "select_action"
+
+
+def population_names(state: dict[str, Any]) -> list[str]:
+    """The populations a controller state holds: its primitives, then select_action."""
+    return list(state["config"]["primitives"]) + [SELECT_ACTION]
+
+
+def controller_c(state: dict[str, Any], population: str, source: str = "") -> str:
+    """The C99 file for one population of a controller state (OnlineController.state_dict())."""
+    names = population_names(state)
+    if population not in names:
+        raise ValueError(f"no population {population!r} here; there are: {', '.join(names)}")
+    if population == SELECT_ACTION:
+        pop = state["select_population"]
+    else:
+        pop = state["populations"][names.index(population)]
+    k, m = int(pop["n_inputs"]), int(pop["n_outputs"])
+    inds = pop["individuals"]
+    ident = c_identifier(population)
+    fits = [e["fitness"] for e in inds]
+    scored = [i for i, f in enumerate(fits) if f is not None and f == f]
+    best = max(scored, key=lambda i: fits[i]) if scored else 0  # the first of the best, as Population.best
+    functions = []
+    for i, e in enumerate(inds):
+        prog = Program(np.asarray(e["words"], dtype=np.int64))
+        n_eff = len(prog.effective_words(m))
+        functions.append(program_c(prog, k, m, f"{ident}_{i}",
+                                   comment=f"{population} #{i} (id {e['id']}, last fitness {e['fitness']}): "
+                                           f"{len(prog)} instructions, {n_eff} of them reach an output"))
+    table = [f"typedef void (*{ident}_fn)(const int32_t in[{k}], int32_t out[{m}]);",
+             f"#define {ident.upper()}_COUNT {len(inds)}",
+             f"#define {ident.upper()}_BEST {best}",
+             f"static const {ident}_fn {ident}_programs[{len(inds)}] = {{"
+             + ", ".join(f"{ident}_{i}" for i in range(len(inds))) + "};",
+             "",
+             f"/* Program i of the population (0..{len(inds) - 1}) on one case. */",
+             f"void {ident}_program(int i, const int32_t in[{k}], int32_t out[{m}])",
+             "{", f"    {ident}_programs[i](in, out);", "}", ""]
+    extra = "\n".join(table)
+    if population == SELECT_ACTION:
+        extra += "\n" + _choose_c(m)
+    else:
+        exprs = INPUTS_C.get(population)
+        prim = get_primitive(population)
+        if exprs is None or len(exprs) != prim.n_inputs:
+            extra += f"\n/* {population}: no C input mapping is known; call {ident}_program yourself. */\n"
+        else:
+            extra += "\n" + _MAPPING_PRELUDE + "\n" + _inputs_c(ident, population, prim, exprs) + "\n" \
+                + _step_c(ident, k)
+    header = (f"{population}: {len(inds)} evolved programs, exported by cgps (C99).\n"
+              + (f"From {source}.\n" if source else "")
+              + "Registers are uint32_t; ADD, SUB, MUL wrap modulo 2^32; shift counts are masked with 31.\n"
+              + "The frame: ambient[0..7] (O), proximity[0..7] (N), speed left, right (E),\n"
+              + "position counters left, right (H), as the K-Team protocol gives them.")
+    return module_c(functions, header=header, extra=extra)
+
+
+def _inputs_c(ident: str, population: str, prim, exprs) -> str:
+    lines = [f"/* {population}'s input registers from the sensor frame: "
+             + ", ".join(prim.input_names) + ". */",
+             f"void {ident}_inputs(const int32_t frame[20], int32_t in[{len(exprs)}])", "{"]
+    lines += [f"    in[{i}] = {e};" for i, e in enumerate(exprs)]
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def _step_c(ident: str, k: int) -> str:
+    return (f"/* One decision: the best program ({ident.upper()}_BEST) from the frame to the wheel speeds. */\n"
+            f"void {ident}_step(const int32_t frame[20], int32_t speeds[2])\n"
+            "{\n"
+            f"    int32_t in[{k}], out[2];\n"
+            f"    {ident}_inputs(frame, in);\n"
+            f"    {ident}_programs[{ident.upper()}_BEST](in, out);\n"
+            "    cgps_motor_speeds(out, speeds);\n"
+            "}\n")
+
+
+def _choose_c(m: int) -> str:
+    return ("/* SELECT ACTION's choice: the index of the largest output (ties: the first). */\n"
+            f"int cgps_choose(const int32_t out[{m}])\n"
+            "{\n"
+            "    int k, best = 0;\n"
+            f"    for (k = 1; k < {m}; k++)\n"
+            "        if (out[k] > out[best])\n"
+            "            best = k;\n"
+            "    return best;\n"
+            "}\n")
