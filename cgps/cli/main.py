@@ -10,11 +10,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import bench, demo, fit, reproduce, run, show
+from . import bench, demo, export, fit, reproduce, run, serve_sim, show
 from .errors import UsageError
 
 #: The modules that define the sub-commands, in the order of ``cgps --help``.
-COMMANDS = (demo, fit, run, reproduce, show, bench)
+COMMANDS = (demo, fit, run, reproduce, show, bench, serve_sim, export)
 
 
 def build_parser() -> argparse.ArgumentParser:
