@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -18,8 +19,8 @@ def _save(path: str, ctrl, arena: str) -> None:
                            "controller": ctrl.state_dict()})
 
 
-def load_run(path: str, render_mode=None):
-    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included."""
+def load_run(path: str, render_mode=None, robot: str | None = None):
+    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included (``robot``: its URL)."""
     from ..gp.checkpoint import CheckpointError, load_checkpoint
     from .errors import UsageError
     from ..robot.controller import OnlineController, make_env
@@ -30,11 +31,22 @@ def load_run(path: str, render_mode=None):
         raise UsageError(str(e)) from None
     if not isinstance(d, dict) or d.get("kind") != CHECKPOINT_KIND:
         raise UsageError(f"{path}: not a 'cgps run' checkpoint")
-    env = make_env(d["arena"], render_mode=render_mode)
+    env = _robot_env(robot) if robot else make_env(d["arena"], render_mode=render_mode)
     try:
         return OnlineController.from_state_dict(env, d["controller"]), d["arena"]
     except (KeyError, ValueError, TypeError) as e:
         raise UsageError(f"{path}: cannot resume this checkpoint: {e}") from None
+
+
+def _robot_env(url: str):
+    """The robot on ``url`` (cgps.robot.drivers), or a one-line UsageError."""
+    from .errors import UsageError
+    from ..robot.drivers import RobotError, make_robot_env
+
+    try:
+        return make_robot_env(url)
+    except (ValueError, RobotError) as e:
+        raise UsageError(f"--robot {url}: {e}") from None
 
 
 def _live_figure(ctrl, path: Path) -> None:
@@ -79,14 +91,14 @@ def run(args: argparse.Namespace) -> int:
                              "use --live DIR for figures written as PNG files")
         render_mode = "human"
     if args.checkpoint and os.path.exists(args.checkpoint):
-        ctrl, arena = load_run(args.checkpoint, render_mode)
+        ctrl, arena = load_run(args.checkpoint, render_mode, args.robot)
         if args.task != ctrl.task.name:
             raise UsageError(f"{args.checkpoint} holds a '{ctrl.task.name}' run, not '{args.task}'")
         print(f"resumed {args.checkpoint} at cycle {ctrl.cycle}")
     else:
         arena = args.arena
         try:
-            env = make_env(arena, render_mode=render_mode)
+            env = _robot_env(args.robot) if args.robot else make_env(arena, render_mode=render_mode)
         except (ValueError, FileNotFoundError, KeyError) as e:
             raise UsageError(f"cannot make the robot's world: {e}") from None
         ctrl = OnlineController(env, args.task, seed=args.seed)
@@ -115,11 +127,18 @@ def run(args: argparse.Namespace) -> int:
         if args.checkpoint and args.save_every and (c.cycle - start) % args.save_every == 0:
             _save(args.checkpoint, c, arena)
 
+    from ..robot.drivers.khepera import RobotError
+
+    code = 0
     try:
         ctrl.run(args.cycles or None, callback=each_cycle)
     except KeyboardInterrupt:
         bar.close()
         print(f"\nstopped at cycle {ctrl.cycle}")
+    except RobotError as e:  # the robot stopped answering: stop with the checkpoint saved
+        bar.close()
+        print(f"cgps run: error: the robot failed at cycle {ctrl.cycle}: {e}", file=sys.stderr)
+        code = 2
     finally:
         bar.close()
         if args.checkpoint:
@@ -131,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"{ctrl.cycle} cycles, {ctrl.sim_seconds:.1f} simulated s, "
           f"{time.perf_counter() - t0:.1f} s wall")
     ctrl.env.close()
-    return 0
+    return code
 
 
 def register(sub) -> None:
@@ -150,4 +169,7 @@ def register(sub) -> None:
     d.add_argument("--live", default=None, metavar="DIR",
                    help="rewrite DIR/live.png after every window (measure, last path)")
     d.add_argument("--quiet", action="store_true", help="no progress bar")
+    d.add_argument("--robot", default=None, metavar="URL",
+                   help="learn on a Khepera: serial:///dev/ttyUSB0?baud=38400 or tcp://HOST:PORT "
+                        "(cgps serve-sim); see README, Real robot")
     d.set_defaults(func=run)
