@@ -89,6 +89,8 @@ class ServerConfig:
     """The robot's clock is the wall clock: it keeps moving while the line talks."""
     faults: dict[int, str] = field(default_factory=dict)
     """Command number (1-based) -> a fault of FAULTS, for tests."""
+    silent_after: int | None = None
+    """The robot stops answering after this many commands (None: never), for tests."""
 
     def __post_init__(self):
         if self.baud not in BAUD_RATES:
@@ -260,6 +262,8 @@ class KheperaServer:
         """What goes back on the line for one received command line (maybe nothing)."""
         self.received += 1
         cfg = self.config
+        if cfg.silent_after is not None and self.received > cfg.silent_after:
+            return b""
         if cfg.latency:  # the command's bytes arrive over the line (its CR included)
             time.sleep(line_seconds(len(line) + 1, cfg.baud))
         fault = cfg.faults.get(self.received)

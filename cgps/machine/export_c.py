@@ -90,6 +90,10 @@ def program_c(program: Program | Iterable[int], n_inputs: int, n_outputs: int, n
     for w in words:
         ins = isa.decode(int(w))
         lines.append(f"    {instruction_c(ins):<44} /* {ins} */")
+    read = {r for w in words for r in _read(isa.decode(int(w)))} | set(range(n_outputs))
+    unread = [i for i in used if i not in read]
+    if unread:  # written, never read (a program exported whole): no compiler warning
+        lines.append("    " + " ".join(f"(void)r{i};" for i in unread))
     for i in range(n_outputs):
         lines.append(f"    out[{i}] = cgps_i32(r{i});")
     lines.append("}")
@@ -97,7 +101,11 @@ def program_c(program: Program | Iterable[int], n_inputs: int, n_outputs: int, n
 
 
 def _registers(ins: isa.Instruction) -> tuple[int, ...]:
-    return (ins.rd, ins.rs) + (() if ins.imm else (ins.x,))
+    return (ins.rd,) + _read(ins)
+
+
+def _read(ins: isa.Instruction) -> tuple[int, ...]:
+    return (ins.rs,) + (() if ins.imm else (ins.x,))
 
 
 def module_c(functions: Iterable[str], header: str = "", extra: str = "") -> str:

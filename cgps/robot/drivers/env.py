@@ -157,6 +157,7 @@ class KheperaRobotEnv(gym.Env):
 
     def close(self):
         if self.robot is not None:
+            self.robot.retries = 0  # one try: a robot that stopped answering is not waited for again
             try:
                 self.robot.set_speed(0, 0)
             except Exception:  # closing a robot that does not answer: nothing more to do
@@ -224,5 +225,11 @@ class KheperaRobotEnv(gym.Env):
 
 
 def make_robot_env(url: str, ticks_per_step: int = TICKS_PER_STEP, **kw) -> KheperaRobotEnv:
-    """The robot on ``url`` as the on-line controller expects it: one evaluation per step."""
-    return KheperaRobotEnv(url, ticks_per_step=ticks_per_step, **kw)
+    """The robot on ``url`` as the on-line controller expects it: one evaluation per step.
+
+    Raises ValueError for a bad URL or a line that cannot be opened, RobotError
+    for a robot that does not answer as a Khepera."""
+    try:
+        return KheperaRobotEnv(url, ticks_per_step=ticks_per_step, **kw)
+    except OSError as e:  # pyserial's SerialException is one
+        raise ValueError(f"cannot open {url}: {e}") from None

@@ -33,27 +33,33 @@ from ..behaviours import (AMB_SHIFT, FREE_HALF, FREE_SHIFT, MAX_SPEED, OUTPUT_SH
 
 _P = PROX.start
 
-#: Helpers of the mapping: Python's >> on a negative int rounds down, C's is
-#: implementation-defined, so the mapping shifts through cgps_asr.
-_MAPPING_PRELUDE = f"""\
+# Helpers of the mapping: Python's >> on a negative int rounds down, C's is
+# implementation-defined, so the mapping shifts through cgps_asr.
+_ASR_C = """\
 /* v >> s rounded down (Python's >>), defined for negative v too. */
 static int32_t cgps_asr(int32_t v, unsigned s)
-{{
+{
     return v >= 0 ? (int32_t)(v >> s) : (int32_t)(-1 - ((-1 - v) >> s));
-}}
+}
+"""
 
+_MAX3_C = """\
 static int32_t cgps_max3(int32_t a, int32_t b, int32_t c)
-{{
+{
     int32_t m = a > b ? a : b;
     return m > c ? m : c;
-}}
+}
+"""
 
+_FREE_C = f"""\
 /* Free space over some proximity sensors: ((1023 - the largest) >> {FREE_SHIFT}) - {FREE_HALF}. */
 static int32_t cgps_free(int32_t nearest)
 {{
     return cgps_asr({PROX_MAX} - nearest, {FREE_SHIFT}u) - {FREE_HALF};
 }}
+"""
 
+_SPEEDS_C = f"""\
 /* The output registers r0 (left), r1 (right) as wheel speeds: >> {OUTPUT_SHIFT}, clipped to +-{MAX_SPEED}. */
 void cgps_motor_speeds(const int32_t out[2], int32_t speeds[2])
 {{
@@ -64,6 +70,19 @@ void cgps_motor_speeds(const int32_t out[2], int32_t speeds[2])
     }}
 }}
 """
+
+
+def _mapping_prelude(exprs) -> str:
+    """The helpers the mapping uses (only those: an unused static function is a warning)."""
+    text = " ".join(exprs)
+    parts = [_ASR_C]
+    if "cgps_max3" in text:
+        parts.append(_MAX3_C)
+    if "cgps_free" in text:
+        parts.append(_FREE_C)
+    parts.append(_SPEEDS_C)
+    return "\n".join(parts)
+
 
 _FREE = {
     "left": f"cgps_free(cgps_max3(frame[{_P}], frame[{_P + 1}], frame[{_P + 2}]))",
@@ -134,7 +153,7 @@ def controller_c(state: dict[str, Any], population: str, source: str = "") -> st
         if exprs is None or len(exprs) != prim.n_inputs:
             extra += f"\n/* {population}: no C input mapping is known; call {ident}_program yourself. */\n"
         else:
-            extra += "\n" + _MAPPING_PRELUDE + "\n" + _inputs_c(ident, population, prim, exprs) + "\n" \
+            extra += "\n" + _mapping_prelude(exprs) + "\n" + _inputs_c(ident, population, prim, exprs) + "\n" \
                 + _step_c(ident, k)
     header = (f"{population}: {len(inds)} evolved programs, exported by cgps (C99).\n"
               + (f"From {source}.\n" if source else "")

@@ -102,7 +102,10 @@ def open_line(url: str, timeout: float = 0.05):
     bridge, or ``cgps serve-sim``), through pyserial's ``socket://``.
     ``timeout`` is the port's read timeout (the driver keeps its own deadline).
     """
-    import serial  # pyserial: the optional extra "robot"
+    try:
+        import serial  # pyserial: the optional extra "robot"
+    except ImportError:
+        raise ValueError("talking to a robot needs pyserial: pip install 'cgps[robot]'") from None
 
     u = urlparse(url)
     query = {k: v[-1] for k, v in parse_qs(u.query).items()}
