@@ -161,7 +161,9 @@ def test_select_action_exports_its_programs_and_choice(tmp_path, controller_stat
     from cgps.robot.drivers.export import controller_c
 
     src = controller_c(controller_state, "select_action")
-    assert "int cgps_choose(" in src and "select_action_19" in src
+    last = len(controller_state["select_population"]["individuals"]) - 1
+    assert "int cgps_choose(" in src and f"void select_action_{last}(" in src
+    assert f"void select_action_{last + 1}(" not in src
     build(tmp_path, src, "int main(void) { int32_t o[4] = {1, 5, 5, 2}; return cgps_choose(o) == 1 ? 0 : 1; }\n")
 
 
