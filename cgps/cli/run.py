@@ -133,8 +133,9 @@ def _save(path: str, ctrl, arena: str) -> None:
                              "controller": ctrl.state_dict()})
 
 
-def load_run(path: str, render_mode=None):
-    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included; UsageError if unsound."""
+def load_run(path: str, render_mode=None, robot: str | None = None):
+    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included (``robot``: the URL
+    of a Khepera to go on with); UsageError if unsound."""
     from ..robot.controller import make_env
     from ..robot.learners import learner_from_state_dict
 
@@ -146,7 +147,7 @@ def load_run(path: str, render_mode=None):
     except C.CheckpointError as e:
         raise UsageError(str(e)) from None
     try:
-        env = make_env(d["arena"], render_mode=render_mode)
+        env = _robot_env(robot) if robot else make_env(d["arena"], render_mode=render_mode)
     except RecursionError:
         raise UsageError(f"{path}: its arena is nested too deeply") from None
     except (ValueError, TypeError, KeyError, OSError, OverflowError) as e:
@@ -157,6 +158,16 @@ def load_run(path: str, render_mode=None):
             C.CheckpointError) as e:
         env.close()
         raise UsageError(f"{path}: cannot resume this checkpoint: {checks._one_line(e)}") from None
+
+
+def _robot_env(url: str):
+    """The Khepera on ``url`` (cgps.robot.drivers), or a one-line UsageError."""
+    from ..robot.drivers import RobotError, make_robot_env
+
+    try:
+        return make_robot_env(url)
+    except (ValueError, RobotError) as e:
+        raise UsageError(f"--robot {url}: {e}") from None
 
 
 def _live_figure(ctrl, path: Path) -> None:
@@ -228,7 +239,7 @@ def run(args: argparse.Namespace) -> int:
     render_mode = "human" if args.gui else None
     resumed = bool(args.checkpoint and os.path.exists(args.checkpoint))
     if resumed:
-        ctrl, arena = load_run(args.checkpoint, render_mode)
+        ctrl, arena = load_run(args.checkpoint, render_mode, args.robot)
         _resume_conflicts(args, ctrl, arena)
         print(f"resumed {args.checkpoint} at cycle {ctrl.cycle}")
     else:
@@ -236,7 +247,7 @@ def run(args: argparse.Namespace) -> int:
         checks.arena(arena)
         cfg = config.resolve(args, cls=config_class(args.learner))
         try:
-            env = make_env(arena, render_mode=render_mode)
+            env = _robot_env(args.robot) if args.robot else make_env(arena, render_mode=render_mode)
         except (ValueError, OSError, KeyError, TypeError, OverflowError) as e:
             raise UsageError(f"cannot make the robot's world: {checks._one_line(e)}") from None
         try:
@@ -276,6 +287,9 @@ def run(args: argparse.Namespace) -> int:
         if args.save_every and c.cycle % args.save_every == 0:
             _save(args.checkpoint, c, arena)
 
+    from ..robot.drivers.khepera import RobotError
+
+    failed = None
     with GracefulStop() as stop:
         try:
             # one evaluation at a time, so that a signal stops the run between two of them
@@ -283,6 +297,8 @@ def run(args: argparse.Namespace) -> int:
                 ctrl.step()
                 if ctrl.evaluations % TOURNAMENT_SIZE == 0:
                     each_cycle(ctrl)
+        except RobotError as e:  # the robot stopped answering: stop, the checkpoint saved
+            failed = e
         finally:
             if bar is not None:
                 bar.close()
@@ -308,6 +324,8 @@ def run(args: argparse.Namespace) -> int:
         for line in getattr(ctrl, "report_lines", list)():
             print(line)
     ctrl.env.close()
+    if failed is not None:
+        raise UsageError(f"the robot failed at cycle {ctrl.cycle} (evaluation {ctrl.evaluations}): {failed}")
     if stop.requested:
         raise stop.stopped()
     return 0
@@ -337,5 +355,8 @@ def register(sub) -> None:
     d.add_argument("--json", action="store_true", help="print the windows as JSON, not a table")
     d.add_argument("--learner", choices=LEARNERS, default="online",
                    help="online: the paper's GP; memory: world models evolved on remembered events")
+    d.add_argument("--robot", default=None, metavar="URL",
+                   help="learn on a Khepera: serial:///dev/ttyUSB0?baud=38400 or tcp://HOST:PORT "
+                        "(cgps serve-sim); see the README, Real robot")
     config.add_options(d)
     d.set_defaults(func=run)
