@@ -99,10 +99,9 @@ INPUTS_C: dict[str, tuple[str, ...]] = {
     "seek_obstacle": (_FREE["left"], _FREE["right"], _FREE["front"], _FREE["rear"]),
     "find_dark": (f"cgps_asr(frame[3] + frame[4] + frame[5], {AMB_SHIFT}u)",
                   f"cgps_asr(frame[0] + frame[1] + frame[2], {AMB_SHIFT}u)",
-                  f"cgps_asr(frame[6] + frame[7], {AMB_SHIFT}u)",
                   f"cgps_asr(frame[0] + frame[1] + frame[2], {AMB_SHIFT}u)"
                   f" - cgps_asr(frame[3] + frame[4] + frame[5], {AMB_SHIFT}u)",
-                  _FREE["front"]),
+                  _FREE["right"], _FREE["left"], _FREE["front"]),
 }
 
 SELECT_ACTION = "select_action"
