@@ -15,7 +15,7 @@ TASK_CHOICES = ("avoid", "dark", "wall", "all", "adapt")
 
 
 #: The protocol's settings a --config file may give beside the controller's (cgps.robot.experiments).
-PROTOCOL_KEYS = ("task", "runs", "cycles", "seed", "arena")
+PROTOCOL_KEYS = ("task", "runs", "cycles", "seed", "arena", "learner")
 
 
 def protocol_from_file(path: str) -> dict:
@@ -44,7 +44,7 @@ def protocol_from_file(path: str) -> dict:
             out[k] = d[k]
     out["controller"] = config.controller_section(d) if "controller" in d else {}
     for k, v in out.items():
-        want = str if k in ("task", "arena") else dict if k == "controller" else int
+        want = str if k in ("task", "arena", "learner") else dict if k == "controller" else int
         if not isinstance(v, want) or isinstance(v, bool):
             raise ConfigError(f"config file {path}: {k} must be {want.__name__}, got {v!r}")
     return out
@@ -57,15 +57,20 @@ def run(args: argparse.Namespace) -> int:
     from ..robot.learners import config_class
     from ..robot.report import write_report
 
-    proto = {"task": None, "runs": paper.RUNS, "cycles": paper.CYCLES, "seed": 0, "arena": "default"}
-    base = None
+    proto = {"task": None, "runs": paper.RUNS, "cycles": paper.CYCLES, "seed": 0, "arena": "default",
+             "learner": "online"}
+    controller = None
     if args.config:
         f = protocol_from_file(args.config)
-        base = from_dict(config_class(args.learner), f.pop("controller"))
+        controller = f.pop("controller")
         proto.update(f)
     for k in PROTOCOL_KEYS:  # a flag given on the command line wins over the file
         if getattr(args, k) is not None:
             proto[k] = getattr(args, k)
+    if proto["learner"] not in LEARNERS:
+        raise UsageError(f"unknown learner {proto['learner']!r}; choose from {', '.join(LEARNERS)}")
+    args.learner = proto["learner"]
+    base = None if controller is None else from_dict(config_class(args.learner), controller)
     if proto["task"] is None:
         raise UsageError("give the task (avoid, dark, wall, all, adapt) or a --config results.json")
     if proto["task"] not in TASK_CHOICES:
@@ -145,7 +150,8 @@ def register(sub) -> None:
                    help="local processes, or a Dask distributed cluster")
     d.add_argument("--scheduler", default=None, help="Dask scheduler address (with --executor dask)")
     d.add_argument("--json", action="store_true", help="print the results as JSON, not tables")
-    d.add_argument("--learner", choices=LEARNERS, default="online",
-                   help="online: the paper's GP; memory: world models evolved on remembered events")
+    d.add_argument("--learner", choices=LEARNERS, default=None,
+                   help="online: the paper's GP; memory: world models evolved on remembered events "
+                        "(default online, or the --config file's)")
     config.add_options(d)
     d.set_defaults(func=run)
