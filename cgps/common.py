@@ -26,7 +26,7 @@ import re
 import types
 import typing
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -57,17 +57,22 @@ def to_jsonable(o: Any) -> Any:
     return o
 
 
-def _default(o: Any) -> Any:
-    j = to_jsonable(o)
-    if j is o:
-        raise TypeError(f"{type(o).__name__} is not JSON-able")
-    return j
+def dumps(obj: Any, *, indent: int | None = None, compact: bool = False,
+          fallback: Callable[[Any], Any] | None = None) -> str:
+    """JSON text of ``obj`` (numpy values, tuples and dataclasses allowed; NaN written as NaN).
 
-
-def dumps(obj: Any, *, indent: int | None = None, compact: bool = False) -> str:
-    """JSON text of ``obj`` (numpy values, tuples and dataclasses allowed; NaN written as NaN)."""
+    Any other type is a TypeError, or ``fallback(value)`` when given (e.g. ``repr``
+    for a report that must be written whatever it holds).
+    """
+    def default(o: Any) -> Any:
+        j = to_jsonable(o)
+        if j is o:
+            if fallback is not None:
+                return fallback(o)
+            raise TypeError(f"{type(o).__name__} is not JSON-able")
+        return j
     seps = (",", ":") if compact else None
-    return json.dumps(obj, default=_default, indent=indent, separators=seps, allow_nan=True)
+    return json.dumps(obj, default=default, indent=indent, separators=seps, allow_nan=True)
 
 
 def loads(text: str | bytes) -> Any:
@@ -154,11 +159,12 @@ def atomic_write(path: str | os.PathLike, data: bytes | str) -> Path:
     return path
 
 
-def write_json(path: str | os.PathLike, obj: Any, *, indent: int | None = 1) -> Path:
-    """``obj`` as JSON text at ``path``, written atomically (parents made)."""
+def write_json(path: str | os.PathLike, obj: Any, *, indent: int | None = 1,
+               fallback: Callable[[Any], Any] | None = None) -> Path:
+    """``obj`` as JSON text at ``path``, written atomically (parents made); see ``dumps``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    return atomic_write(path, dumps(obj, indent=indent) + "\n")
+    return atomic_write(path, dumps(obj, indent=indent, fallback=fallback) + "\n")
 
 
 def writable_file_problem(path: str | os.PathLike) -> str | None:

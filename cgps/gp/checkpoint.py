@@ -26,7 +26,6 @@ import hashlib
 import math
 import os
 import stat
-from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
