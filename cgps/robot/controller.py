@@ -38,6 +38,7 @@ from typing import Any, Callable, Iterator, Sequence
 import numpy as np
 
 from .behaviours import DEFAULT_PRIMITIVES, Evaluation, Primitive, SelectAction, get_primitive
+from ..common import to_jsonable
 from ..gp.population import GPConfig, Population
 from .measures import MeasureCounter
 from .tasks import Task, get_task
@@ -518,7 +519,7 @@ class OnlineController:
             "cycle_acc": self._cycle_acc,
             "counter": self.counter.state_dict(),
             "obs": self.obs.tolist(),
-            "rng": _jsonable(self.rng.bit_generator.state),
+            "rng": to_jsonable(self.rng.bit_generator.state),
             "env": self.env.unwrapped.get_state(),
         }
 
@@ -552,18 +553,6 @@ class OnlineController:
         self.rng.bit_generator.state = d["rng"]
         env.unwrapped.set_state(d["env"])
         return self
-
-
-def _jsonable(o):
-    if isinstance(o, dict):
-        return {k: _jsonable(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_jsonable(v) for v in o]
-    if isinstance(o, np.integer):
-        return int(o)
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    return o
 
 
 def env_eval_period(env) -> float:

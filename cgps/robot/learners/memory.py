@@ -60,7 +60,8 @@ import numpy as np
 
 from ...gp.population import GPConfig, Population
 from ..behaviours import (AMB, AMB_SHIFT, MAX_SPEED, Evaluation, PRIMITIVES, free_space, get_primitive)
-from ..controller import TOURNAMENT_SIZE, WINDOW_CYCLES, Window, _jsonable, env_eval_period
+from ...common import to_jsonable
+from ..controller import TOURNAMENT_SIZE, WINDOW_CYCLES, Window, env_eval_period
 from ..measures import MeasureCounter
 from ..tasks import Task, get_task
 
@@ -608,7 +609,7 @@ class MemoryLearner:
             "cycle_acc": self._cycle_acc,
             "counter": self.counter.state_dict(),
             "obs": self.obs.tolist(),
-            "rng": _jsonable(self.rng.bit_generator.state),
+            "rng": to_jsonable(self.rng.bit_generator.state),
             "env": self.env.unwrapped.get_state(),
         }
 
