@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from .. import common
 from . import paper
 
 #: Colours of the primitives in trajectory plots (and the sim's trail), by index.
@@ -27,13 +26,8 @@ def _save(fig, path) -> Path:
 
 
 def write_json(path: str | Path, obj: Any) -> Path:
-    """Write JSON atomically (a temporary file renamed over the target)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1) + "\n")
-    os.replace(tmp, path)
-    return path
+    """Write JSON atomically (cgps.common's one writer: temporary file, fsync, rename)."""
+    return common.write_json(path, obj)
 
 
 def _fmt(v) -> str:
