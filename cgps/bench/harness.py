@@ -16,7 +16,6 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import gc
-import json
 import math
 import os
 import platform
@@ -29,6 +28,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from .. import common
 from ..machine import backends, isa, native
 
 from . import limit as ceiling
@@ -370,24 +370,6 @@ def _ceiling(cfg: BenchConfig) -> dict[str, Any]:
     out["isa"] = max(out["gops"], key=out["gops"].get)
     out["machine_gops"] = out["gops"][out["isa"]]
     return out
-
-
-def _jsonable(v):
-    if dataclasses.is_dataclass(v):
-        return _jsonable(dataclasses.asdict(v))
-    if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
-    if isinstance(v, (np.integer,)):
-        return int(v)
-    if isinstance(v, (np.floating,)):
-        return float(v)
-    if isinstance(v, np.ndarray):
-        return v.tolist()
-    if v is None or isinstance(v, (int, float, str, bool)):
-        return v
-    return repr(v)
 
 
 def _throughput_block(runners: Sequence[Runner], progs: list[Program], x: np.ndarray,
@@ -1162,7 +1144,7 @@ def _peer_vs_effective(res: dict[str, Any]) -> list[str]:
 
 
 def write_json(res: dict[str, Any], path: Path) -> None:
-    path.write_text(json.dumps(_jsonable(res), indent=1) + "\n")
+    common.write_json(path, res, fallback=repr)
 
 
 def write_chart(res: dict[str, Any], path: Path) -> None:
