@@ -1,4 +1,5 @@
-"""Benchmarks of vector machine code ("simd") against the C interpreter and scalar code.
+"""Benchmarks of vector machine code ("simd") against the C interpreter and scalar code,
+and of every backend as a share of the machine's limit (cgps.bench.limit, issue 12).
 
 256 random instructions x 16384 cases through the Python API, effective-code
 compilation off, so every backend executes every instruction; a separate
@@ -8,14 +9,24 @@ each then runs once as a test) and as a report that times the backends
 side by side, round-robin in one process, and prints medians, ratios and the
 fraction of the machine's ceiling (cgps.bench.limit.measure) each one reaches:
 
-    python benchmarks/bench_simd.py [--repeats 41] [--inputs 4]
+    python benchmarks/bench_simd.py [--repeats 41] [--inputs 4] [--limits]
+
+``--limits`` prints the figures of issue 12 side by side in one run: the
+limit per ISA against the inline-assembly microbenchmark (benchmarks/limit_asm.c),
+``fn(cases)`` and ``fn(x)`` at 256 x 16384, ``batch(cases)`` against a loop of
+``fn(x)`` at 36 x 64 x 1024, jit and interp against their limits, compile times.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import statistics
+import subprocess
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -78,6 +89,129 @@ def test_ceiling(benchmark):
     isa = backends.best_simd_target()
     rate = benchmark(ceiling.measure, isa, repeats=1, iterations=2000)
     assert rate > 0
+
+
+# ---------------------------------------------------------------------------
+# Issue 12: the limit measured right, and every backend as a share of it.
+# ---------------------------------------------------------------------------
+
+HERE = Path(__file__).resolve().parent
+LIMIT_ISAS = [i for i in ceiling.ISAS if native.target_supported(i)]
+SIMD_ISAS = [i for i in ("avx2", "avx512") if native.target_supported(i)]
+#: issue 12's workloads
+BIG = (256, 16384, 6)          # instructions, cases, inputs: fn(cases)
+BATCH = (36, 64, 1024, 6)      # programs, instructions, cases, inputs: batch(cases)
+#: issue 12's targets (shares of the limit, ratios)
+SHARE_FN_CASES = 0.90
+SHARE_BATCH = 0.80
+BATCH_VS_LOOP = 3.0
+SHARE_JIT = 0.90
+SHARE_INTERP_OF_AVX2 = 1 / 3
+LIMIT_AGREEMENT = 0.05
+
+
+def asm_limits() -> dict[str, float]:
+    """G GP-ops/s of the hand-written inline-assembly mix (benchmarks/limit_asm.c), per ISA."""
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        pytest.skip("no C compiler for benchmarks/limit_asm.c")
+    with tempfile.TemporaryDirectory() as d:
+        exe = os.path.join(d, "limit_asm")
+        subprocess.run([cc, "-O2", "-o", exe, str(HERE / "limit_asm.c")], check=True,
+                       capture_output=True)
+        out = subprocess.run([exe], check=True, capture_output=True, text=True).stdout
+    return {isa: float(v) for isa, v in (line.split() for line in out.splitlines())}
+
+
+def intron_free(rng: np.random.Generator, length: int, n_outputs: int = 1) -> cgps.Program:
+    """A random program whose every instruction can reach an output (built backwards from
+    the live registers), so that effective-code elimination has nothing to skip."""
+    from cgps.machine import isa
+    live = set(range(n_outputs))
+    words = []
+    for _ in range(length):
+        rd = int(rng.choice(sorted(live)))
+        op, rs = int(rng.integers(8)), int(rng.integers(8))
+        imm = bool(rng.integers(2))
+        x = int(rng.integers(isa.IMM_MAX + 1)) if imm else int(rng.integers(8))
+        words.append(isa.encode(op, rd, rs, x, imm))
+        live.discard(rd)
+        live.add(rs)
+        if not imm:
+            live.add(x)
+    prog = cgps.Program(words[::-1])
+    assert prog.effective_mask(n_outputs).all()
+    return prog
+
+
+def _cases(rng, n, k):
+    return rng.integers(-(2**31), 2**31, size=(n, k), dtype=np.int64).astype(np.int32)
+
+
+@pytest.mark.parametrize("isa", LIMIT_ISAS)
+def test_limit_agrees_with_inline_asm(benchmark, isa):
+    """cgps.bench.limit against the same mix in inline assembly, side by side."""
+    asm = asm_limits()
+    rate = benchmark(ceiling.measure, isa)
+    asm.update({k: v for k, v in asm_limits().items() if k == isa})   # and once more after
+    benchmark.extra_info.update(limit_gops=rate, asm_gops=asm[isa])
+    assert rate > 0 and asm[isa] > 0
+    if benchmark.enabled:
+        assert abs(rate / asm[isa] - 1) <= LIMIT_AGREEMENT, (rate, asm[isa])
+
+
+@pytest.mark.parametrize("prepared", [True, False], ids=["cases", "array"])
+@pytest.mark.parametrize("isa", SIMD_ISAS)
+def test_simd_256x16384_share_of_limit(benchmark, isa, prepared):
+    length, n, k = BIG
+    rng = np.random.default_rng(SEED)
+    fn = cgps.compile(intron_free(rng, length), k, 1, backend="simd", simd_isa=isa)
+    x = _cases(rng, n, k)
+    arg = cgps.Cases(x) if prepared else x
+    y = benchmark(fn, arg)
+    assert y.shape == (n, 1)
+    if benchmark.enabled:
+        gops = length * n / benchmark.stats.stats.median / 1e9
+        lim = ceiling.measure(isa)
+        benchmark.extra_info.update(gops=gops, limit=lim, share=gops / lim)
+        if prepared:
+            assert gops / lim >= SHARE_FN_CASES, (gops, lim)
+
+
+@pytest.mark.parametrize("how", ["batch", "loop"])
+@pytest.mark.parametrize("isa", SIMD_ISAS)
+def test_batch_36x64x1024(benchmark, isa, how):
+    P, length, n, k = BATCH
+    rng = np.random.default_rng(SEED + 1)
+    progs = [intron_free(rng, length) for _ in range(P)]
+    x = _cases(rng, n, k)
+    if how == "batch":
+        batch = cgps.compile_many(progs, k, 1, backend="simd", simd_isa=isa)
+        cases = cgps.Cases(x)
+        y = benchmark(batch, cases)
+    else:
+        fns = [cgps.compile(p, k, 1, backend="simd", simd_isa=isa) for p in progs]
+        y = np.stack(benchmark(lambda: [f(x) for f in fns]))
+    assert y.shape == (P, n, 1)
+    if benchmark.enabled:
+        gops = P * length * n / benchmark.stats.stats.median / 1e9
+        benchmark.extra_info.update(gops=gops, share=gops / ceiling.measure(isa))
+
+
+@pytest.mark.parametrize("backend", ["jit", "interp"])
+def test_scalar_and_interp_share_of_limit(benchmark, backend):
+    length, n, k = BIG
+    if backend == "jit" and not native.target_supported("scalar"):
+        pytest.skip("no JIT here")
+    rng = np.random.default_rng(SEED + 2)
+    fn = cgps.compile(cgps.Program.random(rng, length=length), k, 1, backend=backend)
+    x = _cases(rng, n, k)
+    benchmark(fn, x)
+    if benchmark.enabled:
+        gops = length * n / benchmark.stats.stats.median / 1e9
+        lim_isa = "scalar" if backend == "jit" else "avx2"
+        if native.target_supported(lim_isa):
+            benchmark.extra_info.update(gops=gops, share=gops / ceiling.measure(lim_isa))
 
 
 def _time(fn, x, repeats: int) -> list[float]:

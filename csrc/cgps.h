@@ -154,13 +154,18 @@ const char *cgps_interp_variant(void);
  * of another back end.
  * cgps_simd_whitelist: the mnemonics the emitter may ever emit for a target,
  * space-separated (the emitter refuses any other).
- * cgps_simd_ceiling: run `iterations` loops of a kernel of the programs'
- * instruction mix without long dependency chains, in the same instruction
- * forms; *seconds is the time, *gp_ops the GP operations (instructions x
- * cases) it did: the machine's ceiling for generated code. */
+ */
 int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs,
                         int n_outputs, int target, cgps_fn **out);
 const uint8_t *cgps_simd_image(const cgps_fn *fn, size_t *size);
 const char *cgps_simd_whitelist(int target);
-int cgps_simd_ceiling(int target, uint64_t iterations, uint32_t seed,
-                      double *seconds, uint64_t *gp_ops);
+
+/* ---- the machine's limit for the GP mix (limit.c) ----
+ * cgps_limit runs `iterations` loops of a kernel of 256 GP instructions in
+ * the instruction forms of the target's back end (scalar, AVX2, AVX-512),
+ * in the mix of a random program (each operator equally often, half of
+ * them with an immediate, exactly), arranged so that every latency is
+ * hidden: the throughput of the mix.  *seconds is the time, *gp_ops the GP
+ * operations (instructions x cases) done. */
+int cgps_limit(int target, uint64_t iterations, uint32_t seed, double *seconds,
+               uint64_t *gp_ops);

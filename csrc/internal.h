@@ -129,6 +129,15 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn);
 /* Emit-only vector code into plain heap memory (fn->aux), for inspection. */
 int cgps_simd_emit_plain(const uint32_t *words, size_t n_words, cgps_fn *fn);
 
+/* The limit kernels (limit.c runs them): a loop of `iterations` (its one
+ * argument) over the words in the back end's instruction forms, emitted
+ * into a new malloc'd *image of *size bytes (plain memory: limit.c copies it
+ * into code memory).  A vector kernel does *cases_per_op cases per GP
+ * instruction (lanes x blocks). */
+int cgps_x64_limit_kernel(const uint32_t *words, size_t n_words, uint8_t **image, size_t *size);
+int cgps_simd_limit_kernel(int target, const uint32_t *words, size_t n_words, uint8_t **image,
+                           size_t *size, int *cases_per_op);
+
 /* cpu.c: features detected once, when the module loads */
 int cgps_cpu_has_avx2(void);
 int cgps_cpu_has_avx512(void);   /* avx512f + OS zmm state */

@@ -985,78 +985,66 @@ const char *cgps_simd_whitelist(int target)
     return t;
 }
 
-/* The ceiling: the same instruction forms as a program, in the program's
- * mix (each operator equally often, half of them with an immediate), but
- * with no dependency chain longer than the registers allow: instruction j
- * of a block writes r(j%8) from r((j+3)%8) and r((j+5)%8), so each result is
- * needed 5 instructions later and eight chains run side by side per block.
- * `rdi` iterations of a loop of n_words such instructions per block. */
-struct ceiling_args {
-    uint32_t words[CGPS_MAX_WORDS];
+/* The limit kernel (limit.c): the instruction forms gp_insn emits, in a loop
+ * of `rdi` iterations with no loads or stores, but on as many independent
+ * chains as the register file holds: instruction j updates accumulator
+ * j % NACC in place from a register that is never written (or a pool
+ * constant); a shift by a register masks that operand with 31 into the last
+ * register first.  AVX2: 14 accumulators, ymm14 the operand, ymm15 the
+ * count; AVX-512: 30, zmm30, zmm31.  Emitted with the listing on, so every
+ * instruction is checked against the whitelist. */
+struct limit_args {
+    const uint32_t *words;
     size_t n;
 };
 
-static void ceiling_body(emitter *e, const void *arg)
+static void limit_body(emitter *e, const void *arg)
 {
-    const struct ceiling_args *a = arg;
-    for (int b = 0; b < e->sh->nblocks; b++)
-        for (int r = 0; r < CGPS_NREGS; r++)
-            vzero(e, VR(b, r));                              /* vpxor v, v, v */
+    const struct limit_args *a = arg;
+    const int nacc = e->sh->nvregs - 2, opnd = nacc, count = nacc + 1;
+    for (int r = 0; r < e->sh->nvregs; r++)
+        vzero(e, r);                                         /* vpxor v, v, v */
     size_t top = e->cb.len;
-    for (size_t i = 0; i < a->n; i++)
-        for (int b = 0; b < e->sh->nblocks; b++)
-            gp_insn(e, a->words[i], b);
+    for (size_t i = 0; i < a->n; i++) {
+        uint32_t w = a->words[i];
+        int op = CGPS_OP(w), d = (int)(i % (size_t)nacc);
+        if (CGPS_IMMFLAG(w) && (op == OP_SHL || op == OP_SHR)) {
+            vshift_imm(e, op == OP_SHR, d, d, CGPS_X(w) & 31);  /* vpslld/vpsrld d, d, x & 31 */
+        } else if (CGPS_IMMFLAG(w)) {
+            v3(e, &GP_OPS[op], d, d, K(e, (uint32_t)CGPS_X(w))); /* op d, d, [rip + pool(x)] */
+        } else if (op == OP_SHL || op == OP_SHR) {
+            v3(e, &GP_OPS[OP_AND], count, opnd, K(e, 31));    /* vpand(d) count, opnd, [31] */
+            v3(e, &GP_OPS[op], d, d, R(count));               /* vpsllvd/vpsrlvd d, d, count */
+        } else {
+            v3(e, &GP_OPS[op], d, d, R(opnd));                /* op d, d, opnd */
+        }
+    }
     dec_r64(e, RDI);                                         /* dec rdi */
     jne_back(e, top);                                        /* jne top */
     epilogue(e);                                             /* vzeroupper; ret */
 }
 
-int cgps_simd_ceiling(int target, uint64_t iterations, uint32_t seed, double *seconds,
-                      uint64_t *gp_ops)
+int cgps_simd_limit_kernel(int target, const uint32_t *words, size_t n_words, uint8_t **image,
+                           size_t *size, int *cases_per_op)
 {
     if (target != CGPS_TARGET_AVX2 && target != CGPS_TARGET_AVX512)
         return cgps_fail(CGPS_ERR_ARG, "simd: unknown target %d", target);
-    if (!cgps_target_supported(target))
-        return cgps_fail(CGPS_ERR_UNSUPPORTED, "%s code cannot run on this machine",
-                         target == CGPS_TARGET_AVX2 ? "AVX2" : "AVX-512");
-    if (iterations == 0 || !seconds || !gp_ops)
-        return cgps_fail(CGPS_ERR_ARG, "iterations must be > 0 and outputs non-NULL");
-    struct ceiling_args local;
-    local.n = CGPS_MAX_WORDS;
-    uint32_t s = seed ? seed : 1;
-    for (size_t j = 0; j < local.n; j++) {
-        s = s * 1664525u + 1013904223u;                 /* LCG (Numerical Recipes) */
-        uint32_t op = (s >> 8) % 8, imm = (s >> 20) & 1;
-        uint32_t rd = (uint32_t)(j % 8), rs = (uint32_t)((j + 3) % 8);
-        uint32_t x = imm ? (s >> 3) % (CGPS_IMM_MAX + 1) : (uint32_t)((j + 5) % 8);
-        local.words[j] = op | rd << 3 | rs << 6 | imm << 9 | x << 10;
-    }
     const simd_shape *sh = &SHAPES[target];
-    size_t cap = image_bound(sh, local.n);
-    uint8_t *scratch = malloc(cap), *buf = NULL;
-    cgps_xslot *slot = NULL;
-    if (!scratch)
+    size_t cap = image_bound(sh, n_words);
+    uint8_t *buf = malloc(cap);
+    if (!buf)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     cgps_text lst = {0};
     size_t code_len, total;
-    int rc = emit_two_pass(sh, scratch, cap, ceiling_body, &local, &lst, &code_len, &total);
+    struct limit_args a = {words, n_words};
+    int rc = emit_two_pass(sh, buf, cap, limit_body, &a, &lst, &code_len, &total);
     cgps_text_free(&lst);
-    if (rc == CGPS_OK)
-        rc = cgps_xmem_copy_in(scratch, total, &slot, &buf);
-    free(scratch);
-    if (rc == CGPS_OK)
-        rc = cgps_xmem_make_exec(slot);
     if (rc < 0) {
-        cgps_xmem_release(slot);
+        free(buf);
         return rc;
     }
-    void (*loop)(uint64_t) = (void (*)(uint64_t))(void *)buf;
-    struct timespec t0, t1;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
-    loop(iterations);
-    clock_gettime(CLOCK_MONOTONIC, &t1);
-    cgps_xmem_release(slot);
-    *seconds = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
-    *gp_ops = iterations * local.n * (uint64_t)sh->lanes * (uint64_t)sh->nblocks;
+    *image = buf;
+    *size = total;
+    *cases_per_op = sh->lanes;
     return CGPS_OK;
 }

@@ -860,6 +860,53 @@ static int render_listing(cgps_fn *fn)
     return rc;
 }
 
+/* ---- the limit kernel (limit.c) ----
+ * void loop(uint64_t iterations): the words' operators and immediates, each
+ * selected as a compile would for an instruction whose rd is its rs (all in
+ * place), but on as many independent chains as the hardware registers hold:
+ * instruction j updates accumulator j % 12 from r15, which is never
+ * written; no loads or stores.  The cost of the instruction mix alone. */
+static const uint8_t limit_acc[12] = {RAX, RDX, RBX, RBP, RSI, RDI, R8, R9, R10, R11, R13, R14};
+#define LIMIT_OPND R15
+
+int cgps_x64_limit_kernel(const uint32_t *words, size_t n_words, uint8_t **image, size_t *size)
+{
+    size_t cap = max_code_bytes(n_words);
+    uint8_t *buf = malloc(cap);
+    if (!buf)
+        return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
+    emitter e = {.cb = {.p = buf, .cap = cap}, .bmi2 = cgps_x64_set_bmi2(2)};
+    static const uint8_t saved[6] = {RBX, RBP, R12, R13, R14, R15};
+    uint8_t *q = buf;
+    for (int i = 0; i < 6; i++)
+        q = op_r64(&e, q, K_PUSH, saved[i]);         /* push the callee-saved registers */
+    q = op_rr(&e, q, K_MOV, 1, COUNT, RDI);          /* mov r12, rdi: iterations (>= 1) */
+    for (int i = 0; i < 12; i++)
+        q = zero(&e, q, limit_acc[i]);               /* xor acc, acc */
+    q = zero(&e, q, LIMIT_OPND);                     /* xor r15d, r15d */
+    size_t loop = (size_t)(q - buf);
+    for (size_t i = 0; i < n_words; i++) {
+        uint32_t w = words[i];
+        int d = limit_acc[i % 12];
+        emit_gp(&e, &q, CGPS_OP(w), d, d, CGPS_IMMFLAG(w),
+                CGPS_IMMFLAG(w) ? CGPS_X(w) : LIMIT_OPND, 0, 0);
+    }
+    q = op_r64(&e, q, K_DEC, COUNT);                 /* dec r12 */
+    q = jne_back(&e, q, loop);                       /* jne loop */
+    for (int i = 5; i >= 0; i--)
+        q = op_r64(&e, q, K_POP, saved[i]);          /* pop them */
+    q = ret(&e, q);                                  /* ret */
+    e.cb.len = (size_t)(q - buf);
+    int rc = emitter_status(&e);
+    if (rc < 0) {
+        free(buf);
+        return rc;
+    }
+    *image = buf;
+    *size = e.cb.len;
+    return CGPS_OK;
+}
+
 /* ---- one GP instruction alone, for the golden-table tests ---- */
 
 static int is_gp_hw(int r)

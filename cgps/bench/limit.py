@@ -1,11 +1,14 @@
-"""The machine's ceiling for generated vector code of the GP instruction mix, measured here.
+"""The machine's limit for the GP instruction mix, per instruction set, measured here.
 
-The kernel (``cgps_simd_ceiling`` in csrc/simd_emit.c) is built from the
-same instruction forms the "simd" back end emits (same registers, same
-constant pool, the same masked variable shifts), in the mix of a random
-program (each operator equally often, half with an immediate), but arranged
-so that no dependency chain limits it: what is left is the processor's
-throughput for that mix.  Benchmarks divide a backend's G GP-ops/s by it.
+The kernels (``cgps_limit`` in csrc/limit.c) are the back ends' own code for
+256 GP instructions (the same instruction selection, registers, constant
+pool and masked variable shifts) in a loop with no loads or stores, in the
+mix of a random program (each operator equally often, half with an
+immediate) and arranged with enough independent chains that no latency
+limits it (vpmulld's 10 cycles included): what is left is the processor's
+throughput for that mix.  benchmarks/limit_asm.c writes the same mix by hand
+in inline assembly; benchmarks/bench_simd.py checks the two agree within
+5 %.  Benchmarks state every backend as a share of this limit.
 """
 
 from __future__ import annotations
@@ -14,23 +17,33 @@ import statistics
 
 from ..machine import native
 
-#: Loop iterations of the 256-instruction kernel per timed run: at 2 blocks
-#: x 8 lanes about 8 M GP operations, a third of a millisecond on a 2017
-#: core: short enough to fit between the time slices of a shared machine
-#: (runs ten times longer were measured at half the rate there).
-DEFAULT_ITERATIONS = 2_000
+#: The instruction sets with a limit kernel (csrc/cgps.h targets).
+ISAS = ("scalar", "avx2", "avx512")
+
+#: Loop iterations of the 256-instruction kernel per timed run, per ISA: about
+#: a quarter of a millisecond each on a 3.6 GHz core, short enough to fit
+#: between the time slices of a shared machine.
+DEFAULT_ITERATIONS = {"scalar": 12_000, "avx2": 4_000, "avx512": 2_000}
 
 
-def measure(isa: str = "avx2", *, repeats: int = 21, iterations: int = DEFAULT_ITERATIONS) -> float:
-    """The median over ``repeats`` runs of the ceiling, in G GP-ops/s (10^9 instructions x cases).
+def measure(isa: str = "avx2", *, repeats: int = 21, iterations: int | None = None) -> float:
+    """The median over ``repeats`` runs of the limit, in G GP-ops/s (10^9 instructions x cases).
 
     Raises BackendUnavailable when this machine cannot run ``isa``.
     """
+    if isa not in ISAS:
+        raise ValueError(f"isa must be one of {ISAS}, got {isa!r}")
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, got {repeats}")
-    native.ceiling_run(isa, max(1, iterations // 10))   # warm up (clocks, caches)
+    iters = DEFAULT_ITERATIONS[isa] if iterations is None else iterations
+    native.limit_run(isa, max(1, iters // 10))   # warm up (clocks, caches)
     rates = []
     for _ in range(repeats):
-        secs, ops = native.ceiling_run(isa, iterations, seed=1)
+        secs, ops = native.limit_run(isa, iters, seed=1)
         rates.append(ops / secs / 1e9)
     return statistics.median(rates)
+
+
+def available() -> list[str]:
+    """The instruction sets whose limit can be measured on this machine."""
+    return [i for i in ISAS if native.target_supported(i)]

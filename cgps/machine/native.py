@@ -313,7 +313,7 @@ def encode_gp(op: int, hw_rd: int, hw_rs: int, is_imm: bool, x: int) -> bytes:
     return bytes(ffi.buffer(buf, n))
 
 
-# ---- the SIMD back end's extras: emit-only code, whitelist, ceiling kernel ----
+# ---- the SIMD back end's extras: emit-only code, whitelist; the limit kernels ----
 class EmittedCode(_CodeView):
     """Vector code emitted into plain memory for inspection (never executed)."""
 
@@ -344,15 +344,17 @@ def whitelist(isa: str) -> frozenset[str]:
     return frozenset(ffi.string(lib.cgps_simd_whitelist(TARGETS[isa])).decode().split())
 
 
-def ceiling_run(isa: str, iterations: int, seed: int = 1) -> tuple[float, int]:
-    """Run the ceiling kernel (csrc/simd_emit.c): (seconds, GP operations done)."""
+def limit_run(isa: str, iterations: int, seed: int = 1) -> tuple[float, int]:
+    """Run the limit kernel of ``isa`` ("scalar", "avx2", "avx512"; csrc/limit.c):
+    (seconds, GP operations done)."""
     _require()
-    _check_isa(isa)
+    if isa not in TARGETS:
+        raise ValueError(f"unknown target {isa!r}; choose from {sorted(TARGETS)}")
     if iterations < 1:
         raise ValueError(f"iterations must be >= 1, got {iterations}")
     secs = ffi.new("double *")
     ops = ffi.new("uint64_t *")
-    rc = lib.cgps_simd_ceiling(TARGETS[isa], iterations, seed & 0xFFFFFFFF, secs, ops)
+    rc = lib.cgps_limit(TARGETS[isa], iterations, seed & 0xFFFFFFFF, secs, ops)
     if rc < 0:
         _raise(rc)
     return float(secs[0]), int(ops[0])
