@@ -169,3 +169,74 @@ def test_floor_edge_is_enforced_with_one_far_obstacle():
     assert info["pose"][1] <= 1000 - env.spec_robot.body_radius_mm and info["in_contact"]
     with pytest.raises(ValueError, match="floor's edge"):
         env.lift_to(one, pose=(10.0, 500.0, 0.0))
+
+
+OUR_ARENAS = ("corridors", "open_round", "grey", "dark_rooms")
+
+
+def _reachable(arena, radius, g=10.0):
+    """Grid cells (g mm) whose centre the body can reach from the start (4-neighbour flood fill)."""
+    from collections import deque
+
+    from cgps_sim.arena import point_clearance_2d
+    W, H = arena.size
+    nx, ny = int(W // g), int(H // g)
+
+    def free(c):
+        x, y = (c[0] + 0.5) * g, (c[1] + 0.5) * g
+        return point_clearance_2d(arena, (x, y)) >= radius and min(x, W - x, y, H - y) >= radius
+
+    start = (int(arena.start_position[0] // g), int(arena.start_position[1] // g))
+    seen, todo = {start}, deque([start])
+    while todo:
+        c = todo.popleft()
+        for d in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            q = (c[0] + d[0], c[1] + d[1])
+            if 0 <= q[0] < nx and 0 <= q[1] < ny and q not in seen and free(q):
+                seen.add(q)
+                todo.append(q)
+    return {((c[0] + 0.5) * g, (c[1] + 0.5) * g) for c in seen}
+
+
+@pytest.mark.parametrize("name", OUR_ARENAS)
+def test_our_arenas_load_have_reachable_dark_places_and_can_be_driven(name):
+    from cgps_sim import khepera as K
+    from cgps_sim.arena import point_clearance_2d
+    a = load_arena(name)
+    assert a.name == name and a.dark_areas and a.description
+    cells = _reachable(a, K.BODY_RADIUS_MM)
+    for area in a.dark_areas:  # the dark task can be learned there: every dark place can be entered
+        assert any(area.contains(x, y) for x, y in cells), (name, area.name)
+    env = cgps_sim.KheperaEnv(arena=name, ticks_per_step=30)
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(200):  # a minute of a simple avoider with random turns
+        prox = obs[K.PROXIMITY].astype(float) / 1023.0
+        left, right = prox[0:3].sum(), prox[3:6].sum()
+        act = np.clip([12 + 25 * (left - right) - 10 * right, 12 - 25 * (left - right) - 10 * left], -20, 20) \
+            if rng.random() < 0.8 else rng.uniform(-20, 20, 2)
+        obs, _, _, _, info = env.step(act)
+        assert point_clearance_2d(env.arena, info["pose"][:2]) >= K.BODY_RADIUS_MM
+    assert info["mm_travelled"] > 2000
+
+
+def test_corridors_are_two_to_three_body_diameters_wide():
+    from cgps_sim import khepera as K
+    a = load_arena("corridors")
+    runs = [w for w in a.walls if w.name.startswith("run")]
+    ys = [10.0] + [y for w in sorted(runs, key=lambda w: w.center[1]) for y in (w.center[1] - 5, w.center[1] + 5)] \
+        + [a.size[1] - 10.0]
+    widths = [ys[k + 1] - ys[k] for k in range(0, len(ys), 2)]
+    assert all(2 * K.BODY_DIAMETER_MM <= w <= 3 * K.BODY_DIAMETER_MM for w in widths), widths
+
+
+def test_grey_walls_reflect_less_than_white_ones():
+    from cgps_sim import khepera as K
+    grey = load_arena("grey")
+    assert all(s.reflectivity < 0.6 for s in grey.solids)
+    readings = {}
+    for name in ("grey", "default"):
+        env = cgps_sim.KheperaEnv(arena=name, noise=False)
+        env.reset(seed=0, options={"pose": (995 - 5 - K.BODY_RADIUS_MM - 12.0, 400.0, 0.0)})  # facing east, 12 mm
+        readings[name] = env.unwrapped.sensor_values(noise=False)[1]
+    assert max(readings["grey"][2:4]) < 0.8 * max(readings["default"][2:4])
