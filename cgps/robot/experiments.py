@@ -23,7 +23,8 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import paper
-from .controller import (TOURNAMENT_SIZE, ControllerConfig, OnlineController, env_eval_period, make_env)
+from .controller import (TOURNAMENT_SIZE, WINDOW_CYCLES, ControllerConfig, OnlineController, env_eval_period,
+                         make_env)
 from .measures import MEASURES, ClassRule, classify
 from .tasks import TASKS, get_task
 
@@ -40,7 +41,13 @@ def _online_learner(env, task, config: dict, seed: int):
 #: records with ``measures``), ``primitives``, ``trace``, ``sim_seconds``,
 #: ``eval_period`` and ``config.window_cycles``.  The on-line GP controller is
 #: the default; others (cgps.robot.learners) add themselves with ``register_learner``.
-LEARNERS: dict[str, Callable[..., Any]] = {"online": _online_learner}
+def _memory_learner(env, task, config: dict, seed: int):
+    from .learners.memory import MemoryConfig, MemoryLearner
+
+    return MemoryLearner(env, task, MemoryConfig.from_dict(config), seed=seed)
+
+
+LEARNERS: dict[str, Callable[..., Any]] = {"online": _online_learner, "memory": _memory_learner}
 
 
 def register_learner(name: str, factory: Callable[..., Any]) -> None:
@@ -177,7 +184,7 @@ def run_specs(specs: Sequence[RunSpec], *, executor: str = "local", jobs: int = 
     """Run every spec on the chosen executor; results in the order of ``specs``."""
     from tqdm import tqdm
 
-    per_run = [s.cycles + ControllerConfig.from_dict(s.config).window_cycles for s in specs]
+    per_run = [s.cycles + int(s.config.get("window_cycles", WINDOW_CYCLES)) for s in specs]
     with tqdm(total=sum(per_run), desc=desc, unit="cycle", disable=not show_progress,
               smoothing=0.1) as bar:
         done = {"n": 0}
@@ -234,6 +241,23 @@ def _window_measures(runs: list[dict], n_win: int) -> dict[str, Any]:
     return out
 
 
+def _shares_by_light(runs: list[dict], n_win: int) -> dict[str, Any]:
+    """Each primitive's share of control while the robot was in the dark and in the light:
+    per window, the mean over the runs that were there at all (None: no run was)."""
+    out = {}
+    for where in ("dark", "light"):
+        rows = []
+        for j in range(n_win):
+            row = []
+            for name in runs[0]["primitives"]:
+                v = [r["window_measures"][j].get(f"share_{where}_{name}", -1.0) for r in runs]
+                v = [x for x in v if x >= 0]
+                row.append(round(float(np.mean(v)), 3) if v else None)
+            rows.append(row)
+        out[f"in_{where}"] = rows
+    return out
+
+
 def _stats(per_run: list[list[float]]) -> dict[str, list[float]]:
     """Median over all runs and its bootstrap 95 % interval, per window."""
     arr = np.asarray(per_run, dtype=float)
@@ -284,6 +308,7 @@ def summarize(task: str, runs: list[dict], cycles: int, config: dict,
                                axis=0).round(3).tolist()},
     }
     if has_measures:
+        out["primitive_share"].update(_shares_by_light(runs, n_win))
         out["measures"] = _window_measures(runs, n_win)
         out["classes"] = [classify(task, r["window_measures"][:n_win], r["window_s"], rule) for r in runs]
         out["class_rule"] = rule.describe()
@@ -340,15 +365,20 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
     if learner not in LEARNERS:
         raise ValueError(f"unknown learner {learner!r}; choose from {', '.join(LEARNERS)}")
     if "adapt" in tasks:
+        if learner != "online":
+            raise ValueError(f"the adapt protocol runs the on-line learner only, not {learner!r}")
         from .adapt import reproduce_adapt  # its own protocol, with its own controls
 
-    base = config or ControllerConfig()
+    if config is None:
+        from .learners import default_config
+        config = default_config(learner)
+    base = config
     specs: list[RunSpec] = []
     groups = []
     for task in tasks:
         if task == "adapt":
             continue
-        cconf = ControllerConfig.for_task(task, base)
+        cconf = type(base).for_task(task, base)
         seeds = run_seeds(seed, runs)
         learn = [RunSpec(task, s, cycles, arena, cconf.to_dict(), trace=trace, learner=learner) for s in seeds]
         ctl = [RunSpec(task, s, cycles, arena, dataclasses.replace(cconf, learn=False).to_dict(),
