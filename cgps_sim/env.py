@@ -480,6 +480,7 @@ class KheperaEnv(gym.Env):
         pts[n:, :2] = (o + u * IR_RANGE_MM) * MM
         self._ray_pts_r = pts
         w = m.ray_weights()
+        self._ir_fast = m.ir_fast_constants()
         self._ray_info = tuple((float(u[j, 0]), float(u[j, 1]), float(t0.reshape(-1)[j]), float(w[j % n_per]),
                                 j // n_per) for j in range(n))
         spos = np.asarray(spec.sensor_pos_mm, dtype=float)
@@ -538,8 +539,7 @@ class KheperaEnv(gym.Env):
         acc = [0.0] * K.N_SENSORS
         if res:
             refl = self.world.reflectivity_ext
-            t50, scale, p = m.ir_t50_mm, m.ir_scale_mm, m.ir_cos_power
-            info = self._ray_info
+            info, fast = self._ray_info, self._ir_fast
             for r, (ux, uy, t0, wk, i) in zip(res, info):  # the first n results are the IR rays
                 if r[0] != body:
                     continue
@@ -547,11 +547,13 @@ class KheperaEnv(gym.Env):
                 ci = -((c * ux - s * uy) * nrm[0] + (s * ux + c * uy) * nrm[1])
                 if ci <= 0.0:
                     continue
-                z = (t0 + r[2] * IR_RANGE_MM - t50) / scale
-                if z < 60.0:
-                    acc[i] += wk * refl[r[1] + 1] * (ci ** p) / (1.0 + math.exp(z))
-        gain, off, pmax = m.ir_gain, m.ir_offset, float(K.PROXIMITY_MAX)
-        prox = [min(pmax, pmax * min(1.0, gain * a_) + off) for a_ in acc]
+                p, inv_decay = fast[i][0], fast[i][1]  # SensorModel.ir_reading, inlined
+                acc[i] += wk * refl[r[1] + 1] * (ci ** p) * math.exp(-(t0 + r[2] * IR_RANGE_MM) * inv_decay)
+        pmax = float(K.PROXIMITY_MAX)
+        prox = []
+        for a_, (_, _, s0, inv_span, off) in zip(acc, self._ir_fast):
+            f_ = (a_ - s0) * inv_span
+            prox.append(min(pmax, pmax * (0.0 if f_ < 0.0 else (1.0 if f_ > 1.0 else f_)) + off))
         # ambient light
         room = arena.ambient_light
         look = AMBIENT_LOOKAHEAD_MM

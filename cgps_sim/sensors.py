@@ -12,8 +12,9 @@ from . import khepera as K
 
 FIT_FILE = Path(__file__).resolve().parent / "data" / "sensor_fit.json"
 
-# DESIGN.md "The robot" (after the Khepera User Manual, section 5.3): ambient
-# readings are about 500 in the dark and about 50 in bright light.
+# K-Team, "Khepera User Manual" (v5.02, 1999), "Infra-red proximity sensors",
+# "Ambient light measurements": the same SFH900 sensors read about 500 in the
+# dark and about 50 in bright light (DESIGN.md "The robot").
 AMBIENT_DARK = 500
 AMBIENT_BRIGHT = 50
 # DESIGN.md: noise about 10 % on proximity, 5 % on ambient light.
@@ -33,41 +34,74 @@ RAY_START_INSIDE_MM = 0.5
 # room light there turns the light field into a gradient across the body.
 AMBIENT_LOOKAHEAD_MM = 30.0
 
+N_IR = K.N_SENSORS  # one value per proximity sensor in each per-sensor field
+
+
+def _per_sensor(v) -> tuple:
+    """A per-sensor field as a tuple of 8 floats (a scalar applies to every sensor)."""
+    a = np.broadcast_to(np.asarray(v, dtype=float), (N_IR,))
+    return tuple(float(x) for x in a)
+
+
+PER_SENSOR_FIELDS = ("ir_sat_mm", "ir_zero_mm", "ir_decay_mm", "ir_cos_power", "ir_offset")
+
 
 @dataclass(frozen=True)
 class SensorModel:
     """Parameters of the sensor responses (defaults: rough; fitted values in data/sensor_fit.json).
 
-    Proximity: each sensor casts `ir_rays` rays over +-`ir_half_fov_deg`,
-    weighted by a Gaussian of width `ir_sigma_deg`; a ray hitting a surface of
-    reflectivity rho at distance t (mm from the sensor) with incidence cosine c
-    contributes rho * c**ir_cos_power / (1 + exp((t - ir_t50_mm) / ir_scale_mm));
-    the reading is 1023 * min(1, ir_gain * weighted sum) + ir_offset.
+    Proximity, each of the 8 sensors on its own curve (the `ir_*` fields other
+    than the ray fan hold one value per sensor): sensor i casts `ir_rays` rays
+    over +-`ir_half_fov_deg`, weighted by a Gaussian of width `ir_sigma_deg`
+    (weights summing to 1). A ray hitting a surface of reflectivity rho at
+    distance t (mm from the sensor) with incidence cosine c returns
+    e = rho * c**ir_cos_power[i] * exp(-t / ir_decay_mm[i]); with S the
+    weighted sum over the sensor's rays, the reading is
+    1023 * clip((S - S0) / (S1 - S0), 0, 1) + ir_offset[i] (at most 1023), where
+    S1 = exp(-ir_sat_mm[i] / ir_decay_mm[i]) and S0 = exp(-ir_zero_mm[i] / ir_decay_mm[i]):
+    a white surface filling the fan at normal incidence reads 1023 up to
+    `ir_sat_mm` and nothing (the offset) from `ir_zero_mm` on. The threshold S0
+    gives the real sensors' sharp fade; it also makes a surface that fills
+    only part of the fan (a post, a corner) or is seen obliquely fade sooner.
     Ambient: a lamp at distance d (from the sensor) seen at angle psi off the
     sensor's axis, not hidden behind a solid, gives light
     intensity * light_gain * max(0, cos psi)**light_cos_power / (1 + exp((d - light_d50_mm) / light_scale_mm)).
     The reading is AMBIENT_DARK - (AMBIENT_DARK - AMBIENT_BRIGHT) * min(1, room + lamps),
     where room is the arena's ambient light dimmed by its dark areas.
+    AMBIENT_DARK and AMBIENT_BRIGHT are the manual's; the real tables hold no
+    light readings, so the lamp's reach is a modelling choice, not a fit: the
+    receiver is taken as a cosine (Lambertian) one over its half space
+    (light_cos_power 1, light_half_fov_deg 90), and a unit lamp saturates it
+    (the manual's bright reading, ~50) within about 9 cm and adds under 1 %
+    of full light beyond about 24 cm.
     """
 
-    ir_rays: int = 3
-    ir_half_fov_deg: float = 30.0
-    ir_sigma_deg: float = 20.0
-    ir_t50_mm: float = 26.0
-    ir_scale_mm: float = 3.0
-    ir_gain: float = 1.5
-    ir_cos_power: float = 1.0
-    ir_offset: float = 2.0
-    light_d50_mm: float = 180.0
-    light_scale_mm: float = 25.0
-    light_gain: float = 2.0
-    light_cos_power: float = 2.0
-    light_half_fov_deg: float = 80.0
+    ir_rays: int = 5
+    ir_half_fov_deg: float = 60.0
+    ir_sigma_deg: float = 35.0
+    ir_sat_mm: tuple = (22.0,) * N_IR
+    ir_zero_mm: tuple = (40.0,) * N_IR
+    ir_decay_mm: tuple = (10.0,) * N_IR
+    ir_cos_power: tuple = (1.0,) * N_IR
+    ir_offset: tuple = (3.0,) * N_IR
+    light_d50_mm: float = 60.0
+    light_scale_mm: float = 30.0
+    light_gain: float = 4.0
+    light_cos_power: float = 1.0
+    light_half_fov_deg: float = 90.0
     fitted_from: str = "defaults (not fitted)"
+
+    def __post_init__(self):
+        for name in PER_SENSOR_FIELDS:
+            object.__setattr__(self, name, _per_sensor(getattr(self, name)))
+        for i in range(N_IR):
+            if not self.ir_decay_mm[i] > 0.0 or not self.ir_zero_mm[i] > self.ir_sat_mm[i]:
+                raise ValueError(f"SensorModel: sensor {i} needs ir_decay_mm > 0 and ir_zero_mm > ir_sat_mm, "
+                                 f"got {self.ir_decay_mm[i]}, {self.ir_zero_mm[i]} <= {self.ir_sat_mm[i]}")
 
     @classmethod
     def load(cls, path=FIT_FILE) -> "SensorModel":
-        """The fitted model if `path` exists, else the defaults."""
+        """The fitted model if `path` exists, else the defaults (fields of older files are ignored)."""
         path = Path(path)
         if not path.exists():
             return cls()
@@ -76,9 +110,12 @@ class SensorModel:
         return cls(**{k: v for k, v in raw.items() if k in names})
 
     def to_json(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        for name in PER_SENSOR_FIELDS:
+            d[name] = list(d[name])
+        return d
 
-    # --- response curves (vectorised) ---
+    # --- response curves (vectorised; the sensor axis is the one before the ray axis) ---
     def ray_offsets(self) -> np.ndarray:
         if self.ir_rays == 1:
             return np.zeros(1)
@@ -89,19 +126,34 @@ class SensorModel:
         w = np.exp(-0.5 * (a / math.radians(self.ir_sigma_deg)) ** 2)
         return w / w.sum()
 
-    def ir_distance_response(self, t_mm) -> np.ndarray:
-        z = np.minimum((np.asarray(t_mm, dtype=float) - self.ir_t50_mm) / self.ir_scale_mm, 60.0)
-        return 1.0 / (1.0 + np.exp(z))
+    def ir_thresholds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(S0, S1) per sensor: the weighted ray sum reading nothing, and saturating."""
+        lam = np.asarray(self.ir_decay_mm)
+        return np.exp(-np.asarray(self.ir_zero_mm) / lam), np.exp(-np.asarray(self.ir_sat_mm) / lam)
+
+    def ir_fast_constants(self) -> tuple:
+        """Per sensor (cos power, 1 / decay, S0, 1 / (S1 - S0), offset): what a plain-Python loop over rays needs."""
+        s0, s1 = self.ir_thresholds()
+        return tuple((self.ir_cos_power[i], 1.0 / self.ir_decay_mm[i], float(s0[i]), float(1.0 / (s1[i] - s0[i])),
+                      self.ir_offset[i]) for i in range(N_IR))
 
     def ir_reading(self, t_mm, cos_inc, reflectivity) -> np.ndarray:
-        """Noise-free proximity readings (float) from per-ray distances etc. of shape (8, n_rays);
-        inf distance = no hit."""
+        """Noise-free proximity readings (float) from per-ray distances (mm from the sensor), incidence
+        cosines and reflectivities of shape (..., 8, n_rays), sensors on the axis before the rays
+        (e.g. (8, n_rays)); inf distance = no hit. Returns shape (..., 8)."""
         t = np.asarray(t_mm, dtype=float)
+        if t.ndim < 2 or t.shape[-2] != N_IR or t.shape[-1] != self.ir_rays:
+            raise ValueError(f"ir_reading: expected distances of shape (..., {N_IR}, {self.ir_rays}), got {t.shape}")
+        col = (slice(None), None)  # per-sensor parameters on the sensor axis
+        lam = np.asarray(self.ir_decay_mm)[col]
+        p = np.asarray(self.ir_cos_power)[col]
         hit = np.isfinite(t)
-        contrib = np.where(hit, self.ir_distance_response(np.where(hit, t, 1e9))
-                           * np.clip(cos_inc, 0.0, 1.0) ** self.ir_cos_power * reflectivity, 0.0)
-        s = contrib @ self.ray_weights()
-        return np.minimum(K.PROXIMITY_MAX, K.PROXIMITY_MAX * np.minimum(1.0, self.ir_gain * s) + self.ir_offset)
+        c = np.clip(np.asarray(cos_inc, dtype=float), 0.0, 1.0)
+        e = np.where(hit, np.asarray(reflectivity, dtype=float) * c ** p * np.exp(-np.where(hit, t, 0.0) / lam), 0.0)
+        s = e @ self.ray_weights()
+        s0, s1 = self.ir_thresholds()
+        frac = np.clip((s - s0) / (s1 - s0), 0.0, 1.0)
+        return np.minimum(K.PROXIMITY_MAX, K.PROXIMITY_MAX * frac + np.asarray(self.ir_offset))
 
     def lamp_light(self, d_mm, cos_psi, intensity=1.0) -> np.ndarray:
         z = np.clip((np.asarray(d_mm, dtype=float) - self.light_d50_mm) / self.light_scale_mm, -60.0, 60.0)

@@ -1,25 +1,35 @@
 #!/usr/bin/env python3
-"""Fit the simulated Khepera's IR and ambient-light responses to real Khepera readings; writes cgps_sim/data/sensor_fit.json.
+"""Fit each simulated Khepera IR sensor to the real wall readings and check the fit on the real cylinder readings; writes cgps_sim/data/sensor_fit.json.
 
 The readings (Nolfi's evorobot samples, see ../shared/data/khepera/README.md)
-are read from ``../shared/data/khepera`` next to the repository, or from the
-directory named by the environment variable CGPS_KHEPERA_DATA; they are never
-copied into this repository.
+are read from the directory named by the environment variable
+CGPS_KHEPERA_DATA, else from ``shared/data/khepera`` beside the repository
+(``../shared/data/khepera``) or beside one of its parent folders (a git
+worktree); they are never copied into this repository.
 
-    python scripts/fit_sensors.py            # fit and write cgps_sim/data/sensor_fit.json
-    python scripts/fit_sensors.py --check    # only report the committed fit's errors
+    python scripts/fit_sensors.py            # fit, print the errors, write cgps_sim/data/sensor_fit.json
+    python scripts/fit_sensors.py --check    # only print the committed fit's errors
 
 The model (cgps_sim.sensors.SensorModel) is evaluated on the tables' geometry
-exactly: the robot at distance D (mm, body to wall or lamp) with the wall or
-lamp at angle -heading in its frame; each sensor's rays are intersected with
-the wall line in closed form. Nelder-Mead minimises the mean squared error of
-the 0..1023 readings (wall) and of the 0..1 light activation (lamp).
+exactly: the robot at distance D (mm, body to surface) with the wall or the
+cylinder at angle -heading in its frame; each sensor's rays are intersected
+with the wall line or the cylinder's circle in closed form, giving each ray's
+distance and angle of incidence. Each sensor's own curve (saturation and
+fade-out distances, decay, power of the incidence cosine, offset) is fitted by
+Nelder-Mead to that sensor's wall readings at every distance and heading
+(mean squared error of the 0..1023 readings); the ray fan is shared and set
+on the command line. The cylinder table is not fitted: its errors check the
+fit. There are no real ambient-light readings in the tables (the files named
+light and scylinder are copies of the cylinder table), so nothing is fitted
+to them: the light model's numbers come from the Khepera manual
+(cgps_sim/sensors.py).
 """
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import json
+import math
 import os
 import sys
 from pathlib import Path
@@ -33,13 +43,20 @@ from cgps_sim import khepera as K  # noqa: E402
 from cgps_sim.sensors import FIT_FILE, IR_RANGE_MM, SensorModel, ray_layout  # noqa: E402
 
 WALL_FILE = "khepera-wall.sample"
-LIGHT_FILE = "khepera-light.sample"
+CYLINDER_FILE = "khepera-cylinder.sample"
+# The cylinder's radius is not documented upstream (README of the tables); this
+# is an assumption (a small round obstacle; --cylinder-radius changes it).
+CYLINDER_RADIUS_MM = 12.5
+# A reading below this counts as "nothing seen" when the fade-out distance is reported
+FADE_LEVEL = 50.0
+DATA_SUBDIR = Path("shared") / "data" / "khepera"
 
 
 def data_dir() -> Path | None:
     """Where the real readings are, or None if absent."""
     env = os.environ.get("CGPS_KHEPERA_DATA")
-    for d in ([Path(env)] if env else []) + [REPO.parent / "shared" / "data" / "khepera"]:
+    cands = ([Path(env)] if env else []) + [p / DATA_SUBDIR for p in REPO.parents]
+    for d in cands:
         if (d / WALL_FILE).exists():
             return d
     return None
@@ -64,8 +81,8 @@ def load_sample(path: Path):
     return out, dist, heading
 
 
-def model_wall(m: SensorModel, dist: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    """Simulated proximity readings facing a white wall: (ndist, nangles, 8)."""
+def wall_rays(m: SensorModel, dist: np.ndarray, heading: np.ndarray):
+    """Per-ray distances (inf = miss) and incidence cosines facing a wall: (ndist, nangles, 8, n) each."""
     o, u, t0 = ray_layout(m, K.RobotSpec())  # (8, n, 2)
     R = K.BODY_RADIUS_MM
     nx, ny = np.cos(-heading), np.sin(-heading)  # wall normal in the robot frame (nangles,)
@@ -75,21 +92,36 @@ def model_wall(m: SensorModel, dist: np.ndarray, heading: np.ndarray) -> np.ndar
         t = (R + dist[:, None, None, None] - on[None]) / un[None]  # (nd, na, 8, n)
     hit = (un[None] > 0) & (t >= 0) & (t <= IR_RANGE_MM)
     tt = np.where(hit, t0[None, None] + t, np.inf)
-    cos_inc = np.broadcast_to(np.clip(un[None], 0.0, 1.0), tt.shape)
-    return m.ir_reading(tt, cos_inc, 1.0)
+    return tt, np.broadcast_to(np.clip(un[None], 0.0, 1.0), tt.shape)
 
 
-def model_light(m: SensorModel, dist: np.ndarray, heading: np.ndarray) -> np.ndarray:
-    """Simulated light activation (0..1) facing a lamp: (ndist, nangles, 8)."""
+def cylinder_rays(m: SensorModel, dist: np.ndarray, heading: np.ndarray, radius: float = CYLINDER_RADIUS_MM):
+    """Per-ray distances (inf = miss) and incidence cosines facing a cylinder of `radius`: (ndist, nangles, 8, n)."""
+    o, u, t0 = ray_layout(m, K.RobotSpec())
     R = K.BODY_RADIUS_MM
-    lx = (R + dist[:, None]) * np.cos(-heading)[None, :]
-    ly = (R + dist[:, None]) * np.sin(-heading)[None, :]
-    spos = K.SENSOR_POS_MM
-    vx = lx[..., None] - spos[:, 0]
-    vy = ly[..., None] - spos[:, 1]
-    d = np.hypot(vx, vy)
-    cos_psi = (vx * np.cos(K.SENSOR_ANGLE_RAD) + vy * np.sin(K.SENSOR_ANGLE_RAD)) / d
-    return np.minimum(1.0, m.lamp_light(d, cos_psi))
+    d = np.stack([np.cos(-heading), np.sin(-heading)], axis=-1)  # direction of the centre (na, 2)
+    ctr = (R + dist[:, None, None] + radius) * d[None]  # (nd, na, 2)
+    p = o[None, None] - ctr[:, :, None, None, :]  # ray origins relative to the centre (nd, na, 8, n, 2)
+    b = (p * u).sum(-1)
+    disc = b * b - ((p * p).sum(-1) - radius * radius)
+    t = -b - np.sqrt(np.maximum(disc, 0.0))
+    hit = (disc >= 0.0) & (t >= 0.0) & (t <= IR_RANGE_MM)
+    q = p + t[..., None] * u  # hit point relative to the centre
+    cos_inc = np.clip(-(q * u).sum(-1) / radius, 0.0, 1.0)
+    return np.where(hit, t0 + t, np.inf), cos_inc
+
+
+def model_wall(m: SensorModel, dist: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Simulated proximity readings facing a white wall: (ndist, nangles, 8)."""
+    tt, c = wall_rays(m, dist, heading)
+    return m.ir_reading(tt, c, 1.0)
+
+
+def model_cylinder(m: SensorModel, dist: np.ndarray, heading: np.ndarray,
+                   radius: float = CYLINDER_RADIUS_MM) -> np.ndarray:
+    """Simulated proximity readings facing a white cylinder: (ndist, nangles, 8)."""
+    tt, c = cylinder_rays(m, dist, heading, radius)
+    return m.ir_reading(tt, c, 1.0)
 
 
 def nelder_mead(f, x0, step, iters=1500, tol=1e-9):
@@ -124,57 +156,110 @@ def nelder_mead(f, x0, step, iters=1500, tol=1e-9):
     return pts[i], vals[i]
 
 
-IR_FIELDS = ("ir_t50_mm", "ir_scale_mm", "ir_gain", "ir_cos_power", "ir_sigma_deg", "ir_offset")
-LIGHT_FIELDS = ("light_d50_mm", "light_scale_mm", "light_gain", "light_cos_power", "light_half_fov_deg")
-BOUNDS = {"ir_t50_mm": (5, 60), "ir_scale_mm": (0.5, 20), "ir_gain": (0.1, 20), "ir_cos_power": (0, 6),
-          "ir_sigma_deg": (3, 80), "ir_offset": (0, 30), "light_d50_mm": (20, 500), "light_scale_mm": (2, 200),
-          "light_gain": (0.1, 20), "light_cos_power": (0.1, 8), "light_half_fov_deg": (10, 89)}
+# Each sensor's own parameters (SensorModel's per-sensor fields) and their bounds
+IR_FIELDS = ("ir_sat_mm", "ir_zero_mm", "ir_decay_mm", "ir_cos_power", "ir_offset")
+BOUNDS = {"ir_sat_mm": (0.0, 40.0), "ir_zero_mm": (5.0, 70.0), "ir_decay_mm": (0.5, 200.0),
+          "ir_cos_power": (0.0, 8.0), "ir_offset": (0.0, 30.0)}
+STARTS = [(15.0, 35.0, decay, p, 3.0) for decay in (5.0, 20.0) for p in (0.3, 1.5, 4.0)]
 
 
-def _fit(m0: SensorModel, names, loss_of_model):
-    def unpack(x):
-        kw = {k: float(np.clip(v, *BOUNDS[k])) for k, v in zip(names, x)}
-        return dataclasses.replace(m0, **kw)
+def _clip(x) -> list:
+    v = [float(np.clip(x[j], *BOUNDS[k])) for j, k in enumerate(IR_FIELDS)]
+    v[1] = max(v[1], v[0] + 1.0)  # fade-out beyond saturation
+    return v
 
+
+def _sensor_reading(x, tt, c, w) -> np.ndarray:
+    """One sensor's readings (SensorModel.ir_reading for one sensor) from its rays (..., n)."""
+    sat, zero, decay, p, off = x
+    e = np.where(np.isfinite(tt), c ** p * np.exp(-np.where(np.isfinite(tt), tt, 0.0) / decay), 0.0)
+    s1, s0 = math.exp(-sat / decay), math.exp(-zero / decay)
+    return np.minimum(K.PROXIMITY_MAX, K.PROXIMITY_MAX * np.clip((e @ w - s0) / (s1 - s0), 0.0, 1.0) + off)
+
+
+def fit_sensor(tt, c, w, real) -> list:
+    """One sensor's parameters (IR_FIELDS order) fitted to its readings `real` given its rays' geometry."""
     def loss(x):
-        pen = sum(max(0.0, BOUNDS[k][0] - v) + max(0.0, v - BOUNDS[k][1]) for k, v in zip(names, x))
-        return loss_of_model(unpack(x)) * (1.0 + pen)
+        pen = sum(max(0.0, BOUNDS[k][0] - v) + max(0.0, v - BOUNDS[k][1]) for k, v in zip(IR_FIELDS, x))
+        pen += max(0.0, x[0] + 1.0 - x[1])
+        return float(np.mean((_sensor_reading(_clip(x), tt, c, w) - real) ** 2)) * (1.0 + pen)
 
-    x0 = np.array([getattr(m0, k) for k in names], float)
-    x, _ = nelder_mead(loss, x0, step=np.maximum(np.abs(x0) * 0.2, 0.5))
-    x, _ = nelder_mead(loss, x, step=np.maximum(np.abs(x) * 0.05, 0.1))  # restart
-    return unpack(x)
+    best = None
+    for x0 in STARTS:
+        x, v = nelder_mead(loss, np.array(x0), step=np.maximum(np.abs(x0) * 0.2, 0.3), iters=800)
+        x, v = nelder_mead(loss, x, step=np.maximum(np.abs(x) * 0.05, 0.1), iters=800)  # restart
+        if best is None or v < best[1]:
+            best = (x, v)
+    return _clip(best[0])
 
 
-def errors(m: SensorModel, d: Path) -> dict:
+def fit(d: Path, rays: int, half_fov: float, sigma: float) -> SensorModel:
     wall, wd, wh = load_sample(d / WALL_FILE)
-    light, ld, lh = load_sample(d / LIGHT_FILE)
-    sim_wall = model_wall(m, wd, wh)
-    sim_light = model_light(m, ld, lh)
-    real_wall = wall * K.PROXIMITY_MAX
+    real = wall * K.PROXIMITY_MAX
+    m = dataclasses.replace(SensorModel(), ir_rays=rays, ir_half_fov_deg=half_fov, ir_sigma_deg=sigma)
+    tt, c = wall_rays(m, wd, wh)
+    w = m.ray_weights()
+    per = [fit_sensor(tt[:, :, i], c[:, :, i], w, real[:, :, i]) for i in range(K.N_SENSORS)]
+    kw = {k: tuple(p[j] for p in per) for j, k in enumerate(IR_FIELDS)}
+    return dataclasses.replace(m, **kw, fitted_from=f"{WALL_FILE} (evorobotpy2, S. Nolfi) by scripts/fit_sensors.py, "
+                                                    f"each sensor on its own; checked on {CYLINDER_FILE}")
+
+
+def _fade_mm(readings: np.ndarray, dist: np.ndarray) -> list:
+    """Per sensor, the first distance at which the reading is below FADE_LEVEL at every heading (None: never)."""
+    mx = readings.max(axis=1)  # (ndist, 8)
+    out = []
+    for i in range(mx.shape[1]):
+        below = np.nonzero(mx[:, i] < FADE_LEVEL)[0]
+        out.append(float(dist[below[0]]) if len(below) else None)
+    return out
+
+
+def errors(m: SensorModel, d: Path, radius: float = CYLINDER_RADIUS_MM) -> dict:
+    """RMSE (0..1023 units) per sensor and over all, against the wall table (fitted) and the cylinder
+    table (the check), and the distances at which real and simulated readings fade."""
+    wall, wd, wh = load_sample(d / WALL_FILE)
+    cyl, cd, ch = load_sample(d / CYLINDER_FILE)
+    real_w, real_c = wall * K.PROXIMITY_MAX, cyl * K.PROXIMITY_MAX
+    sim_w, sim_c = model_wall(m, wd, wh), model_cylinder(m, cd, ch, radius)
+
+    def rmse(a, b):
+        return [float(v) for v in np.sqrt(np.mean((a - b) ** 2, axis=(0, 1)))], float(np.sqrt(np.mean((a - b) ** 2)))
+
+    (wall_ps, wall_all), (cyl_ps, cyl_all) = rmse(sim_w, real_w), rmse(sim_c, real_c)
     return {
-        "wall_rmse_units": float(np.sqrt(np.mean((sim_wall - real_wall) ** 2))),
-        "wall_rmse_units_front_facing": float(np.sqrt(np.mean((sim_wall[:, 0, 2:4] - real_wall[:, 0, 2:4]) ** 2))),
-        "light_rmse_activation": float(np.sqrt(np.mean((sim_light - light) ** 2))),
+        "wall_rmse_units": wall_all, "wall_rmse_units_per_sensor": wall_ps,
+        "cylinder_rmse_units": cyl_all, "cylinder_rmse_units_per_sensor": cyl_ps,
+        "cylinder_radius_mm_assumed": radius,
+        "fade_mm": {"real_wall": _fade_mm(real_w, wd), "sim_wall": _fade_mm(sim_w, wd),
+                    "real_cylinder": _fade_mm(real_c, cd), "sim_cylinder": _fade_mm(sim_c, cd)},
     }
 
 
-def fit(d: Path, rays: int = 3, half_fov: float = 30.0) -> SensorModel:
-    wall, wd, wh = load_sample(d / WALL_FILE)
-    light, ld, lh = load_sample(d / LIGHT_FILE)
-    real_wall = wall * K.PROXIMITY_MAX
-    m = dataclasses.replace(SensorModel(), ir_rays=rays, ir_half_fov_deg=half_fov)
-    m = _fit(m, IR_FIELDS, lambda mm: float(np.mean((model_wall(mm, wd, wh) - real_wall) ** 2)))
-    m = _fit(m, LIGHT_FIELDS, lambda mm: float(np.mean((model_light(mm, ld, lh) - light) ** 2)))
-    return dataclasses.replace(m, fitted_from=f"{WALL_FILE}, {LIGHT_FILE} (evorobotpy2, S. Nolfi) by scripts/fit_sensors.py")
+def format_errors(err: dict) -> str:
+    def row(name, vals, fmt="{:6.1f}"):
+        return f"{name:<28}" + "".join("     -" if v is None else fmt.format(v) for v in vals)
+
+    lines = [f"{'sensor':<28}" + "".join(f"{i:6d}" for i in range(K.N_SENSORS)) + "    all",
+             row("wall RMSE", err["wall_rmse_units_per_sensor"]) + f"{err['wall_rmse_units']:7.1f}",
+             row("cylinder RMSE", err["cylinder_rmse_units_per_sensor"]) + f"{err['cylinder_rmse_units']:7.1f}"]
+    for k, v in err["fade_mm"].items():
+        lines.append(row(f"fade < {FADE_LEVEL:.0f} mm, {k.replace('_', ' ')}", v, "{:6.0f}"))
+    lines.append(f"(cylinder radius assumed {err['cylinder_radius_mm_assumed']} mm; RMSE in 0..1023 units "
+                 f"over {K.N_SENSORS} sensors x every heading and distance)")
+    return "\n".join(lines)
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--check", action="store_true", help="only report the committed fit's errors")
     ap.add_argument("--out", type=Path, default=FIT_FILE)
-    ap.add_argument("--rays", type=int, default=3, help="rays per proximity sensor")
-    ap.add_argument("--half-fov", type=float, default=30.0, help="half field of view of the rays (deg)")
+    ap.add_argument("--rays", type=int, default=SensorModel.ir_rays, help="rays per proximity sensor")
+    ap.add_argument("--half-fov", type=float, default=SensorModel.ir_half_fov_deg,
+                    help="half field of view of the rays (deg)")
+    ap.add_argument("--sigma", type=float, default=SensorModel.ir_sigma_deg, help="width of the rays' weights (deg)")
+    ap.add_argument("--cylinder-radius", type=float, default=CYLINDER_RADIUS_MM,
+                    help="radius of the real table's cylinder (mm; undocumented upstream)")
     args = ap.parse_args(argv)
     d = data_dir()
     if d is None:
@@ -183,14 +268,16 @@ def main(argv=None):
         return 2
     if args.check:
         m = SensorModel.load(args.out)
-        print(json.dumps({"model": m.to_json(), "errors": errors(m, d)}, indent=2))
+        print(format_errors(errors(m, d, args.cylinder_radius)))
         return 0
-    m = fit(d, args.rays, args.half_fov)
+    m = fit(d, args.rays, args.half_fov, args.sigma)
+    err = errors(m, d, args.cylinder_radius)
     out = m.to_json()
-    out["errors"] = errors(m, d)
+    out["errors"] = err
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(out, indent=2) + "\n")
-    print(json.dumps(out, indent=2))
+    print(format_errors(err))
+    print(f"wrote {args.out}")
     return 0
 
 

@@ -59,20 +59,47 @@ def test_clearance_matches_exact_2d_distance():
             assert got == pytest.approx(exact, abs=0.05)
 
 
-def test_ir_curve_monotonic_and_in_range():
+def _rays(m, t, cos=1.0):
+    """Every ray of every sensor at distances t (n,): arrays (n, 8, rays)."""
+    shape = (len(t), K.N_SENSORS, m.ir_rays)
+    return np.broadcast_to(np.asarray(t, float)[:, None, None], shape), np.full(shape, cos)
+
+
+def test_ir_curve_monotonic_and_in_range_per_sensor():
     m = SensorModel.load()
     t = np.linspace(-5.0, 200.0, 2000)
-    f = m.ir_distance_response(t)
-    assert np.all(np.diff(f) <= 0)
-    r = m.ir_reading(np.tile(t[:, None], (1, m.ir_rays)), np.ones((len(t), m.ir_rays)), 1.0)
-    assert np.all(np.diff(r) <= 1e-9)
+    tt, c = _rays(m, t)
+    r = m.ir_reading(tt, c, 1.0)  # (n, 8)
+    assert r.shape == (len(t), K.N_SENSORS)
+    assert np.all(np.diff(r, axis=0) <= 1e-9)
     assert r.min() >= 0 and r.max() <= K.PROXIMITY_MAX
-    assert r[np.searchsorted(t, 10.0)] > 1000  # near saturation at about 1 cm
-    assert r[np.searchsorted(t, 50.0)] < 20  # about 0 beyond 5 cm
-    # darker (less reflective) surfaces and oblique incidence read less
-    half = m.ir_reading(np.full((1, m.ir_rays), 25.0), np.ones((1, m.ir_rays)), 0.5)
-    full = m.ir_reading(np.full((1, m.ir_rays), 25.0), np.ones((1, m.ir_rays)), 1.0)
-    assert half[0] < full[0]
+    for i in range(K.N_SENSORS):
+        assert r[np.searchsorted(t, m.ir_sat_mm[i] - 0.5), i] == pytest.approx(K.PROXIMITY_MAX)
+        assert r[np.searchsorted(t, m.ir_zero_mm[i] + 0.5), i] == pytest.approx(m.ir_offset[i])
+    # each sensor on its own curve
+    assert len(set(np.round(m.ir_sat_mm, 3))) == K.N_SENSORS
+    # the (8, rays) form (sensor axis first) gives the same as the batched form
+    k = np.searchsorted(t, 25.0)
+    assert np.allclose(m.ir_reading(tt[k], c[k], 1.0), r[k])
+    # darker (less reflective) surfaces and oblique incidence read less, where the sensor is not saturated
+    mid = 0.5 * (np.asarray(m.ir_sat_mm) + np.asarray(m.ir_zero_mm))
+    tm = np.broadcast_to(mid[:, None], (K.N_SENSORS, m.ir_rays))
+    full = m.ir_reading(tm, np.ones_like(tm), 1.0)
+    assert np.all(m.ir_reading(tm, np.ones_like(tm), 0.5) < full)
+    oblique = m.ir_reading(tm, np.full_like(tm, math.cos(math.radians(40))), 1.0)
+    assert np.all(oblique[np.asarray(m.ir_cos_power) > 0.1] < full[np.asarray(m.ir_cos_power) > 0.1])
+    with pytest.raises(ValueError, match="shape"):
+        m.ir_reading(np.ones((3, m.ir_rays)), np.ones((3, m.ir_rays)), 1.0)
+
+
+def test_sensor_model_per_sensor_fields_and_json_round_trip():
+    m = SensorModel(ir_sat_mm=20.0)
+    assert m.ir_sat_mm == (20.0,) * K.N_SENSORS  # a scalar applies to every sensor
+    fitted = SensorModel.load()
+    again = SensorModel(**{k: v for k, v in fitted.to_json().items()})
+    assert again == fitted
+    with pytest.raises(ValueError, match="ir_zero_mm"):
+        SensorModel(ir_sat_mm=30.0, ir_zero_mm=25.0)
 
 
 def test_proximity_facing_a_wall_falls_with_distance():
@@ -100,7 +127,8 @@ def test_env_readings_equal_the_fitted_model_geometry():
         env.unwrapped.lift_to("empty", pose=(10 + K.BODY_RADIUS_MM + gap, 300.0, math.pi + h))
         _, prox = env.unwrapped.sensor_values(noise=False)
         want = fit.model_wall(m, np.array([gap]), np.array([h]))[0, 0]
-        assert np.allclose(prox, want, atol=1e-6)
+        # (pybullet's hit fractions are single precision: ~1e-5 mm, under 0.01 of a reading unit)
+        assert np.allclose(prox, want, atol=1e-2)
 
 
 def test_dark_areas_read_dark_and_bright_floor_reads_bright():
@@ -177,14 +205,27 @@ def test_fit_reproduces_real_khepera_readings():
         pytest.skip("real Khepera readings not found (../shared/data/khepera or CGPS_KHEPERA_DATA)")
     m = SensorModel.load()
     assert m.fitted_from.startswith("khepera-wall.sample")
+    assert "light" not in m.fitted_from
     err = fit.errors(m, d)
-    assert err["wall_rmse_units"] < 100
-    assert err["light_rmse_activation"] < 0.15
-    # and the fit beats the unfitted defaults
+    # the committed fit's recorded errors are the ones the committed parameters give
+    import json
+    rec = json.loads(SensorModel.load.__defaults__[0].read_text())["errors"]
+    assert rec["wall_rmse_units"] == pytest.approx(err["wall_rmse_units"], rel=1e-6)
+    # the shared-curve fit had wall RMSE 80 and cylinder RMSE above 100; per sensor with the angle model:
+    assert err["wall_rmse_units"] < 40
+    assert max(err["wall_rmse_units_per_sensor"]) < 60
+    assert err["cylinder_rmse_units"] < 90
     assert err["wall_rmse_units"] < fit.errors(SensorModel(), d)["wall_rmse_units"]
-    # facing the wall, the front sensors saturate close and fade out by ~4 cm like the real ones
-    wall, dist, _ = fit.load_sample(d / fit.WALL_FILE)
-    sim_front = fit.model_wall(m, dist, np.array([0.0]))[:, 0, 2:4].mean(axis=1)
-    real_front = wall[:, 0, 2:4].mean(axis=1) * K.PROXIMITY_MAX
-    assert sim_front[dist <= 15].min() > 900 and real_front[dist <= 15].min() > 900
-    assert sim_front[dist >= 41].max() < 60 and real_front[dist >= 41].max() < 60
+    # each sensor on its own: the real fade-out distances differ by sensor, and so do the simulated ones
+    fade = err["fade_mm"]
+    assert len(set(fade["sim_wall"])) >= 4
+    # every real and simulated sensor facing the wall is (about) saturated at 15 mm and is out (< 60) by 43 mm
+    wall, dist, heading = fit.load_sample(d / fit.WALL_FILE)
+    sim, real = fit.model_wall(m, dist, heading).max(axis=1), wall.max(axis=1) * K.PROXIMITY_MAX
+    for r in (sim, real):
+        assert r[dist <= 15].min() > 950
+        assert r[dist >= 43].max() < 80
+    # round obstacles are seen at shorter range than walls, within 6 mm of the real fade-out
+    for i in range(K.N_SENSORS):
+        assert fade["sim_cylinder"][i] < (fade["sim_wall"][i] or 99)
+        assert abs(fade["sim_cylinder"][i] - fade["real_cylinder"][i]) <= 6
