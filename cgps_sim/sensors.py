@@ -12,12 +12,12 @@ from . import khepera as K
 
 FIT_FILE = Path(__file__).resolve().parent / "data" / "sensor_fit.json"
 
-# K-Team, "Khepera User Manual" (v5.02, 1999), "Infra-red proximity sensors",
-# "Ambient light measurements": the same SFH900 sensors read about 500 in the
-# dark and about 50 in bright light (DESIGN.md "The robot").
+# K-Team, "Khepera User Manual" (v5.02, 1999), section 5.3 "Infra-red proximity
+# sensors", "Ambient light measurements": the same SFH900 sensors read about 500
+# in the dark and about 50 in bright light (docs/design.md "The robot").
 AMBIENT_DARK = 500
 AMBIENT_BRIGHT = 50
-# DESIGN.md: noise about 10 % on proximity, 5 % on ambient light.
+# docs/design.md: noise about 10 % on proximity, 5 % on ambient light.
 PROXIMITY_NOISE_REL = 0.10
 AMBIENT_NOISE_REL = 0.05
 # Real sensors facing nothing read a few units (khepera-wall.sample: 0..13 of 1023).

@@ -9,7 +9,7 @@
  * thread-local message (cgps_last_error) and, for CGPS_ERR_OS, errno
  * (cgps_last_errno); cgps/native.py turns those into Python exceptions.
  *
- * The machine (DESIGN.md): registers r0..r7 of 32 bits; instruction word:
+ * The machine (docs/design.md): registers r0..r7 of 32 bits; instruction word:
  * op bits 0-2, rd bits 3-5, rs bits 6-8, immediate flag bit 9, x bits 10-22,
  * bits 23-31 zero.  ADD SUB MUL wrap mod 2^32; shifts use x & 31; SHR is
  * logical.  r0..r(k-1) hold the inputs, the rest start at 0; outputs are
@@ -98,7 +98,7 @@ int cgps_x64_gp_register(int gp);
  * (the default) BMI2 when the CPU has it, 2 only asks.  Applies to later
  * compiles and to cgps_x64_encode_gp; returns the mode in effect (0/1). */
 int cgps_x64_set_bmi2(int mode);
-/* Benchmark support: compile words `count` times (scalar target), in batches
+/* Benchmark support (fn.c): compile words `count` times (scalar target), in batches
  * of `batch` (1..1024) programs that are sealed ready to run and then freed:
  * the cost of emit + seal without Python in the way. */
 int cgps_x64_compile_many(const uint32_t *words, size_t n_words, int n_inputs,
