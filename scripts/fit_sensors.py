@@ -172,7 +172,8 @@ def _clip(x) -> list:
 def _sensor_reading(x, tt, c, w) -> np.ndarray:
     """One sensor's readings (SensorModel.ir_reading for one sensor) from its rays (..., n)."""
     sat, zero, decay, p, off = x
-    e = np.where(np.isfinite(tt), c ** p * np.exp(-np.where(np.isfinite(tt), tt, 0.0) / decay), 0.0)
+    hit = np.isfinite(tt) & (c > 0.0)
+    e = np.where(hit, c ** p * np.exp(-np.where(hit, tt, 0.0) / decay), 0.0)
     s1, s0 = math.exp(-sat / decay), math.exp(-zero / decay)
     return np.minimum(K.PROXIMITY_MAX, K.PROXIMITY_MAX * np.clip((e @ w - s0) / (s1 - s0), 0.0, 1.0) + off)
 
