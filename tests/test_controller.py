@@ -124,3 +124,23 @@ def test_bad_config():
         OnlineController(FakeKhepera(), "fly")
     with pytest.raises(ValueError, match="unknown primitive"):
         OnlineController(FakeKhepera(), "avoid", ControllerConfig(primitives=("nope",)))
+
+
+def test_config_resolved_once_with_no_nulls_and_reward_numbers_as_fields():
+    import dataclasses
+
+    from cgps.robot.behaviours import AvoidObstacleConfig
+
+    def nulls(d):
+        return [k for k, v in d.items() if v is None or (isinstance(v, dict) and nulls(v))]
+
+    for task in ("avoid", "dark", "wall"):
+        c = ControllerConfig.for_task(task)
+        assert c.resolved and nulls(c.to_dict()) == []
+        assert ControllerConfig.from_dict(c.to_dict()) == c
+    c = dataclasses.replace(ControllerConfig(), avoid_obstacle=AvoidObstacleConfig(contact_pain=7.0))
+    ctrl = OnlineController(FakeKhepera(seed=1), "avoid", c, seed=1)
+    assert ctrl.primitives[1].config.contact_pain == 7.0
+    assert ctrl.config.carry_pain == 1.0 and ctrl.config.primitives == ("go_ahead", "avoid_obstacle")
+    with pytest.raises(ValueError, match="unknown setting"):
+        ControllerConfig.from_dict({"avoid_obstacle": {"nope": 1}})

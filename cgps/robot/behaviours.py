@@ -64,12 +64,6 @@ PROX_MAX = 1023
 #: (Khepera manual; docs/design.md).
 AMB_BRIGHT, AMB_DARK = 50, 500
 
-#: A bump (a new collision) costs as much as five evaluations of full pleasure
-#: (40 each): the "pain" of Nordin and Banzhaf's collision-avoidance fitness,
-#: felt by every primitive.
-BUMP_PAIN = 200.0
-
-
 @dataclass
 class Evaluation:
     """What happened while one individual was in control (one evaluation period).
@@ -144,6 +138,15 @@ class Behaviour:
     n_outputs: ClassVar[int] = 2
     #: Multiplier of the fitness when it is fed to SELECT ACTION as an integer.
     fitness_scale: ClassVar[float] = 1.0
+    #: The frozen dataclass of the behaviour's reward-shaping numbers (None: it has none);
+    #: an instance's are ``self.config`` (ControllerConfig holds one per built-in primitive).
+    Config: ClassVar[type | None] = None
+
+    def __init__(self, config=None):
+        cls = type(self).Config
+        if config is not None and cls is not None and not isinstance(config, cls):
+            raise TypeError(f"{type(self).__name__} takes a {cls.__name__}, got {type(config).__name__}")
+        self.config = config if config is not None else (cls() if cls is not None else None)
 
     @property
     def n_inputs(self) -> int:
@@ -157,16 +160,25 @@ class Behaviour:
 
     def bump_pain(self, ev: Evaluation) -> float:
         """The pain of the bumps in ``ev`` (also charged to the individual before, see controller)."""
-        return BUMP_PAIN * ev.bumps
+        return self.config.bump_pain * ev.bumps if self.config is not None else 0.0
 
     def __repr__(self) -> str:
         return f"<{type(self).__name__} {self.name!r}: {self.n_inputs} inputs>"
+
+
+@dataclass(frozen=True)
+class PrimitiveConfig:
+    """The reward-shaping number every primitive has (a primitive's own Config adds its others)."""
+
+    bump_pain: float = 200.0
+    """Pain per collision: five evaluations of full pleasure (40 each), Nordin and Banzhaf's pain."""
 
 
 class Primitive(Behaviour):
     """An action primitive: its programs drive the two motors (r0 left, r1 right)."""
 
     n_outputs: ClassVar[int] = 2
+    Config: ClassVar[type | None] = PrimitiveConfig
 
     def action(self, outputs: np.ndarray) -> np.ndarray:
         return motor_speeds(outputs)
@@ -188,15 +200,17 @@ def register_primitive(cls: type[Primitive]) -> type[Primitive]:
     return cls
 
 
-def get_primitive(name_or_obj: str | Primitive) -> Primitive:
-    """A primitive instance from its registry name (or the instance itself)."""
+def get_primitive(name_or_obj: str | Primitive, config=None) -> Primitive:
+    """A primitive instance from its registry name (or the instance itself), with ``config``
+    (its Config dataclass; None: the defaults)."""
     if isinstance(name_or_obj, Primitive):
         return name_or_obj
     try:
-        return PRIMITIVES[name_or_obj]()
+        cls = PRIMITIVES[name_or_obj]
     except KeyError:
         raise ValueError(f"unknown primitive {name_or_obj!r}; registered: "
                          f"{', '.join(sorted(PRIMITIVES))}") from None
+    return cls(config)
 
 
 def _total(a: np.ndarray) -> float:
@@ -208,6 +222,14 @@ def _i32(*values) -> np.ndarray:
     return np.array(values, dtype=np.int32)
 
 
+@dataclass(frozen=True)
+class GoAheadConfig:
+    """GO AHEAD's reward-shaping numbers."""
+
+    bump_pain: float = 200.0
+    """Pain per collision: five evaluations of full pleasure (40 each), Nordin and Banzhaf's pain."""
+
+
 @register_primitive
 class GoAhead(Primitive):
     """GO AHEAD: "the robot learns to move straight ahead at maximum speed".
@@ -215,12 +237,13 @@ class GoAhead(Primitive):
     Inputs (3): the measured wheel speeds left and right (units of 8 mm/s),
     and the front proximity (sensors 2 + 3, 0..2046).
     Fitness: forward_straight(measured speeds), 0..40: the maximum needs
-    both wheels at +MAX_SPEED; minus BUMP_PAIN per new collision (every
+    both wheels at +MAX_SPEED; minus ``bump_pain`` per collision (every
     primitive feels the pain of a collision, as the robot would).
     """
 
     name = "go_ahead"
     input_names = ("speed_left", "speed_right", "front")
+    Config = GoAheadConfig
 
     def inputs(self, frame):
         return _i32(frame[SPEED_L], frame[SPEED_R], frame[PROX.start + 2] + frame[PROX.start + 3])
@@ -235,44 +258,36 @@ FREE_SHIFT = 3
 FREE_HALF = (PROX_MAX + 1) >> (FREE_SHIFT + 1)
 #: Proximity sums are divided by this before they become SELECT ACTION inputs.
 PROX_SHIFT = 4
-#: Pain per unit of the summed proximity readings (8 sensors, 0..8184): a robot
-#: touching a wall with both front sensors (~2000) loses about 5.  Small: with
-#: 1/100 a hand-written avoider that turns at the walls (speed 20, 2 bumps
-#: per 400 evaluations) scored -34 on average, below a robot parked against a
-#: wall (-15) and one standing still (0), so the tournaments learned to park.
-#: (Measured too: 1/20 with APPROACH_PAIN 1/5 and SELECT_BUMP_COST 100: fewer
-#: collisions, but the robots park, mm travelled 7100 -> 1900.)
-PROX_PAIN = 1.0 / 400.0
-#: SEEK OBSTACLE's pleasure per unit of summed front proximity (0..15 in all).
-SEEK_GAIN = 1.0 / 100.0
-#: Pain per unit by which the summed proximity grew during the evaluation, and
-#: pleasure per unit by which it fell (AWAY_PAYS): coming closer hurts and
-#: getting away pays whatever the situation was, which makes the contest
-#: between individuals evaluated in different places fairer.
-APPROACH_PAIN = 1.0 / 25.0
-#: (AVOID's pleasure counts the full speed range: capping the wheel speeds it
-#: counts at 12 or 8, so that the robot moves less than the IR range per
-#: evaluation, was measured no better: AVOID alone, 8 seeds, population 36,
-#: 26-31 bumps per 100 cycles at the end, no learning either way.)
-#: Whether getting away (the summed proximity falling) pays, at APPROACH_PAIN
-#: per unit (else only coming closer counts).  Measured with CONTACT_PAIN and
-#: PROX_PAIN 1/400, avoid task, 16 seeds: collisions in the last 3 windows
-#: mean 13.3 -> 7.7, median 12.5 -> 2.8 per 100 cycles, mm travelled the same.
-AWAY_PAYS = True
-#: Pain of an evaluation that ends pressed against a wall (info["in_contact"]):
-#: a stalled robot earns no pleasure, and without this it lost less than one
-#: that turns away near the walls.  One evaluation of full pleasure.
-CONTACT_PAIN = 40.0
 
 
-def wall_pain(ev: Evaluation) -> float:
-    """AVOID OBSTACLE's pain of nearness: the summed proximity after * PROX_PAIN plus its change
-    during the evaluation * APPROACH_PAIN (coming closer hurts, getting away pays if AWAY_PAYS)."""
+@dataclass(frozen=True)
+class AvoidObstacleConfig:
+    """AVOID OBSTACLE's reward-shaping numbers (Nordin and Banzhaf's pain and pleasure)."""
+
+    bump_pain: float = 200.0
+    """Pain per collision (five evaluations of full pleasure)."""
+    prox_pain: float = 1.0 / 400.0
+    """Pain per unit of the summed proximity after (8 sensors, 0..8184; both front sensors
+    touching, about 2000, cost 5).  With 1/100 a hand-written avoider scored below a robot parked
+    against a wall, and the tournaments learned to park (docs/results.md)."""
+    approach_pain: float = 1.0 / 25.0
+    """Pain per unit by which the summed proximity grew during the evaluation (coming closer
+    hurts whatever the situation was: a fairer contest between individuals in different places)."""
+    away_pays: bool = True
+    """Whether the summed proximity falling pays at ``approach_pain`` per unit (measured, 16 seeds:
+    collisions in the last 3 windows 13.3 -> 7.7, docs/results.md)."""
+    contact_pain: float = 40.0
+    """Pain of an evaluation that ends pressed against a wall: one evaluation of full pleasure."""
+
+
+def wall_pain(ev: Evaluation, prox_pain: float, approach_pain: float, away_pays: bool = True) -> float:
+    """The pain of nearness: the summed proximity after * ``prox_pain`` plus its change during the
+    evaluation * ``approach_pain`` (coming closer hurts; getting away pays if ``away_pays``)."""
     near = _total(ev.after[PROX])
     closer = near - _total(ev.before[PROX])
-    if not AWAY_PAYS:
+    if not away_pays:
         closer = max(0.0, closer)
-    return near * PROX_PAIN + closer * APPROACH_PAIN
+    return near * prox_pain + closer * approach_pain
 
 
 def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
@@ -304,33 +319,41 @@ class AvoidObstacle(Primitive):
     away from walls.
     Fitness (Nordin and Banzhaf's pain and pleasure): pleasure
     speed_straight(measured speeds) (0..40: fast and straight, ahead or back)
-    minus pain: sum(proximity after) * PROX_PAIN (1/400), plus its change
-    during the evaluation * APPROACH_PAIN (1/25: coming closer hurts, getting
-    away pays), plus CONTACT_PAIN (40) if it ends pressed against a wall,
-    minus BUMP_PAIN per new collision (and the controller charges a share of
-    the next evaluation's bump pain to this one in the avoid task: Task.carry_pain).
+    minus pain: wall_pain (the summed proximity after * prox_pain plus its
+    change * approach_pain), plus contact_pain if it ends pressed against a
+    wall, plus bump_pain per collision (and the controller charges a share
+    of the next evaluation's bump pain to this one in the avoid task:
+    ControllerConfig.carry_pain).  The numbers: AvoidObstacleConfig.
     """
 
     name = "avoid_obstacle"
     input_names = ("free_right", "free_left", "free_front", "free_rear", "speed")
+    Config = AvoidObstacleConfig
 
     def inputs(self, frame):
         left, right, front, rear = free_space(frame)
         return _i32(right, left, front, rear, int(frame[SPEED_L]) + int(frame[SPEED_R]))
 
     def fitness(self, ev):
-        near = _total(ev.after[PROX])
-        closer = near - _total(ev.before[PROX])
-        if not AWAY_PAYS:
-            closer = max(0.0, closer)
-        pain = near * PROX_PAIN + closer * APPROACH_PAIN + self.bump_pain(ev) \
-            + CONTACT_PAIN * bool(ev.info.get("in_contact", False))
+        c = self.config
+        pain = wall_pain(ev, c.prox_pain, c.approach_pain, c.away_pays) + self.bump_pain(ev) \
+            + c.contact_pain * bool(ev.info.get("in_contact", False))
         return speed_straight(ev.speeds) - pain
 
 
-#: SEEK OBSTACLE's pleasure saturates at this summed front proximity: close
-#: enough to follow a wall (a few cm), not pressed against it.
-SEEK_CAP = 1500
+@dataclass(frozen=True)
+class SeekObstacleConfig:
+    """SEEK OBSTACLE's reward-shaping numbers."""
+
+    bump_pain: float = 200.0
+    """Pain per collision (seek, not ram)."""
+    seek_gain: float = 1.0 / 100.0
+    """Pleasure per unit of the summed front proximity (0..15 in all with ``seek_cap``)."""
+    seek_cap: float = 1500.0
+    """The summed front proximity at which the pleasure saturates: close enough to follow a wall
+    (a few cm), not pressed against it."""
+    speed_gain: float = 0.5
+    """Weight of speed_straight (measured speeds) in the fitness, so that it approaches rather than waits."""
 
 
 @register_primitive
@@ -341,43 +364,51 @@ class SeekObstacle(Primitive):
     side, r1 the right side, r2 the front, r3 the rear (so ``r0 = r0 - c``
     slows the left motor when the left side gets crowded: it turns toward
     the obstacle).
-    Fitness: the summed front proximity (sensors 0-5) capped at SEEK_CAP,
-    * SEEK_GAIN (0..15), plus half of speed_straight(measured speeds) (so it approaches
-    rather than waits), minus BUMP_PAIN per new collision (seek, not ram).
+    Fitness: the summed front proximity (sensors 0-5) capped at seek_cap,
+    * seek_gain (0..15), plus speed_gain * speed_straight(measured speeds),
+    minus bump_pain per collision.  The numbers: SeekObstacleConfig.
     """
 
     name = "seek_obstacle"
     input_names = ("free_left", "free_right", "free_front", "free_rear")
+    Config = SeekObstacleConfig
 
     def inputs(self, frame):
         left, right, front, rear = free_space(frame)
         return _i32(left, right, front, rear)
 
     def fitness(self, ev):
-        near = min(_total(ev.after[FRONT_PROX]), SEEK_CAP) * SEEK_GAIN
-        return near + 0.5 * speed_straight(ev.speeds) - self.bump_pain(ev)
+        c = self.config
+        near = min(_total(ev.after[FRONT_PROX]), c.seek_cap) * c.seek_gain
+        return near + c.speed_gain * speed_straight(ev.speeds) - self.bump_pain(ev)
 
 
 #: Ambient sums are divided by this before they become FIND DARK inputs.
 AMB_SHIFT = 2
-#: Weight of the change of darkness (heading toward the dark gradient) against
-#: the darkness itself in FIND DARK's fitness.
-DARK_GRADIENT_GAIN = 4.0
 
 
-#: Weight of the darkness itself (the mean ambient reading / 50) in FIND DARK's fitness.
-DARK_LEVEL_GAIN = 1.0
+@dataclass(frozen=True)
+class FindDarkConfig:
+    """FIND DARK's reward-shaping numbers."""
 
-
-#: Weight of AVOID OBSTACLE's pain of nearness (wall_pain) in FIND DARK's fitness: the searching
-#: robot is hurt by coming close to walls as the avoiding one is.
-DARK_WALL_PAIN = 1.0
-#: FIND DARK's pain for an evaluation that ends pressed against a wall.
-DARK_CONTACT_PAIN = 10.0
-#: Where it is light, FIND DARK is paid for moving (pleasure * this, scaled by
-#: how light it is): the room is evenly lit away from the dark places, so
-#: there is no gradient to follow until the robot has wandered near one.
-EXPLORE_GAIN = 0.1
+    bump_pain: float = 50.0
+    """Pain per collision (a quarter of the others': its pleasure is on a smaller scale)."""
+    level_gain: float = 1.0
+    """Weight of the darkness itself (the mean ambient reading / 50, about 1..10): staying in the dark pays."""
+    gradient_gain: float = 4.0
+    """Weight of the darkness's increase during the evaluation: heading toward the dark pays."""
+    explore_gain: float = 0.1
+    """Pay per unit of speed_straight where it is light (scaled by how light): the room is evenly lit
+    away from the dark places, so there is no gradient to follow until the robot wanders near one."""
+    contact_pain: float = 10.0
+    """Pain of an evaluation that ends pressed against a wall."""
+    wall_pain: float = 1.0
+    """Weight of the pain of nearness (wall_pain, with AVOID OBSTACLE's default numbers below): without
+    it, FIND DARK alone ended pressed against walls (docs/results.md)."""
+    prox_pain: float = 1.0 / 400.0
+    """Pain per unit of the summed proximity after (as AvoidObstacleConfig.prox_pain)."""
+    approach_pain: float = 1.0 / 25.0
+    """Pain per unit of the summed proximity's increase (as AvoidObstacleConfig.approach_pain)."""
 
 
 @register_primitive
@@ -390,21 +421,21 @@ class FindDark(Primitive):
     r3 the free space on the right and r4 on the left (crossed as AVOID's, so
     that the same programs that turn toward the dark turn away from walls),
     r5 the free space in front.  Without the free space on the sides a
-    program cannot see the walls it meets while it searches: measured with
-    FIND DARK alone, seeds 1000-1007, the robots ended pressed against a wall
-    (100 % of the last window in contact).
-    Fitness: DARK_LEVEL_GAIN times the mean ambient reading after the
-    evaluation / 50 (about 1..10: darker is better, so staying in the dark
-    pays), plus DARK_GRADIENT_GAIN times its increase during the evaluation
-    (heading toward the dark pays), plus EXPLORE_GAIN * speed_straight of the
-    measured speeds scaled by how light it is (0 in the dark, 1 at 50:
-    exploring pays where there is no gradient yet), minus DARK_CONTACT_PAIN if
-    it ends pressed against a wall, minus BUMP_PAIN / 4 per collision.
+    program cannot see the walls it meets while it searches.
+    Fitness: level_gain times the mean ambient reading after the evaluation
+    / 50 (about 1..10: darker is better, so staying in the dark pays), plus
+    gradient_gain times its increase during the evaluation (heading toward
+    the dark pays), plus explore_gain * speed_straight of the measured speeds
+    scaled by how light it is (0 in the dark, 1 at 50: exploring pays where
+    there is no gradient yet), minus contact_pain if it ends pressed against
+    a wall, minus wall_pain times the pain of nearness, minus bump_pain per
+    collision.  The numbers: FindDarkConfig.
     SELECT ACTION sees it times fitness_scale (4).
     """
 
     name = "find_dark"
     input_names = ("amb_right", "amb_left", "amb_left_minus_right", "free_right", "free_left", "free_front")
+    Config = FindDarkConfig
     #: Its fitness (about 1..10 from the darkness) is fed to SELECT ACTION times
     #: 4, on the scale of AVOID's (0..40 of pleasure), so that the plain choice
     #: "the primitive with the best last fitness" takes FIND DARK in the dark.
@@ -419,17 +450,15 @@ class FindDark(Primitive):
         return _i32(right, left, left - right, fr, fl, ff)
 
     def fitness(self, ev):
+        c = self.config
         amb = (_total(ev.after[AMB]) / 8.0)
         now = amb / AMB_BRIGHT
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
         light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
-        return (DARK_LEVEL_GAIN * now + DARK_GRADIENT_GAIN * (now - was)
-                + light * EXPLORE_GAIN * speed_straight(ev.speeds)
-                - DARK_CONTACT_PAIN * bool(ev.info.get("in_contact", False)) - self.bump_pain(ev)
-                - DARK_WALL_PAIN * wall_pain(ev))
-
-    def bump_pain(self, ev):
-        return BUMP_PAIN / 4 * ev.bumps
+        return (c.level_gain * now + c.gradient_gain * (now - was)
+                + light * c.explore_gain * speed_straight(ev.speeds)
+                - c.contact_pain * bool(ev.info.get("in_contact", False)) - self.bump_pain(ev)
+                - c.wall_pain * wall_pain(ev, c.prox_pain, c.approach_pain))
 
 
 #: Default primitives, in the order of the paper's list.
@@ -467,6 +496,7 @@ class SelectAction(Behaviour):
     name = "select_action"
 
     def __init__(self, primitives: tuple[Primitive, ...]):
+        super().__init__()
         if not 1 <= len(primitives) <= 6:
             raise ValueError(f"SELECT ACTION chooses among 1 to 6 primitives, got {len(primitives)}")
         self.primitives = tuple(primitives)

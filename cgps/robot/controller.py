@@ -37,11 +37,13 @@ from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
-from .behaviours import DEFAULT_PRIMITIVES, Evaluation, Primitive, SelectAction, get_primitive
+from .. import common
+from .behaviours import (AvoidObstacleConfig, Evaluation, FindDarkConfig, GoAheadConfig, Primitive,
+                         SeekObstacleConfig, SelectAction, get_primitive)
 from ..common import to_jsonable
 from ..gp.population import GPConfig, Population
 from .measures import MeasureCounter
-from .tasks import Task, get_task
+from .tasks import AvoidTaskConfig, DarkTaskConfig, Task, WallTaskConfig, get_task
 
 #: "the GP system randomly takes four individuals of the same population"
 #: (paper, Compiling Genetic Programming): evaluations per tournament cycle.
@@ -127,6 +129,28 @@ class ControllerConfig:
     learn: bool = True
     """False: the control of an experiment, tournaments are run and scored but
     never settled, so the random initial programs stay (learning off)."""
+    go_ahead: GoAheadConfig = field(default_factory=GoAheadConfig)
+    """GO AHEAD's reward-shaping numbers (cgps.robot.behaviours)."""
+    avoid_obstacle: AvoidObstacleConfig = field(default_factory=AvoidObstacleConfig)
+    """AVOID OBSTACLE's reward-shaping numbers."""
+    seek_obstacle: SeekObstacleConfig = field(default_factory=SeekObstacleConfig)
+    """SEEK OBSTACLE's reward-shaping numbers."""
+    find_dark: FindDarkConfig = field(default_factory=FindDarkConfig)
+    """FIND DARK's reward-shaping numbers."""
+    avoid_task: AvoidTaskConfig = field(default_factory=AvoidTaskConfig)
+    """SELECT ACTION's reward in the avoid task (cgps.robot.tasks)."""
+    dark_task: DarkTaskConfig = field(default_factory=DarkTaskConfig)
+    """SELECT ACTION's reward in the dark task."""
+    wall_task: WallTaskConfig = field(default_factory=WallTaskConfig)
+    """SELECT ACTION's reward in the wall task."""
+
+    def primitive_config(self, name: str):
+        """The reward-shaping numbers of primitive ``name`` (None for one registered without a field here)."""
+        return getattr(self, name, None) if name in PRIMITIVE_FIELDS else None
+
+    def task_config(self, name: str):
+        """The reward-shaping numbers of SELECT ACTION in task ``name``."""
+        return getattr(self, f"{name}_task", None)
 
     def __post_init__(self) -> None:
         if not isinstance(self.slow_factor, int) or self.slow_factor < 1:
@@ -154,29 +178,17 @@ class ControllerConfig:
         return None not in (self.primitives, self.select_gp, self.repick, self.carry_pain)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"primitives": None if self.primitives is None else list(self.primitives), "gp": self.gp.to_dict(),
-                "select_gp": None if self.select_gp is None else self.select_gp.to_dict(),
-                "slow_factor": self.slow_factor, "window_cycles": self.window_cycles,
-                "repick": self.repick, "fitness_memory": self.fitness_memory, "carry_pain": self.carry_pain,
-                "evals_per_contestant": self.evals_per_contestant, "learn": self.learn}
+        """The whole tree as nested JSON-able dicts (cgps.common.to_dict); ``from_dict`` reverses it."""
+        return common.to_dict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "ControllerConfig":
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"ControllerConfig: unknown fields {sorted(unknown)}; valid: {sorted(known)}")
-        gp = GPConfig.from_dict(d.get("gp", {}))
-        prims = d.get("primitives")
-        sgp = d.get("select_gp")
-        cp = d.get("carry_pain")
-        return cls(primitives=None if prims is None else tuple(prims), gp=gp,
-                   select_gp=None if sgp is None else GPConfig.from_dict(sgp),
-                   slow_factor=int(d.get("slow_factor", SLOW_FACTOR)),
-                   window_cycles=int(d.get("window_cycles", WINDOW_CYCLES)), repick=d.get("repick"),
-                   fitness_memory=float(d.get("fitness_memory", FITNESS_MEMORY)),
-                   carry_pain=None if cp is None else float(cp), learn=bool(d.get("learn", True)),
-                   evals_per_contestant=int(d.get("evals_per_contestant", EVALS_PER_CONTESTANT)))
+        """The config ``to_dict`` wrote; missing fields take their defaults, unknown names are refused."""
+        return common.from_dict(cls, d)
+
+
+#: The ControllerConfig fields that hold a built-in primitive's numbers (by its registry name).
+PRIMITIVE_FIELDS = ("go_ahead", "avoid_obstacle", "seek_obstacle", "find_dark")
 
 
 @dataclass
@@ -245,12 +257,16 @@ class OnlineController:
     def __init__(self, env, task: str | Task = "avoid", config: ControllerConfig | None = None,
                  seed: int = 0, *, _reset: bool = True):
         self.env = env
-        self.task = get_task(task)
-        self.config = ControllerConfig.for_task(self.task, config)
+        self.config = ControllerConfig.for_task(task, config)
+        self.task = get_task(task, None if isinstance(task, Task) else self.config.task_config(task))
+        band = getattr(env.unwrapped, "wall_band_mm", None)  # the env's band, where it says
+        if band is not None:
+            self.task.band_mm = float(band)
         self.seed = int(seed)
         env_seq, gp_seq = np.random.SeedSequence(self.seed).spawn(2)
         self.rng = np.random.default_rng(gp_seq)
-        self.primitives: tuple[Primitive, ...] = tuple(get_primitive(p) for p in self.config.primitives)
+        self.primitives: tuple[Primitive, ...] = tuple(
+            get_primitive(p, self.config.primitive_config(p)) for p in self.config.primitives)
         self.selector = SelectAction(self.primitives)
         gp = self.config.gp
         self.populations = [Population(n_inputs=p.n_inputs, n_outputs=p.n_outputs, config=gp,

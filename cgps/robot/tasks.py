@@ -18,7 +18,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .behaviours import (_total, AMB, AMB_BRIGHT, BUMP_PAIN, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
+from dataclasses import dataclass
+
+from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
                          forward_straight, speed_straight)
 
 #: Width of the wall-following band: "the number of times when the robot exits
@@ -43,8 +45,8 @@ class Task:
     #: The honest measures (cgps.robot.measures.MEASURES) that are the metric and the secondary figure.
     measure_key: ClassVar[str] = "collisions"
     secondary_key: ClassVar[str] = "mm_travelled"
-    #: The wall band's width (mm) for the band measures.
-    band_mm: ClassVar[float] = WALL_BAND_MM
+    #: The wall band's width (mm); the controller sets it from the env (its wall_band_mm).
+    band_mm: float = WALL_BAND_MM
     #: The primitives SELECT ACTION chooses from in this task's experiment, by
     #: default (the controller's ``primitives`` overrides it; all four is
     #: cgps.robot.behaviours.DEFAULT_PRIMITIVES).  The paper's experiments each
@@ -59,6 +61,14 @@ class Task:
     #: individual in control just before it (the controller's ``carry_pain``
     #: overrides it; see cgps.robot.controller.CARRY_PAIN).
     carry_pain: ClassVar[float] = 0.0
+    #: The frozen dataclass of the task's reward-shaping numbers; an instance's are ``self.config``.
+    Config: ClassVar[type | None] = None
+
+    def __init__(self, config=None):
+        cls = type(self).Config
+        if config is not None and cls is not None and not isinstance(config, cls):
+            raise TypeError(f"{type(self).__name__} takes a {cls.__name__}, got {type(config).__name__}")
+        self.config = config if config is not None else (cls() if cls is not None else None)
 
     def reset(self) -> None:
         """Forget the state carried between evaluations (a new run or a new arena)."""
@@ -81,26 +91,30 @@ class Task:
         return 0.5 * (dl + dr) * MM_PER_PULSE
 
 
-#: SELECT ACTION's rewards are in units of one evaluation at full forward
-#: speed; a bump costs this many of them, being pressed against a wall three.
-#: (Measured 100, avoid task, collisions in the last 3 windows: seeds 200-215
-#: 7.7 -> 6.1, seeds 300-315 11.0 -> 9.2, but seeds 0-5 13.7 -> about 25: no
-#: better over the 38 seeds, so not taken.)
-SELECT_BUMP_COST = 30.0
-SELECT_CONTACT_COST = 3.0
-#: ... and standing (pleasure below IDLE_BELOW, out of 40) this much (off:
-#: measured with 2 and a bump cost of 100, more collisions than without).
-SELECT_IDLE_COST = 0.0
-IDLE_BELOW = 4.0
+@dataclass(frozen=True)
+class AvoidTaskConfig:
+    """SELECT ACTION's reward in the avoid task, in units of one evaluation at full forward speed."""
+
+    bump_cost: float = 30.0
+    """Cost per collision (measured 100: no better over 38 seeds, docs/results.md)."""
+    contact_cost: float = 3.0
+    """Cost per evaluation that ends pressed against a wall."""
+    idle_cost: float = 0.0
+    """Cost per evaluation standing (pleasure below ``idle_below``; off: measured with 2 and a bump
+    cost of 100, more collisions than without)."""
+    idle_below: float = 4.0
+    """Pleasure (out of 40) below which the robot counts as standing."""
+    proximity_cost: float = 1.0 / 8000.0
+    """Cost per unit of the summed proximity after the evaluation (0..8184)."""
 
 
 class CollisionAvoidance(Task):
     """Collision avoidance (Table 2): the measure is the bumps in the window.
 
     SELECT ACTION's reward per evaluation: straight motion (0..1, 1 = both
-    wheels at full speed, ahead or back), minus SELECT_BUMP_COST per bump and
-    SELECT_CONTACT_COST while touching, minus the summed proximity / 8000.
-    Moving counts, so standing still is not the answer.
+    wheels at full speed, ahead or back), minus bump_cost per collision and
+    contact_cost while touching, minus the summed proximity * proximity_cost
+    (AvoidTaskConfig).  Moving counts, so standing still is not the answer.
     """
 
     name = "avoid"
@@ -113,20 +127,31 @@ class CollisionAvoidance(Task):
     #: 100 cycles; in the dark and wall tasks it made things worse: 70 -> 29 s
     #: in the dark, 15 -> 28 exits, so there it is off).
     carry_pain = 1.0
+    Config = AvoidTaskConfig
 
     def observe(self, ev):
+        c = self.config
         pleasure = speed_straight(ev.speeds)  # 0..40; / 40: straight motion, ahead or back, 0..1
-        idle = pleasure < IDLE_BELOW
-        reward = pleasure / 40.0 - SELECT_BUMP_COST * ev.bumps - SELECT_IDLE_COST * idle \
-            - SELECT_CONTACT_COST * bool(ev.info.get("in_contact", False)) \
-            - _total(ev.after[PROX]) / 8000.0
+        idle = pleasure < c.idle_below
+        reward = pleasure / 40.0 - c.bump_cost * ev.bumps - c.idle_cost * idle \
+            - c.contact_cost * bool(ev.info.get("in_contact", False)) \
+            - _total(ev.after[PROX]) * c.proximity_cost
         return reward, float(ev.bumps), self.travelled_mm(ev)
 
 
-#: SELECT ACTION's pay per second in the dark (dark task).
-SELECT_DARK_PAY = 10.0
-#: Whether SELECT ACTION is paid for the change of the time in the dark (True) or for the time itself.
-SELECT_DARK_CHANGE = True
+@dataclass(frozen=True)
+class DarkTaskConfig:
+    """SELECT ACTION's reward in the dark task."""
+
+    dark_pay: float = 10.0
+    """Pay per second in the dark (or per second of its change, with ``pay_change``)."""
+    pay_change: bool = True
+    """Pay the change of the time in the dark from the evaluation before (entering pays, leaving
+    costs, staying is 0, whoever brought the robot there) plus the darkness's increase / 50; else
+    the time itself plus the darkness / 50.  Measured, seeds 1000-1015: 58 against 43 s in the
+    dark over the last 3 windows (docs/results.md)."""
+    bump_cost: float = 50.0
+    """Cost per collision."""
 
 
 class HideInDark(Task):
@@ -144,7 +169,10 @@ class HideInDark(Task):
     lower_is_better = False
     primitives = ("avoid_obstacle", "find_dark")
 
-    def __init__(self):
+    Config = DarkTaskConfig
+
+    def __init__(self, config=None):
+        super().__init__(config)
         self.was_dark = 0.0
 
     def reset(self):
@@ -153,14 +181,15 @@ class HideInDark(Task):
     def observe(self, ev):
         dark = float(ev.info.get("dark_time", 0.0))
         amb_gain = ((_total(ev.after[AMB]) - _total(ev.before[AMB])) / 8.0) / AMB_BRIGHT
-        if SELECT_DARK_CHANGE:
+        c = self.config
+        if c.pay_change:
             # the change of the time in the dark from the evaluation before: entering pays,
             # leaving costs, staying (in the dark or the light) is 0, whoever brought it there
-            reward = SELECT_DARK_PAY * (dark - self.was_dark) + amb_gain
+            reward = c.dark_pay * (dark - self.was_dark) + amb_gain
         else:
-            reward = SELECT_DARK_PAY * dark + (_total(ev.after[AMB]) / 8.0) / AMB_BRIGHT
+            reward = c.dark_pay * dark + (_total(ev.after[AMB]) / 8.0) / AMB_BRIGHT
         self.was_dark = dark
-        reward -= BUMP_PAIN / 4 * ev.bumps
+        reward -= c.bump_cost * ev.bumps
         return reward, dark, self.travelled_mm(ev)
 
     def state_dict(self):
@@ -170,6 +199,16 @@ class HideInDark(Task):
         self.was_dark = float(d.get("was_dark", 0.0))
 
 
+@dataclass(frozen=True)
+class WallTaskConfig:
+    """SELECT ACTION's reward in the wall task."""
+
+    outside_share: float = 0.1
+    """Share of the forward motion that pays outside the band (all of it pays inside)."""
+    bump_cost: float = 200.0
+    """Cost per collision and per exit from the band."""
+
+
 class WallFollowing(Task):
     """Wall following: exits from the 4 cm band between robot and wall.
 
@@ -177,8 +216,9 @@ class WallFollowing(Task):
     or obstacle), sampled at the end of each evaluation; an exit is a step
     from inside to outside.  The secondary figure is mm travelled inside the
     band, which a robot that parks or wanders in the open does not collect.
-    SELECT ACTION's reward: forward motion while inside the band, minus
-    BUMP_PAIN per bump and per exit.
+    SELECT ACTION's reward: forward motion while inside the band (outside_share
+    of it outside), minus bump_cost per collision and per exit (WallTaskConfig).
+    The band's width is the env's (its wall_band_mm, where it says).
     """
 
     name = "wall"
@@ -193,8 +233,10 @@ class WallFollowing(Task):
     #: evaluation (measured: exits fall 23 -> 15 per 100 cycles, against a flat
     #: 28 -> 13 with one choice per period).
     repick = True
+    Config = WallTaskConfig
 
-    def __init__(self):
+    def __init__(self, config=None):
+        super().__init__(config)
         self.inside = False
 
     def reset(self):
@@ -202,11 +244,12 @@ class WallFollowing(Task):
 
     def observe(self, ev):
         d = ev.info.get("wall_distance")
-        inside = d is not None and float(d) <= WALL_BAND_MM
+        inside = d is not None and float(d) <= self.band_mm
         exited = self.inside and not inside
         self.inside = inside
         moved = forward_straight(ev.speeds)
-        reward = (moved if inside else 0.1 * moved) - BUMP_PAIN * (ev.bumps + exited)
+        c = self.config
+        reward = (moved if inside else c.outside_share * moved) - c.bump_cost * (ev.bumps + exited)
         return reward, float(exited), self.travelled_mm(ev) if inside else 0.0
 
     def state_dict(self):
@@ -219,10 +262,12 @@ class WallFollowing(Task):
 TASKS: dict[str, type[Task]] = {t.name: t for t in (CollisionAvoidance, HideInDark, WallFollowing)}
 
 
-def get_task(name: str | Task) -> Task:
+def get_task(name: str | Task, config=None) -> Task:
+    """A task instance from its name (or the instance itself), with ``config`` (its Config; None: defaults)."""
     if isinstance(name, Task):
         return name
     try:
-        return TASKS[name]()
+        cls = TASKS[name]
     except KeyError:
         raise ValueError(f"unknown task {name!r}; choose from {', '.join(TASKS)}") from None
+    return cls(config)
