@@ -86,6 +86,8 @@ class Program:
         Registers are drawn from r0..r(n_registers-1), constants from
         0..imm_max (the paper's 0..8191), operators from ``ops``.
         """
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng must be a np.random.Generator, got {type(rng).__name__}")
         if isinstance(length, tuple):
             lo, hi = length
             length = int(rng.integers(lo, hi + 1))
