@@ -27,6 +27,8 @@ from .variation import crossover_points, mutate
 
 #: Individuals per tournament: "Tournament selection, size 4" (Table 1).
 TOURNAMENT_SIZE = 4
+#: The largest population (Table 1's is 36): a bound, so that a bad size is refused, not a hang.
+MAX_SIZE = 100_000
 
 _U32 = np.dtype(np.uint32)
 
@@ -70,11 +72,12 @@ class GPConfig:
         def bad(msg: str) -> None:
             raise ValueError(f"GPConfig: {msg}")
 
-        if not isinstance(self.size, int) or self.size < TOURNAMENT_SIZE:
-            bad(f"size must be an int >= {TOURNAMENT_SIZE}, got {self.size!r}")
+        if not isinstance(self.size, int) or isinstance(self.size, bool) \
+                or not TOURNAMENT_SIZE <= self.size <= MAX_SIZE:
+            bad(f"size must be an int {TOURNAMENT_SIZE}..{MAX_SIZE}, got {self.size!r}")
         for name in ("p_crossover", "p_mutation", "p_immediate"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not 0.0 <= v <= 1.0:
                 bad(f"{name} must be a probability in [0, 1], got {v!r}")
         if not 1 <= self.max_length <= isa.MAX_LENGTH:
             bad(f"max_length must be 1..{isa.MAX_LENGTH}, got {self.max_length!r}")
@@ -181,8 +184,9 @@ class Population:
         cfg = self.config
         self._eff_out = self.n_outputs if cfg.effective_mutation else None
         if programs is None:
-            if rng is None:
-                raise TypeError("Population needs rng (a np.random.Generator) for its random programs")
+            if not isinstance(rng, np.random.Generator):
+                raise TypeError(f"Population needs rng, a np.random.Generator, for its random programs; "
+                                f"got {type(rng).__name__}")
             lo, hi = cfg.init_length
             programs = []
             for _ in range(cfg.size):
