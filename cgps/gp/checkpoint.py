@@ -40,7 +40,7 @@ FORMAT_VERSION = 1
 #: The largest checkpoint read (a controller's five populations of 256-instruction
 #: programs take about 1 MiB; a fitting run's, a few).
 MAX_BYTES = 256 << 20
-#: The largest population a checkpoint may hold (Table 1's is 36).
+#: The largest population a checkpoint may hold (Table 1's is 36; GPConfig's bound).
 MAX_POPULATION = 100_000
 #: The random bit generators a checkpoint may name (numpy's; never looked up by a name from the file).
 BIT_GENERATORS = {"PCG64": np.random.PCG64, "PCG64DXSM": np.random.PCG64DXSM,

@@ -405,6 +405,11 @@ def fit(X, y, *, tournaments: int | None = None, generations: int | None = None,
     if tournaments is not None and generations is not None:
         raise ValueError("give tournaments or generations, not both")
     cfg = config if config is not None else FIT_CONFIG
+    for name, v in (("tournaments", tournaments), ("generations", generations), ("seed", seed)):
+        if v is not None and (not isinstance(v, (int, np.integer)) or isinstance(v, (bool, np.bool_))):
+            raise TypeError(f"{name} must be an integer, got {type(v).__name__} {v!r}")
+    if seed is not None and seed < 0:
+        raise ValueError(f"seed must be >= 0, got {seed}")
     if generations is not None:
         budget = int(generations) * max(1, cfg.size // 2)
     else:
