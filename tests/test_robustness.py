@@ -59,6 +59,37 @@ def test_from_text_takes_only_ascii_text(text, exc):
     assert "\n" not in str(e.value)
 
 
+def _api_cases():
+    from cgps import GPConfig, Population, fit
+    X, y = [[1], [2]], [1, 2]
+    gp = GPConfig(size=4, backend="interp")
+    cases = {}
+    for v in (None, 3, "3", 1.5, [1]):
+        cases[f"Program.random rng={v!r}"] = (lambda v=v: Program.random(v, length=3), TypeError)
+    for v in (3, "3", 1.5, [1]):
+        cases[f"Population rng={v!r}"] = (lambda v=v: Population(2, 1, gp, v), TypeError)
+    for v in (2**70, True, 3, "36", 36.0):
+        cases[f"GPConfig size={v!r}"] = (lambda v=v: GPConfig(size=v), ValueError)
+    cases["GPConfig p_mutation=True"] = (lambda: GPConfig(p_mutation=True), ValueError)
+    for v in (1.5, "3", True):
+        cases[f"fit tournaments={v!r}"] = (lambda v=v: fit(X, y, tournaments=v, progress=False), TypeError)
+    for v, exc in ((True, TypeError), ([], TypeError), (-1, ValueError), (1.0, TypeError)):
+        cases[f"fit seed={v!r}"] = (lambda v=v: fit(X, y, tournaments=2, seed=v, progress=False), exc)
+    cases["load_checkpoint None"] = (lambda: C.load_checkpoint(None), (TypeError, C.CheckpointError))
+    return cases
+
+
+API_CASES = _api_cases()
+
+
+@pytest.mark.parametrize("name", list(API_CASES))
+def test_public_api_refuses_bad_arguments(name):
+    f, exc = API_CASES[name]
+    with pytest.raises(exc) as e:
+        f()
+    assert "\n" not in str(e.value)
+
+
 # ---- the CLI ----------------------------------------------------------------------
 
 def cli(capsys, *argv):
