@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import asdict, dataclass, fields
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -132,6 +133,14 @@ class SensorModel:
         lam = np.asarray(self.ir_decay_mm)
         return np.exp(-np.asarray(self.ir_zero_mm) / lam), np.exp(-np.asarray(self.ir_sat_mm) / lam)
 
+    @cached_property
+    def _ir_arrays(self) -> tuple:
+        """(ray weights, decay (8, 1), cos power (8, 1), S0, S1 - S0, offset): ir_reading's constants, made once."""
+        s0, s1 = self.ir_thresholds()
+        col = (slice(None), None)  # per-sensor parameters on the sensor axis
+        return (self.ray_weights(), np.asarray(self.ir_decay_mm)[col], np.asarray(self.ir_cos_power)[col],
+                s0, s1 - s0, np.asarray(self.ir_offset))
+
     def ir_reading(self, t_mm, cos_inc, reflectivity) -> np.ndarray:
         """Noise-free proximity readings (float) from per-ray distances (mm from the sensor), incidence
         cosines and reflectivities of shape (..., 8, n_rays), sensors on the axis before the rays
@@ -139,16 +148,12 @@ class SensorModel:
         t = np.asarray(t_mm, dtype=float)
         if t.ndim < 2 or t.shape[-2] != N_IR or t.shape[-1] != self.ir_rays:
             raise ValueError(f"ir_reading: expected distances of shape (..., {N_IR}, {self.ir_rays}), got {t.shape}")
-        col = (slice(None), None)  # per-sensor parameters on the sensor axis
-        lam = np.asarray(self.ir_decay_mm)[col]
-        p = np.asarray(self.ir_cos_power)[col]
-        c = np.clip(np.asarray(cos_inc, dtype=float), 0.0, 1.0)
+        w, lam, p, s0, span, off = self._ir_arrays
+        c = np.clip(cos_inc, 0.0, 1.0)
         hit = np.isfinite(t) & (c > 0.0)  # a surface seen edge-on or from behind reflects nothing back
-        e = np.where(hit, np.asarray(reflectivity, dtype=float) * c ** p * np.exp(-np.where(hit, t, 0.0) / lam), 0.0)
-        s = e @ self.ray_weights()
-        s0, s1 = self.ir_thresholds()
-        frac = np.clip((s - s0) / (s1 - s0), 0.0, 1.0)
-        return np.minimum(K.PROXIMITY_MAX, K.PROXIMITY_MAX * frac + np.asarray(self.ir_offset))
+        e = np.where(hit, reflectivity * c ** p * np.exp(-np.where(hit, t, 0.0) / lam), 0.0)
+        frac = np.clip((e @ w - s0) / span, 0.0, 1.0)
+        return np.minimum(K.PROXIMITY_MAX, K.PROXIMITY_MAX * frac + off)
 
     def lamp_light(self, d_mm, cos_psi, intensity=1.0) -> np.ndarray:
         z = np.clip((np.asarray(d_mm, dtype=float) - self.light_d50_mm) / self.light_scale_mm, -60.0, 60.0)
