@@ -326,17 +326,19 @@ def render_top_view(arena: Arena, pose=None, trail=None, trail_colors=None, body
     return view.frame(pose, trail, trail_colors, collisions)
 
 
-def env_frame(env, width_px: int = 600, band_mm: float | None = None) -> np.ndarray:
-    """The top view of a KheperaEnv now: its arena, trail, the robot, and a ring where each
-    collision counted since the last frame happened (at the robot's pose now; rendered
-    every step, that is where it touched).  The renderer is kept on the env between
-    calls and made anew when its arena, size or band changes."""
+def env_frame(env, width_px: int = 600, show_band: bool = True) -> np.ndarray:
+    """The top view of a KheperaEnv now: its arena (with its wall band, `wall_band_mm`, if
+    show_band), trail, the robot, and a ring where each collision counted since the last
+    frame happened (at the robot's pose now; rendered every step, that is where it
+    touched).  The renderer is kept on the env between calls and made anew when its
+    arena, size or band changes."""
     u = getattr(env, "unwrapped", env)
     spec = u.spec_robot
+    band = float(u.wall_band_mm) if show_band else None
     view = getattr(u, "_top_view", None)
-    key = (id(u.arena), u.arena, width_px, band_mm)
+    key = (id(u.arena), u.arena, width_px, band)
     if view is None or view[0] != key:
-        view = (key, TopView(u.arena, width_px, spec.body_radius_mm, spec.sensor_angle_rad, band_mm), u.collisions)
+        view = (key, TopView(u.arena, width_px, spec.body_radius_mm, spec.sensor_angle_rad, band), u.collisions)
         u._top_view = view
     _, tv, seen = view
     marks = [(u.x, u.y)] if u.collisions > seen else []
@@ -409,6 +411,81 @@ class VideoWriter:
 
     def __exit__(self, *exc):
         self.close()
+
+
+#: A recorded video plays this many times faster than the robot's time (one frame per step).
+VIDEO_SPEEDUP = 4.0
+
+
+class EnvRecorder:
+    """Record a KheperaEnv as a video: `capture()` after each step adds its top view as a frame.
+
+    path: a .gif or .mp4 file; fps: frames per second of the video (default: one step
+    of robot time per frame, played VIDEO_SPEEDUP times faster); width_px: frame width.
+    `capture(colour)` may colour the path segment of the step just taken (r, g, b in
+    0..1, or '#rrggbb'), e.g. by the primitive that drove it.  Errors (no imageio, a
+    bad suffix) come when the recorder is made, before the run.
+    """
+
+    def __init__(self, env, path, fps: float | None = None, width_px: int = 480):
+        self.env = getattr(env, "unwrapped", env)
+        step_s = self.env.ticks_per_step * self.env.spec_robot.tick_s
+        self.fps = float(fps) if fps is not None else VIDEO_SPEEDUP / step_s
+        self.width_px = int(width_px)
+        self.writer = VideoWriter(path, self.fps)
+        self.path = self.writer.path
+
+    @property
+    def frames(self) -> int:
+        return self.writer.frames
+
+    def capture(self, colour=None) -> None:
+        u = self.env
+        if colour is not None and len(u._trail_colors):
+            u._trail_colors[-1] = _colour(colour)
+        self.writer.append(env_frame(u, self.width_px))
+
+    def close(self) -> None:
+        self.writer.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def _colour(c) -> tuple[float, float, float]:
+    if isinstance(c, str):
+        h = c.lstrip("#")
+        if len(h) != 6:
+            raise ValueError(f"a colour is '#rrggbb' or (r, g, b), got {c!r}")
+        return tuple(int(h[i:i + 2], 16) / 255.0 for i in (0, 2, 4))
+    t = tuple(float(v) for v in c)
+    return tuple(v / 255.0 for v in t) if max(t) > 1.0 else t
+
+
+#: pybullet's GUI camera: its vertical field of view (degrees) and the share of the
+#: window the arena may fill.
+GUI_FOV_DEG = 60.0
+GUI_FILL = 0.9
+
+
+def gui_camera(arena: Arena, aspect: float = 4 / 3) -> dict:
+    """Keyword arguments for pybullet's resetDebugVisualizerCamera that frame `arena` from
+    straight above (x to the right, y up), for a window of width/height `aspect`."""
+    w, h = (v / 1000.0 for v in arena.size)
+    t = math.tan(math.radians(GUI_FOV_DEG) / 2)
+    dist = max(h / 2 / t, w / 2 / t / aspect) / GUI_FILL
+    return {"cameraDistance": dist, "cameraYaw": 0.0, "cameraPitch": -89.999,
+            "cameraTargetPosition": [w / 2, h / 2, 0.0]}
+
+
+def frame_gui(client, arena: Arena) -> None:
+    """Point a pybullet GUI client's camera down at the whole arena (the side panels hidden)."""
+    from ._pybullet import pybullet as p
+    client.configureDebugVisualizer(p.COV_ENABLE_GUI, 0)
+    client.resetDebugVisualizerCamera(**gui_camera(arena))
 
 
 def _demo_drive(env, steps: int, seed: int = 0, on_step=None):

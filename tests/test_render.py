@@ -60,7 +60,7 @@ def test_incremental_path_equals_drawing_it_whole():
     u = env.unwrapped
     assert u.collisions == 0  # (no collision marks to draw in the picture made whole)
     whole = render_top_view(u.arena, u.pose, u._trail, u._trail_colors, u.spec_robot.body_radius_mm, 600,
-                            u.spec_robot.sensor_angle_rad)
+                            u.spec_robot.sensor_angle_rad, band_mm=u.wall_band_mm)
     assert (img == whole).all()
     reds = (img == (255, 0, 0)).all(axis=2)
     greens = (img == (0, 255, 0)).all(axis=2)
@@ -129,3 +129,91 @@ def test_frames_need_no_matplotlib(tmp_path):
 def test_bad_width():
     with pytest.raises(ValueError, match="width_px"):
         TopView(cgps_sim.load_arena("empty"), 10)
+
+
+# --------------------------------------------------------------- the CLI: --video, replay, --live, --gui
+
+def _main(argv):
+    from cgps.cli.main import main
+    return main(argv)
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    ck = tmp_path_factory.mktemp("run") / "ck.json"
+    assert _main(["run", "avoid", "--cycles", "12", "-q", "--checkpoint", str(ck)]) == 0
+    return ck
+
+
+def test_run_video(tmp_path, capsys):
+    imageio = pytest.importorskip("imageio.v2")
+    out = tmp_path / "run.gif"
+    assert _main(["run", "avoid", "--cycles", "5", "-q", "--video", str(out)]) == 0
+    assert f"video: {out} (20 frames)" in capsys.readouterr().out
+    frames = imageio.mimread(out)
+    assert 2 <= len(frames) <= 20 and frames[0].shape[:2] == (384, 480)  # (identical frames are merged)
+
+
+def test_replay(tmp_path, capsys, checkpoint):
+    import json
+    pytest.importorskip("imageio.v2")
+    out = tmp_path / "replay.gif"
+    capsys.readouterr()
+    assert _main(["replay", str(checkpoint), "--cycles", "6", "--video", str(out), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert d["task"] == "avoid" and d["evaluations"] == 24 and d["trained_cycles"] == 12
+    assert d["video"]["frames"] == 24 and out.stat().st_size > 1000
+    assert d["sim_seconds"] == pytest.approx(24 * 0.3)
+    assert set(d["figures"]) >= {"collisions", "contact_s", "mm_travelled"}
+    assert sum(d["primitive_share"].values()) == pytest.approx(1.0)
+    # the same replay twice: the same figures (learning off, one seed)
+    assert _main(["replay", str(checkpoint), "--cycles", "6", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["figures"] == d["figures"]
+
+
+def test_video_bad_input_is_one_line(tmp_path, capsys, checkpoint, monkeypatch):
+    assert _main(["replay", str(checkpoint), "--video", str(tmp_path / "x.avi")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and ".gif or .mp4" in err
+    assert _main(["replay", str(tmp_path / "missing.json")]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+    monkeypatch.setitem(sys.modules, "imageio", None)
+    monkeypatch.setitem(sys.modules, "imageio.v2", None)
+    assert _main(["run", "avoid", "--cycles", "1", "-q", "--video", str(tmp_path / "x.gif")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cgps[video]" in err
+    assert not (tmp_path / "x.gif").exists()
+
+
+def test_live_figure_draws_the_arena(tmp_path):
+    from cgps.cli.replay import path_picture
+    from cgps.robot.controller import OnlineController, make_env
+
+    ctrl = OnlineController(make_env("default"), "avoid", seed=0)
+    ctrl.trace = []
+    ctrl.run(10)
+    img = path_picture(ctrl, 40)
+    view = TopView(cgps_sim.load_arena("default"), 480, band_mm=40.0)
+    assert img.shape == view.background.shape
+    (c, r), = view.to_px([(480, 490)])
+    assert _near(img[int(r), int(c)].astype(int), R.WALL)  # the arena is drawn
+    assert (img != view.background).any(axis=2).sum() > 200  # and the path and the robot on it
+    ctrl.env.close()
+    assert _main(["run", "avoid", "--cycles", "100", "-q", "--live", str(tmp_path)]) == 0
+    assert (tmp_path / "live.png").stat().st_size > 5000
+
+
+def test_gui_camera_frames_the_arena_from_above():
+    a = cgps_sim.load_arena("default")  # 1000 x 800 mm
+    cam = R.gui_camera(a)
+    assert cam["cameraTargetPosition"] == [0.5, 0.4, 0.0] and cam["cameraPitch"] < -89.9
+    half_h = cam["cameraDistance"] * np.tan(np.radians(R.GUI_FOV_DEG / 2))
+    assert 0.4 < half_h * R.GUI_FILL + 1e-9 and half_h * 4 / 3 * R.GUI_FILL >= 0.5 - 1e-9  # it all fits
+    assert half_h < 0.6  # and fills the window
+
+
+def test_gui_without_display_is_a_clear_error(monkeypatch, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert _main(["run", "avoid", "--gui", "--cycles", "1"]) == 2
+    assert "display" in capsys.readouterr().err
