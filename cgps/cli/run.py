@@ -160,7 +160,7 @@ def load_run(path: str, render_mode=None):
 def _live_figure(ctrl, path: Path) -> None:
     """Rewrite a PNG: the measure per window so far and the last window's path."""
     from ..robot.report import _mpl, PRIMITIVE_COLOURS
-    import numpy as np
+    from .replay import path_picture
 
     plt = _mpl()
     fig, (a, b) = plt.subplots(1, 2, figsize=(8, 3.4), dpi=72)
@@ -169,13 +169,11 @@ def _live_figure(ctrl, path: Path) -> None:
     a.set_xlabel("tournament cycles")
     a.set_ylabel(ctrl.task.metric)
     a.grid(alpha=0.3)
-    tr = np.asarray(ctrl.trace[-4 * ctrl.config.window_cycles:] if ctrl.trace else [], float)
-    if tr.size:
-        for k, p in enumerate(ctrl.primitives):
-            s = tr[tr[:, 2] == k]
-            b.scatter(s[:, 0], s[:, 1], s=3, color=PRIMITIVE_COLOURS[k % 6], label=p.name)
-        b.legend(fontsize=6, markerscale=3)
-        b.set_aspect("equal")
+    b.imshow(path_picture(ctrl, 4 * ctrl.config.window_cycles))
+    b.axis("off")
+    for k, p in enumerate(ctrl.primitives):
+        b.plot([], [], color=PRIMITIVE_COLOURS[k % 6], label=p.name)
+    b.legend(fontsize=6, loc="lower right")
     b.set_title(f"cycle {ctrl.cycle}: the last 100 cycles", fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
@@ -242,6 +240,8 @@ def run(args: argparse.Namespace) -> int:
         except (ValueError, TypeError, KeyError) as e:
             env.close()
             raise UsageError(f"cannot make the controller: {checks._one_line(e)}") from None
+    from .replay import open_video, step_colour
+    video = open_video(args.video, ctrl.env)  # checked (imageio, the path) before the run
     if args.realtime:
         pace_for_realtime(ctrl)
     live = Path(args.live) if args.live else None
@@ -278,12 +278,17 @@ def run(args: argparse.Namespace) -> int:
         try:
             # one evaluation at a time, so that a signal stops the run between two of them
             while (total is None or ctrl.cycle < total) and not stop.requested:
-                ctrl.step()
+                st = ctrl.step()
+                if video is not None:
+                    video.capture(step_colour(st))
                 if ctrl.evaluations % TOURNAMENT_SIZE == 0:
                     each_cycle(ctrl)
         finally:
             if bar is not None:
                 bar.close()
+            if video is not None:
+                video.close()
+                print(f"video: {video.path} ({video.frames} frames)")
         if args.checkpoint:
             _save(args.checkpoint, ctrl, arena)
             print(f"checkpoint: {args.checkpoint} (cycle {ctrl.cycle}, "
@@ -332,6 +337,8 @@ def register(sub) -> None:
     d.add_argument("--gui", action="store_true", help="show pybullet's window (needs a display)")
     d.add_argument("--live", default=None, metavar="DIR",
                    help="rewrite DIR/live.png after every window (measure, last path)")
+    d.add_argument("--video", default=None, metavar="FILE",
+                   help="record the run as a .gif or .mp4, a frame per evaluation (pip install 'cgps[video]')")
     d.add_argument("--json", action="store_true", help="print the windows as JSON, not a table")
     d.add_argument("--learner", choices=LEARNERS, default="online",
                    help="online: the paper's GP; memory: world models evolved on remembered events")
