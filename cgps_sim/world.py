@@ -95,6 +95,9 @@ class StaticWorld:
             c.removeBody(self.body)
             self.body = -1
         self.arena = arena
+        if self.gui:  # the arena seen from straight above (cgps_sim.render.gui_camera)
+            from .render import frame_gui
+            frame_gui(self.client, arena)
         solids = arena.solids
         # bound on |mesh distance - exact 2D distance|: the posts' polygon error plus float
         # slack; exact-2D bounds shrunk by it never skip a test pybullet would fail
