@@ -103,12 +103,15 @@ CONTROLLER_STATE = C.Dict({
                               "primitive_share": C.List(C.Float(0.0, 1.0), 0, MAX_PRIMITIVES),
                               "measures": C.AnyDict()}, optional=("measures",))),
     "window_acc": C.Dict({"measure": C.NUMBER, "secondary": C.NUMBER,
-                          "counts": C.List(C.COUNT, 1, MAX_PRIMITIVES)}),
+                          "counts": C.List(C.COUNT, 1, MAX_PRIMITIVES),
+                          "dark_counts": C.List(C.COUNT, 1, MAX_PRIMITIVES)}, optional=("dark_counts",)),
     "cycle_acc": C.NUMBER,
     "counter": C.AnyDict(),  # cgps.robot.measures.MeasureCounter: its load_state_dict checks it
     "obs": C.List(C.Int(-(2**31), 2**31 - 1), 1, 256),
     "rng": C.RNG_STATE,
-    "env": C.AnyDict(),
+    # the simulator checks its own state; its generator's name is checked here, as ours
+    # (cgps_sim's set_state looks the name up on numpy.random)
+    "env": C.Dict({"rng": C.RNG_STATE}, extra=True),
 }, then=_controller_rules)
 
 #: A ``cgps run`` checkpoint file's state.
@@ -131,8 +134,9 @@ def _save(path: str, ctrl, arena: str) -> None:
                              "controller": ctrl.state_dict()})
 
 
-def load_run(path: str, render_mode=None):
-    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included; UsageError if unsound."""
+def load_run(path: str, render_mode=None, robot: str | None = None):
+    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included (``robot``: the URL
+    of a Khepera to go on with); UsageError if unsound."""
     from ..robot.controller import make_env
     from ..robot.learners import learner_from_state_dict
 
@@ -144,7 +148,7 @@ def load_run(path: str, render_mode=None):
     except C.CheckpointError as e:
         raise UsageError(str(e)) from None
     try:
-        env = make_env(d["arena"], render_mode=render_mode)
+        env = _robot_env(robot) if robot else make_env(d["arena"], render_mode=render_mode)
     except RecursionError:
         raise UsageError(f"{path}: its arena is nested too deeply") from None
     except (ValueError, TypeError, KeyError, OSError, OverflowError) as e:
@@ -155,6 +159,16 @@ def load_run(path: str, render_mode=None):
             C.CheckpointError) as e:
         env.close()
         raise UsageError(f"{path}: cannot resume this checkpoint: {checks._one_line(e)}") from None
+
+
+def _robot_env(url: str):
+    """The Khepera on ``url`` (cgps.robot.drivers), or a one-line UsageError."""
+    from ..robot.drivers import RobotError, make_robot_env
+
+    try:
+        return make_robot_env(url)
+    except (ValueError, RobotError) as e:
+        raise UsageError(f"--robot {url}: {e}") from None
 
 
 def _live_figure(ctrl, path: Path) -> None:
@@ -224,7 +238,7 @@ def run(args: argparse.Namespace) -> int:
     render_mode = "human" if args.gui else None
     resumed = bool(args.checkpoint and os.path.exists(args.checkpoint))
     if resumed:
-        ctrl, arena = load_run(args.checkpoint, render_mode)
+        ctrl, arena = load_run(args.checkpoint, render_mode, args.robot)
         _resume_conflicts(args, ctrl, arena)
         print(f"resumed {args.checkpoint} at cycle {ctrl.cycle}")
     else:
@@ -232,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
         checks.arena(arena)
         cfg = config.resolve(args, cls=config_class(args.learner))
         try:
-            env = make_env(arena, render_mode=render_mode)
+            env = _robot_env(args.robot) if args.robot else make_env(arena, render_mode=render_mode)
         except (ValueError, OSError, KeyError, TypeError, OverflowError) as e:
             raise UsageError(f"cannot make the robot's world: {checks._one_line(e)}") from None
         try:
@@ -274,6 +288,9 @@ def run(args: argparse.Namespace) -> int:
         if args.save_every and c.cycle % args.save_every == 0:
             _save(args.checkpoint, c, arena)
 
+    from ..robot.drivers.khepera import RobotError
+
+    failed = None
     with GracefulStop() as stop:
         try:
             # one evaluation at a time, so that a signal stops the run between two of them
@@ -283,6 +300,8 @@ def run(args: argparse.Namespace) -> int:
                     video.capture(step_colour(st))
                 if ctrl.evaluations % TOURNAMENT_SIZE == 0:
                     each_cycle(ctrl)
+        except RobotError as e:  # the robot stopped answering: stop, the checkpoint saved
+            failed = e
         finally:
             if bar is not None:
                 bar.close()
@@ -311,6 +330,8 @@ def run(args: argparse.Namespace) -> int:
         for line in getattr(ctrl, "report_lines", list)():
             print(line)
     ctrl.env.close()
+    if failed is not None:
+        raise UsageError(f"the robot failed at cycle {ctrl.cycle} (evaluation {ctrl.evaluations}): {failed}")
     if stop.requested:
         raise stop.stopped()
     return 0
@@ -342,5 +363,8 @@ def register(sub) -> None:
     d.add_argument("--json", action="store_true", help="print the windows as JSON, not a table")
     d.add_argument("--learner", choices=LEARNERS, default="online",
                    help="online: the paper's GP; memory: world models evolved on remembered events")
+    d.add_argument("--robot", default=None, metavar="URL",
+                   help="learn on a Khepera: serial:///dev/ttyUSB0?baud=38400 or tcp://HOST:PORT "
+                        "(cgps serve-sim); see the README, Real robot")
     config.add_options(d)
     d.set_defaults(func=run)
