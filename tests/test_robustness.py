@@ -146,6 +146,8 @@ CLI_CASES = {
     "run --checkpoint is a directory": (["run", "avoid", "--checkpoint", "{dir}"], "directory"),
     "run --live is a file": (["run", "avoid", "--live", "{file}"], "not a directory"),
     "run --live under a file": (["run", "avoid", "--live", "{under_file}"], "not a directory"),
+    "run --video is a directory": (["run", "avoid", "--video", "{dir}"], "directory"),
+    "run --video in a missing directory": (["run", "avoid", "--video", "{dir}/nodir/v.gif"], "does not exist"),
     "run --seed -1": (["run", "avoid", "--seed", "-1"], "--seed"),
     "run --seed 2**64": (["run", "avoid", "--seed", str(2**64)], "--seed"),
     "run --seed x": (["run", "avoid", "--seed", "x"], "--seed"),
@@ -179,6 +181,10 @@ CLI_CASES = {
     "show /dev/zero": (["show", "/dev/zero"], "not a regular file"),
     "show --seed -1": (["show", "--seed", "-1"], "--seed"),
     "show --cycles -5": (["show", "--cycles", "-5"], "--cycles"),
+    # -- replay, export (their checkpoints come through the same loader)
+    "replay a missing checkpoint": (["replay", "{dir}/none.ckpt"], "does not exist"),
+    "replay /dev/zero": (["replay", "/dev/zero"], "not a regular file"),
+    "export a FIFO": (["export", "{fifo}", "--c", "{dir}/x.c"], "not a regular file"),
     # -- demo
     "demo --length 0": (["demo", "--length", "0"], "--length"),
     "demo --length 257": (["demo", "--length", "257"], "--length"),

@@ -205,6 +205,7 @@ def _check(args: argparse.Namespace) -> None:
         raise UsageError("--save-every needs --checkpoint PATH")
     checks.output_file(args.checkpoint, "--checkpoint")
     checks.output_dir(args.live, "--live")
+    checks.output_file(args.video, "--video")
     if args.live and os.path.exists(os.path.join(args.live, "live.png")) \
             and not os.path.isfile(os.path.join(args.live, "live.png")):
         raise UsageError(f"--live {args.live}: live.png there is not a regular file")
