@@ -173,3 +173,42 @@ def test_cli_run_memory_learner_checkpoints_and_resumes(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "resumed" in out and "10 cycles" in out and "worst step" in out
     assert main(args[:3] + ["--set", "no_such_field=1"]) == 2
+
+
+def test_time_to_learn_is_the_start_of_three_good_windows_running():
+    from cgps.bench.compare import threshold, time_to_learn
+
+    assert time_to_learn([30, 2, 1, 9, 3, 0, 1, 5], 120.0, 3) == 4 * 120.0
+    assert time_to_learn([30, 2, 1, 9, 3, 0], 120.0, 3) is None
+    assert time_to_learn([0, 0, 0], 120.0, 3) == 0.0
+    assert threshold("avoid", [50]) == 3.0 and threshold("wall", [30]) == 10.0
+    with pytest.raises(ValueError):
+        threshold("dark", [1])
+
+
+def test_ppo_peer_runs_on_the_task_env_and_reports_like_a_learner():
+    pytest.importorskip("stable_baselines3")
+    from gymnasium.utils.env_checker import check_env
+
+    from cgps.bench import peer_ppo
+
+    env = peer_ppo.task_env("avoid", window_cycles=2)
+    check_env(env, skip_render_check=True)
+    env.close()
+    r = peer_ppo.run_ppo("avoid", seed=0, cycles=4, window_cycles=2)
+    assert len(r["measures"]) == 3 and r["primitives"] == ["ppo"]
+    assert set(r["window_measures"][0]) >= {"collisions", "mm_travelled"}
+    res = X.summarize("avoid", [r, r, r], 4, {"controller": {"window_cycles": 2}})
+    assert res["classes"] and res["cycles"] == [0, 2, 4]
+
+
+def test_cli_compare_writes_one_table_and_plot(tmp_path, capsys):
+    from cgps.cli.main import main
+
+    out = tmp_path / "cmp"
+    assert main(["compare", "avoid", "--learners", "online", "--runs", "1", "--cycles", "200",
+                 "--jobs", "1", "--out", str(out)]) == 0
+    md = (out / "compare.md").read_text()
+    assert "| online | 1 |" in md and (out / "compare.png").exists()
+    assert (out / "online" / "results.json").exists()
+    assert main(["compare", "avoid", "--learners", "sarsa"]) == 2

@@ -124,6 +124,10 @@ class MemoryConfig:
     or "sad" (mean absolute: the median)."""
     utility: str = "task"
     """"task": the task's reward (its pleasure and pain); a primitive's name: its fitness."""
+    predict: str = "utility"
+    """"pain": a model predicts the utility minus the pleasure of the speeds commanded (what the
+    world adds: bumps, contact, stalled wheels) and the planner adds the pleasure it knows;
+    "utility": a model predicts the whole utility."""
     learn: bool = True
     """False: the control, learning off: no tournaments, each step plans with a model drawn
     from the random initial ones."""
@@ -150,6 +154,8 @@ class MemoryConfig:
         if self.utility != "task" and self.utility not in PRIMITIVES:
             bad(f"utility must be 'task' or a primitive ({', '.join(sorted(PRIMITIVES))}), "
                 f"got {self.utility!r}")
+        if self.predict not in ("pain", "utility"):
+            bad(f"predict must be 'pain' or 'utility', got {self.predict!r}")
         if self.window_cycles < 1:
             bad(f"window_cycles must be >= 1, got {self.window_cycles}")
 
@@ -438,7 +444,8 @@ class MemoryLearner:
         return self.population.individuals[int(np.argmin(self.errors()))]
 
     def predict(self, frame: np.ndarray, model=None) -> np.ndarray:
-        """Predicted utility of every candidate pair at ``frame`` (one call of the model)."""
+        """The model's output for every candidate pair at ``frame`` (one call of the model):
+        the predicted utility, or with ``predict="pain"`` the utility less the pair's pleasure."""
         model = model or self.best_model()
         cases = self._cases
         cases[:, :len(self.view.sensor_names)] = self.view.sensors(frame)
@@ -480,6 +487,8 @@ class MemoryLearner:
         else:  # the control: a random initial model each step, never evolved
             model = self.population.individuals[int(u[2] * len(self.population))]
         pred = self.predict(obs, model)
+        if cfg.predict == "pain":
+            pred = pred + self._cand_pleasure
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
         explored = u[0] < cfg.explore
@@ -496,7 +505,8 @@ class MemoryLearner:
         else:
             utility = float(self._utility_of.fitness(ev))
         utility = int(round(utility))
-        self.memory.add(x, utility, ev.bumps > 0 or utility < cfg.pain_below)
+        target = utility - int(self._cand_pleasure[c]) if cfg.predict == "pain" else utility
+        self.memory.add(x, target, ev.bumps > 0 or utility < cfg.pain_below)
 
         mode = int(explored)
         if self.trace is not None and "pose" in info:

@@ -1,0 +1,140 @@
+"""The learner a user would pick today, as a peer: PPO (stable-baselines3) on the robot's task.
+
+PPO learns on the same simulated Khepera, the same task reward and the same
+0.3 s control step as the GP learners, and is measured as they are: the
+honest window measures (cgps.robot.measures.MeasureCounter) of the robot's
+own life while it learns, one window per 400 steps (100 tournament cycles of
+robot time, 120 s).  Its runs come out in the shape of
+cgps.robot.experiments.run_one's, so that ``summarize`` makes the same
+results.json (measures, classes) of them.
+
+stable-baselines3 and torch are an optional extra (``pip install 'cgps[ppo]'``,
+with the CPU build of torch); ``available()`` says whether they are there.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+import numpy as np
+
+from ..robot.behaviours import AMB, MAX_SPEED, PROX, PROX_MAX, SPEED_L, SPEED_R, Evaluation
+from ..robot.controller import TOURNAMENT_SIZE, WINDOW_CYCLES, Window, env_eval_period, make_env
+from ..robot.measures import MeasureCounter
+from ..robot.tasks import get_task
+
+#: PPO's settings (stable-baselines3's defaults but for a rollout short enough
+#: that a few windows of robot time see several updates).
+PPO_N_STEPS = 512
+PPO_BATCH = 64
+#: Largest ambient reading (10 bits, Khepera manual), to scale the ambient inputs.
+AMB_MAX = 1023
+
+
+def available() -> bool:
+    """Whether stable-baselines3 (and torch) can be imported."""
+    try:
+        import stable_baselines3  # noqa: F401
+        import torch  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _make_wrapper_class():
+    import gymnasium as gym
+    from gymnasium import spaces
+
+    class TaskEnv(gym.Wrapper):
+        """The Khepera env with the task's reward, scaled observations and actions, and window measures.
+
+        Observation: ambient / 1023 (8), proximity / 1023 (8), measured wheel
+        speeds / 20 (2), float32.  Action: two numbers in [-1, 1], times
+        MAX_SPEED.  Reward: the task's (cgps.robot.tasks, Task.observe), the
+        one SELECT ACTION is paid and the memory learner's utility comes from.
+        """
+
+        def __init__(self, env, task: str, window_steps: int):
+            super().__init__(env)
+            self.task = get_task(task)
+            self.window_steps = int(window_steps)
+            self.observation_space = spaces.Box(-1.0, 1.0, shape=(18,), dtype=np.float32)
+            self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+            self.counter = MeasureCounter()
+            self.windows: list[Window] = []
+            self.steps = 0
+            self._frame = None
+
+        @staticmethod
+        def scale(frame: np.ndarray) -> np.ndarray:
+            f = np.asarray(frame, dtype=np.float32)
+            return np.concatenate([f[AMB] / AMB_MAX, f[PROX] / PROX_MAX,
+                                   f[[SPEED_L, SPEED_R]] / MAX_SPEED]).clip(-1.0, 1.0)
+
+        def reset(self, *, seed=None, options=None):
+            frame, info = self.env.reset(seed=seed, options=options)
+            self._frame = np.asarray(frame, dtype=np.int32)
+            self.counter.rebase(info)
+            self.task.reset()
+            return self.scale(self._frame), info
+
+        def step(self, action):
+            a = np.clip(np.asarray(action, dtype=np.float32), -1.0, 1.0) * MAX_SPEED
+            frame, _, terminated, truncated, info = self.env.step(a)
+            frame = np.asarray(frame, dtype=np.int32)
+            ev = Evaluation(self._frame, frame, a, info)
+            reward, _, _ = self.task.observe(ev)
+            self.counter.update(info, self._frame, frame, env_eval_period(self.env), self.task.band_mm)
+            self._frame = frame
+            self.steps += 1
+            if self.steps % self.window_steps == 0:
+                m = self.counter.take()
+                start = (self.steps - self.window_steps) // TOURNAMENT_SIZE
+                self.windows.append(Window(start, m[self.task.measure_key], m[self.task.secondary_key],
+                                           [1.0], m))
+            return self.scale(frame), float(reward), terminated, truncated, info
+
+    return TaskEnv
+
+
+def task_env(task: str = "avoid", arena: str = "default", window_cycles: int = WINDOW_CYCLES):
+    """The gymnasium env PPO learns on: the simulated Khepera with ``task``'s reward."""
+    return _make_wrapper_class()(make_env(arena), task, window_cycles * TOURNAMENT_SIZE)
+
+
+def run_ppo(task: str = "avoid", seed: int = 0, cycles: int = 1000, arena: str = "default",
+            window_cycles: int = WINDOW_CYCLES, threads: int = 1) -> dict[str, Any]:
+    """One PPO run for ``cycles`` + one window of robot time; a run record as experiments.run_one's."""
+    if not available():
+        raise RuntimeError("the PPO peer needs the 'ppo' extra: pip install 'cgps[ppo]' "
+                           "(stable-baselines3 and the CPU build of torch)")
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(threads)
+    t0 = time.perf_counter()
+    env = task_env(task, arena, window_cycles)
+    try:
+        env.reset(seed=seed)
+        model = PPO("MlpPolicy", env, n_steps=PPO_N_STEPS, batch_size=PPO_BATCH, seed=seed, verbose=0,
+                    device="cpu")
+        steps = (cycles + window_cycles) * TOURNAMENT_SIZE
+        model.learn(total_timesteps=steps)
+        # PPO stops at a multiple of its rollout: windows past the budget are not counted
+        n_win = steps // (window_cycles * TOURNAMENT_SIZE)
+        wins = env.windows[:n_win]
+        return {
+            "seed": seed,
+            "measures": [w.measure for w in wins],
+            "window_measures": [w.measures for w in wins],
+            "window_s": window_cycles * TOURNAMENT_SIZE * env_eval_period(env.env),
+            "secondary": [w.secondary for w in wins],
+            "primitive_share": [[1.0] for _ in wins],
+            "primitives": ["ppo"],
+            "sim_seconds": env.steps * env_eval_period(env.env),
+            "wall_seconds": time.perf_counter() - t0,
+            "trace": None,
+        }
+    finally:
+        env.close()
