@@ -28,12 +28,12 @@ import sys
 
 from .. import __version__
 from ..common import ConfigError
-from . import bench, demo, fit, reproduce, run, show
+from . import bench, compare, demo, fit, reproduce, run, show
 from .errors import UsageError
 from .signals import Stopped
 
 #: The modules that define the sub-commands, in the order of ``cgps --help``.
-COMMANDS = (demo, fit, run, reproduce, show, bench)
+COMMANDS = (demo, fit, run, reproduce, compare, show, bench)
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
