@@ -804,6 +804,65 @@ static int simd_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases)
     return CGPS_OK;
 }
 
+/* Prepared cases: the kernel reads the column blocks as they are, and with
+ * one output writes the caller's rows directly (one output in blocks of
+ * lanes is row-major); only a last partial group goes through scratch. */
+static void simd_run_cases(cgps_fn *fn, const cgps_cases *c, size_t start, size_t count,
+                           int32_t *y)
+{
+    const simd_shape *sh = &SHAPES[fn->target];
+    const size_t L = (size_t)sh->lanes, G = L * (size_t)sh->nblocks;
+    const size_t k = (size_t)fn->n_inputs, m = (size_t)fn->n_outputs;
+    const uint32_t *blocks = (const uint32_t *)(L == 8 ? c->blocks8 : c->blocks16);
+    if (!blocks) {   /* not prepared for this width: from the rows */
+        simd_run(fn, c->rows + start * k, y, count);
+        return;
+    }
+    simd_kernel kern = (simd_kernel)fn->entry;
+    const tout_fn tout = (L == 8 ? TOUT8 : TOUT16)[m];
+    uint32_t ys[CHUNK_CASES * CGPS_NREGS] __attribute__((aligned(64)));
+    blocks += start * k;   /* start is a multiple of CGPS_CASES_PAD, so of L */
+    size_t whole = count / G * G;
+    if (m == 1) {
+        if (whole)
+            kern((const int32_t *)blocks, y, whole / G);
+    } else {
+        const size_t chunk = CHUNK_CASES / G * G;
+        for (size_t base = 0; base < whole; base += chunk) {
+            size_t nc = whole - base < chunk ? whole - base : chunk;
+            kern((const int32_t *)(blocks + base * k), (int32_t *)ys, nc / G);
+            tout(ys, (u32_any *)(y + base * m), nc / L);
+        }
+    }
+    if (whole < count) {   /* the padding makes one more whole group readable */
+        kern((const int32_t *)(blocks + whole * k), (int32_t *)ys, 1);
+        u32_any *out = (u32_any *)(y + whole * m);
+        for (size_t l = 0; l < count - whole; l++)
+            for (size_t r = 0; r < m; r++)
+                out[l * m + r] = ys[(l / L) * m * L + r * L + l % L];
+    }
+}
+
+int cgps_cases_blocks(const int32_t *x, size_t n, int k, int lanes, int32_t *out)
+{
+    if (!x || !out)
+        return cgps_fail(CGPS_ERR_ARG, "x or out is NULL");
+    if (k < 1 || k > CGPS_NREGS)
+        return cgps_fail(CGPS_ERR_ARG, "k must be 1..%d, got %d", CGPS_NREGS, k);
+    if (lanes != 8 && lanes != 16)
+        return cgps_fail(CGPS_ERR_ARG, "lanes must be 8 or 16, got %d", lanes);
+    const size_t L = (size_t)lanes, K = (size_t)k, whole = n / L;
+    const size_t padded = (n + CGPS_CASES_PAD - 1) / CGPS_CASES_PAD * CGPS_CASES_PAD;
+    (L == 8 ? TIN8 : TIN16)[k]((const u32_any *)x, (uint32_t *)out, whole);
+    uint32_t *blk = (uint32_t *)out + whole * L * K;
+    memset(blk, 0, (padded - whole * L) * K * sizeof *blk);
+    const u32_any *in = (const u32_any *)x + whole * L * K;
+    for (size_t l = 0; l < n - whole * L; l++)
+        for (size_t r = 0; r < K; r++)
+            blk[r * L + l] = in[l * K + r];
+    return CGPS_OK;
+}
+
 /* fn->aux of this back end: the size of the image (code, padding, pool) and,
  * for emit-only code, the image itself. */
 struct simd_aux {
@@ -868,6 +927,7 @@ int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn)
     fn->code = buf;
     fn->code_size = code_len;
     fn->run = simd_run;
+    fn->run_cases = simd_run_cases;
     fn->render_listing = render_listing;
     return CGPS_OK;
 }
@@ -925,78 +985,66 @@ const char *cgps_simd_whitelist(int target)
     return t;
 }
 
-/* The ceiling: the same instruction forms as a program, in the program's
- * mix (each operator equally often, half of them with an immediate), but
- * with no dependency chain longer than the registers allow: instruction j
- * of a block writes r(j%8) from r((j+3)%8) and r((j+5)%8), so each result is
- * needed 5 instructions later and eight chains run side by side per block.
- * `rdi` iterations of a loop of n_words such instructions per block. */
-struct ceiling_args {
-    uint32_t words[CGPS_MAX_WORDS];
+/* The limit kernel (limit.c): the instruction forms gp_insn emits, in a loop
+ * of `rdi` iterations with no loads or stores, but on as many independent
+ * chains as the register file holds: instruction j updates accumulator
+ * j % NACC in place from a register that is never written (or a pool
+ * constant); a shift by a register masks that operand with 31 into the last
+ * register first.  AVX2: 14 accumulators, ymm14 the operand, ymm15 the
+ * count; AVX-512: 30, zmm30, zmm31.  Emitted with the listing on, so every
+ * instruction is checked against the whitelist. */
+struct limit_args {
+    const uint32_t *words;
     size_t n;
 };
 
-static void ceiling_body(emitter *e, const void *arg)
+static void limit_body(emitter *e, const void *arg)
 {
-    const struct ceiling_args *a = arg;
-    for (int b = 0; b < e->sh->nblocks; b++)
-        for (int r = 0; r < CGPS_NREGS; r++)
-            vzero(e, VR(b, r));                              /* vpxor v, v, v */
+    const struct limit_args *a = arg;
+    const int nacc = e->sh->nvregs - 2, opnd = nacc, count = nacc + 1;
+    for (int r = 0; r < e->sh->nvregs; r++)
+        vzero(e, r);                                         /* vpxor v, v, v */
     size_t top = e->cb.len;
-    for (size_t i = 0; i < a->n; i++)
-        for (int b = 0; b < e->sh->nblocks; b++)
-            gp_insn(e, a->words[i], b);
+    for (size_t i = 0; i < a->n; i++) {
+        uint32_t w = a->words[i];
+        int op = CGPS_OP(w), d = (int)(i % (size_t)nacc);
+        if (CGPS_IMMFLAG(w) && (op == OP_SHL || op == OP_SHR)) {
+            vshift_imm(e, op == OP_SHR, d, d, CGPS_X(w) & 31);  /* vpslld/vpsrld d, d, x & 31 */
+        } else if (CGPS_IMMFLAG(w)) {
+            v3(e, &GP_OPS[op], d, d, K(e, (uint32_t)CGPS_X(w))); /* op d, d, [rip + pool(x)] */
+        } else if (op == OP_SHL || op == OP_SHR) {
+            v3(e, &GP_OPS[OP_AND], count, opnd, K(e, 31));    /* vpand(d) count, opnd, [31] */
+            v3(e, &GP_OPS[op], d, d, R(count));               /* vpsllvd/vpsrlvd d, d, count */
+        } else {
+            v3(e, &GP_OPS[op], d, d, R(opnd));                /* op d, d, opnd */
+        }
+    }
     dec_r64(e, RDI);                                         /* dec rdi */
     jne_back(e, top);                                        /* jne top */
     epilogue(e);                                             /* vzeroupper; ret */
 }
 
-int cgps_simd_ceiling(int target, uint64_t iterations, uint32_t seed, double *seconds,
-                      uint64_t *gp_ops)
+int cgps_simd_limit_kernel(int target, const uint32_t *words, size_t n_words, uint8_t **image,
+                           size_t *size, int *cases_per_op)
 {
     if (target != CGPS_TARGET_AVX2 && target != CGPS_TARGET_AVX512)
         return cgps_fail(CGPS_ERR_ARG, "simd: unknown target %d", target);
-    if (!cgps_target_supported(target))
-        return cgps_fail(CGPS_ERR_UNSUPPORTED, "%s code cannot run on this machine",
-                         target == CGPS_TARGET_AVX2 ? "AVX2" : "AVX-512");
-    if (iterations == 0 || !seconds || !gp_ops)
-        return cgps_fail(CGPS_ERR_ARG, "iterations must be > 0 and outputs non-NULL");
-    struct ceiling_args local;
-    local.n = CGPS_MAX_WORDS;
-    uint32_t s = seed ? seed : 1;
-    for (size_t j = 0; j < local.n; j++) {
-        s = s * 1664525u + 1013904223u;                 /* LCG (Numerical Recipes) */
-        uint32_t op = (s >> 8) % 8, imm = (s >> 20) & 1;
-        uint32_t rd = (uint32_t)(j % 8), rs = (uint32_t)((j + 3) % 8);
-        uint32_t x = imm ? (s >> 3) % (CGPS_IMM_MAX + 1) : (uint32_t)((j + 5) % 8);
-        local.words[j] = op | rd << 3 | rs << 6 | imm << 9 | x << 10;
-    }
     const simd_shape *sh = &SHAPES[target];
-    size_t cap = image_bound(sh, local.n);
-    uint8_t *scratch = malloc(cap), *buf = NULL;
-    cgps_xslot *slot = NULL;
-    if (!scratch)
+    size_t cap = image_bound(sh, n_words);
+    uint8_t *buf = malloc(cap);
+    if (!buf)
         return cgps_fail(CGPS_ERR_NOMEM, "out of memory");
     cgps_text lst = {0};
     size_t code_len, total;
-    int rc = emit_two_pass(sh, scratch, cap, ceiling_body, &local, &lst, &code_len, &total);
+    struct limit_args a = {words, n_words};
+    int rc = emit_two_pass(sh, buf, cap, limit_body, &a, &lst, &code_len, &total);
     cgps_text_free(&lst);
-    if (rc == CGPS_OK)
-        rc = cgps_xmem_copy_in(scratch, total, &slot, &buf);
-    free(scratch);
-    if (rc == CGPS_OK)
-        rc = cgps_xmem_make_exec(slot);
     if (rc < 0) {
-        cgps_xmem_release(slot);
+        free(buf);
         return rc;
     }
-    void (*loop)(uint64_t) = (void (*)(uint64_t))(void *)buf;
-    struct timespec t0, t1;
-    clock_gettime(CLOCK_MONOTONIC, &t0);
-    loop(iterations);
-    clock_gettime(CLOCK_MONOTONIC, &t1);
-    cgps_xmem_release(slot);
-    *seconds = (double)(t1.tv_sec - t0.tv_sec) + 1e-9 * (double)(t1.tv_nsec - t0.tv_nsec);
-    *gp_ops = iterations * local.n * (uint64_t)sh->lanes * (uint64_t)sh->nblocks;
+    *image = buf;
+    *size = total;
+    *cases_per_op = sh->lanes;
     return CGPS_OK;
 }

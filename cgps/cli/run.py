@@ -103,12 +103,15 @@ CONTROLLER_STATE = C.Dict({
                               "primitive_share": C.List(C.Float(0.0, 1.0), 0, MAX_PRIMITIVES),
                               "measures": C.AnyDict()}, optional=("measures",))),
     "window_acc": C.Dict({"measure": C.NUMBER, "secondary": C.NUMBER,
-                          "counts": C.List(C.COUNT, 1, MAX_PRIMITIVES)}),
+                          "counts": C.List(C.COUNT, 1, MAX_PRIMITIVES),
+                          "dark_counts": C.List(C.COUNT, 1, MAX_PRIMITIVES)}, optional=("dark_counts",)),
     "cycle_acc": C.NUMBER,
     "counter": C.AnyDict(),  # cgps.robot.measures.MeasureCounter: its load_state_dict checks it
     "obs": C.List(C.Int(-(2**31), 2**31 - 1), 1, 256),
     "rng": C.RNG_STATE,
-    "env": C.AnyDict(),
+    # the simulator checks its own state; its generator's name is checked here, as ours
+    # (cgps_sim's set_state looks the name up on numpy.random)
+    "env": C.Dict({"rng": C.RNG_STATE}, extra=True),
 }, then=_controller_rules)
 
 #: A ``cgps run`` checkpoint file's state.
@@ -131,8 +134,9 @@ def _save(path: str, ctrl, arena: str) -> None:
                              "controller": ctrl.state_dict()})
 
 
-def load_run(path: str, render_mode=None):
-    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included; UsageError if unsound."""
+def load_run(path: str, render_mode=None, robot: str | None = None):
+    """(controller, arena) resumed from a ``cgps run`` checkpoint, env included (``robot``: the URL
+    of a Khepera to go on with); UsageError if unsound."""
     from ..robot.controller import make_env
     from ..robot.learners import learner_from_state_dict
 
@@ -144,7 +148,7 @@ def load_run(path: str, render_mode=None):
     except C.CheckpointError as e:
         raise UsageError(str(e)) from None
     try:
-        env = make_env(d["arena"], render_mode=render_mode)
+        env = _robot_env(robot) if robot else make_env(d["arena"], render_mode=render_mode)
     except RecursionError:
         raise UsageError(f"{path}: its arena is nested too deeply") from None
     except (ValueError, TypeError, KeyError, OSError, OverflowError) as e:
@@ -157,10 +161,20 @@ def load_run(path: str, render_mode=None):
         raise UsageError(f"{path}: cannot resume this checkpoint: {checks._one_line(e)}") from None
 
 
+def _robot_env(url: str):
+    """The Khepera on ``url`` (cgps.robot.drivers), or a one-line UsageError."""
+    from ..robot.drivers import RobotError, make_robot_env
+
+    try:
+        return make_robot_env(url)
+    except (ValueError, RobotError) as e:
+        raise UsageError(f"--robot {url}: {e}") from None
+
+
 def _live_figure(ctrl, path: Path) -> None:
     """Rewrite a PNG: the measure per window so far and the last window's path."""
     from ..robot.report import _mpl, PRIMITIVE_COLOURS
-    import numpy as np
+    from .replay import path_picture
 
     plt = _mpl()
     fig, (a, b) = plt.subplots(1, 2, figsize=(8, 3.4), dpi=72)
@@ -169,13 +183,11 @@ def _live_figure(ctrl, path: Path) -> None:
     a.set_xlabel("tournament cycles")
     a.set_ylabel(ctrl.task.metric)
     a.grid(alpha=0.3)
-    tr = np.asarray(ctrl.trace[-4 * ctrl.config.window_cycles:] if ctrl.trace else [], float)
-    if tr.size:
-        for k, p in enumerate(ctrl.primitives):
-            s = tr[tr[:, 2] == k]
-            b.scatter(s[:, 0], s[:, 1], s=3, color=PRIMITIVE_COLOURS[k % 6], label=p.name)
-        b.legend(fontsize=6, markerscale=3)
-        b.set_aspect("equal")
+    b.imshow(path_picture(ctrl, 4 * ctrl.config.window_cycles))
+    b.axis("off")
+    for k, p in enumerate(ctrl.primitives):
+        b.plot([], [], color=PRIMITIVE_COLOURS[k % 6], label=p.name)
+    b.legend(fontsize=6, loc="lower right")
     b.set_title(f"cycle {ctrl.cycle}: the last 100 cycles", fontsize=8)
     fig.tight_layout()
     buf = io.BytesIO()
@@ -226,7 +238,7 @@ def run(args: argparse.Namespace) -> int:
     render_mode = "human" if args.gui else None
     resumed = bool(args.checkpoint and os.path.exists(args.checkpoint))
     if resumed:
-        ctrl, arena = load_run(args.checkpoint, render_mode)
+        ctrl, arena = load_run(args.checkpoint, render_mode, args.robot)
         _resume_conflicts(args, ctrl, arena)
         print(f"resumed {args.checkpoint} at cycle {ctrl.cycle}")
     else:
@@ -234,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
         checks.arena(arena)
         cfg = config.resolve(args, cls=config_class(args.learner))
         try:
-            env = make_env(arena, render_mode=render_mode)
+            env = _robot_env(args.robot) if args.robot else make_env(arena, render_mode=render_mode)
         except (ValueError, OSError, KeyError, TypeError, OverflowError) as e:
             raise UsageError(f"cannot make the robot's world: {checks._one_line(e)}") from None
         try:
@@ -242,6 +254,8 @@ def run(args: argparse.Namespace) -> int:
         except (ValueError, TypeError, KeyError) as e:
             env.close()
             raise UsageError(f"cannot make the controller: {checks._one_line(e)}") from None
+    from .replay import open_video, step_colour
+    video = open_video(args.video, ctrl.env)  # checked (imageio, the path) before the run
     if args.realtime:
         pace_for_realtime(ctrl)
     live = Path(args.live) if args.live else None
@@ -274,16 +288,26 @@ def run(args: argparse.Namespace) -> int:
         if args.save_every and c.cycle % args.save_every == 0:
             _save(args.checkpoint, c, arena)
 
+    from ..robot.drivers.khepera import RobotError
+
+    failed = None
     with GracefulStop() as stop:
         try:
             # one evaluation at a time, so that a signal stops the run between two of them
             while (total is None or ctrl.cycle < total) and not stop.requested:
-                ctrl.step()
+                st = ctrl.step()
+                if video is not None:
+                    video.capture(step_colour(st))
                 if ctrl.evaluations % TOURNAMENT_SIZE == 0:
                     each_cycle(ctrl)
+        except RobotError as e:  # the robot stopped answering: stop, the checkpoint saved
+            failed = e
         finally:
             if bar is not None:
                 bar.close()
+            if video is not None:
+                video.close()
+                print(f"video: {video.path} ({video.frames} frames)")
         if args.checkpoint:
             _save(args.checkpoint, ctrl, arena)
             print(f"checkpoint: {args.checkpoint} (cycle {ctrl.cycle}, "
@@ -306,6 +330,8 @@ def run(args: argparse.Namespace) -> int:
         for line in getattr(ctrl, "report_lines", list)():
             print(line)
     ctrl.env.close()
+    if failed is not None:
+        raise UsageError(f"the robot failed at cycle {ctrl.cycle} (evaluation {ctrl.evaluations}): {failed}")
     if stop.requested:
         raise stop.stopped()
     return 0
@@ -332,8 +358,13 @@ def register(sub) -> None:
     d.add_argument("--gui", action="store_true", help="show pybullet's window (needs a display)")
     d.add_argument("--live", default=None, metavar="DIR",
                    help="rewrite DIR/live.png after every window (measure, last path)")
+    d.add_argument("--video", default=None, metavar="FILE",
+                   help="record the run as a .gif or .mp4, a frame per evaluation (pip install 'cgps[video]')")
     d.add_argument("--json", action="store_true", help="print the windows as JSON, not a table")
     d.add_argument("--learner", choices=LEARNERS, default="online",
                    help="online: the paper's GP; memory: world models evolved on remembered events")
+    d.add_argument("--robot", default=None, metavar="URL",
+                   help="learn on a Khepera: serial:///dev/ttyUSB0?baud=38400 or tcp://HOST:PORT "
+                        "(cgps serve-sim); see the README, Real robot")
     config.add_options(d)
     d.set_defaults(func=run)

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from .. import common
 from . import paper
 
 #: Colours of the primitives in trajectory plots (and the sim's trail), by index.
@@ -27,13 +26,8 @@ def _save(fig, path) -> Path:
 
 
 def write_json(path: str | Path, obj: Any) -> Path:
-    """Write JSON atomically (a temporary file renamed over the target)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=1) + "\n")
-    os.replace(tmp, path)
-    return path
+    """Write JSON atomically (cgps.common's one writer: temporary file, fsync, rename)."""
+    return common.write_json(path, obj)
 
 
 def _fmt(v) -> str:
@@ -78,6 +72,11 @@ def markdown_table(results: dict[str, Any]) -> str:
         last = share["average"][-1]
         lines += ["", "Primitive in control in the last window: " + ", ".join(
             f"{n} {100 * s:.0f} %" for n, s in zip(share["primitives"], last))]
+        for where in ("dark", "light"):
+            rows = share.get(f"in_{where}")
+            if rows and any(v is not None for v in rows[-1]):
+                lines.append(f"- while in the {where}: " + ", ".join(
+                    f"{n} {'-' if v is None else f'{100 * v:.0f} %'}" for n, v in zip(share["primitives"], rows[-1])))
     lines += _measures_section(results)
     lines += ["", f"Wall time: {results['config'].get('wall_seconds', '?')} s"]
     return "\n".join(lines) + "\n"
