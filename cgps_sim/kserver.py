@@ -17,7 +17,8 @@ Time.  The robot's clock counts 10 ms ticks (the speed regulation period).
   speeds held), so one wait is one ``KheperaEnv.step`` of its ticks and a run
   is deterministic: the same seed gives the in-process environment's trace.
 - ``latency``: each command and reply also takes its real time on the line
-  (11 bits a byte at 8N2), and a wait takes its real time.  At 9600 baud an N
+  (11 bits a byte at 8N2), and a wait takes its real time (the simulator
+  turret's exchanges, an observer's channel, take none).  At 9600 baud an N
   and a D exchange take about 70 ms: a sense-act loop near 14 Hz; near 55 Hz
   at 38400.  The world still moves only during the waits.
 - ``faithful``: the robot's clock is the wall clock, as on the hardware: the
@@ -30,7 +31,8 @@ extension no real Khepera has, the way a lab adds an overhead tracker:
 ``T,31,K`` the clock (virtual or wall), ``T,31,C`` the robot's ticks,
 ``T,31,W,t`` wait until tick t, ``T,31,R,seed`` put the robot back at the
 start (seed -1: no new seed), ``T,31,I`` what an observer of the arena sees:
-collisions and ticks in the dark so far, contact, pose, wall distance.  Each
+the environment's info as ``key=value`` fields (floats exact, tuples joined
+by ``;``), its per-step bumps and dark time as running totals.  Each
 is idempotent (absolute ticks, running totals), as a command tried again
 after a lost reply must be.
 
@@ -248,13 +250,22 @@ class KheperaServer:
             self._reset_world(None if seed < 0 else seed)
             return head
         if sub == "I":
-            # running totals (collisions, dark ticks), so that reading twice changes nothing
-            i = self._info
-            x, y, th = i.get("pose", (0.0, 0.0, 0.0))
-            return head + [int(i.get("collisions", 0)), int(bool(i.get("in_contact"))),
-                           repr(float(x)), repr(float(y)), repr(float(th)), self._dark_ticks,
-                           repr(float(i.get("wall_distance", 0.0))), int(bool(i.get("in_dark"))),
-                           repr(float(i.get("time", 0.0)))]
+            # the env's info as key=value fields; the per-step bumps and dark time as running
+            # totals (collisions, dark_ticks), so that reading twice changes nothing
+            fields = [f"dark_ticks={self._dark_ticks}"]
+            for k, v in self._info.items():
+                if k in ("bumps", "dark_time"):
+                    continue
+                if isinstance(v, (tuple, list)):
+                    v = ";".join(repr(float(x)) for x in v)
+                elif isinstance(v, bool):
+                    v = "True" if v else "False"
+                elif isinstance(v, (int, float)):
+                    v = repr(v)
+                else:
+                    v = str(v).replace(",", "_").replace("=", "_").replace(";", "_")
+                fields.append(f"{k}={v}")
+            return head + fields
         raise _Error(f"turret {SIM_TURRET} knows K, C, W, R, I; got {sub or '(nothing)'}")
 
     # ---- one exchange on the line, with the faults and the latency model ----
@@ -264,7 +275,10 @@ class KheperaServer:
         cfg = self.config
         if cfg.silent_after is not None and self.received > cfg.silent_after:
             return b""
-        if cfg.latency:  # the command's bytes arrive over the line (its CR included)
+        # the simulator's turret stands for an observer (a tracker over the arena), not for
+        # the robot's line: its bytes take no line time
+        line_time = cfg.latency and not line.upper().startswith(b"T,%d," % SIM_TURRET)
+        if line_time:  # the command's bytes arrive over the line (its CR included)
             time.sleep(line_seconds(len(line) + 1, cfg.baud))
         fault = cfg.faults.get(self.received)
         if fault == "reset":
@@ -287,7 +301,7 @@ class KheperaServer:
                     reply = reply[:1] + b",x" + reply[1:]
             elif fault == "truncate":
                 reply = reply[:max(1, len(reply) // 2)]
-        if cfg.latency:
+        if line_time:
             time.sleep(line_seconds(len(reply), cfg.baud))
         return reply
 

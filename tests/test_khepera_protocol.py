@@ -156,7 +156,7 @@ def test_a_reset_banner_restores_the_robot_and_tries_again():
 
 
 def test_a_runaway_line_is_noise():
-    r, _ = robot([b"x" * 500 + b"\r\nh,1,2\r\n"])
+    r, _ = robot([b"x" * 5000 + b"\r\nh,1,2\r\n"])
     assert r.read_position() == (1, 2)
 
 

@@ -9,6 +9,7 @@ stops answering ends ``cgps run`` with the checkpoint saved.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -47,7 +48,7 @@ def in_process():
     env = make_env("default")
     trace, c = learn(env, CYCLES)
     env.close()
-    return trace, [w.measure for w in c.windows]
+    return trace, [dataclasses.asdict(w) for w in c.windows]
 
 
 def test_the_letters_in_khepera_units():
@@ -89,7 +90,7 @@ def test_learning_through_the_pty_is_the_in_process_run(in_process):
     assert server.stats["faults"] == len(faults)
     assert stats["retries"] >= len(faults) - 2  # garbage is skipped over without a retry
     assert trace == in_process[0]
-    assert [w.measure for w in c.windows] == in_process[1]
+    assert [dataclasses.asdict(w) for w in c.windows] == in_process[1]  # every window measure
 
 
 def test_a_reset_banner_mid_run_is_survived():

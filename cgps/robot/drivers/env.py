@@ -56,6 +56,23 @@ CONTACT_PROXIMITY = 600
 FRAME_SIZE = 20
 
 
+def _value(text: str):
+    """A value of the simulator turret's info: a bool, a tuple of floats (``;``), an int, a float
+    (exact: written with repr) or else the text."""
+    if text in ("True", "False"):
+        return text == "True"
+    if ";" in text:
+        return tuple(float(x) for x in text.split(";"))
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def _wrap32(v: int) -> int:
     return ((int(v) + 2 ** 31) % 2 ** 32) - 2 ** 31
 
@@ -197,18 +214,23 @@ class KheperaRobotEnv(gym.Env):
         self.robot.set_speed(*self.speeds)
 
     def _sim_info(self) -> dict[str, Any]:
+        """The simulator's info (its turret's key=value fields), bumps and dark time per step."""
         f = self.robot.turret(SIM_TURRET, "I")
-        if len(f) != 10 or f[0] != "i":
-            raise ProtocolError(f"T,{SIM_TURRET},I: expected 9 values, got {f!r}")
+        if not f or f[0] != "i":
+            raise ProtocolError(f"T,{SIM_TURRET},I: expected 'i' and key=value fields, got {f!r}")
+        info: dict[str, Any] = {}
         try:
-            collisions, dark_ticks = int(f[1]), int(f[6])
-            info = {"bumps": collisions - self._seen[0], "collisions": collisions, "in_contact": bool(int(f[2])),
-                    "pose": (float(f[3]), float(f[4]), float(f[5])),
-                    "dark_time": (dark_ticks - self._seen[1]) * TICK_S,
-                    "wall_distance": float(f[7]), "in_dark": bool(int(f[8])), "time": float(f[9]),
-                    "ticks": self.ticks}
-        except ValueError:
-            raise ProtocolError(f"T,{SIM_TURRET},I: malformed values {f!r}") from None
+            for field_ in f[1:]:
+                k, sep, v = field_.partition("=")
+                if not sep or not k:
+                    raise ValueError(field_)
+                info[k] = _value(v)
+            dark_ticks = int(info.pop("dark_ticks"))
+            collisions = int(info["collisions"])
+        except (ValueError, KeyError, TypeError):
+            raise ProtocolError(f"T,{SIM_TURRET},I: malformed fields {f!r}") from None
+        info["bumps"] = collisions - self._seen[0]
+        info["dark_time"] = (dark_ticks - self._seen[1]) * TICK_S
         self._seen = (collisions, dark_ticks)
         return info
 

@@ -59,9 +59,10 @@ LEDS = (0, 1)
 LED_OFF, LED_ON, LED_TOGGLE = 0, 1, 2
 
 # --- our choices ---------------------------------------------------------------
-#: A line longer than this is noise, not a reply (the longest, N or O, is
-#: ``n`` + 8 x ``,1023`` + CR LF = 43 bytes).
-MAX_LINE = 128
+#: A line longer than this is noise, not a reply (the longest of the robot's,
+#: N or O, is ``n`` + 8 x ``,1023`` + CR LF = 43 bytes; the simulator turret's
+#: info, about 300).
+MAX_LINE = 1024
 #: A line that is the robot announcing a (re)start.  The manual we relied on
 #: does not give its text; a line naming the robot or its BIOS is taken as one.
 RESET_BANNER = re.compile(rb"khepera|bios|k-team", re.IGNORECASE)
