@@ -98,6 +98,10 @@ void cgps_xmem_release(cgps_xslot *slot);
 /* ---- compiled programs ---- */
 typedef int (*cgps_runner)(cgps_fn *fn, const int32_t *x, int32_t *y,
                            size_t n_cases);
+/* Cases [start, start + count) of c (start a multiple of CGPS_CASES_PAD)
+ * into y, count x n_outputs row-major; the code is sealed already. */
+typedef void (*cgps_cases_runner)(cgps_fn *fn, const cgps_cases *c, size_t start,
+                                  size_t count, int32_t *y);
 
 struct cgps_fn {
     int target;
@@ -105,6 +109,7 @@ struct cgps_fn {
     size_t n_words;
     void *entry;            /* the generated code's entry point */
     cgps_runner run;        /* the target's calling convention around entry */
+    cgps_cases_runner run_cases;   /* the same on prepared cases (NULL: cannot run) */
     cgps_xslot *slot;       /* the memory holding the code */
     const uint8_t *code;
     size_t code_size;
@@ -123,6 +128,15 @@ int cgps_x64_compile(const uint32_t *words, size_t n_words, cgps_fn *fn);
 int cgps_simd_compile(const uint32_t *words, size_t n_words, cgps_fn *fn);
 /* Emit-only vector code into plain heap memory (fn->aux), for inspection. */
 int cgps_simd_emit_plain(const uint32_t *words, size_t n_words, cgps_fn *fn);
+
+/* The limit kernels (limit.c runs them): a loop of `iterations` (its one
+ * argument) over the words in the back end's instruction forms, emitted
+ * into a new malloc'd *image of *size bytes (plain memory: limit.c copies it
+ * into code memory).  A vector kernel does *cases_per_op cases per GP
+ * instruction (lanes x blocks). */
+int cgps_x64_limit_kernel(const uint32_t *words, size_t n_words, uint8_t **image, size_t *size);
+int cgps_simd_limit_kernel(int target, const uint32_t *words, size_t n_words, uint8_t **image,
+                           size_t *size, int *cases_per_op);
 
 /* cpu.c: features detected once, when the module loads */
 int cgps_cpu_has_avx2(void);
