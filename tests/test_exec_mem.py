@@ -130,3 +130,108 @@ def test_mmap_failure_is_an_oserror_with_errno():
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          timeout=120, cwd=tempfile.gettempdir())
     assert out.returncode == 0 and out.stdout.startswith("ok"), out.stderr[-2000:]
+
+
+def test_fork_while_threads_compile():
+    """A child forked while other threads compile (and hold the code-memory lock now and
+    then) can always compile and run: pthread_atfork keeps the lock out of the fork."""
+    script = textwrap.dedent("""
+        import os, sys, threading, time
+        import numpy as np
+        import cgps
+        rng = np.random.default_rng(3)
+        progs = [cgps.Program.random(rng, length=int(rng.integers(1, 257))) for _ in range(20)]
+        backends = [b for b in ("jit", "simd") if b in cgps.available_backends()]
+        stop = False
+        def work(b):
+            i = 0
+            while not stop:
+                fn = cgps.compile(progs[i % 20], 3, 1, backend=b)
+                fn(np.ones((5, 3), np.int32))
+                i += 1
+        threads = [threading.Thread(target=work, args=(b,)) for b in backends * 2]
+        for t in threads:
+            t.start()
+        x = np.arange(30, dtype=np.int32).reshape(10, 3)
+        want = cgps.compile(progs[7], 3, 1, backend="numpy")(x)
+        hung = bad = 0
+        for trial in range(40):
+            time.sleep(0.002)
+            pid = os.fork()
+            if pid == 0:
+                ok = all(np.array_equal(cgps.compile(progs[7], 3, 1, backend=b)(x), want)
+                         for b in backends)
+                ok = ok and np.array_equal(cgps.compile_many([progs[7]], 3, 1, backend="auto")(x)[0], want)
+                os._exit(0 if ok else 1)
+            deadline = time.monotonic() + 10
+            while True:
+                done, status = os.waitpid(pid, os.WNOHANG)
+                if done:
+                    bad += os.waitstatus_to_exitcode(status) != 0
+                    break
+                if time.monotonic() > deadline:
+                    os.kill(pid, 9)
+                    os.waitpid(pid, 0)
+                    hung += 1
+                    break
+                time.sleep(0.005)
+        stop = True
+        for t in threads:
+            t.join()
+        print(f"hung {hung} bad {bad}")
+    """)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=300, cwd=os.path.dirname(os.path.dirname(__file__)))
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert out.stdout.strip() == "hung 0 bad 0", out.stdout
+
+
+def test_long_lived_programs_do_not_pin_their_chunks():
+    """Keep every 50th of 100,000 programs, each run once (sealed on its own pages):
+    the dropped programs' pages go back to the OS, so memory holds what is kept
+    (2,000 programs), not every chunk one of them lives in (128 MiB before)."""
+    rng = np.random.default_rng(11)
+    progs = [cgps.Program.random(rng, length=int(rng.integers(1, 129))) for _ in range(50)]
+    x = np.ones(3, np.int32)
+    for i in range(2000):   # warm up: allocator arenas, caches
+        cgps.compile(progs[i % 50], 3, 1, backend="jit")(x)
+    before = rss_bytes()
+    kept = []
+    for i in range(100_000):
+        fn = cgps.compile(progs[i % 49], 3, 1, backend="jit")
+        fn(x)
+        if i % 50 == 0:
+            kept.append(fn)
+    grown = rss_bytes() - before
+    assert len(kept) == 2000
+    assert all(f(x).shape == (1,) for f in kept[::97]), "the kept programs still run"
+    assert grown < 24 * 2**20, f"RSS grew by {grown / 2**20:.1f} MiB keeping 2,000 programs"
+
+
+def test_native_layer_checks_buffers():
+    """cgps.machine.native refuses what C cannot check: n past the buffers, other dtypes,
+    read-only outputs, bytes; never a crash."""
+    code = native.NativeCode(cgps.Program.from_text("r0 = r0 + r1").words, 2, 1, "scalar")
+    x = np.ones((4, 2), np.int32)
+    y = np.empty((4, 1), np.int32)
+    code.run(x, y, 4)
+    assert y.ravel().tolist() == [2] * 4
+    for args, err in (((x, y, 5), ValueError),                                  # n too large
+                      ((x.astype(np.float64), y, 4), TypeError),               # float64 in
+                      ((x, y.astype(np.float64), 4), TypeError),
+                      ((x, np.frombuffer(b"\0" * 16, np.int32), 4), ValueError),  # read-only
+                      ((b"\1" * 32, y, 4), TypeError),                          # bytes
+                      ((x, y, -1), ValueError), ((x, y, 2.0), TypeError)):
+        with pytest.raises(err):
+            code.run(*args)
+    with pytest.raises((TypeError, ValueError)):
+        code.run_one(np.ones(2, np.float64))
+    with pytest.raises(ValueError):
+        code.run_one(np.ones(1, np.int32))
+    words = cgps.Program.from_text("r0 = r0 + 1").words
+    with pytest.raises(ValueError):
+        native.interp_run(words, 2, 1, x, y, 5)
+    with pytest.raises(ValueError):
+        native.interp_run(words, 2, 1, x, np.frombuffer(b"\0" * 16, np.int32), 4)
+    with pytest.raises(TypeError):
+        native.emit_only([1.5], 1, 1, "avx2")

@@ -229,7 +229,7 @@ class MachineCodeProgram(CompiledProgram):
         self.backend = "jit" if target == "scalar" else "simd"
         self.target = target
         self._code = native.NativeCode(words, n_inputs, n_outputs, target)
-        self._run_native = self._code.run
+        self._run_native = self._code._run_trusted
         self._run_one = self._code.run_one
         self._one_case = (n_inputs,)
 

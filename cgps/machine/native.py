@@ -6,6 +6,8 @@ through the functions and the class here.
 
 from __future__ import annotations
 
+import operator
+import os
 import threading
 
 import numpy as np
@@ -68,15 +70,27 @@ _SUPPORTED: dict[str, bool] = {}
 
 
 def _words_buffer(words: np.ndarray):
-    # words come from Program (validated, contiguous uint32) or its effective slice
-    w = np.ascontiguousarray(words, dtype=np.uint32)
+    # words come from Program (validated, contiguous uint32) or its effective slice;
+    # anything else must be integers that fit 32 bits (C checks each word's fields)
+    if type(words) is not np.ndarray or words.dtype != np.uint32:
+        w = np.asarray(words)
+        if w.dtype.kind not in "iu" or w.dtype == np.bool_:
+            raise TypeError(f"instruction words must be integers, got dtype {w.dtype}")
+        if w.ndim != 1:
+            raise ValueError(f"instruction words must be 1-D, got shape {w.shape}")
+        if w.size and (int(w.min()) < 0 or int(w.max()) > 0xFFFFFFFF):
+            raise ValueError("instruction words must fit in 32 bits")
+        words = w.astype(np.uint32)
+    w = np.ascontiguousarray(words)
     return w, ffi.from_buffer("uint32_t[]", w)
 
 
 # The per-call path is hot (an on-line robot calls a program once a tick):
 # look the cffi pieces up once.
 _get_ident = threading.get_ident
-_CLAIM_LOCK = threading.Lock()
+_claim_lock = [threading.Lock()]
+# A forked child must not inherit the lock held by a thread that no longer exists.
+os.register_at_fork(after_in_child=lambda: _claim_lock.__setitem__(0, threading.Lock()))
 if ffi is not None:
     _from_buffer = ffi.from_buffer
     _I32_ARRAY = ffi.typeof("int32_t[]")
@@ -140,15 +154,26 @@ class NativeCode(_CodeView):
     def run(self, x: np.ndarray, y: np.ndarray, n: int) -> None:
         """Evaluate on n cases: x C-contiguous int32 (n, k) -> y C-contiguous int32 (n, m).
 
-        The caller has checked the arrays (backends.as_cases); cffi still
-        refuses anything that is not a buffer.
+        Checked: the C side trusts sizes, so x and y must be int32 ndarrays of
+        at least n*k and n*m values and y writable, or a TypeError/ValueError.
         """
-        rc = self._cfn(self._fn, _from_buffer(_I32_ARRAY, x), _from_buffer(_I32_ARRAY, y), n)
+        n = _check_count(n)
+        _check_i32(x, n * self.n_inputs, "x")
+        _check_i32(y, n * self.n_outputs, "y", writable=True)
+        self._run_trusted(x, y, n)
+
+    def _run_trusted(self, x: np.ndarray, y: np.ndarray, n: int) -> None:
+        # for backends.MachineCodeProgram, which has checked the arrays (as_cases)
+        rc = self._cfn(self._fn, _from_buffer(_I32_ARRAY, x),
+                       _from_buffer(_I32_ARRAY, y, require_writable=True), n)
         if rc:
             _raise(rc)
 
     def run_one(self, x: np.ndarray) -> np.ndarray | None:
         """One case: x int32 (k,) -> a new int32 array (m,); None if x is not contiguous."""
+        if type(x) is not np.ndarray or x.dtype != np.int32 or x.size != self.n_inputs:
+            _check_i32(x, self.n_inputs, "x")   # says what is wrong
+            raise ValueError(f"one case has {self.n_inputs} inputs, got shape {np.shape(x)}")
         try:
             xb = _from_buffer(_I32_ARRAY, x)
         except ValueError:  # "ndarray is not C-contiguous": the caller copies it
@@ -156,7 +181,7 @@ class NativeCode(_CodeView):
         ident = _get_ident()
         if ident != self._y1_owner and (self._y1_owner is not None or not self._claim_y1(ident)):
             y = np.empty(self.n_outputs, np.int32)  # another thread's: a fresh output
-            self.run(x, y, 1)
+            self._run_trusted(x, y, 1)
             return y
         rc = self._cfn(self._fn, xb, self._y1_c, 1)
         if rc:
@@ -166,7 +191,7 @@ class NativeCode(_CodeView):
     def _claim_y1(self, ident: int) -> bool:
         y1 = np.empty(self.n_outputs, np.int32)
         y1_c = _from_buffer(_I32_ARRAY, y1)
-        with _CLAIM_LOCK:
+        with _claim_lock[0]:
             if self._y1_owner is not None:
                 return False
             self._y1, self._y1_c = y1, y1_c
@@ -288,13 +313,25 @@ def effective_mask(words: np.ndarray, n_outputs: int) -> np.ndarray:
 
 def interp_run(words: np.ndarray, n_inputs: int, n_outputs: int, x: np.ndarray,
                y: np.ndarray, n: int) -> None:
-    """The C interpreter: same layout as NativeCode.run."""
+    """The C interpreter: same layout (and checks) as NativeCode.run."""
     _require()
+    n = _check_count(n)
+    _check_i32(x, n * n_inputs, "x")
+    _check_i32(y, n * n_outputs, "y", writable=True)
     w, buf = _words_buffer(words)
     rc = lib.cgps_interp_run(buf, len(w), n_inputs, n_outputs, ffi.from_buffer("int32_t[]", x),
                              ffi.from_buffer("int32_t[]", y, require_writable=True), n)
     if rc < 0:
         _raise(rc)
+
+
+def _check_count(n) -> int:
+    if isinstance(n, bool):
+        raise TypeError("n must be an int, got bool")
+    n = operator.index(n)
+    if n < 0:
+        raise ValueError(f"n must be >= 0, got {n}")
+    return n
 
 
 def interp_variant() -> str:
@@ -334,7 +371,7 @@ class EmittedCode(_CodeView):
 
 def emit_only(words, n_inputs: int, n_outputs: int, isa: str) -> EmittedCode:
     """Emit ``isa`` code for ``words`` without running it (works on any CPU)."""
-    return EmittedCode(np.asarray(words, dtype=np.uint32), n_inputs, n_outputs, isa)
+    return EmittedCode(np.asarray(words), n_inputs, n_outputs, isa)
 
 
 def whitelist(isa: str) -> frozenset[str]:
