@@ -316,6 +316,9 @@ def interp_run(words: np.ndarray, n_inputs: int, n_outputs: int, x: np.ndarray,
     """The C interpreter: same layout (and checks) as NativeCode.run."""
     _require()
     n = _check_count(n)
+    for name, v in (("n_inputs", n_inputs), ("n_outputs", n_outputs)):
+        if not 1 <= v <= 8:
+            raise ValueError(f"{name} must be 1..8, got {v}")
     _check_i32(x, n * n_inputs, "x")
     _check_i32(y, n * n_outputs, "y", writable=True)
     w, buf = _words_buffer(words)
