@@ -11,7 +11,7 @@ import pytest
 
 from cgps import Program, available_backends, compile
 
-from cgps.bench import harness as bench, peer_deap
+from cgps.bench import harness as bench, peer_deap, sections
 from cgps.machine.backends import reference_run
 
 BACKENDS = available_backends()
@@ -19,7 +19,7 @@ BACKENDS = available_backends()
 
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_control_decision(benchmark, backend):
-    d = bench._decision()
+    d = sections.decision_mapping()
     rng = np.random.default_rng(7)
     prog = Program.random(rng, 64)
     frames = bench.make_frames(rng, 16)

@@ -533,7 +533,7 @@ class _Decision:
     action: Callable[[np.ndarray], object]
 
 
-def _decision() -> _Decision:
+def decision_mapping() -> _Decision:
     """AVOID OBSTACLE's own decision when cgps.robot.behaviours is here, else the harness's."""
     try:
         from ..robot.behaviours import get_primitive
@@ -549,7 +549,7 @@ def _decision() -> _Decision:
 
 def control_decision(runners: list[Runner], cfg: BenchConfig, rng: np.random.Generator) -> dict:
     """One control decision per call: sensor frame in, motor speeds out, checked first."""
-    d = _decision()
+    d = decision_mapping()
     prog = Program.random(rng, cfg.decision_length)
     frames = make_frames(rng, 64)
     inputs = np.array([d.inputs(f) for f in frames], dtype=np.int32)
