@@ -9,7 +9,7 @@ from ._pybullet import pybullet as p
 
 from . import khepera as K
 from .measures import Measures
-from .world import GROUP_FLOOR, GROUP_ROBOT, GROUP_SOLIDS, MM, StaticWorld
+from .world import GROUP_EDGE, GROUP_FLOOR, GROUP_ROBOT, GROUP_SOLIDS, MM, StaticWorld
 
 # Physics step (s). At 30 ms the 70 g robot bounces on its wheels and casters;
 # 5 ms (2 steps per 10 ms tick) rolls smoothly (axle height steady to 0.06 mm).
@@ -121,7 +121,7 @@ class PhysicsRobot:
             self.body = c.loadURDF(path, basePosition=[0, 0, self.spec.wheel_radius_mm * MM])
         self.joints = [0, 1]  # wheel_left, wheel_right (URDF order)
         for link in range(-1, 4):
-            c.setCollisionFilterGroupMask(self.body, link, GROUP_ROBOT, GROUP_SOLIDS | GROUP_FLOOR)
+            c.setCollisionFilterGroupMask(self.body, link, GROUP_ROBOT, GROUP_SOLIDS | GROUP_FLOOR | GROUP_EDGE)
         for j in self.joints:
             c.changeDynamics(self.body, j, lateralFriction=WHEEL_FRICTION)
             c.setJointMotorControl2(self.body, j, p.VELOCITY_CONTROL, targetVelocity=0, force=WHEEL_MAX_TORQUE_NM)
@@ -184,9 +184,9 @@ class PhysicsRobot:
             self.read_encoders()
         if read_pose:
             self.read_pose()
-        if self.world.body < 0:
-            return False
-        return len(c.getContactPoints(bodyA=self.body, bodyB=self.world.body)) > 0
+        # touching a solid or the floor's edge
+        return (self.world.body >= 0 and len(c.getContactPoints(bodyA=self.body, bodyB=self.world.body)) > 0) \
+            or len(c.getContactPoints(bodyA=self.body, bodyB=self.world.edge)) > 0
 
     def read_encoders(self):
         states = self.world.client.getJointStates(self.body, self.joints)

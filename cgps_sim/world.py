@@ -8,7 +8,7 @@ import numpy as np
 from ._pybullet import bullet_client, quiet_stdout
 from ._pybullet import pybullet as p
 
-from .arena import Arena
+from .arena import Arena, Solid
 
 MM = 0.001  # pybullet works in metres, the rest of sim in mm
 # Heights (mm) at which the kinematic robot's disc and its sensors meet the world.
@@ -17,7 +17,9 @@ COLLISION_Z_MM = 15.0
 PROBE_RADIUS_MM = 0.01
 # Collision groups: the arena's solids, the robot (physics mode), the floor.
 # Sensor rays hit only the solids.
-GROUP_SOLIDS, GROUP_ROBOT, GROUP_FLOOR = 1, 2, 4
+GROUP_SOLIDS, GROUP_ROBOT, GROUP_FLOOR, GROUP_EDGE = 1, 2, 4, 8
+# The floor's edge, for the physics robot: blocks this thick and high just outside it.
+EDGE_THICKNESS_MM, EDGE_HEIGHT_MM = 50.0, 50.0
 RAY_MASK = GROUP_SOLIDS
 # Clearance queries look this far (mm); beyond it they give a lower bound.
 CLEARANCE_HORIZON_MM = 60.0
@@ -79,6 +81,7 @@ class StaticWorld:
         if gui:
             c.changeVisualShape(self.floor, -1, rgbaColor=[0.05, 0.05, 0.05, 1])
         self.body = -1
+        self.edge = -1
         self.arena = None
         # collision shapes by geometry, reused by every rebuild (pybullet cannot free a
         # shape a removed body used, so moving obstacles would otherwise pile them up)
@@ -97,6 +100,9 @@ class StaticWorld:
         if self.body >= 0:
             c.removeBody(self.body)
             self.body = -1
+        if self.edge >= 0:
+            c.removeBody(self.edge)
+            self.edge = -1
         self.arena = arena
         solids = arena.solids
         # bound on |mesh distance - exact 2D distance|: the posts' polygon error plus float
@@ -105,8 +111,27 @@ class StaticWorld:
         self.mesh_tolerance_mm = r_max * (1.0 - math.cos(math.pi / CYLINDER_SIDES)) / 2.0 + 1e-3
         # indexed by a ray's solid index; the extra last entry (index -1) is "no hit"
         self.reflectivity_ext = np.array([s.reflectivity for s in solids] + [0.0])
-        if not solids:
-            return
+        if solids:
+            self.body = self._fixed_body(solids, GROUP_SOLIDS, GROUP_ROBOT | GROUP_SOLIDS)
+        self._set_edge(arena.size)
+
+    def _set_edge(self, size):
+        """The floor's edge as four blocks just outside it, which only the physics robot
+        meets (GROUP_EDGE: rays and the kinematic robot's clearance queries ignore them;
+        the kinematic robot keeps to the floor by its own exact test)."""
+        # rebuilt with the solids, so that the bodies keep their order (physics mode replays
+        # a seeded reset exactly only if they do)
+        W, H = size
+        T, h = EDGE_THICKNESS_MM, EDGE_HEIGHT_MM
+        blocks = [((W / 2, -T / 2), (W + 2 * T, T)), ((W / 2, H + T / 2), (W + 2 * T, T)),
+                  ((-T / 2, H / 2), (T, H)), ((W + T / 2, H / 2), (T, H))]
+        solids = [Solid(f"edge{k}", "wall", "box", c, sz, height=h) for k, (c, sz) in enumerate(blocks)]
+        self.edge = self._fixed_body(solids, GROUP_EDGE, GROUP_ROBOT, visible=False)
+
+    def _fixed_body(self, solids, group: int, mask: int, visible: bool = True) -> int:
+        """One fixed multi-link body of the solids' prisms (the first solid the base, the
+        others fixed links, numbered in order), in collision `group` meeting `mask`."""
+        c = self.client
         cols, viss, poss, orns = [], [], [], []
         for s in solids:
             z = s.height / 2.0
@@ -119,7 +144,7 @@ class StaticWorld:
             if key not in self._shapes:
                 self._shapes[key] = c.createCollisionShape(p.GEOM_MESH, vertices=verts, indices=tris)
             cols.append(self._shapes[key])
-            if self.gui:
+            if self.gui and visible:
                 viss.append(c.createVisualShape(p.GEOM_MESH, vertices=verts, indices=tris,
                                                 rgbaColor=[0.95, 0.95, 0.95, 1] if s.kind == "wall" else [0.9, 0.9, 0.8, 1]))
             else:
@@ -135,7 +160,7 @@ class StaticWorld:
             a, b = p.multiplyTransforms(inv_pos, inv_orn, q, o)
             lpos.append(list(a))
             lorn.append(list(b))
-        self.body = c.createMultiBody(
+        body = c.createMultiBody(
             baseMass=0, baseCollisionShapeIndex=cols[0], baseVisualShapeIndex=viss[0],
             basePosition=base_pos, baseOrientation=orns[0],
             linkMasses=[0] * n, linkCollisionShapeIndices=cols[1:], linkVisualShapeIndices=viss[1:],
@@ -143,7 +168,8 @@ class StaticWorld:
             linkInertialFramePositions=[[0, 0, 0]] * n, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
             linkParentIndices=[0] * n, linkJointTypes=[p.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n)
         for link in range(-1, n):
-            c.setCollisionFilterGroupMask(self.body, link, GROUP_SOLIDS, GROUP_ROBOT | GROUP_SOLIDS)
+            c.setCollisionFilterGroupMask(body, link, group, mask)
+        return body
 
     # --- queries (mm in, mm out) ---
     def clearance(self, x_mm: float, y_mm: float, horizon_mm: float = CLEARANCE_HORIZON_MM) -> float:

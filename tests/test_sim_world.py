@@ -407,3 +407,15 @@ def test_moving_obstacles_and_lifting_do_not_pile_up_collision_shapes():
         env.move_obstacle("p1", 0.0, 1.0)
         env.lift_to("default")
     assert next_shape_id() == first + 1  # nothing created but the probe itself
+
+
+def test_physics_robot_keeps_to_the_floor():
+    bare = {"name": "bare", "size": [400, 300], "start": {"position": [200, 150], "heading": 0}}
+    env = cgps_sim.KheperaEnv(arena=bare, mode="physics", ticks_per_step=10, noise=False)
+    env.reset(seed=0)
+    for _ in range(40):  # 4 s towards the east edge, 172.5 mm away
+        _, _, _, _, info = env.step([20, 20])
+    assert info["pose"][0] == pytest.approx(400 - R, abs=1.0) and info["in_contact"]
+    assert info["collisions"] >= 1
+    obs = env.step([0, 0])[0]
+    assert obs[K.PROXIMITY].max() < 20  # the edge is no wall the sensors see
