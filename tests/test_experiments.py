@@ -131,3 +131,23 @@ def test_dask_executor_on_a_local_cluster():
     local = X.reproduce("wall", runs=2, cycles=0, seed=3, arena="empty", jobs=1, config=TINY,
                         show_progress=False)
     assert out["wall"][0]["per_run"] == local["wall"][0]["per_run"]
+
+
+def test_class_rule_names_parked_robots():
+    from cgps.robot.measures import classify
+
+    def w(**kw):
+        base = dict(collisions=0.0, contact_s=0.0, mm_travelled=6000.0, dark_s=0.0, band_exits=10.0,
+                    mm_in_band=3000.0)
+        base.update(kw)
+        return base
+
+    assert classify("avoid", [w(collisions=30), w(collisions=3)], 120.0) == "learned"
+    assert classify("avoid", [w(), w(collisions=0, mm_travelled=50)], 120.0) == "parked"       # standing
+    assert classify("avoid", [w(), w(collisions=9, contact_s=100, mm_travelled=0)], 120.0) == "parked"
+    assert classify("avoid", [w(), w(collisions=120, contact_s=120, mm_travelled=0)], 120.0) == "not_learned"
+    # hiding in the dark is standing still there, but not pressed against a wall
+    assert classify("dark", [w(), w(dark_s=110, mm_travelled=30)], 120.0) == "learned"
+    assert classify("dark", [w(), w(dark_s=110, contact_s=110, mm_travelled=0)], 120.0) == "parked"
+    assert classify("wall", [w(band_exits=20), w(band_exits=4)], 120.0) == "learned"
+    assert classify("wall", [w(band_exits=20), w(band_exits=4, mm_in_band=0)], 120.0) == "not_learned"

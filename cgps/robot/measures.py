@@ -107,7 +107,9 @@ class ClassRule:
     A window of 100 cycles is 120 s of robot time.  ``moving``: at least
     ``min_mm`` travelled and at most ``max_contact_share`` of the time in
     contact with a wall.  ``learned``: the task's figure is good (below) and
-    the robot is moving; ``parked``: good but not moving; else ``not_learned``.
+    the robot is moving (in the dark task: not pressed against a wall, since
+    standing still in the dark is the task); ``parked``: good but not moving;
+    else ``not_learned``.
     """
 
     min_mm: float = 2000.0
@@ -125,16 +127,19 @@ class ClassRule:
     """wall: at least this many mm travelled inside the band (following, not sitting)."""
 
     def describe(self) -> str:
-        return (f"moving: >= {self.min_mm:g} mm travelled and <= {100 * self.max_contact_share:g} % of "
-                f"the time in contact; good: avoid <= {self.avoid_max_collisions:g} collisions, "
+        return (f"moving: <= {100 * self.max_contact_share:g} % of the time in contact and (but in the "
+                f"dark task, where staying still in the dark is the task) >= {self.min_mm:g} mm travelled; good: avoid <= {self.avoid_max_collisions:g} collisions, "
                 f"dark >= {self.dark_min_s:g} s in the dark, wall exits <= "
                 f"{self.wall_max_exit_ratio:g} x those of the first window with >= "
                 f"{self.wall_min_mm_in_band:g} mm in the band; learned = good and moving, "
                 f"parked = good but not moving, else not_learned (the last window)")
 
 
-def is_moving(m: Mapping[str, float], window_s: float, rule: ClassRule) -> bool:
-    return m["mm_travelled"] >= rule.min_mm and m["contact_s"] <= rule.max_contact_share * window_s
+def is_moving(m: Mapping[str, float], window_s: float, rule: ClassRule, task: str = "avoid") -> bool:
+    """Not parked: not pressed against a wall and (but in the dark task, where staying still in
+    the dark is the task) travelling at least ``min_mm``."""
+    free = m["contact_s"] <= rule.max_contact_share * window_s
+    return free if task == "dark" else free and m["mm_travelled"] >= rule.min_mm
 
 
 def is_good(task: str, m: Mapping[str, float], first: Mapping[str, float], rule: ClassRule) -> bool:
@@ -154,7 +159,7 @@ def classify(task: str, windows: list[Mapping[str, float]], window_s: float,
     last, first = windows[-1], windows[0]
     if not is_good(task, last, first, rule):
         return "not_learned"
-    return "learned" if is_moving(last, window_s, rule) else "parked"
+    return "learned" if is_moving(last, window_s, rule, task) else "parked"
 
 
 #: Grid step (mm) of the floor sampled for the dark chance level.
