@@ -152,15 +152,17 @@ class KinematicRobot:
                 blocked, n_sub_run = True, 0
             else:
                 n_sub_run = n_sub
+            d_end = None  # the exact distance to the solids at the tick's end, if computed
             for _s in range(n_sub_run):
                 c, s = cos(nth), sin(nth)
                 nx, ny, nth = nx + c * lx - s * ly, ny + s * lx + c * ly, nth + dth
+                d_end = None
                 if sub_travel > 0.0:
                     if cache and acc + sub_travel < clear - _EPS_MM:
                         acc += sub_travel
                         continue
                     # the exact 2D distance to the solids and the floor's edge
-                    q2 = clearance_2d(arena, (nx, ny)) - R
+                    q2 = d_end = clearance_2d(arena, (nx, ny)) - R
                     e = min(nx, W - nx, ny, H - ny) - R
                     if e < q2:
                         q2 = e
@@ -181,6 +183,7 @@ class KinematicRobot:
                 clear, acc = -math.inf, 0.0
                 in_contact = True
                 moved = 0.0
+                d_end = None
             else:
                 moved = travel
                 x, y, th = nx, ny, nth
@@ -188,7 +191,7 @@ class KinematicRobot:
                 enc_r += cr
                 sl, sr = cl, cr
                 if in_contact:  # released once CONTACT_RELEASE_MM clear, exactly and as pybullet measures it
-                    q2 = clearance_2d(arena, (x, y)) - R
+                    q2 = d_end = clearance_2d(arena, (x, y)) - R
                     e = min(x, W - x, y, H - y) - R
                     if e < q2:
                         q2 = e
@@ -202,7 +205,7 @@ class KinematicRobot:
                         q = world.clearance(x, y) - R
                         clear, acc = (q if q < q2 else q2), 0.0
                         in_contact = clear < CONTACT_RELEASE_MM
-            meas.tick(x, y, moved, in_contact, has_dark and arena.in_dark(x, y))
+            meas.tick(x, y, moved, in_contact, has_dark and arena.in_dark(x, y), d_end)
         self.x, self.y, self.th = x, y, th
         self._clear, self._travel = clear, acc
         self._blocked_key = blocked_key

@@ -83,7 +83,9 @@ class Measures:
         self.contact_run = 0
         self.in_band = self.distance(x, y) <= self.band_mm
 
-    def tick(self, x: float, y: float, moved: float, contact: bool, dark: bool):
+    def tick(self, x: float, y: float, moved: float, contact: bool, dark: bool, d: float | None = None):
+        """One tick ended at (x, y); `d`: the exact distance from the body's edge to the
+        solids there (`point_clearance_2d - radius`) if the caller has it, else computed if needed."""
         if contact:
             r = self.contact_run + 1
             self.contact_run = r
@@ -97,13 +99,16 @@ class Measures:
             self.dark_ticks += 1
             self.step_dark_ticks += 1
         self.mm_travelled += moved
-        acc = self._acc + moved
-        d = self._d
-        if acc + _BAND_EPS_MM >= abs(d - self.band_mm):
-            d = point_clearance_2d(self.arena, (x, y)) - self.radius
-            acc = 0.0
-            self._d = d
-        self._acc = acc
+        if d is not None:
+            self._d, self._acc = d, 0.0
+        else:
+            acc = self._acc + moved
+            d = self._d
+            if acc + _BAND_EPS_MM >= abs(d - self.band_mm):
+                d = point_clearance_2d(self.arena, (x, y)) - self.radius
+                acc = 0.0
+                self._d = d
+            self._acc = acc
         inside = d <= self.band_mm
         if self.in_band and not inside:
             self.band_exits += 1

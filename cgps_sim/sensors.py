@@ -211,6 +211,8 @@ class SensorRig:
     """Beyond this distance (times a lamp's intensity, if > 1) a lamp needs no ray."""
     lamp_cmin: float
     """Cosine of the ambient sensors' half field of view."""
+    no_hit: tuple
+    """The proximity readings when no ray hits anything (the model's, computed once)."""
 
 
 def sensor_rig(model: SensorModel, spec: K.RobotSpec) -> SensorRig:
@@ -233,8 +235,10 @@ def sensor_rig(model: SensorModel, spec: K.RobotSpec) -> SensorRig:
     # of ambient reading) and needs no ray
     reach = model.light_d50_mm + model.light_scale_mm * math.log(max(model.light_gain, 1e-3) / 1e-3) \
         + spec.body_radius_mm
+    shape = (K.N_SENSORS, n_per)
+    no_hit = tuple(model.ir_reading(np.full(shape, np.inf), np.zeros(shape), np.zeros(shape)).tolist())
     return SensorRig(pts, rays, n_per, sensors, float(spec.body_radius_mm), reach,
-                     math.cos(math.radians(model.light_half_fov_deg)))
+                     math.cos(math.radians(model.light_half_fov_deg)), no_hit)
 
 
 def clean_readings(rig: SensorRig, model: SensorModel, world, arena, x: float, y: float,
@@ -267,20 +271,23 @@ def clean_readings(rig: SensorRig, model: SensorModel, world, arena, x: float, y
         fr, to = fr.tolist() + lf, to.tolist() + lt
     body = world.body
     res = world.ray_test_batch(fr, to) if body >= 0 else []
-    t = np.full(n, np.inf)
-    cos_inc = np.zeros(n)
-    rho = np.zeros(n)
-    if res:
+    hits = [j for j in range(n) if res[j][0] == body] if res else []
+    if hits:
+        t = np.full(n, np.inf)
+        cos_inc = np.zeros(n)
+        rho = np.zeros(n)
         refl = world.reflectivity_ext
-        for j, (r, (ux, uy, t0)) in enumerate(zip(res, rig.rays)):  # the first n results are the IR rays
-            if r[0] != body:
-                continue
+        for j in hits:  # the first n results are the IR rays
+            r = res[j]
+            ux, uy, t0 = rig.rays[j]
             nrm = r[4]
             t[j] = t0 + r[2] * IR_RANGE_MM
             cos_inc[j] = -((c * ux - s * uy) * nrm[0] + (s * ux + c * uy) * nrm[1])
             rho[j] = refl[r[1] + 1]
-    shape = (K.N_SENSORS, rig.n_per)
-    prox = model.ir_reading(t.reshape(shape), cos_inc.reshape(shape), rho.reshape(shape)).tolist()
+        shape = (K.N_SENSORS, rig.n_per)
+        prox = model.ir_reading(t.reshape(shape), cos_inc.reshape(shape), rho.reshape(shape)).tolist()
+    else:
+        prox = list(rig.no_hit)
     # ambient light
     room = arena.ambient_light
     look = AMBIENT_LOOKAHEAD_MM
