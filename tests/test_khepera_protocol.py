@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import os
 
+import numpy as np
+
 import pytest
 
 from cgps.robot.drivers.khepera import (BITS_PER_BYTE, Khepera, ProtocolError, RobotNotAnswering,
@@ -192,3 +194,32 @@ def test_a_serial_url_opens_8n2_at_its_baud():
     finally:
         os.close(master)
         os.close(slave)
+
+
+def test_a_real_robots_contact_is_estimated_from_its_own_readings():
+    from cgps.robot.drivers import KheperaRobotEnv
+
+    free = b"n,0,0,0,0,0,0,0,0\r\n"
+    wall = b"n,0,0,950,1023,0,0,0,0\r\n"
+    amb = b"o,450,450,450,450,450,450,450,450\r\n"
+
+    def step(prox, speeds, counters):
+        return [b"d\r\n", amb, prox, speeds, counters]
+    answers = [b"b,5.02,1\r\n",                                          # B: a real robot, no turret
+               b"d\r\n", b"g\r\n", amb, free, b"e,0,0\r\n", b"h,0,0\r\n"]  # reset: D, G, the frame
+    answers += step(free, b"e,10,10\r\n", b"h,10,10\r\n")              # moving freely
+    answers += step(wall, b"e,0,0\r\n", b"h,10,10\r\n")                # stalled at a wall: a bump
+    answers += step(wall, b"e,0,0\r\n", b"h,10,10\r\n")                # still there: no new bump
+    answers += step(free, b"e,-10,-10\r\n", b"h,0,0\r\n")              # backing away
+    r, line = robot(answers)
+    env = KheperaRobotEnv(robot=r, ticks_per_step=1)
+    assert not env.simulated and env.clock == "host"
+    obs, info = env.reset(seed=0)
+    assert obs.tolist() == [450] * 8 + [0] * 8 + [0, 0, 0, 0]
+    got = []
+    for action in ([10, 10], [10, 10], [10.4, 9.6], [-10, -10]):
+        obs, _, _, _, info = env.step(action)
+        got.append((info["bumps"], info["in_contact"], info["collisions"]))
+    assert got == [(0, False, 0), (1, True, 1), (0, True, 1), (0, False, 1)]
+    assert line.written[-5] == b"D,-10,-10\r" and b"D,10,10\r" in line.written
+    assert obs.dtype == np.int32 and obs[16:18].tolist() == [-10, -10]

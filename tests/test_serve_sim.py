@@ -196,3 +196,12 @@ def test_cgps_serve_sim_prints_its_pty_and_answers():
     finally:
         p.terminate()
         p.wait(10)
+
+
+def test_the_robot_env_passes_gymnasiums_check():
+    from gymnasium.utils.env_checker import check_env
+
+    with ServerThread(sim_server(), pty=True, max_seconds=60) as st:
+        env = KheperaRobotEnv(st.url, timeout=0.5)
+        check_env(env, skip_render_check=True)
+        env.close()
