@@ -9,6 +9,7 @@ stops answering ends ``cgps run`` with the checkpoint saved.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import subprocess
 import sys
@@ -47,7 +48,7 @@ def in_process():
     env = make_env("default")
     trace, c = learn(env, CYCLES)
     env.close()
-    return trace, [w.measure for w in c.windows]
+    return trace, [dataclasses.asdict(w) for w in c.windows]
 
 
 def test_the_letters_in_khepera_units():
@@ -89,7 +90,7 @@ def test_learning_through_the_pty_is_the_in_process_run(in_process):
     assert server.stats["faults"] == len(faults)
     assert stats["retries"] >= len(faults) - 2  # garbage is skipped over without a retry
     assert trace == in_process[0]
-    assert [w.measure for w in c.windows] == in_process[1]
+    assert [dataclasses.asdict(w) for w in c.windows] == in_process[1]  # every window measure
 
 
 def test_a_reset_banner_mid_run_is_survived():
@@ -195,3 +196,12 @@ def test_cgps_serve_sim_prints_its_pty_and_answers():
     finally:
         p.terminate()
         p.wait(10)
+
+
+def test_the_robot_env_passes_gymnasiums_check():
+    from gymnasium.utils.env_checker import check_env
+
+    with ServerThread(sim_server(), pty=True, max_seconds=60) as st:
+        env = KheperaRobotEnv(st.url, timeout=0.5)
+        check_env(env, skip_render_check=True)
+        env.close()
