@@ -78,6 +78,7 @@ def _bench_mode(benchmark, name, steps, **kw):
     ticks = env.unwrapped.ticks
     sim_s = steps * EVAL_TICKS * K.SPEED_REGULATION_S
     extra = {"simulated_s_per_run": sim_s, "collisions": infos[-1]["collisions"],
+             "contact_s": round(infos[-1]["contact_s"], 2), "mm_travelled": round(infos[-1]["mm_travelled"]),
              "bare_8_ray_loop_rtf": round(statistics.median(bare)),
              # issue 5 measured the bare loop at about 590 x: this run's factor scaled to that machine
              "rtf_scaled_to_bare_590": round(statistics.median([sim_s / e / b * 590 for e, b in zip(elapsed, bare)]))}
@@ -100,6 +101,16 @@ def test_kinematic_exact_overlap_every_tick(benchmark):
 
 def test_kinematic_cluttered(benchmark):
     _bench_mode(benchmark, "kinematic, cluttered arena", steps=200, arena="cluttered")
+
+
+def test_kinematic_corridors(benchmark):
+    """Narrow corridors: the robot is near a wall most of the time (no free-running arcs)."""
+    _bench_mode(benchmark, "kinematic, corridors arena", steps=200, arena="corridors")
+
+
+def test_kinematic_open_round(benchmark):
+    """Many small posts: the exact 2D distance to 24 cylinders on every near test."""
+    _bench_mode(benchmark, "kinematic, open_round arena", steps=200, arena="open_round")
 
 
 def test_physics_real_time_factor(benchmark):
