@@ -15,7 +15,7 @@ def run(args: argparse.Namespace) -> int:
         import json
         try:
             res = json.loads(Path(args.show).read_text())
-            print(bench.format_report(res))
+            print(json.dumps(res, indent=1) if args.json else bench.format_report(res))
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise UsageError(f"cannot show {args.show}: {type(e).__name__}: {e}") from None
         return 0
@@ -51,6 +51,11 @@ def run(args: argparse.Namespace) -> int:
         kw["online"] = False
     cfg = cfg.replace(**kw)
     progress = None if not args.progress else (lambda s: print(f"  ... {s}", file=sys.stderr, flush=True))
+    if args.json:  # the results on stdout instead of the table (bench.json and bench.png still written)
+        from ..common import dumps
+        res = bench.main_run(cfg, Path(args.out), progress=progress, echo=lambda s: None)
+        print(dumps(res, indent=1, fallback=repr))
+        return 0
     bench.main_run(cfg, Path(args.out), progress=progress)
     return 0
 
@@ -74,5 +79,6 @@ def register(sub) -> None:
     b.add_argument("--no-deap", action="store_true", help="leave out the DEAP peer")
     b.add_argument("--no-sim", action="store_true", help="leave out the simulation")
     b.add_argument("--no-online", action="store_true", help="leave out the on-line loop")
+    b.add_argument("--json", action="store_true", help="print the results as JSON, not the table")
     b.add_argument("--show", metavar="JSON", help="print the report of a saved bench.json and stop")
     b.set_defaults(func=run)
