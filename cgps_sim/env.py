@@ -38,6 +38,11 @@ def _display_available() -> bool:
 _HAS_DISPLAY = _display_available()
 
 
+#: The random bit generators a saved state may name.
+_BIT_GENERATORS = {"PCG64": np.random.PCG64, "PCG64DXSM": np.random.PCG64DXSM, "MT19937": np.random.MT19937,
+                   "Philox": np.random.Philox, "SFC64": np.random.SFC64}
+
+
 class KheperaEnv(gym.Env):
     """A Khepera I robot in an arena (see docs/design.md "The robot" and "Time model").
 
@@ -309,7 +314,11 @@ class KheperaEnv(gym.Env):
         self.measures.reset()
         self.measures.set_state(state.get("measures", {"collisions": state["collisions"], "contact_run": int(self.in_contact)}))
         self._seeded_once = True
-        self.np_random = np.random.Generator(getattr(np.random, state["rng"]["bit_generator"])())
+        kind = _BIT_GENERATORS.get(str(state["rng"].get("bit_generator")))
+        if kind is None:  # a name from a file is looked up in a fixed table, never on numpy.random
+            raise ValueError(f"state.rng.bit_generator {state['rng'].get('bit_generator')!r} is not one of "
+                             f"{', '.join(_BIT_GENERATORS)}")
+        self.np_random = np.random.Generator(kind())
         self.np_random.bit_generator.state = state["rng"]
         self._trail_color = tuple(state.get("trail_color", self._trail_color))
         self._faults = parse_faults(state.get("faults", {}))
