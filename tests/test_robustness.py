@@ -375,3 +375,18 @@ def test_dumps_of_a_state_round_trips_nan():
     s = {"f": float("nan"), "g": [float("-inf")]}
     back = json.loads(dumps(s))
     assert back["f"] != back["f"] and back["g"] == [float("-inf")]
+
+
+def test_the_simulators_state_never_names_a_numpy_function(monkeypatch):
+    """cgps_sim's set_state looked the generator's name up on numpy.random ('test' ran its tests)."""
+    from cgps_sim import KheperaEnv
+    called = []
+    monkeypatch.setattr(np.random, "test", lambda *a, **k: called.append(1), raising=False)
+    env = KheperaEnv("empty")
+    env.reset(seed=1)
+    st = env.get_state()
+    st["rng"]["bit_generator"] = "test"
+    with pytest.raises(ValueError, match="bit_generator"):
+        env.set_state(st)
+    env.close()
+    assert called == []
