@@ -390,3 +390,25 @@ def test_the_simulators_state_never_names_a_numpy_function(monkeypatch):
         env.set_state(st)
     env.close()
     assert called == []
+
+
+def test_scheduler_check_passes_a_real_scheduler_and_refuses_a_silent_server(monkeypatch):
+    """A server that accepts and never speaks Dask held the client for good (found while testing)."""
+    import threading
+    from cgps.cli import checks
+    from cgps.cli.errors import UsageError
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        checks.scheduler(cluster.scheduler_address)
+    monkeypatch.setattr(checks, "SCHEDULER_TIMEOUT_S", 0.5)
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(4)
+    held = []
+    threading.Thread(target=lambda: held.append(srv.accept()), daemon=True).start()
+    try:
+        with pytest.raises(UsageError, match="scheduler"):
+            checks.scheduler(f"tcp://127.0.0.1:{srv.getsockname()[1]}")
+    finally:
+        srv.close()

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import socket
+import threading
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -18,7 +19,7 @@ from .errors import UsageError
 #: The largest arena file read (the built-in ones are a few KiB).
 MAX_ARENA_BYTES = 4 << 20
 #: Seconds to wait for a Dask scheduler to answer before refusing the address.
-SCHEDULER_TIMEOUT_S = 5.0
+SCHEDULER_TIMEOUT_S = 3.0
 #: Seeds: numpy's SeedSequence takes any non-negative integer; we keep them to 64 bits.
 MAX_SEED = 2**64 - 1
 
@@ -81,18 +82,46 @@ def arena(name: str) -> None:
 def scheduler(address: str) -> None:
     """A Dask scheduler answers at ``address`` (tcp://host:port), within SCHEDULER_TIMEOUT_S."""
     u = urlparse(address if "://" in address else f"tcp://{address}")
+    if u.scheme != "inproc":  # an in-process scheduler (tests) has no socket to try
+        try:
+            host, port = u.hostname, u.port
+        except ValueError:
+            host, port = None, None
+        if u.scheme not in ("tcp", "tls") or not host or not port:
+            raise UsageError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
+        try:
+            with socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT_S):
+                pass
+        except OSError as e:
+            raise UsageError(f"--scheduler {address}: no scheduler answers there "
+                             f"({getattr(e, 'strerror', None) or type(e).__name__})") from None
     try:
-        host, port = u.hostname, u.port
-    except ValueError:
-        host, port = None, None
-    if u.scheme not in ("tcp", "tls") or not host or not port:
-        raise UsageError(f"--scheduler {address!r}: expected tcp://HOST:PORT")
-    try:
-        with socket.create_connection((host, port), timeout=SCHEDULER_TIMEOUT_S):
-            pass
-    except OSError as e:
-        raise UsageError(f"--scheduler {address}: no scheduler answers there "
-                         f"({getattr(e, 'strerror', None) or type(e).__name__})") from None
+        from dask.distributed import Client
+    except ImportError:
+        raise UsageError("the dask executor needs the 'dask' extra: pip install 'cgps[dask]'") from None
+    # something answers: it must speak Dask's protocol (a web server or a proxy there made
+    # the client try to allocate exabytes); whatever goes wrong in a remote service is
+    # reported as the address's fault, in one line
+    result: list = []
+
+    def probe():
+        try:
+            with Client(address, timeout=SCHEDULER_TIMEOUT_S):
+                result.append(None)
+        except BaseException as e:  # noqa: BLE001 - any failure of the remote end
+            result.append(e)
+    # a hard bound: a server that accepts and never answers the handshake (a web server)
+    # holds the client past its own timeout; the probe's daemon thread is left behind
+    t = threading.Thread(target=probe, daemon=True, name="cgps-scheduler-probe")
+    t.start()
+    t.join(SCHEDULER_TIMEOUT_S + 2)
+    if not result:
+        raise UsageError(f"--scheduler {address}: no Dask scheduler answered within "
+                         f"{SCHEDULER_TIMEOUT_S + 2:g} s")
+    if result[0] is not None:
+        e = result[0]
+        raise UsageError(f"--scheduler {address}: not a Dask scheduler that answers "
+                         f"({type(e).__name__}: {_one_line(e)[:120]})")
 
 
 def _one_line(e: BaseException) -> str:
