@@ -15,7 +15,8 @@ from cgps.cli import main
 TINY = bench.BenchConfig(lengths=(4, 16), cases=(1, 8), programs=1, repeats=1, sample_s=0.0005,
                          check_cases=8, python_max_ops=16, deap_max_ops=1 << 12,
                          compile_programs=2, decision_length=8, sim_seconds=0.05,
-                         online_seconds=0.1, ceiling=False, seed=5)
+                         online_seconds=0.1, ceiling=False, seed=5, prepared_shapes=((16, 40),),
+                         batch_programs=3, batch_length=8, batch_cases=40)
 
 
 def _wrong_runner(name="wrong"):
@@ -38,7 +39,8 @@ def tiny_result():
 def test_json_has_the_expected_sections(tiny_result, tmp_path):
     res = tiny_result
     for key in ("schema", "machine", "config", "backends", "unavailable", "ceiling", "throughput",
-                "compile", "call_overhead", "control_decision", "simulation", "online", "peer"):
+                "compile", "call_overhead", "control_decision", "simulation", "online", "peer",
+                "prepared", "batch"):
         assert key in res, key
     for key in ("cpu", "cpu_flags", "os", "python", "numpy", "cffi", "cgps", "git"):
         assert key in res["machine"], key
@@ -106,8 +108,75 @@ def test_sections_without_their_piece_skip_with_a_line(monkeypatch):
     assert res["peer"]["status"] == "unavailable" and "deap" in res["peer"]["reason"]
     assert not any(c.get("peer") for c in res["throughput"])
     report = bench.format_report(res)
-    assert "DEAP peer: unavailable" in report and "ceiling : n/a" in report
+    assert "DEAP peer: unavailable" in report and "limit   : n/a" in report
     assert "Simulation: skipped" in report and "On-line loop: skipped" in report
+
+
+NATIVE = ("jit", "interp", "simd:avx2", "simd:avx512")
+
+
+def test_prepared_and_batch_rows_for_every_native_backend(tiny_result):
+    here = [b for b in NATIVE if b in tiny_result["backends"]]
+    assert here, "no native backend on this machine"
+    prep = {r["backend"]: r for r in tiny_result["prepared"]["rows"]}
+    rows = {r["backend"]: r for r in tiny_result["batch"]["rows"]}
+    assert set(prep) == set(here) == set(rows)  # the python-level backends (and "wrong") take no part
+    for b in here:
+        p, r = prep[b], rows[b]
+        assert p["status"] == "ok" and r["status"] == "ok", (p, r)
+        assert p["cases_gops"] > 0 and p["array_gops"] > 0
+        assert p["speedup"] == pytest.approx(p["array_call_s"] / p["cases_call_s"])
+        assert r["batch_speedup"] == pytest.approx(r["loop_call_s"] / r["batch_call_s"])
+        assert r["programs"] == TINY.batch_programs and r["cases"] == TINY.batch_cases
+    report = bench.format_report(tiny_result)
+    assert "Prepared cases: fn(cases)" in report and "Many programs per call" in report
+
+
+def test_limit_isa_of_each_backend():
+    from cgps.bench import sections
+    lim = {"status": "ok", "isa": "avx512", "gops": {"scalar": 10.0, "avx2": 50.0, "avx512": 80.0}}
+    assert sections.limit_isa("jit", lim) == "scalar"
+    assert sections.limit_isa("python", lim) == "scalar"
+    assert sections.limit_isa("simd:avx2", lim) == "avx2"
+    assert sections.limit_isa("simd:avx512", lim) == "avx512"
+    assert sections.limit_isa("numpy", lim) == "avx512"
+    rec = {}
+    sections.limit_share(rec, "simd:avx2", 25.0, lim)
+    assert rec == {"limit_isa": "avx2", "limit_fraction": 0.5}
+    assert sections.limit_isa("jit", {"status": "skipped"}) is None
+
+
+def test_a_batch_with_wrong_outputs_or_errors_is_refused(monkeypatch):
+    from cgps.machine import backends as B
+    real = B.compile_many
+
+    class OffByOne:
+        def __init__(self, inner, where):
+            self.inner, self.where = inner, where
+
+        def __call__(self, cases):
+            y = np.array(self.inner(cases))
+            if self.where == "outputs":
+                y[-1, -1] += 1
+            return y
+
+        def error(self, cases, target):
+            e = np.array(self.inner.error(cases, target))
+            if self.where == "error":
+                e[0] += 1
+            return e
+
+    cfg = TINY.replace(lengths=(4,), cases=(1,), deap=False, sim=False, online=False)
+    for where in ("outputs", "error"):
+        monkeypatch.setattr(B, "compile_many", lambda *a, w=where, **k: OffByOne(real(*a, **k), w))
+        res = bench.run(cfg)
+        rows = res["batch"]["rows"]
+        assert rows and all(r["status"] == "refused" for r in rows), rows
+        assert all("loop_call_s" not in r for r in rows)
+    monkeypatch.delattr(B, "compile_many")
+    res = bench.run(cfg)
+    assert res["batch"]["status"] == "unavailable" and "compile_many" in res["batch"]["reason"]
+    assert "Many programs per call: unavailable" in bench.format_report(res)
 
 
 def test_time_interleaved_gives_seconds_per_call_for_each():
@@ -143,6 +212,15 @@ def test_cli_runs_and_writes_json_and_chart(tmp_path, monkeypatch, capsys):
     res = json.loads((tmp_path / "bench.json").read_text())
     assert res["config"]["quick"] is True and res["simulation"]["status"] == "skipped"
     assert (tmp_path / "bench.png").stat().st_size > 1000
+
+
+def test_cli_json_prints_the_result(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(bench, "QUICK", TINY.replace(quick=True, deap=False))
+    assert main(["bench", "--quick", "--json", "--out", str(tmp_path), "-q", "--no-sim",
+                 "--no-online"]) == 0
+    out = capsys.readouterr().out
+    res = json.loads(out)  # stdout is the JSON alone
+    assert res["schema"] == bench.SCHEMA and res == json.loads((tmp_path / "bench.json").read_text())
 
 
 def test_cli_shows_a_saved_run(tiny_result, tmp_path, capsys):

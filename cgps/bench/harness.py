@@ -25,11 +25,11 @@ import numpy as np
 
 from ..machine.program import Program
 from .report import format_report, write_chart, write_json
-from .sections import (FULL, QUICK, SCHEMA, BenchConfig, Runner, Truth, default_runners, make_cases,
-                       make_frames, speeds_from_output, add_ratios, call_overhead, limit_row,
-                       compile_times, control_decision, deap_cells, deap_compile_times, effective_code,
-                       _mismatch, online,  # noqa: F401 (_mismatch: the tests' check)
-                       probe, simulation, throughput_block)
+from .sections import (FULL, QUICK, SCHEMA, BenchConfig, Runner, Truth, add_ratios, batch, call_overhead,
+                       compile_times, control_decision, deap_cells, deap_compile_times, default_runners,
+                       effective_code, limit_row, make_cases, make_frames, online, prepared, probe,
+                       simulation, speeds_from_output, throughput_block)
+from .sections import _mismatch  # noqa: F401 (the tests check it)
 from .timing import machine_info, time_interleaved
 
 __all__ = ["BenchConfig", "FULL", "QUICK", "Runner", "SCHEMA", "run", "main_run", "format_report",
@@ -98,6 +98,10 @@ def run(cfg: BenchConfig = FULL, *, extra_runners: Sequence[Runner] = (),
     result["numpy_checked_against_reference"] = all(truth.numpy_agrees.values())
     result["throughput"] = cells
     # 4. compile time, call overhead, control decision
+    say("prepared cases")
+    result["prepared"] = prepared(runners, cfg, rng, result["ceiling"])
+    say("many programs per call")
+    result["batch"] = batch(runners, cfg, rng, result["ceiling"])
     say("compile time")
     result["compile"] = compile_times(runners, cfg, rng) + deap_compile_times(trees)
     say("call overhead")

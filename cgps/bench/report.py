@@ -32,6 +32,11 @@ def _pct(v) -> str:
     return f"{v:.0f}%" if v >= 10 else f"{v:.1f}%" if v >= 1 else f"{v:.2g}%"
 
 
+def _share(frac, isa_) -> str:
+    """A share of a limit and its ISA ("94% avx512"), or n/a."""
+    return "n/a" if frac is None else f"{_pct(frac)} {isa_}"
+
+
 def _g(v: float) -> str:
     """G GP-ops/s, readable from 1e-5 to 1e3."""
     return f"{v:.3f}" if v >= 0.01 else f"{v:.2e}"
@@ -46,8 +51,9 @@ def _header(res: dict[str, Any]) -> list[str]:
     L = []
     w = L.append
     w(f"cgps bench{' --quick' if cfg.get('quick') else ''}  ({m['date_utc']})")
+    widest = next((t for t in ("avx512", "avx2", "scalar") if m["targets"].get(t)), "none")
     w(f"machine : {m['host']}  {m['cpu']} (family {m['cpu_family']} model {m['cpu_model']}, "
-      f"{m['cores']} cores)")
+      f"{m['cores']} cores; widest ISA {widest})")
     w(f"flags   : {' '.join(m['cpu_flags_simd']) or '-'}   targets: "
       f"{', '.join(t for t, ok in m['targets'].items() if ok) or 'none'}   "
       f"interp variant: {m['interp_variant']}")
@@ -62,10 +68,12 @@ def _header(res: dict[str, Any]) -> list[str]:
         w(f"  {b}: not available: {why}")
     ce = res["ceiling"]
     if ce["status"] == "ok":
-        w("ceiling : " + ", ".join(f"{t} {g:.1f} G GP-ops/s" for t, g in ce["gops"].items())
-          + f" (measured here; fractions below are of {ce['isa']})")
+        w("limit   : " + ", ".join(f"{t} {g:.1f}" for t, g in ce["gops"].items())
+          + " G GP-ops/s (the GP mix, measured here by cgps.bench.limit); each backend below is")
+        w("          a share of its own ISA's: jit, python and deap of scalar, simd of its width, "
+          "interp of its variant, numpy of the widest")
     else:
-        w(f"ceiling : n/a ({ce['reason']})")
+        w(f"limit   : n/a ({ce['reason']})")
     w("")
     return L
 
@@ -84,7 +92,7 @@ def _throughput(res: dict[str, Any]) -> list[str]:
       "and to the reference on every case: NUMPY DISAGREED WITH THE REFERENCE (see the JSON).")
     w("(spread: the interquartile range of the samples over their median, the noise of this run)")
     w(f"{'backend':<12} {'instr':>5} {'cases':>6} {'ns/(i*c)':>10} {'spread':>7} {'G ops/s':>9} "
-      f"{'x python':>9} {'x interp':>9} {'ceiling':>8}")
+      f"{'x python':>9} {'x interp':>9} {'of limit':>15}")
     cells = res["throughput"]
     for Ln in cfg["lengths"]:
         for n in cfg["cases"]:
@@ -93,14 +101,14 @@ def _throughput(res: dict[str, Any]) -> list[str]:
                     continue
                 name = c["backend"] + ("*" if c.get("peer") else "")
                 if c["status"] == "ok":
-                    frac = c.get("ceiling_fraction")
+                    frac = _share(c.get("limit_fraction"), c.get("limit_isa"))
                     subset = (f"  ({c['programs']} of {c['of_programs']} programs: the others' "
                               f"trees are too large)" if c.get("peer")
                               and c["programs"] < c["of_programs"] else "")
                     w(f"{name:<12} {Ln:>5} {n:>6} {c['ns_per_op']:>10.3f} "
                       f"{_pct(c.get('spread')):>7} {_g(c['gops']):>9} "
                       f"{_ratio(c.get('ratio_python')):>9} {_ratio(c.get('ratio_interp')):>9} "
-                      f"{_pct(frac):>8}{subset}")
+                      f"{frac:>15}{subset}")
                 else:
                     w(f"{name:<12} {Ln:>5} {n:>6}   {c['status']}: {c['reason']}")
         w("")
@@ -151,12 +159,56 @@ def _effective(res: dict[str, Any]) -> list[str]:
     return L
 
 
+def _prepared(res: dict[str, Any]) -> list[str]:
+    """Prepared cases (cgps.Cases) against the plain array."""
+    p = res.get("prepared")
+    if p is None:
+        return []
+    if p["status"] != "ok":
+        return [f"Prepared cases: {p['status']}: {p['reason']}", ""]
+    L = ["Prepared cases: fn(cases), cases = cgps.Cases(x) made once, against fn(x) on the int32 array "
+         f"({p['note']}):",
+         f"{'backend':<12} {'instr':>5} {'cases':>6} {'fn(x) G/s':>10} {'fn(cases) G/s':>14} "
+         f"{'x':>6} {'fn(x) of limit':>15} {'fn(cases) of limit':>19}"]
+    for r in p["rows"]:
+        if r["status"] == "ok":
+            isa_ = r["limit_isa"]
+            L.append(f"{r['backend']:<12} {r['length']:>5} {r['cases']:>6} {_g(r['array_gops']):>10} "
+                     f"{_g(r['cases_gops']):>14} {_ratio(r['speedup']):>6} "
+                     f"{_share(r['array_limit_fraction'], isa_):>15} {_share(r['limit_fraction'], isa_):>19}")
+        else:
+            L.append(f"{r['backend']:<12} {r['length']:>5} {r['cases']:>6}   {r['status']}: {r['reason']}")
+    return L + [""]
+
+
+def _batch(res: dict[str, Any]) -> list[str]:
+    """Many programs per call (cgps.compile_many) against the loop of single calls."""
+    b = res.get("batch")
+    if b is None:
+        return []
+    if b["status"] != "ok":
+        return [f"Many programs per call: {b['status']}: {b['reason']}", ""]
+    L = [f"Many programs per call ({b['note']}); us per call of all of them, median:",
+         f"{'backend':<12} {'loop us':>9} {'batch us':>9} {'error us':>9} {'batch x loop':>13} "
+         f"{'error x loop':>13} {'batch of limit':>15} {'error of limit':>15}"]
+    for r in b["rows"]:
+        if r["status"] == "ok":
+            isa_ = r["limit_isa"]
+            L.append(f"{r['backend']:<12} {r['loop_call_s'] * 1e6:>9.1f} {r['batch_call_s'] * 1e6:>9.1f} "
+                     f"{r['error_call_s'] * 1e6:>9.1f} {_ratio(r['batch_speedup']):>13} "
+                     f"{_ratio(r['error_speedup']):>13} {_share(r['limit_fraction'], isa_):>15} "
+                     f"{_share(r['error_limit_fraction'], isa_):>15}")
+        else:
+            L.append(f"{r['backend']:<12}   {r['status']}: {r['reason']}")
+    return L + [""]
+
+
 def _compile(res: dict[str, Any]) -> list[str]:
     """Compile time per program."""
     cfg = res["config"]
     L: list[str] = []
     w = L.append
-    w("Compile time per program (us, median, through cgps.compile, programs kept alive):")
+    w("Compile time per program (us, median, through cgps.compile: emit and seal, programs kept alive):")
     by_b: dict[str, dict[int, dict]] = {}
     for c in res["compile"]:
         by_b.setdefault(c["backend"], {})[c["length"]] = c
@@ -233,7 +285,7 @@ def _footer(res: dict[str, Any]) -> list[str]:
     return L
 
 
-REPORT_PARTS = (_header, _throughput, _peer, _effective, _compile, _calls, _robot, _footer)
+REPORT_PARTS = (_header, _throughput, _peer, _effective, _prepared, _batch, _compile, _calls, _robot, _footer)
 
 
 def format_report(res: dict[str, Any]) -> str:

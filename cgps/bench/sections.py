@@ -87,7 +87,15 @@ class BenchConfig:
     online: bool = True
     """run the on-line controller section"""
     ceiling: bool = True
-    """measure the machine's ceiling with the microbenchmark"""
+    """measure the machine's limit per instruction set with the microbenchmark (cgps.bench.limit)"""
+    prepared_shapes: tuple[tuple[int, int], ...] = ((256, 16384), (64, 1024))
+    """(instructions, cases) at which fn(cases) (prepared, cgps.Cases) is timed beside fn(x)"""
+    batch_programs: int = 36
+    """programs run together by cgps.compile_many (Table 1's population)"""
+    batch_length: int = 64
+    """instructions of each program of the batch"""
+    batch_cases: int = 1024
+    """cases of the batch section"""
     quick: bool = False
     """recorded in the JSON: which preset this is"""
 
@@ -217,11 +225,11 @@ def _mismatch(y, want: np.ndarray) -> str | None:
 
 
 def limit_row(cfg: BenchConfig) -> dict[str, Any]:
-    """The machine's ceiling for this instruction mix, from the microbenchmark, or why not."""
+    """The machine's limit for this instruction mix per instruction set (cgps.bench.limit), or why not."""
     if not cfg.ceiling:
         return {"status": "skipped", "reason": "not asked for"}
     out: dict[str, Any] = {"status": "ok", "gops": {}, "details": {}}
-    for t in ("avx512", "avx2"):
+    for t in ceiling.ISAS:
         if not native.target_supported(t):
             continue
         try:
@@ -237,6 +245,33 @@ def limit_row(cfg: BenchConfig) -> dict[str, Any]:
     out["isa"] = max(out["gops"], key=out["gops"].get)
     out["machine_gops"] = out["gops"][out["isa"]]
     return out
+
+
+def limit_isa(backend: str, limit: dict[str, Any]) -> str | None:
+    """The instruction set whose limit a backend is a share of: scalar for jit (and the per-case
+    Python peers), its width for simd, the interpreter's own variant for interp, the widest
+    measured for numpy (and anything else); None when that limit was not measured."""
+    gops = limit.get("gops", {}) if limit.get("status") == "ok" else {}
+    name = backend.split("*")[0]
+    if name in ("jit", "python", "deap"):
+        isa_ = "scalar"
+    elif name.startswith("simd:"):
+        isa_ = name.split(":", 1)[1]
+    elif name == "interp":
+        try:
+            isa_ = native.interp_variant()
+        except Exception:  # noqa: BLE001 - no interpreter here: no limit to compare with
+            isa_ = None
+    else:
+        isa_ = limit.get("isa")
+    return isa_ if isa_ in gops else None
+
+
+def limit_share(rec: dict[str, Any], backend: str, gops: float, limit: dict[str, Any]) -> None:
+    """Add ``limit_isa`` and ``limit_fraction`` (gops over that ISA's measured limit) to ``rec``."""
+    isa_ = limit_isa(backend, limit)
+    rec["limit_isa"] = isa_
+    rec["limit_fraction"] = gops / limit["gops"][isa_] if isa_ else None
 
 
 def throughput_block(runners: Sequence[Runner], progs: list[Program], x: np.ndarray,
@@ -425,6 +460,7 @@ def add_ratios(cells: list[dict], ceiling: dict) -> None:
             b = by.get((base, c["length"], c["cases"]))
             c[f"ratio_{base}"] = c["gops"] / b["gops"] if b and not partial else None
         c["ceiling_fraction"] = c["gops"] / top if top else None
+        limit_share(c, c["backend"], c["gops"], ceiling)
 
 
 def compile_times(runners: list[Runner], cfg: BenchConfig, rng: np.random.Generator) -> list[dict]:
@@ -724,3 +760,136 @@ def online(cfg: BenchConfig, backend_names: Sequence[str]) -> dict[str, Any]:
                     "a cycle is 4 evaluations; the GP's own time is the total minus env.step"}
 
 
+
+
+# --- issue 12's rows: prepared cases, many programs per call ------------------------------------
+
+#: The machine-code and interpreter backends, the ones that take prepared cases and batches.
+_NATIVE = ("jit", "interp", "simd:avx2", "simd:avx512")
+
+
+def _backend_opts(name: str) -> tuple[str, dict[str, Any]]:
+    """(backend, options) of cgps.compile / compile_many for a runner's name ("simd:avx2", ...)."""
+    if name.startswith("simd:"):
+        return "simd", {"simd_isa": name.split(":", 1)[1]}
+    return name, {}
+
+
+def _cases_class():
+    """cgps.Cases where this version has it, else None (the rows then say so)."""
+    try:
+        from ..machine.cases import Cases
+    except ImportError:
+        return None
+    return Cases
+
+
+def prepared(runners: Sequence[Runner], cfg: BenchConfig, rng: np.random.Generator,
+             limit: dict[str, Any]) -> dict[str, Any]:
+    """fn(cases) on cases prepared once (cgps.Cases) beside fn(x) on the plain array, checked first."""
+    Cases = _cases_class()
+    if Cases is None:
+        return {"status": "unavailable", "reason": "this cgps has no cgps.Cases"}
+    rows = []
+    for L, n in cfg.prepared_shapes:
+        progs = [Program.random(rng, L) for _ in range(cfg.programs)]
+        x = make_cases(rng, n, cfg.n_inputs)
+        truth = Truth(x, 1, cfg.check_cases)
+        cases = Cases(x)
+        ready = []
+        for r in runners:
+            if r.name not in _NATIVE:
+                continue
+            rec: dict[str, Any] = {"backend": r.name, "length": L, "cases": n, "programs": len(progs)}
+            rows.append(rec)
+            try:
+                fns = [r.make(p, cfg.n_inputs, 1) for p in progs]
+                why = None
+                for i, (p, fn) in enumerate(zip(progs, fns)):
+                    want = truth.outputs(p)
+                    why = _mismatch(fn(cases), want) or _mismatch(fn(x), want)
+                    if why:
+                        why = f"program {i}: {why}"
+                        break
+            except Exception as e:  # noqa: BLE001
+                rec.update(status="error", reason=f"{type(e).__name__}: {e}")
+                continue
+            if why:
+                rec.update(status="refused", reason=why)
+                continue
+            ready.append((rec, lambda fs=fns: [f(x) for f in fs], "array"))
+            ready.append((rec, lambda fs=fns: [f(cases) for f in fs], "cases"))
+        times = time_interleaved([c for _, c, _ in ready], cfg.repeats, cfg.sample_s,
+                                 [len(progs)] * len(ready)) if ready else []
+        for (rec, _, kind), t in zip(ready, times):
+            rec[f"{kind}_call_s"] = t["median_s"]
+            rec[f"{kind}_gops"] = L * n / t["median_s"] / 1e9
+            rec["repeats"] = t["repeats"]
+            if kind == "cases":
+                rec["status"] = "ok"
+                rec["speedup"] = rec["array_call_s"] / rec["cases_call_s"]
+                limit_share(rec, rec["backend"], rec["cases_gops"], limit)
+                rec["array_limit_fraction"] = (rec["array_gops"] / limit["gops"][rec["limit_isa"]]
+                                               if rec["limit_isa"] else None)
+    return {"status": "ok", "rows": rows,
+            "note": "random programs, every instruction run (effective-code off: the work of "
+                    "intron-free programs); per program call, median"}
+
+
+def batch(runners: Sequence[Runner], cfg: BenchConfig, rng: np.random.Generator,
+          limit: dict[str, Any]) -> dict[str, Any]:
+    """cgps.compile_many: all programs in one call (outputs, and sums of absolute errors) beside
+    the loop of one fn(x) call per program; every output and error checked first."""
+    compile_many = getattr(backends, "compile_many", None)
+    Cases = _cases_class()
+    if compile_many is None or Cases is None:
+        return {"status": "unavailable", "reason": "this cgps has no cgps.compile_many / cgps.Cases"}
+    P, L, n = cfg.batch_programs, cfg.batch_length, cfg.batch_cases
+    progs = [Program.random(rng, L) for _ in range(P)]
+    x = make_cases(rng, n, cfg.n_inputs)
+    target = rng.integers(backends.INT32_MIN, backends.INT32_MAX + 1, size=(n, 1)).astype(np.int32)
+    truth = Truth(x, 1, cfg.check_cases)
+    want = np.stack([truth.outputs(p) for p in progs])  # (P, n, 1)
+    want_err = np.abs(want.astype(np.int64) - target.astype(np.int64)).sum(axis=(1, 2)).astype(np.uint64)
+    cases = Cases(x)
+    rows, ready = [], []
+    for r in runners:
+        if r.name not in _NATIVE:
+            continue
+        rec: dict[str, Any] = {"backend": r.name, "programs": P, "length": L, "cases": n}
+        rows.append(rec)
+        b, opts = _backend_opts(r.name)
+        try:
+            many = compile_many(progs, cfg.n_inputs, 1, backend=b, effective=False, **opts)
+            fns = [r.make(p, cfg.n_inputs, 1) for p in progs]
+            why = _mismatch(np.asarray(many(cases)).reshape(P * n, 1), want.reshape(P * n, 1))
+            err = np.asarray(many.error(cases, target))
+            if why is None and not np.array_equal(err.astype(np.uint64), want_err):
+                bad = int(np.flatnonzero(err.astype(np.uint64) != want_err)[0])
+                why = f"batch.error: program {bad}: {int(err[bad])}, expected {int(want_err[bad])}"
+        except Exception as e:  # noqa: BLE001
+            rec.update(status="error", reason=f"{type(e).__name__}: {e}")
+            continue
+        if why:
+            rec.update(status="refused", reason=why)
+            continue
+        ready.append((rec, lambda fs=fns: [f(x) for f in fs], "loop"))
+        ready.append((rec, lambda m=many: m(cases), "batch"))
+        ready.append((rec, lambda m=many: m.error(cases, target), "error"))
+    times = time_interleaved([c for _, c, _ in ready], cfg.repeats, cfg.sample_s) if ready else []
+    ops = P * L * n
+    for (rec, _, kind), t in zip(ready, times):
+        rec[f"{kind}_call_s"] = t["median_s"]
+        rec[f"{kind}_gops"] = ops / t["median_s"] / 1e9
+        rec["repeats"] = t["repeats"]
+        if kind == "error":
+            rec["status"] = "ok"
+            rec["batch_speedup"] = rec["loop_call_s"] / rec["batch_call_s"]
+            rec["error_speedup"] = rec["loop_call_s"] / rec["error_call_s"]
+            limit_share(rec, rec["backend"], rec["batch_gops"], limit)
+            rec["error_limit_fraction"] = (rec["error_gops"] / limit["gops"][rec["limit_isa"]]
+                                           if rec["limit_isa"] else None)
+    return {"status": "ok", "rows": rows,
+            "note": f"{P} random programs of {L} instructions (every instruction run), {n} cases; "
+                    f"loop = {P} separate fn(x) calls on the plain array; batch = one "
+                    f"compile_many(...)(cases) call; error = batch.error(cases, target)"}

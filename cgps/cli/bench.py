@@ -15,7 +15,7 @@ def run(args: argparse.Namespace) -> int:
         import json
         try:
             res = json.loads(Path(args.show).read_text())
-            print(bench.format_report(res))
+            print(json.dumps(res, indent=1) if args.json else bench.format_report(res))
         except (OSError, ValueError, KeyError, TypeError) as e:
             raise UsageError(f"cannot show {args.show}: {type(e).__name__}: {e}") from None
         return 0
@@ -51,14 +51,21 @@ def run(args: argparse.Namespace) -> int:
         kw["online"] = False
     cfg = cfg.replace(**kw)
     progress = None if not args.progress else (lambda s: print(f"  ... {s}", file=sys.stderr, flush=True))
-    bench.main_run(cfg, Path(args.out), progress=progress)
+    if args.json:  # stdout is the JSON alone (what bench.json holds); the table is not printed
+        from .. import common
+        res = bench.main_run(cfg, Path(args.out), progress=progress, echo=lambda s: None)
+        print(common.dumps(res, indent=1, fallback=repr))
+    else:
+        bench.main_run(cfg, Path(args.out), progress=progress)
     return 0
 
 
 def register(sub) -> None:
     b = sub.add_parser("bench", help="benchmark every backend side by side (JSON, chart, table)",
                        description="Run every available backend on the same random programs and "
-                                   "cases, check each against the reference, then time it; also "
+                                   "cases, check each against the reference, then time it, as a share of the "
+                                   "machine's measured limit for its ISA; also "
+                                   "prepared cases (cgps.Cases) and many programs per call (cgps.compile_many), "
                                    "compile time, call overhead, control-decision latency, the "
                                    "simulation and the on-line loop, and the DEAP peer.")
     b.add_argument("--quick", action="store_true", help="fewer repeats and programs (under a minute)")
@@ -75,4 +82,6 @@ def register(sub) -> None:
     b.add_argument("--no-sim", action="store_true", help="leave out the simulation")
     b.add_argument("--no-online", action="store_true", help="leave out the on-line loop")
     b.add_argument("--show", metavar="JSON", help="print the report of a saved bench.json and stop")
+    b.add_argument("--json", action="store_true",
+                   help="print the result as JSON (what bench.json holds), not the table")
     b.set_defaults(func=run)
