@@ -281,12 +281,70 @@ def crossover(repeats: int = 201, sizes=(1, 2, 4, 8, 12, 16, 24, 32, 48, 64, 128
             print(f"  {n:5d} {statistics.median(tj) * 1e6:8.2f} {statistics.median(ts) * 1e6:8.2f}")
 
 
+def _median_time(f, repeats: int, number: int = 1) -> float:
+    ts = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        for _ in range(number):
+            f()
+        ts.append((time.perf_counter() - t) / number)
+    return statistics.median(ts)
+
+
+def report_limits(repeats: int = 41) -> None:
+    """Issue 12's figures, side by side in one run (medians of ``repeats``)."""
+    rng = np.random.default_rng(SEED)
+    asm = asm_limits()
+    lim = {i: ceiling.measure(i) for i in LIMIT_ISAS}
+    print("limit (G GP-ops/s)   cgps.bench.limit   inline asm   ratio")
+    for i in LIMIT_ISAS:
+        print(f"  {i:8s}            {lim[i]:8.1f}      {asm.get(i, float('nan')):8.1f}   "
+              f"{lim[i] / asm.get(i, float('nan')):6.3f}")
+    length, n, k = BIG
+    x = _cases(rng, n, k)
+    cases = cgps.Cases(x)
+    prog = intron_free(rng, length)
+    ops = length * n / 1e9
+    print(f"fn at {length} x {n}, {k} inputs, intron-free:   G GP-ops/s   share of limit")
+    for i in SIMD_ISAS:
+        fn = cgps.compile(prog, k, 1, backend="simd", simd_isa=i)
+        for label, arg in (("fn(cases)", cases), ("fn(x)", x)):
+            g = ops / _median_time(lambda: fn(arg), repeats)
+            print(f"  simd {i:6s} {label:10s}        {g:8.1f}      {g / lim[i]:6.1%}")
+    rprog = cgps.Program.random(rng, length=length)
+    for b, li in (("jit", "scalar"), ("interp", "avx2")):
+        if li in lim and b in cgps.available_backends():
+            fn = cgps.compile(rprog, k, 1, backend=b)
+            g = ops / _median_time(lambda: fn(x), repeats)
+            print(f"  {b:6s} (random)  fn(x)           {g:8.1f}      {g / lim[li]:6.1%} of {li}")
+    P, length, n, k = BATCH
+    progs = [intron_free(rng, length) for _ in range(P)]
+    x = _cases(rng, n, k)
+    cases = cgps.Cases(x)
+    t = _cases(rng, n, 1)
+    ops = P * length * n / 1e9
+    print(f"{P} programs x {length} x {n}:   G GP-ops/s   share   x loop of fn(x)")
+    for i in SIMD_ISAS:
+        batch = cgps.compile_many(progs, k, 1, backend="simd", simd_isa=i)
+        fns = [cgps.compile(p, k, 1, backend="simd", simd_isa=i) for p in progs]
+        tl = _median_time(lambda: [f(x) for f in fns], repeats)
+        tb = _median_time(lambda: batch(cases), repeats)
+        te = _median_time(lambda: batch.error(cases, t), repeats)
+        for label, tt in (("batch(cases)", tb), ("batch.error", te), ("loop fn(x)", tl)):
+            print(f"  simd {i:6s} {label:13s} {ops / tt:8.1f}   {ops / tt / lim[i]:6.1%}   "
+                  f"{tl / tt:5.2f}")
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=41)
     ap.add_argument("--inputs", type=int, default=N_INPUTS)
     ap.add_argument("--crossover", action="store_true", help="also time jit vs simd per batch size")
+    ap.add_argument("--limits", action="store_true", help="issue 12's figures against the limit")
     a = ap.parse_args()
+    if a.limits:
+        report_limits(a.repeats)
+        raise SystemExit(0)
     report(a.repeats, a.inputs)
     if a.crossover:
         crossover()

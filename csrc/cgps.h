@@ -65,7 +65,7 @@ int cgps_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases);
  * with zero cases to a multiple of CGPS_CASES_PAD (made by
  * cgps_cases_blocks; a NULL blocks pointer: the runner transposes from the
  * rows itself).  The memory is the caller's and must outlive the calls. */
-#define CGPS_CASES_PAD 48
+#define CGPS_CASES_PAD 64
 typedef struct {
     const int32_t *rows;
     const int32_t *blocks8;

@@ -8,8 +8,10 @@
  * by side, so that the out-of-order core always has independent work (one
  * block alone is a chain of dependent instructions).  AVX2 has 16 ymm: 2
  * blocks x 8 registers, no spare (a shift by a register whose rd is rs
- * borrows one through the red zone); AVX-512 has 32 zmm: 3 blocks and a
- * spare for shift counts.
+ * borrows one through the red zone); AVX-512 has 32 zmm: 4 blocks, no
+ * spare either (3 blocks and a spare reached 82 % of the limit on
+ * intron-free programs of 256 instructions, 4 blocks 88 %: vpmulld's 10
+ * cycles of latency need the extra chains more than shifts need a spare).
  *
  * xs and ys are column-major per block of LANES cases ([block][reg][lane]);
  * the runner (simd_run) transposes from and to cgps_run's row-major layout in
@@ -90,7 +92,7 @@ typedef struct {
 
 static const simd_shape SHAPES[3] = {
     [CGPS_TARGET_AVX2] = {8, 32, 2, 16, 0, 32, WHITELIST_AVX2},
-    [CGPS_TARGET_AVX512] = {16, 64, 3, 32, 1, 4, WHITELIST_AVX512},
+    [CGPS_TARGET_AVX512] = {16, 64, 4, 32, 1, 4, WHITELIST_AVX512},
 };
 
 /* ---- the emitter ---- */
