@@ -87,3 +87,48 @@ def test_call_one_case(benchmark, backend):
     y = benchmark(fn, x)
     assert y.shape == (N_OUTPUTS,)
     record(benchmark, 0, backend=backend)
+
+
+# ---- issue 12: compiles in microseconds, seal included; small n ----
+
+#: issue 12's goals, median us for a 256-instruction program through cgps.compile
+COMPILE_GOAL_US = {"jit": 2.0, "simd": 5.0}
+COMPILE_VARIANTS = [("jit", {})] + [("simd", {"simd_isa": t}) for t in ("avx2", "avx512")
+                                    if native.target_supported(t)]
+
+
+@pytest.mark.parametrize("backend,opts", COMPILE_VARIANTS,
+                         ids=[b + "".join(f"-{v}" for v in o.values()) for b, o in COMPILE_VARIANTS])
+def test_compile_256_seal_included(benchmark, backend, opts):
+    """64 compiles through cgps.compile, then the first run seals them all (one mprotect
+    for the pages they share): extra_info us_per_program is the median per program."""
+    if not native.target_supported("scalar"):
+        pytest.skip("no JIT here")
+    prog = cgps.Program.random(np.random.default_rng(3), length=256)
+    x = np.zeros((1, N_INPUTS), np.int32)
+
+    def compile_64_and_seal():
+        fns = [cgps.compile(prog, N_INPUTS, N_OUTPUTS, backend=backend, **opts) for _ in range(64)]
+        fns[0](x)
+        return fns
+
+    fns = benchmark(compile_64_and_seal)
+    assert len(fns) == 64
+    stats = getattr(benchmark, "stats", None)
+    if stats is not None:
+        us = stats.stats.median / 64 * 1e6
+        benchmark.extra_info.update(us_per_program=us, goal_us=COMPILE_GOAL_US[backend])
+
+
+@pytest.mark.parametrize("n", [1, 4, 16, 64, 256])
+@pytest.mark.parametrize("backend", ["jit", "auto"])
+def test_small_n_auto_against_jit(benchmark, backend, n):
+    """One call on n cases, auto against jit (both on the effective code)."""
+    if not native.target_supported("scalar"):
+        pytest.skip("no JIT here")
+    rng = np.random.default_rng(4)
+    prog = cgps.Program.random(rng, length=64)
+    fn = cgps.compile(prog, N_INPUTS, N_OUTPUTS, backend=backend, effective=True)
+    x = rng.integers(-(2**31), 2**31, size=(n, N_INPUTS), dtype=np.int64).astype(np.int32)
+    y = benchmark(fn, x)
+    assert y.shape == (n, N_OUTPUTS)

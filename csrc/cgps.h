@@ -55,6 +55,11 @@ typedef struct cgps_fn cgps_fn;
 
 int cgps_compile(const uint32_t *words, size_t n_words, int n_inputs,
                  int n_outputs, int target, cgps_fn **out);
+/* The same, returning the fn (NULL on failure: cgps_last_code() says why):
+ * one argument less to make for each of many compiles. */
+cgps_fn *cgps_compile_fn(const uint32_t *words, size_t n_words, int n_inputs,
+                         int n_outputs, int target);
+int cgps_last_code(void);
 void cgps_fn_free(cgps_fn *fn);
 int cgps_run(cgps_fn *fn, const int32_t *x, int32_t *y, size_t n_cases);
 

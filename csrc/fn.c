@@ -65,6 +65,18 @@ int cgps_simd_emit_only(const uint32_t *words, size_t n_words, int n_inputs, int
     return CGPS_OK;
 }
 
+static _Thread_local int last_code;
+
+int cgps_last_code(void) { return last_code; }
+
+cgps_fn *cgps_compile_fn(const uint32_t *words, size_t n_words, int n_inputs, int n_outputs,
+                         int target)
+{
+    cgps_fn *fn;
+    last_code = cgps_compile(words, n_words, n_inputs, n_outputs, target, &fn);
+    return last_code < 0 ? NULL : fn;
+}
+
 void cgps_fn_free(cgps_fn *fn)
 {
     if (!fn)

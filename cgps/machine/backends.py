@@ -24,23 +24,22 @@ _I32 = np.dtype(np.int32)
 _U32 = np.dtype(np.uint32)
 INT32_MIN, INT32_MAX = -(2**31), 2**31 - 1
 
-#: With at least this many cases "auto" runs SIMD code, below it scalar code.
-#: Measured crossover of one cgps_run call, scalar "jit" vs AVX2 "simd", on
-#: the 2-core Zen 1 EPYC (benchmarks/bench_simd.py --crossover, and in C
-#: without the ~5 us of a Python call): at 256 instructions simd wins from 8
-#: cases, at 64 from 8, at 16 from 16-24, at 4 from about 48 (the vector
-#: runner's fixed cost, ~40 ns, against the work it saves).
-AUTO_SIMD_MIN_CASES = 16
-#: The crossover by program length: (fewer than this many instructions, min cases).
-AUTO_SIMD_MIN_CASES_BY_LENGTH = ((8, 48), (32, AUTO_SIMD_MIN_CASES), (isa.MAX_LENGTH + 1, 8))
+#: "auto" runs SIMD code for a batch of at least this many cases and at least
+#: AUTO_SIMD_MIN_WORK instructions x cases, scalar code below.  Measured on
+#: the 2-core AVX-512 Xeon (issue 12; min of 15 x 500 calls through the Python
+#: API, effective code of random programs of 4..256 instructions, n 1..1024):
+#: AVX-512 code works in groups of 64 cases, so below a few thousand
+#: instruction-cases its fixed cost (~0.4 us) outweighs what it saves;
+#: e.g. 80 effective instructions break even at 64 cases, 20 between 256
+#: and 1024, 5 at about 1024.  (On the Zen 1 EPYC, AVX2 in groups of 16,
+#: the crossover was lower: 8-48 cases.)
+AUTO_SIMD_MIN_CASES = 32
+AUTO_SIMD_MIN_WORK = 8192
 
 
 def auto_simd_min_cases(n_words: int) -> int:
     """The batch size from which "auto" prefers SIMD code for a program of n_words."""
-    for below, cases in AUTO_SIMD_MIN_CASES_BY_LENGTH:
-        if n_words < below:
-            return cases
-    return AUTO_SIMD_MIN_CASES
+    return max(AUTO_SIMD_MIN_CASES, -(-AUTO_SIMD_MIN_WORK // max(1, n_words)))
 
 BACKENDS = ("python", "numpy", "interp", "jit", "simd")
 
@@ -383,8 +382,10 @@ def compile(program: Program, n_inputs: int, n_outputs: int = 1, backend: str = 
     """
     if not isinstance(program, Program):
         raise TypeError(f"compile takes a cgps.Program, got {type(program).__name__}")
-    _check_shape(n_inputs, n_outputs)
-    n_inputs, n_outputs = int(n_inputs), int(n_outputs)
+    if not (type(n_inputs) is int and type(n_outputs) is int and 1 <= n_inputs <= 8
+            and 1 <= n_outputs <= 8):   # (the common case, checked fast)
+        _check_shape(n_inputs, n_outputs)
+        n_inputs, n_outputs = int(n_inputs), int(n_outputs)
     if effective is None:
         effective = backend == "auto"
     words = program.effective_words(n_outputs) if effective else program.words

@@ -81,8 +81,8 @@ def _words_buffer(words: np.ndarray):
         if w.size and (int(w.min()) < 0 or int(w.max()) > 0xFFFFFFFF):
             raise ValueError("instruction words must fit in 32 bits")
         words = w.astype(np.uint32)
-    w = np.ascontiguousarray(words)
-    return w, ffi.from_buffer("uint32_t[]", w)
+    w = words if words.flags.c_contiguous else np.ascontiguousarray(words)
+    return w, _from_buffer(_U32_ARRAY, w)
 
 
 # The per-call path is hot (an on-line robot calls a program once a tick):
@@ -94,6 +94,8 @@ os.register_at_fork(after_in_child=lambda: _claim_lock.__setitem__(0, threading.
 if ffi is not None:
     _from_buffer = ffi.from_buffer
     _I32_ARRAY = ffi.typeof("int32_t[]")
+    _U32_ARRAY = ffi.typeof("uint32_t[]")
+    _compile_fn, _gc, _fn_free = lib.cgps_compile_fn, ffi.gc, lib.cgps_fn_free
 
 
 def _new_fn(entry, words: np.ndarray, n_inputs: int, n_outputs: int, target: int):
@@ -138,10 +140,16 @@ class NativeCode(_CodeView):
                  "__weakref__")
 
     def __init__(self, words: np.ndarray, n_inputs: int, n_outputs: int, target: str):
-        _require()
-        if target not in TARGETS:
+        if lib is None:
+            _require()
+        t = TARGETS.get(target)
+        if t is None:
             raise ValueError(f"unknown target {target!r}; choose from {sorted(TARGETS)}")
-        self._fn = _new_fn(lib.cgps_compile, words, n_inputs, n_outputs, TARGETS[target])
+        w, buf = _words_buffer(words)
+        fn = _compile_fn(buf, len(w), n_inputs, n_outputs, t)
+        if fn == ffi.NULL:
+            _raise(lib.cgps_last_code())
+        self._fn = _gc(fn, _fn_free)
         self._cfn = lib.cgps_run
         self.n_inputs = n_inputs
         self.n_outputs = n_outputs
