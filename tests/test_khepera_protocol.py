@@ -157,6 +157,12 @@ def test_a_reset_banner_restores_the_robot_and_tries_again():
     assert r.stats["resets"] == 1
 
 
+def test_a_reply_that_names_the_robot_is_not_a_reset():
+    r, _ = robot([b"b,Khepera II BIOS 6.0,1\r\n"])
+    assert r.version() == ("Khepera II BIOS 6.0", "1")
+    assert r.stats["resets"] == 0
+
+
 def test_a_runaway_line_is_noise():
     r, _ = robot([b"x" * 5000 + b"\r\nh,1,2\r\n"])
     assert r.read_position() == (1, 2)

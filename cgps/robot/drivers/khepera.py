@@ -286,10 +286,10 @@ class Khepera:
                     self._buf += chunk
             line, _, self._buf = self._buf.partition(REPLY_END)
             line = line.lstrip(b"\r\n\x00")
+            if line[:1] == letter and (len(line) == 1 or line[1:2] == b","):
+                return line  # (a reply may name the robot: B's does)
             if RESET_BANNER.search(line):
                 raise RobotReset(f"{name}: the robot restarted ({line!r})")
-            if line[:1] == letter and (len(line) == 1 or line[1:2] == b","):
-                return line
             self.stats["skipped_lines"] += 1  # noise, a stale reply: not this command's
 
     # ---- the commands (Khepera User Manual 5.02) ---------------------------
