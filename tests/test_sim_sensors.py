@@ -229,3 +229,31 @@ def test_fit_reproduces_real_khepera_readings():
     for i in range(K.N_SENSORS):
         assert fade["sim_cylinder"][i] < (fade["sim_wall"][i] or 99)
         assert abs(fade["sim_cylinder"][i] - fade["real_cylinder"][i]) <= 6
+
+
+def test_env_readings_of_a_post_equal_the_fitted_model_geometry():
+    """A round post in an arena reads what the fit's closed-form cylinder gives (posts are 48-gons)."""
+    fit = _fit_module()
+    m = SensorModel.load()
+    r = fit.CYLINDER_RADIUS_MM
+    arena = {"name": "post", "size": [600, 600], "ambient_light": 0.5,
+             "walls": [{"from": [5, 5], "to": [595, 5]}, {"from": [595, 5], "to": [595, 595]},
+                       {"from": [595, 595], "to": [5, 595]}, {"from": [5, 595], "to": [5, 5]}],
+             "obstacles": [{"name": "p", "shape": "cylinder", "center": [300, 300], "radius": r}],
+             "start": {"position": [150, 150], "heading": 0}}
+    env = cgps_sim.KheperaEnv(arena=arena, noise=False)
+    env.reset(seed=0)
+    seen = []
+    for gap, heading_deg in [(4.0, 0), (12.0, 20), (18.0, 80), (22.0, 180), (26.0, 300)]:
+        h = math.radians(heading_deg)
+        # the post lies at direction -h in the robot frame: the robot at distance R + gap + r
+        # from its centre, heading pi + h relative to the line to it
+        d = K.BODY_RADIUS_MM + gap + r
+        env.unwrapped.lift_to(arena, pose=(300.0 - d, 300.0, h))
+        _, prox = env.unwrapped.sensor_values(noise=False)
+        want = fit.model_cylinder(m, np.array([gap]), np.array([h]))[0, 0]
+        # a 48-gon's facet normals are off the radius by up to 3.75 deg, which the steep incidence
+        # power of the side sensors turns into up to ~10 % (the real sensors' noise)
+        assert np.allclose(prox, want, rtol=0.12, atol=10.0), (gap, heading_deg, np.round(prox), np.round(want))
+        seen.append(max(prox))
+    assert min(seen[:3]) > 300  # the near cases are seen, not just nothing against nothing
