@@ -7,6 +7,10 @@ import argparse
 import numpy as np
 
 
+#: Random programs drawn at most, looking for one whose output is not a constant.
+MAX_DRAWS = 100
+
+
 def run(args: argparse.Namespace) -> int:
     from .. import Program, available_backends, compile
     from ..machine import isa
@@ -15,10 +19,20 @@ def run(args: argparse.Namespace) -> int:
     checks.seed(args.seed)
     checks.at_least(args.length, 1, "--length", isa.MAX_LENGTH)
     rng = np.random.default_rng(args.seed)
-    prog = Program.random(rng, length=args.length)
-    print(f"# a random program of {len(prog)} instructions (seed {args.seed})")
-    print(prog)
     x = rng.integers(-1000, 1000, size=(4, 3), dtype=np.int32)
+    # most short random programs compute a constant (often 0); show the first one drawn
+    # from the seed whose output varies over the inputs
+    for draw in range(1, MAX_DRAWS + 1):
+        prog = Program.random(rng, length=args.length)
+        varies = len(set(compile(prog, 3, 1, backend="python")(x).ravel().tolist())) > 1
+        if varies:
+            break
+    why = f", draw {draw}: the first whose output varies over the inputs" if varies else ""
+    print(f"# a random program of {len(prog)} instructions (seed {args.seed}{why})")
+    print(prog)
+    print("\n# inputs: r0, r1, r2 of each case (r3..r7 start at 0); the output is r0")
+    for row in x.tolist():
+        print(f"  {row}")
     print(f"\n# backends here: {', '.join(available_backends())}")
     for b in available_backends():
         print(f"{b:>7}: {compile(prog, 3, 1, backend=b)(x).ravel().tolist()}")
