@@ -1,4 +1,4 @@
-"""Kinematic mode: the Khepera as exact differential-drive arcs per 10 ms tick, pybullet deciding overlaps (DESIGN.md "The robot")."""
+"""Kinematic mode: the Khepera as exact differential-drive arcs per 10 ms tick, pybullet deciding overlaps (docs/design.md "The robot")."""
 from __future__ import annotations
 
 import math

@@ -1,7 +1,7 @@
 """Programs as C99 source: the machine's semantics in portable C, for a robot's microcontroller.
 
 Each program becomes one function ``void NAME(const int32_t in[K], int32_t out[M])``
-that obeys DESIGN.md, "The machine", exactly as the reference interpreter
+that obeys docs/design.md, "The machine", exactly as the reference interpreter
 does (cgps.machine.backends.reference_run):
 
 - the registers are ``uint32_t``: ADD, SUB and MUL wrap modulo 2^32 (unsigned

@@ -40,9 +40,9 @@ from .khepera import (COUNTER_MAX, COUNTER_MIN, DEFAULT_RETRIES, DEFAULT_TIMEOUT
 
 #: The Khepera's speed regulation period: one tick of its clock (User Manual 5.02, motors).
 TICK_S = 0.01
-#: Motor commands are clipped to +-20 units by default (DESIGN.md, as the simulator).
+#: Motor commands are clipped to +-20 units by default (docs/design.md, as the simulator).
 MAX_SPEED = 20
-#: One evaluation: 30 ticks (DESIGN.md, "Time model").
+#: One evaluation: 30 ticks (docs/design.md, "Time model").
 TICKS_PER_STEP = 30
 #: The simulator server's turret id (cgps_sim.kserver.SIM_TURRET; read from the robot's
 #: side of the protocol, the two packages share no code).
