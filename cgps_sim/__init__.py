@@ -9,8 +9,9 @@ from .khepera import RobotSpec
 from .registration import ENV_IDS, register_envs
 from .sensors import SensorModel
 
-__all__ = ["Arena", "ArenaError", "KheperaEnv", "KheperaAvoidEnv", "KheperaDarkEnv", "KheperaWallEnv",
-           "RobotSpec", "SensorModel", "ENV_IDS", "list_arenas", "load_arena", "register_envs"]
+# (and, loaded on first use: KheperaEnv from cgps_sim.env, the task envs from cgps_sim.tasks)
+__all__ = ["Arena", "ArenaError", "RobotSpec", "SensorModel", "ENV_IDS", "list_arenas", "load_arena",
+           "register_envs"]
 
 _LAZY = {"KheperaEnv": "env", "KheperaTaskEnv": "tasks", "KheperaAvoidEnv": "tasks", "KheperaDarkEnv": "tasks",
          "KheperaWallEnv": "tasks"}

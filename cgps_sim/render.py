@@ -523,7 +523,7 @@ def main(argv=None):
         with VideoWriter(out, fps=1.0 / (env.ticks_per_step * env.spec_robot.tick_s)) as video:
             _demo_drive(env, steps, on_step=lambda e: video.append(e.render()))
     else:
-        _demo_drive(env, steps)
+        _demo_drive(env, steps, on_step=lambda e: e.render())  # each step: collisions marked where they happen
         save_png(out, env.render())
     print(out)
 
