@@ -3,8 +3,8 @@
 Every ```python block runs as it stands, in a fresh namespace, in a temporary
 directory.  Every ``cgps ...`` command in a ```bash block is parsed by the
 real argument parser (an option that no longer exists fails here); the bash
-blocks that neither install nor run the paper's protocol (no ``pip``,
-``venv`` or ``reproduce``) run whole, in a temporary directory.
+blocks marked ``<!-- test: run -->`` on the line before them (cheap ones,
+with nothing to fill in) run whole, in a temporary directory.
 """
 from __future__ import annotations
 
@@ -20,11 +20,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
-FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.S | re.M)
+FENCE = re.compile(r"^(<!-- test: run -->\n)?```(\w*)\n(.*?)^```", re.S | re.M)
 
 
-def blocks(lang: str) -> list[str]:
-    return [body for kind, body in FENCE.findall(README.read_text()) if kind == lang]
+def blocks(lang: str, marked: bool = False) -> list[str]:
+    return [body for mark, kind, body in FENCE.findall(README.read_text()) if kind == lang and (mark or not marked)]
 
 
 def _id(block: str) -> str:
@@ -37,16 +37,12 @@ def commands(block: str) -> list[str]:
     out = []
     for line in block.splitlines():
         line = line.split(" #", 1)[0].strip() if not line.startswith("#") else ""
-        out += [c.strip() for c in line.split("&&") if c.strip()]
+        out += [c.strip().rstrip("&").strip() for c in line.split("&&") if c.strip()]
     return out
 
 
-def cheap(block: str) -> bool:
-    return not any(w in block for w in ("pip ", "venv", "reproduce"))
-
-
 def test_the_readme_has_the_blocks_it_should():
-    assert len(blocks("python")) >= 4 and len(blocks("bash")) >= 2
+    assert len(blocks("python")) >= 4 and len(blocks("bash")) >= 2 and len(blocks("bash", marked=True)) >= 1
     cgps_cmds = [c for b in blocks("bash") for c in commands(b) if c.startswith("cgps ")]
     assert any(c.startswith("cgps replay") for c in cgps_cmds)
     assert any("--video" in c for c in cgps_cmds)
@@ -68,7 +64,7 @@ def test_cgps_commands_parse(cmd):
     assert callable(args.func)
 
 
-@pytest.mark.parametrize("block", [b for b in blocks("bash") if cheap(b)], ids=_id)
+@pytest.mark.parametrize("block", blocks("bash", marked=True), ids=_id)
 def test_cheap_bash_block_runs(block, tmp_path):
     if "--video" in block:
         pytest.importorskip("imageio")
@@ -89,7 +85,7 @@ def test_cgps_help_lists_every_command():
     for c in COMMANDS:
         name = c.__name__.rsplit(".", 1)[-1].replace("_", "-")
         assert name in out.stdout
-        assert f"`cgps {name}" in README.read_text() or name in ("serve-sim", "export")
+        assert f"`cgps {name}" in README.read_text(), f"the README does not mention cgps {name}"
 
 
 def test_demo_shows_inputs_and_no_constant(capsys):
