@@ -21,11 +21,13 @@ def _figures(path):
 def test_reproduce_config_results_json_reproduces_bit_for_bit(tmp_path, capsys):
     a, b = tmp_path / "A", tmp_path / "B"
     assert main(["reproduce", "avoid", "--runs", "2", "--cycles", "20", "--arena", "empty", "--jobs", "1",
-                 "--seed", "7", "--out", str(a), "-q", "--set", "gp.size=12", "--set", "window_cycles=20"]) == 0
+                 "--seed", "7", "--out", str(a), "-q", "--set", "gp.size=12", "--set", "window_cycles=20",
+                 "--set", "avoid_obstacle.contact_pain=41.5"]) == 0
     ra = json.loads((a / "results.json").read_text())
     c = ra["config"]["controller"]
     assert c["gp"]["size"] == 12 and c["window_cycles"] == 20
-    assert None not in (c["primitives"], c["repick"], c["carry_pain"], c["select_gp"])  # resolved
+    assert c["avoid_obstacle"]["contact_pain"] == 41.5  # a reward-shaping number reaches the run
+    assert "null" not in json.dumps(ra["config"])  # the whole configuration resolved, no nulls
     # the task, runs, cycles, seed, arena and controller all come from the file
     assert main(["reproduce", "--config", str(a / "results.json"), "--out", str(b), "--jobs", "1", "-q"]) == 0
     assert _figures(b / "results.json") == _figures(a / "results.json")
