@@ -168,6 +168,8 @@ CLI_CASES = {
     "run --set wrong type": (["run", "avoid", "--set", "gp.size=big"], "integer"),
     "run --set out of range": (["run", "avoid", "--set", "gp.size=2"], "size"),
     "run --set no =": (["run", "avoid", "--set", "gp.size"], "NAME=VALUE"),
+    "run --set with a newline": (["run", "avoid", "--set", "gp\nsize=3"], "gp\\nsize"),
+    "run --arena with control characters": (["run", "avoid", "--arena", "a\x1b[31mred\rb"], "unknown arena"),
     "run --set a section": (["run", "avoid", "--set", "gp=3"], "section"),
     "run --config missing": (["run", "avoid", "--config", "{dir}/none.toml"], "does not exist"),
     "run --config not JSON": (["run", "avoid", "--config", "{notjson}"], "not valid JSON"),
@@ -412,3 +414,51 @@ def test_scheduler_check_passes_a_real_scheduler_and_refuses_a_silent_server(mon
             checks.scheduler(f"tcp://127.0.0.1:{srv.getsockname()[1]}")
     finally:
         srv.close()
+
+
+# ---- random values for every option (hypothesis) -------------------------------------------
+from hypothesis import HealthCheck, given, settings, strategies as st  # noqa: E402
+
+_VALUES = st.one_of(st.text(max_size=12), st.integers(-2**70, 2**70).map(str),
+                    st.floats(allow_nan=True).map(str),
+                    st.sampled_from(["", "-", "--", "=", "a=b", "gp.size=", "gp.size=1e9", ".", "/", "/dev/zero",
+                                     "/dev/null", "nan", "-1", "0", "1" * 40, "\x00", "\udcff", "é", "١"]))
+class _Reached(Exception):
+    pass
+
+
+#: (argv before the option, options whose value is fuzzed); budgets fixed small so a valid value runs fast
+_FUZZ = [(["run", "avoid", "--cycles", "1", "-q"], ["--seed", "--arena", "--set", "--config", "--learner"]),
+         (["demo"], ["--seed", "--length"]),
+         (["reproduce", "dark", "--runs", "1", "--cycles", "0", "--jobs", "1", "-q", "--set", "window_cycles=1"],
+          ["--seed", "--arena", "--set", "--executor", "--scheduler", "--config"]),
+         (["show", "--cycles", "1"], ["--seed", "--task"])]
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=list(HealthCheck))
+@given(case=st.sampled_from([(i, o) for i, (_, opts) in enumerate(_FUZZ) for o in opts]), value=_VALUES)
+def test_random_option_values_never_crash(case, value, tmp_path_factory, monkeypatch):
+    import cgps.robot.experiments as E
+
+    def reached(*a, **k):  # the values passed every check: the experiment itself is not the point here
+        raise _Reached
+    monkeypatch.setattr(E, "reproduce", reached)
+    i, opt = case
+    out = tmp_path_factory.mktemp("fz")
+    argv = list(_FUZZ[i][0]) + [opt, value]
+    if argv[0] == "reproduce":
+        argv += ["--out", str(out)]
+    if "\x00" in value:  # argv cannot hold a NUL; the OS refuses it before cgps sees it
+        return
+    import contextlib
+    import io
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            rc = main(argv)
+        except _Reached:
+            rc = 0
+    assert rc in (0, 2), (argv, err.getvalue())
+    assert "Traceback" not in err.getvalue()
+    if rc == 2:
+        assert len([ln for ln in err.getvalue().splitlines() if ln.strip()]) == 1, err.getvalue()

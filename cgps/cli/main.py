@@ -75,7 +75,12 @@ class CommandParser(argparse.ArgumentParser):
         super().__init__(*a, **kw)
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see {self.prog} --help)\n")
+
+
+def one_line(message: str) -> str:
+    """``message`` with its control characters escaped: an error stays one line whatever it quotes."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in str(message))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -116,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except (UsageError, ConfigError) as e:
-        print(f"cgps {args.command}: error: {e}", file=sys.stderr)
+        print(f"cgps {args.command}: error: {one_line(e)}", file=sys.stderr)
         return 2
     except Stopped as e:
         print(f"cgps {args.command}: stopped by {e.name}", file=sys.stderr)
