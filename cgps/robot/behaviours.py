@@ -234,19 +234,24 @@ class GoAheadConfig:
 class GoAhead(Primitive):
     """GO AHEAD: "the robot learns to move straight ahead at maximum speed".
 
-    Inputs (3): the measured wheel speeds left and right (units of 8 mm/s),
-    and the front proximity (sensors 2 + 3, 0..2046).
+    Inputs (3): the free space (see free_space) on the right, on the left
+    (crossed as AVOID's) and in front.  Not the measured wheel speeds: with
+    them a stopped robot is a fixed point (inputs 0, 0; programs that scale
+    them output 0, 0 for ever), and long runs parked or stood pressed against
+    a wall (avoid, seeds 1008-1019, 5000 cycles: 4/12 runs learned at the
+    end with the speeds, 8/12 with the free space; docs/results.md).
     Fitness: forward_straight(measured speeds), 0..40: the maximum needs
     both wheels at +MAX_SPEED; minus ``bump_pain`` per collision (every
     primitive feels the pain of a collision, as the robot would).
     """
 
     name = "go_ahead"
-    input_names = ("speed_left", "speed_right", "front")
+    input_names = ("free_right", "free_left", "free_front")
     Config = GoAheadConfig
 
     def inputs(self, frame):
-        return _i32(frame[SPEED_L], frame[SPEED_R], frame[PROX.start + 2] + frame[PROX.start + 3])
+        left, right, front, _ = free_space(frame)
+        return _i32(right, left, front)
 
     def fitness(self, ev):
         return forward_straight(ev.speeds) - self.bump_pain(ev)

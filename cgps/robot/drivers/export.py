@@ -93,7 +93,7 @@ _FREE = {
 
 #: The input mapping of each built-in primitive, in C (one expression per input register).
 INPUTS_C: dict[str, tuple[str, ...]] = {
-    "go_ahead": (f"frame[{SPEED_L}]", f"frame[{SPEED_R}]", f"frame[{_P + 2}] + frame[{_P + 3}]"),
+    "go_ahead": (_FREE["right"], _FREE["left"], _FREE["front"]),
     "avoid_obstacle": (_FREE["right"], _FREE["left"], _FREE["front"], _FREE["rear"],
                        f"frame[{SPEED_L}] + frame[{SPEED_R}]"),
     "seek_obstacle": (_FREE["left"], _FREE["right"], _FREE["front"], _FREE["rear"]),
