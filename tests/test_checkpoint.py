@@ -242,3 +242,28 @@ def test_fitter_states_are_validated(tmp_path):
         mutate(s)
         with pytest.raises(CheckpointError, match=rf"field {__import__('re').escape(field)}"):
             C.validate(s, C.FITTER_STATE)
+
+
+def test_kill_9_while_writing_leaves_a_whole_file_and_no_temp_after_the_next_save(tmp_path):
+    """kill -9 at random moments of a writer (real processes): the old or the new file, whole;
+    the temporary file a killed write leaves is removed by the next save (9 of 30 stayed before)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    path = tmp_path / "run.ckpt"
+    save_checkpoint(path, {"i": -1, "pad": ""})
+    code = ("import sys; from cgps.gp.checkpoint import save_checkpoint\n"
+            "i = 0\n"
+            "while True:\n"
+            "    save_checkpoint(sys.argv[1], {'i': i, 'pad': 'x' * 4_000_000}); i += 1\n")
+    rng = np.random.default_rng(0)
+    for trial in range(4):
+        p = subprocess.Popen([sys.executable, "-c", code, str(path)])
+        time.sleep(0.4 + 0.3 * rng.random())
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+        state = load_checkpoint(path)  # whole: the checksum holds
+        assert isinstance(state["i"], int)
+    save_checkpoint(path, {"i": "last"})
+    assert os.listdir(tmp_path) == ["run.ckpt"] and load_checkpoint(path) == {"i": "last"}
