@@ -76,7 +76,9 @@ MEMORY_SIZE = 200
 #: every child mutated in its effective code, crossover on one pair in five,
 #: short programs) rather than the robot's Table 1 values: the memory is a
 #: fixed data set between two control steps, which Table 1's settings lose
-#: their diversity on (see cgps.gp.fit.FIT_CONFIG).
+#: their diversity on (see cgps.gp.fit.FIT_CONFIG).  All eight operators:
+#: with ADD SUB MUL SHR alone the robots stayed pressed against walls (avoid,
+#: seeds 1-4, 400 cycles: 76-118 collisions per window).
 MODEL_GP = GPConfig(size=64, p_crossover=0.2, p_mutation=1.0, init_length=(2, 12), max_length=32,
                     p_immediate=0.25, effective_mutation=True)
 #: Tournaments after every control step in the reproducible mode.
@@ -120,15 +122,21 @@ class MemoryConfig:
     """Most of the memory painful events may hold."""
     pain_below: float = PAIN_BELOW
     """An event is painful when its utility is below this (or it had a bump)."""
+    plan_models: int = 1
+    """The planner averages the predictions of this many models, the best first (1: the best alone;
+    measured, avoid, seeds 1, 2, 4, 400 cycles: 5 models kept the robots pressed against walls,
+    64-115 collisions per window against 5-19 with the best alone)."""
     error: str = "sse"
     """Prediction error: "sse" (mean squared: the planner maximises the expected utility)
-    or "sad" (mean absolute: the median)."""
+    or "sad" (mean absolute: the median; measured worse, avoid, seeds 1-4, 600 cycles: 8-120
+    collisions in the last window against 0-17)."""
     utility: str = "task"
     """"task": the task's reward (its pleasure and pain); a primitive's name: its fitness."""
     predict: str = "utility"
-    """"pain": a model predicts the utility minus the pleasure of the speeds commanded (what the
-    world adds: bumps, contact, stalled wheels) and the planner adds the pleasure it knows;
-    "utility": a model predicts the whole utility."""
+    """"utility": a model predicts the whole utility; "pain": the utility minus the pleasure of
+    the speeds commanded (what the world adds: bumps, contact, stalled wheels), the planner adding
+    the pleasure it knows (measured worse, avoid, seeds 1-4, 400 cycles: 5-44 collisions in the
+    last window against 3-10)."""
     learn: bool = True
     """False: the control, learning off: no tournaments, each step plans with a model drawn
     from the random initial ones."""
@@ -157,6 +165,8 @@ class MemoryConfig:
                 f"got {self.utility!r}")
         if self.predict not in ("pain", "utility"):
             bad(f"predict must be 'pain' or 'utility', got {self.predict!r}")
+        if not 1 <= self.plan_models <= self.gp.size:
+            bad(f"plan_models must be 1..gp.size, got {self.plan_models}")
         if self.window_cycles < 1:
             bad(f"window_cycles must be >= 1, got {self.window_cycles}")
 
@@ -484,10 +494,13 @@ class MemoryLearner:
         obs = self.obs
         u = rng.random(3).tolist()
         if cfg.learn:
-            model = self.best_model()
+            ranked = np.argsort(self.errors(), kind="stable")[:cfg.plan_models]
+            models = [self.population.individuals[int(i)] for i in ranked]
         else:  # the control: a random initial model each step, never evolved
-            model = self.population.individuals[int(u[2] * len(self.population))]
-        pred = self.predict(obs, model)
+            models = [self.population.individuals[int(u[2] * len(self.population))]]
+        pred = self.predict(obs, models[0])
+        if len(models) > 1:
+            pred = sum((self.predict(obs, m) for m in models[1:]), pred) // len(models)
         if cfg.predict == "pain":
             pred = pred + self._cand_pleasure
         # best first; among equal predictions the more pleasant, then the first
