@@ -58,8 +58,9 @@ def learner_from_state_dict(env, d: dict[str, Any]):
 
 #: Under ``--realtime`` the memory learner learns until this share of the
 #: evaluation period has gone by since the step began (the rest is left for
-#: the pacing, the progress bar and the odd slow step).
-REALTIME_SHARE = 0.8
+#: the pacing, the progress bar and the odd slow step: with 0.8 the worst of
+#: 200 steps took 316 ms on a shared, loaded machine).
+REALTIME_SHARE = 0.6
 
 
 def pace_for_realtime(learner) -> None:
