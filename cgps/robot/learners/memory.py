@@ -88,6 +88,12 @@ SPEEDS_PER_WHEEL = 9
 #: Probability of driving a pair drawn from the EXPLORE_TOP best predicted instead of the best.
 EXPLORE = 0.1
 EXPLORE_TOP = 9
+#: Right after a painful event (pressed against a wall, a bump) a pair drawn
+#: from all 81 may be driven with this probability, so that a pressed robot
+#: whose model ranks every pair alike does not keep pushing.  Off: measured
+#: with 0.5, avoid, seeds 1-4, 400 cycles, the random pairs near walls made
+#: more collisions than they saved (20-80 in the last window against 3-10).
+EXPLORE_IN_PAIN = 0.0
 #: At most this share of the memory is painful events (the rest stays for the world as it is).
 PAIN_SHARE = 0.5
 #: Utilities are in units of the pleasure of one evaluation (straight at full
@@ -118,6 +124,8 @@ class MemoryConfig:
     """Probability of driving a pair drawn from the explore_top best instead of the best."""
     explore_top: int = EXPLORE_TOP
     """How many of the best predicted pairs exploration draws from."""
+    explore_in_pain: float = EXPLORE_IN_PAIN
+    """Probability of driving a pair drawn from all of them right after a painful event."""
     pain_share: float = PAIN_SHARE
     """Most of the memory painful events may hold."""
     pain_below: float = PAIN_BELOW
@@ -154,8 +162,8 @@ class MemoryConfig:
             bad(f"step_budget_s must be >= 0, got {self.step_budget_s}")
         if self.speeds_per_wheel < 2:
             bad(f"speeds_per_wheel must be >= 2, got {self.speeds_per_wheel}")
-        if not 0.0 <= self.explore <= 1.0 or not 0.0 <= self.pain_share <= 1.0:
-            bad("explore and pain_share are probabilities in [0, 1]")
+        if not all(0.0 <= v <= 1.0 for v in (self.explore, self.explore_in_pain, self.pain_share)):
+            bad("explore, explore_in_pain and pain_share are probabilities in [0, 1]")
         if not 1 <= self.explore_top <= self.speeds_per_wheel ** 2:
             bad(f"explore_top must be 1..{self.speeds_per_wheel ** 2}, got {self.explore_top}")
         if self.error not in ERRORS:
@@ -410,6 +418,7 @@ class MemoryLearner:
         self.tournaments_min: int | None = None
         self.tournaments_max = 0
         self.worst_step_s = 0.0
+        self._hurt = False          # whether the last event was painful
         self.obs: np.ndarray | None = None
         if _reset:
             self.obs, info = env.reset(seed=int(env_seq.generate_state(1)[0]))
@@ -505,8 +514,11 @@ class MemoryLearner:
             pred = pred + self._cand_pleasure
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
-        explored = u[0] < cfg.explore
-        c = int(order[int(u[1] * cfg.explore_top)] if explored else order[0])
+        if self._hurt and u[0] < cfg.explore_in_pain:
+            explored, c = True, int(u[1] * len(order))
+        else:
+            explored = u[0] < cfg.explore
+            c = int(order[int(u[1] * cfg.explore_top)] if explored else order[0])
         x = self._cases[c].copy()
         action = self.candidates[c].astype(np.float32)
 
@@ -520,7 +532,8 @@ class MemoryLearner:
             utility = float(self._utility_of.fitness(ev))
         utility = int(round(utility))
         target = utility - int(self._cand_pleasure[c]) if cfg.predict == "pain" else utility
-        self.memory.add(x, target, ev.bumps > 0 or utility < cfg.pain_below)
+        self._hurt = ev.bumps > 0 or utility < cfg.pain_below
+        self.memory.add(x, target, self._hurt)
 
         mode = int(explored)
         if self.trace is not None and "pose" in info:
@@ -627,6 +640,7 @@ class MemoryLearner:
             "memory": self.memory.state_dict(),
             "evaluations": self.evaluations,
             "tournaments": self.tournaments,
+            "hurt": self._hurt,
             "windows": [dataclasses.asdict(w) for w in self.windows],
             "window_acc": self._win,
             "cycle_acc": self._cycle_acc,
@@ -647,6 +661,7 @@ class MemoryLearner:
         self.memory = Memory.from_state_dict(d["memory"], self.n_inputs)
         self.evaluations = int(d["evaluations"])
         self.tournaments = int(d["tournaments"])
+        self._hurt = bool(d["hurt"])
         self.windows = [Window(**w) for w in d["windows"]]
         self._win = d["window_acc"]
         self._cycle_acc = float(d["cycle_acc"])
@@ -700,6 +715,7 @@ def state_schema():
                           "y": C.List(C.Int(-(2**62), 2**62)), "painful": C.List(C.Bool())}),
         "evaluations": C.COUNT,
         "tournaments": C.COUNT,
+        "hurt": C.Bool(),
         "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
                                   "secondary": C.NUMBER, "primitive_share": C.List(C.Float(0.0, 1.0), 0, 2),
                                   "measures": C.AnyDict()}, optional=("measures",))),
