@@ -65,6 +65,7 @@ class RunSpec:
     config: dict = field(default_factory=lambda: ControllerConfig().to_dict())
     trace: bool = False
     learner: str = "online"      # a name in LEARNERS
+    faults: dict = field(default_factory=dict)  # the env's sensor faults (cgps_sim.faults); {}: healthy
 
 
 def _progress_hook(queue, every: int = 20):
@@ -83,7 +84,7 @@ def _progress_hook(queue, every: int = 20):
 def run_one(spec: RunSpec, queue=None) -> dict[str, Any]:
     """Run one robot as ``spec`` says; returns its per-window figures (JSON-able)."""
     t0 = time.perf_counter()
-    env = make_env(spec.arena)
+    env = make_env(spec.arena, faults=spec.faults or None)
     try:
         try:
             factory = LEARNERS[spec.learner]
@@ -266,13 +267,26 @@ def _stats(per_run: list[list[float]]) -> dict[str, list[float]]:
             "ci95_high": [round(r[2], 3) for r in rows]}
 
 
+def _beside(task: str, runs: list[dict], n_win: int, rule: ClassRule) -> dict[str, Any]:
+    """The figures of a group of runs shown beside the main ones (``controls``, ``healthy``)."""
+    per = [r["measures"][:n_win] for r in runs]
+    out = {"seeds": [r["seed"] for r in runs], "per_run": per,
+           "average": np.mean(per, axis=0).round(3).tolist(), "stats": _stats(per)}
+    if all("window_measures" in r for r in runs):
+        out["measures"] = _window_measures(runs, n_win)
+        out["classes"] = [classify(task, r["window_measures"][:n_win], r["window_s"], rule) for r in runs]
+    return out
+
+
 def summarize(task: str, runs: list[dict], cycles: int, config: dict,
               controls: list[dict] | None = None, chance_s: float | None = None,
-              rule: ClassRule = ClassRule()) -> dict[str, Any]:
+              rule: ClassRule = ClassRule(), healthy: list[dict] | None = None) -> dict[str, Any]:
     """results.json for one task (docs/design.md, "Results of an experiment").
 
     ``controls``: the same seeds with learning off; ``chance_s``: the dark
-    task's chance level (seconds in the dark per window, see measures.dark_share).
+    task's chance level (seconds in the dark per window, see measures.dark_share);
+    ``healthy``: with sensor faults (``config["faults"]``), the same seeds
+    learning with every sensor sound.
     """
     t = get_task(task)
     per_run = [r["measures"] for r in runs]
@@ -313,14 +327,11 @@ def summarize(task: str, runs: list[dict], cycles: int, config: dict,
         out["classes"] = [classify(task, r["window_measures"][:n_win], r["window_s"], rule) for r in runs]
         out["class_rule"] = rule.describe()
     if controls:
-        c_per = [r["measures"][:n_win] for r in controls]
-        ctl = {"learning": "off (the random initial programs kept)", "seeds": [r["seed"] for r in controls],
-               "per_run": c_per, "average": np.mean(c_per, axis=0).round(3).tolist(), "stats": _stats(c_per)}
-        if all("window_measures" in r for r in controls):
-            ctl["measures"] = _window_measures(controls, n_win)
-            ctl["classes"] = [classify(task, r["window_measures"][:n_win], r["window_s"], rule)
-                              for r in controls]
-        out["controls"] = ctl
+        out["controls"] = dict({"learning": "off (the random initial programs kept)"},
+                               **_beside(task, controls, n_win, rule))
+    if healthy:
+        out["healthy"] = dict({"faults": {}, "learning": "on, every sensor sound"},
+                              **_beside(task, healthy, n_win, rule))
     if chance_s is not None:
         out.setdefault("controls", {})["chance_s"] = round(float(chance_s), 2)
     return out
@@ -347,13 +358,15 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
               seed: int = 0, arena: str = "default", jobs: int = 2, executor: str = "local",
               scheduler: str | None = None, config: ControllerConfig | None = None,
               show_progress: bool = True, trace: bool = True, controls: bool = True,
-              learner: str = "online") -> dict[str, tuple[dict, list]]:
+              learner: str = "online", faults: dict | None = None) -> dict[str, tuple[dict, list]]:
     """The paper's protocol for each task; {task: (results dict, raw runs)}.
 
     All the runs of all the tasks go to the executor together, so that the
     workers stay busy.  ``tasks``: "avoid", "dark", "wall", "adapt", "all"
     (the three tasks of the paper) or a list of them.  ``controls``: also run
     the same seeds with learning off (results.json's ``controls``).
+    ``faults``: the env's sensor faults (``cgps_sim.faults``, e.g. ``{"ir3": "dead"}``) for
+    the runs and their controls; the same seeds also learn healthy (results.json's ``healthy``).
     """
     if isinstance(tasks, str):
         tasks = list(TASKS) if tasks == "all" else [tasks]
@@ -364,7 +377,13 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
         raise ValueError(f"runs must be >= 1 and cycles >= 0, got runs={runs}, cycles={cycles}")
     if learner not in LEARNERS:
         raise ValueError(f"unknown learner {learner!r}; choose from {', '.join(LEARNERS)}")
+    faults = dict(faults or {})
+    if faults:
+        from cgps_sim.faults import faults_to_json, parse_faults  # a bad spec fails before any run
+        faults = faults_to_json(parse_faults(faults))
     if "adapt" in tasks:
+        if faults:
+            raise ValueError("the adapt protocol has no sensor faults; give a task of avoid, dark, wall")
         if learner != "online":
             raise ValueError(f"the adapt protocol runs the on-line learner only, not {learner!r}")
         from .adapt import reproduce_adapt  # its own protocol, with its own controls
@@ -380,27 +399,32 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
             continue
         cconf = type(base).for_task(task, base)
         seeds = run_seeds(seed, runs)
-        learn = [RunSpec(task, s, cycles, arena, cconf.to_dict(), trace=trace, learner=learner) for s in seeds]
+        learn = [RunSpec(task, s, cycles, arena, cconf.to_dict(), trace=trace, learner=learner,
+                         faults=faults) for s in seeds]
         ctl = [RunSpec(task, s, cycles, arena, dataclasses.replace(cconf, learn=False).to_dict(),
-                       learner=learner) for s in seeds] if controls else []
-        groups.append((task, cconf, len(specs), len(learn), len(ctl)))
-        specs += learn + ctl
+                       learner=learner, faults=faults) for s in seeds] if controls else []
+        sound = [RunSpec(task, s, cycles, arena, cconf.to_dict(), learner=learner) for s in seeds] \
+            if faults else []
+        groups.append((task, cconf, len(specs), len(learn), len(ctl), len(sound)))
+        specs += learn + ctl + sound
     t0 = time.perf_counter()
     raw = run_specs(specs, executor=executor, jobs=jobs, scheduler=scheduler,
                     show_progress=show_progress, desc="+".join(tasks)) if specs else []
     wall = time.perf_counter() - t0
     out = {}
-    for task, cconf, at, n_learn, n_ctl in groups:
+    for task, cconf, at, n_learn, n_ctl, n_sound in groups:
         mine = raw[at:at + n_learn]
         ctl = raw[at + n_learn:at + n_learn + n_ctl]
+        sound = raw[at + n_learn + n_ctl:at + n_learn + n_ctl + n_sound]
         meta = {"arena": arena, "seed": seed, "cycles_learned": cycles, "executor": executor,
                 "jobs": jobs, "wall_seconds": round(wall, 2), "learner": learner,
                 "run_wall_seconds": [round(r["wall_seconds"], 2) for r in mine],
                 "controller": cconf.to_dict(), "eval_period_s": mine[0]["window_s"] / (
                     cconf.window_cycles * TOURNAMENT_SIZE),
-                "evaluations_per_cycle": TOURNAMENT_SIZE}
+                "evaluations_per_cycle": TOURNAMENT_SIZE, "faults": faults}
         chance = dark_chance_s(arena, mine[0]["window_s"]) if task == "dark" else None
-        out[task] = (summarize(task, mine, cycles, meta, controls=ctl, chance_s=chance), mine)
+        out[task] = (summarize(task, mine, cycles, meta, controls=ctl, chance_s=chance,
+                                healthy=sound), mine)
     if "adapt" in tasks:
         out["adapt"] = reproduce_adapt(runs=runs, cycles=cycles, seed=seed, arena=arena, jobs=jobs,
                                        executor=executor, scheduler=scheduler, config=base,
