@@ -93,24 +93,34 @@ def _measures_section(results: dict[str, Any]) -> list[str]:
     cfg = results["config"]
     lines = ["", f"Arena {cfg.get('arena', '?')}, seeds {_seeds(cfg.get('seeds', []))}, "
                  f"{results['runs']} runs ({results['counted_runs']} counted above)."]
+    healthy = results.get("healthy", {})
+    if cfg.get("faults"):
+        lines += ["", "Sensor faults in every run and its control: " + ", ".join(
+            f"{k} {v['kind']}" + (f" from {_fmt(v['at_s'])} s" if v.get("at_s") else "")
+            for k, v in cfg["faults"].items())
+                  + ("; beside them, the same seeds learning with every sensor sound (healthy)."
+                     if healthy else ".")]
     st = results.get("stats")
-    if st:
-        lines += ["", "All runs: median of the metric per window [bootstrap 95 % interval]: " + ", ".join(
-            f"{c}: {_fmt(m)} [{_fmt(lo)}, {_fmt(hi)}]" for c, m, lo, hi in
-            zip(results["cycles"], st["median"], st["ci95_low"], st["ci95_high"]))]
+    for label, s in (("All runs", st), ("Healthy runs", healthy.get("stats"))):
+        if s:
+            lines += ["", f"{label}: median of the metric per window [bootstrap 95 % interval]: " + ", ".join(
+                f"{c}: {_fmt(m)} [{_fmt(lo)}, {_fmt(hi)}]" for c, m, lo, hi in
+                zip(results["cycles"], s["median"], s["ci95_low"], s["ci95_high"]))]
     meas = results.get("measures")
     if not meas:
         return lines
     ctl = results.get("controls", {})
     names = TASK_MEASURES.get(results["task"], tuple(meas))
+    beside = [(g["measures"], label) for g, label in ((ctl, "learning off"), (healthy, "healthy"))
+              if g.get("measures")]
     head = ["Tournament cycles"] + [f"{n} (median)" for n in names]
-    if ctl.get("measures"):
-        head += [f"{n}, learning off" for n in names]
+    for _, label in beside:
+        head += [f"{n}, {label}" for n in names]
     lines += ["", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for i, c in enumerate(results["cycles"]):
         row = [str(c)] + [_fmt(round(meas[n]["median"][i], 1)) for n in names]
-        if ctl.get("measures"):
-            row += [_fmt(round(ctl["measures"][n]["median"][i], 1)) for n in names]
+        for m, _ in beside:
+            row += [_fmt(round(m[n]["median"][i], 1)) for n in names]
         lines.append("| " + " | ".join(row) + " |")
     if "chance_s" in ctl:
         lines += ["", f"Chance level (the dark share of the reachable floor x the window): "
@@ -118,9 +128,11 @@ def _measures_section(results: dict[str, Any]) -> list[str]:
     cls = results.get("classes")
     if cls:
         counts = {k: cls.count(k) for k in ("learned", "parked", "not_learned")}
+        others = [(label, g["classes"]) for g, label in ((ctl, "learning off"), (healthy, "healthy"))
+                  if g.get("classes")]
         lines += ["", "Classes of the last window: " + ", ".join(f"{k} {v}" for k, v in counts.items())
-                  + (f" (learning off: " + ", ".join(f"{k} {ctl['classes'].count(k)}" for k in counts) + ")"
-                     if ctl.get("classes") else ""),
+                  + "".join(f" ({label}: " + ", ".join(f"{k} {c.count(k)}" for k in counts) + ")"
+                            for label, c in others),
                   "", f"Rule: {results.get('class_rule', '')}."]
     return lines
 
@@ -190,6 +202,9 @@ def plot_learning_curve(results: dict[str, Any], path: str | Path) -> Path:
         ax.plot(cyc, ctl["stats"]["median"], color="k", lw=1.2, ls="-.", label="learning off (median)")
     if "chance_s" in ctl:
         ax.axhline(ctl["chance_s"], color="C1", lw=1.0, ls=":", label="chance")
+    healthy = results.get("healthy", {})
+    if "stats" in healthy:
+        ax.plot(cyc, healthy["stats"]["median"], color="C4", lw=1.2, ls="--", label="healthy sensors (median)")
     cfg = results["config"]
     ax.set_xlabel("tournament cycles (start of the 100-cycle window)")
     ax.set_ylabel(results["metric"])
