@@ -127,3 +127,32 @@ def scheduler(address: str) -> None:
 def _one_line(e: BaseException) -> str:
     s = str(e).strip()
     return s.splitlines()[0] if s else type(e).__name__
+
+
+#: What ``--fault`` takes (cgps_sim.faults): SENSOR=KIND, or SENSOR=KIND@SECONDS for an onset.
+FAULT_SPEC = "SENSOR=KIND[@SECONDS] (ir0..ir7, amb0..amb7; dead, stuck, noisy), e.g. ir3=dead, ir3=stuck@60"
+
+
+def faults(specs) -> dict:
+    """The env's ``faults`` dict from ``--fault`` flags (``ir3=dead``, ``ir3=stuck@60``), checked."""
+    from cgps_sim.faults import faults_to_json, parse_faults
+
+    out: dict = {}
+    for spec in specs or ():
+        name, eq, rest = spec.partition("=")
+        kind, at, secs = rest.partition("@")
+        if not eq or not name or not kind or (at and not secs):
+            raise UsageError(f"--fault {spec!r}: expected {FAULT_SPEC}")
+        entry: dict = {"kind": kind}
+        if at:
+            try:
+                entry["at_s"] = float(secs)
+            except ValueError:
+                raise UsageError(f"--fault {spec!r}: the onset {secs!r} is not a number of seconds") from None
+        if name in out:
+            raise UsageError(f"--fault {spec!r}: {name} has a fault already")
+        try:
+            out.update(faults_to_json(parse_faults({name: entry})))
+        except ValueError as e:
+            raise UsageError(f"--fault {spec!r}: {_one_line(e)}") from None
+    return out

@@ -15,7 +15,7 @@ TASK_CHOICES = ("avoid", "dark", "wall", "all", "adapt")
 
 
 #: The protocol's settings a --config file may give beside the controller's (cgps.robot.experiments).
-PROTOCOL_KEYS = ("task", "runs", "cycles", "seed", "arena", "learner")
+PROTOCOL_KEYS = ("task", "runs", "cycles", "seed", "arena", "learner", "faults")
 
 
 def protocol_from_file(path: str) -> dict:
@@ -44,7 +44,7 @@ def protocol_from_file(path: str) -> dict:
             out[k] = d[k]
     out["controller"] = config.controller_section(d) if "controller" in d else {}
     for k, v in out.items():
-        want = str if k in ("task", "arena", "learner") else dict if k == "controller" else int
+        want = str if k in ("task", "arena", "learner") else dict if k in ("controller", "faults") else int
         if not isinstance(v, want) or isinstance(v, bool):
             raise ConfigError(f"config file {path}: {k} must be {want.__name__}, got {v!r}")
     return out
@@ -58,7 +58,9 @@ def run(args: argparse.Namespace) -> int:
     from ..robot.report import write_report
 
     proto = {"task": None, "runs": paper.RUNS, "cycles": paper.CYCLES, "seed": 0, "arena": "default",
-             "learner": "online"}
+             "learner": "online", "faults": {}}
+    if args.faults is not None:
+        args.faults = checks.faults(args.faults)
     controller = None
     if args.config:
         f = protocol_from_file(args.config)
@@ -92,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
         done = reproduce(proto["task"], runs=proto["runs"], cycles=proto["cycles"], seed=proto["seed"],
                          arena=proto["arena"], jobs=args.jobs, executor=args.executor,
                          scheduler=args.scheduler, config=cfg, show_progress=args.progress,
-                         learner=args.learner)
+                         learner=args.learner, faults=proto["faults"])
     except (ValueError, RuntimeError, OSError) as e:
         raise UsageError(checks._one_line(e)) from None
     if args.json:
@@ -153,5 +155,8 @@ def register(sub) -> None:
     d.add_argument("--learner", choices=LEARNERS, default=None,
                    help="online: the paper's GP; memory: world models evolved on remembered events "
                         "(default online, or the --config file's)")
+    d.add_argument("--fault", dest="faults", action="append", default=None, metavar="SPEC",
+                   help=f"a sensor fault in every run, repeatable: {checks.FAULT_SPEC}; the same seeds "
+                        f"also learn healthy, beside (default: none, or the --config file's)")
     config.add_options(d)
     d.set_defaults(func=run)

@@ -201,6 +201,7 @@ def _check(args: argparse.Namespace) -> None:
     checks.at_least(args.cycles, 0, "--cycles")
     checks.at_least(args.save_every, 0, "--save-every")
     checks.seed(args.seed)
+    args.faults = checks.faults(args.faults)
     if args.save_every and not args.checkpoint:
         raise UsageError("--save-every needs --checkpoint PATH")
     checks.output_file(args.checkpoint, "--checkpoint")
@@ -224,6 +225,9 @@ def _resume_conflicts(args, ctrl, arena: str) -> None:
     if args.arena is not None and args.arena != arena:
         raise UsageError(f"{args.checkpoint} is a run in arena {arena!r}: --arena {args.arena} "
                          f"contradicts it (leave --arena out to resume)")
+    if args.faults and args.faults != getattr(ctrl.env, "faults", {}):
+        raise UsageError(f"{args.checkpoint} keeps its run's sensor faults: --fault changes them "
+                         f"(leave --fault out to resume)")
     if config.given(args):
         wanted = config.resolve(args, base=ctrl.config)
         if wanted != ctrl.config:
@@ -247,7 +251,10 @@ def run(args: argparse.Namespace) -> int:
         checks.arena(arena)
         cfg = config.resolve(args, cls=config_class(args.learner))
         try:
-            env = _robot_env(args.robot) if args.robot else make_env(arena, render_mode=render_mode)
+            if args.robot and args.faults:
+                raise UsageError("--fault simulates broken sensors: it cannot be used with --robot")
+            env = _robot_env(args.robot) if args.robot else make_env(arena, render_mode=render_mode,
+                                                                     faults=args.faults or None)
         except (ValueError, OSError, KeyError, TypeError, OverflowError) as e:
             raise UsageError(f"cannot make the robot's world: {checks._one_line(e)}") from None
         try:
@@ -321,6 +328,7 @@ def run(args: argparse.Namespace) -> int:
                      "sim_seconds": ctrl.sim_seconds, "metric": ctrl.task.metric,
                      "secondary_metric": ctrl.task.secondary,
                      "windows": [to_dict(w) for w in ctrl.windows],
+                     "faults": getattr(ctrl.env, "faults", {}),
                      "config": to_dict(ctrl.config)}, indent=1))
     else:
         for w in ctrl.windows:
@@ -367,5 +375,7 @@ def register(sub) -> None:
     d.add_argument("--robot", default=None, metavar="URL",
                    help="learn on a Khepera: serial:///dev/ttyUSB0?baud=38400 or tcp://HOST:PORT "
                         "(cgps serve-sim); see the README, Real robot")
+    d.add_argument("--fault", dest="faults", action="append", default=None, metavar="SPEC",
+                   help=f"a sensor fault, repeatable: {checks.FAULT_SPEC} (kept on resume)")
     config.add_options(d)
     d.set_defaults(func=run)
