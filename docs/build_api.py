@@ -1,8 +1,9 @@
 """Build the API reference from the docstrings: ``python docs/build_api.py [OUT_DIR]`` (default docs/api).
 
-pdoc (the ``docs`` extra) documents every module of cgps and cgps_sim; the
-modules are listed here because pdoc follows a package's ``__all__``, which
-names the package's API and not its submodules.
+pdoc (the ``docs`` extra) documents every module of cgps and cgps_sim. Each
+is named here because pdoc follows a package's ``__all__``, which names the
+package's API and not its submodules (a module that pdoc also reaches from
+its package is documented once).
 """
 from __future__ import annotations
 
@@ -33,8 +34,12 @@ def build(out_dir: str | Path) -> list[str]:
         import pdoc
     except ImportError:
         raise SystemExit("the API reference needs pdoc: pip install -e '.[docs]'") from None
+    import warnings
+
     mods = modules()
-    pdoc.pdoc(*mods, output_directory=Path(out_dir))
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message=".*a module with this name has already been added")
+        pdoc.pdoc(*mods, output_directory=Path(out_dir))
     return mods
 
 

@@ -105,7 +105,7 @@ def test_api_reference_builds(tmp_path):
                          capture_output=True, text=True, timeout=600, cwd=tmp_path)
     assert out.returncode == 0, out.stderr[-2000:]
     for page in ("cgps.html", "cgps_sim.html", "cgps_sim/tasks.html", "cgps_sim/render.html",
-                 "cgps/machine/backends.html"):
+                 "cgps/machine/backends.html", "cgps/cli/replay.html"):
         assert (tmp_path / page).is_file(), page
     assert "KheperaAvoidEnv" in (tmp_path / "cgps_sim" / "tasks.html").read_text()
 

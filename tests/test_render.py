@@ -108,6 +108,19 @@ def test_video_gif(tmp_path):
     assert len(frames) == 5 and frames[0].shape[:2] == (120, 120)
 
 
+def test_video_mp4(tmp_path):
+    pytest.importorskip("imageio_ffmpeg")
+    imageio = pytest.importorskip("imageio.v2")
+    view = TopView(cgps_sim.load_arena("empty"), 120)
+    p = tmp_path / "run.mp4"
+    with VideoWriter(p, fps=10) as v:
+        for k in range(6):
+            v.append(view.frame((200 + 30 * k, 300, 0.0)))
+    reader = imageio.get_reader(p)
+    assert reader.get_meta_data()["fps"] == 10 and sum(1 for _ in reader) == 6
+    reader.close()
+
+
 def test_video_errors(tmp_path, monkeypatch):
     with pytest.raises(ValueError, match="gif or .mp4"):
         VideoWriter(tmp_path / "x.avi")
