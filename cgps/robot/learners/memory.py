@@ -76,7 +76,9 @@ MEMORY_SIZE = 200
 #: every child mutated in its effective code, crossover on one pair in five,
 #: short programs) rather than the robot's Table 1 values: the memory is a
 #: fixed data set between two control steps, which Table 1's settings lose
-#: their diversity on (see cgps.gp.fit.FIT_CONFIG).
+#: their diversity on (see cgps.gp.fit.FIT_CONFIG).  All eight operators:
+#: with ADD SUB MUL SHR alone the robots stayed pressed against walls (avoid,
+#: seeds 1-4, 400 cycles: 76-118 collisions per window).
 MODEL_GP = GPConfig(size=64, p_crossover=0.2, p_mutation=1.0, init_length=(2, 12), max_length=32,
                     p_immediate=0.25, effective_mutation=True)
 #: Tournaments after every control step in the reproducible mode.
@@ -86,6 +88,12 @@ SPEEDS_PER_WHEEL = 9
 #: Probability of driving a pair drawn from the EXPLORE_TOP best predicted instead of the best.
 EXPLORE = 0.1
 EXPLORE_TOP = 9
+#: Right after a painful event (pressed against a wall, a bump) a pair drawn
+#: from all 81 may be driven with this probability, so that a pressed robot
+#: whose model ranks every pair alike does not keep pushing.  Off: measured
+#: with 0.5, avoid, seeds 1-4, 400 cycles, the random pairs near walls made
+#: more collisions than they saved (20-80 in the last window against 3-10).
+EXPLORE_IN_PAIN = 0.0
 #: At most this share of the memory is painful events (the rest stays for the world as it is).
 PAIN_SHARE = 0.5
 #: Utilities are in units of the pleasure of one evaluation (straight at full
@@ -116,19 +124,27 @@ class MemoryConfig:
     """Probability of driving a pair drawn from the explore_top best instead of the best."""
     explore_top: int = EXPLORE_TOP
     """How many of the best predicted pairs exploration draws from."""
+    explore_in_pain: float = EXPLORE_IN_PAIN
+    """Probability of driving a pair drawn from all of them right after a painful event."""
     pain_share: float = PAIN_SHARE
     """Most of the memory painful events may hold."""
     pain_below: float = PAIN_BELOW
     """An event is painful when its utility is below this (or it had a bump)."""
+    plan_models: int = 1
+    """The planner averages the predictions of this many models, the best first (1: the best alone;
+    measured, avoid, seeds 1, 2, 4, 400 cycles: 5 models kept the robots pressed against walls,
+    64-115 collisions per window against 5-19 with the best alone)."""
     error: str = "sse"
     """Prediction error: "sse" (mean squared: the planner maximises the expected utility)
-    or "sad" (mean absolute: the median)."""
+    or "sad" (mean absolute: the median; measured worse, avoid, seeds 1-4, 600 cycles: 8-120
+    collisions in the last window against 0-17)."""
     utility: str = "task"
     """"task": the task's reward (its pleasure and pain); a primitive's name: its fitness."""
     predict: str = "utility"
-    """"pain": a model predicts the utility minus the pleasure of the speeds commanded (what the
-    world adds: bumps, contact, stalled wheels) and the planner adds the pleasure it knows;
-    "utility": a model predicts the whole utility."""
+    """"utility": a model predicts the whole utility; "pain": the utility minus the pleasure of
+    the speeds commanded (what the world adds: bumps, contact, stalled wheels), the planner adding
+    the pleasure it knows (measured worse, avoid, seeds 1-4, 400 cycles: 5-44 collisions in the
+    last window against 3-10)."""
     learn: bool = True
     """False: the control, learning off: no tournaments, each step plans with a model drawn
     from the random initial ones."""
@@ -146,8 +162,8 @@ class MemoryConfig:
             bad(f"step_budget_s must be >= 0, got {self.step_budget_s}")
         if self.speeds_per_wheel < 2:
             bad(f"speeds_per_wheel must be >= 2, got {self.speeds_per_wheel}")
-        if not 0.0 <= self.explore <= 1.0 or not 0.0 <= self.pain_share <= 1.0:
-            bad("explore and pain_share are probabilities in [0, 1]")
+        if not all(0.0 <= v <= 1.0 for v in (self.explore, self.explore_in_pain, self.pain_share)):
+            bad("explore, explore_in_pain and pain_share are probabilities in [0, 1]")
         if not 1 <= self.explore_top <= self.speeds_per_wheel ** 2:
             bad(f"explore_top must be 1..{self.speeds_per_wheel ** 2}, got {self.explore_top}")
         if self.error not in ERRORS:
@@ -157,6 +173,8 @@ class MemoryConfig:
                 f"got {self.utility!r}")
         if self.predict not in ("pain", "utility"):
             bad(f"predict must be 'pain' or 'utility', got {self.predict!r}")
+        if not 1 <= self.plan_models <= self.gp.size:
+            bad(f"plan_models must be 1..gp.size, got {self.plan_models}")
         if self.window_cycles < 1:
             bad(f"window_cycles must be >= 1, got {self.window_cycles}")
 
@@ -400,6 +418,7 @@ class MemoryLearner:
         self.tournaments_min: int | None = None
         self.tournaments_max = 0
         self.worst_step_s = 0.0
+        self._hurt = False          # whether the last event was painful
         self.obs: np.ndarray | None = None
         if _reset:
             self.obs, info = env.reset(seed=int(env_seq.generate_state(1)[0]))
@@ -484,16 +503,22 @@ class MemoryLearner:
         obs = self.obs
         u = rng.random(3).tolist()
         if cfg.learn:
-            model = self.best_model()
+            ranked = np.argsort(self.errors(), kind="stable")[:cfg.plan_models]
+            models = [self.population.individuals[int(i)] for i in ranked]
         else:  # the control: a random initial model each step, never evolved
-            model = self.population.individuals[int(u[2] * len(self.population))]
-        pred = self.predict(obs, model)
+            models = [self.population.individuals[int(u[2] * len(self.population))]]
+        pred = self.predict(obs, models[0])
+        if len(models) > 1:
+            pred = sum((self.predict(obs, m) for m in models[1:]), pred) // len(models)
         if cfg.predict == "pain":
             pred = pred + self._cand_pleasure
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
-        explored = u[0] < cfg.explore
-        c = int(order[int(u[1] * cfg.explore_top)] if explored else order[0])
+        if self._hurt and u[0] < cfg.explore_in_pain:
+            explored, c = True, int(u[1] * len(order))
+        else:
+            explored = u[0] < cfg.explore
+            c = int(order[int(u[1] * cfg.explore_top)] if explored else order[0])
         x = self._cases[c].copy()
         action = self.candidates[c].astype(np.float32)
 
@@ -507,7 +532,8 @@ class MemoryLearner:
             utility = float(self._utility_of.fitness(ev))
         utility = int(round(utility))
         target = utility - int(self._cand_pleasure[c]) if cfg.predict == "pain" else utility
-        self.memory.add(x, target, ev.bumps > 0 or utility < cfg.pain_below)
+        self._hurt = ev.bumps > 0 or utility < cfg.pain_below
+        self.memory.add(x, target, self._hurt)
 
         mode = int(explored)
         if self.trace is not None and "pose" in info:
@@ -614,6 +640,7 @@ class MemoryLearner:
             "memory": self.memory.state_dict(),
             "evaluations": self.evaluations,
             "tournaments": self.tournaments,
+            "hurt": self._hurt,
             "windows": [dataclasses.asdict(w) for w in self.windows],
             "window_acc": self._win,
             "cycle_acc": self._cycle_acc,
@@ -634,6 +661,7 @@ class MemoryLearner:
         self.memory = Memory.from_state_dict(d["memory"], self.n_inputs)
         self.evaluations = int(d["evaluations"])
         self.tournaments = int(d["tournaments"])
+        self._hurt = bool(d["hurt"])
         self.windows = [Window(**w) for w in d["windows"]]
         self._win = d["window_acc"]
         self._cycle_acc = float(d["cycle_acc"])
@@ -687,6 +715,7 @@ def state_schema():
                           "y": C.List(C.Int(-(2**62), 2**62)), "painful": C.List(C.Bool())}),
         "evaluations": C.COUNT,
         "tournaments": C.COUNT,
+        "hurt": C.Bool(),
         "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
                                   "secondary": C.NUMBER, "primitive_share": C.List(C.Float(0.0, 1.0), 0, 2),
                                   "measures": C.AnyDict()}, optional=("measures",))),
