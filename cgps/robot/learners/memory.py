@@ -59,6 +59,8 @@ from typing import Any, Callable, Iterator, NamedTuple
 import numpy as np
 
 from ...gp.population import GPConfig, Population
+from ...machine.backends import run_many
+from ...machine.cases import Cases
 from ..behaviours import (AMB, AMB_SHIFT, MAX_SPEED, Evaluation, PRIMITIVES, free_space, get_primitive)
 from ...common import to_jsonable
 from ..controller import TOURNAMENT_SIZE, WINDOW_CYCLES, Window, env_eval_period
@@ -260,33 +262,34 @@ VIEWS = {
 # Prediction error over the memory
 # ---------------------------------------------------------------------------
 
-def _sse(pred: np.ndarray, y: np.ndarray) -> float:
-    d = (pred - y).astype(np.float64)
-    return float(d @ d) / max(1, d.shape[0])
+def _sse(d: np.ndarray) -> np.ndarray:
+    d = d.astype(np.float64)
+    return (d * d).mean(axis=1)
 
 
-def _sad(pred: np.ndarray, y: np.ndarray) -> float:
-    return float(np.abs(pred - y).sum()) / max(1, pred.shape[0])
+def _sad(d: np.ndarray) -> np.ndarray:
+    return np.abs(d).mean(axis=1, dtype=np.float64)
 
 
-#: Errors by name: (predictions int64 (n,), utilities int64 (n,)) -> mean error >= 0.
+#: Errors by name: (predictions - utilities) int64 (P, n) -> each model's mean error >= 0.
 ERRORS = {"sse": _sse, "sad": _sad}
 
 
-def model_errors(fns, cases: np.ndarray, target: np.ndarray, error: str = "sse") -> np.ndarray:
-    """The error of each compiled model over all the cases, one call per program.
+def model_errors(fns, cases, target: np.ndarray, error: str = "sse") -> np.ndarray:
+    """The error of each compiled model over all the cases, in one call for all of them.
 
-    The one place that runs models on the memory: when cgps.compile_many lands
-    this becomes one call per tournament (``batch(cases)``).
+    ``cases``: the memory's inputs, int32 (n, k) or prepared once as cgps.Cases
+    (the learner prepares them once per memory version); the models run
+    together through cgps.machine.backends.run_many (one native call when
+    they are machine code).
     """
-    err = ERRORS[error]
-    out = np.empty(len(fns), dtype=np.float64)
-    if cases.shape[0] == 0:
-        out[:] = 0.0
-        return out
-    for i, fn in enumerate(fns):
-        out[i] = err(fn(cases)[:, 0].astype(np.int64), target)
-    return out
+    n = cases.n if isinstance(cases, Cases) else cases.shape[0]
+    if n == 0 or not len(fns):
+        return np.zeros(len(fns), dtype=np.float64)
+    if not isinstance(cases, Cases):
+        cases = Cases(cases)
+    pred = run_many(list(fns), cases)[:, :, 0].astype(np.int64)
+    return ERRORS[error](pred - np.asarray(target, dtype=np.int64))
 
 
 # ---------------------------------------------------------------------------
@@ -407,6 +410,8 @@ class MemoryLearner:
         self.primitives = MODES
         self._errors: np.ndarray | None = None     # per position, for memory.version _errors_at
         self._errors_at = -1
+        self._mem_cases = None
+        self._cases_at = -1
         self.evaluations = 0
         self.windows: list[Window] = []
         self._win = self._new_window_acc()
@@ -448,10 +453,18 @@ class MemoryLearner:
         return {"measure": 0.0, "secondary": 0.0, "counts": [0] * len(MODES)}
 
     # ---- the models on the memory ----------------------------------------
+    def memory_cases(self):
+        """(the memory's inputs prepared as cgps.Cases, its targets), remade when the memory changes."""
+        if self._cases_at != self.memory.version:
+            X, y = self.memory.cases()
+            self._mem_cases = (Cases(X) if len(y) else X, y)
+            self._cases_at = self.memory.version
+        return self._mem_cases
+
     def errors(self) -> np.ndarray:
         """Every model's prediction error over the whole memory (cached per memory version)."""
         if self._errors is None or self._errors_at != self.memory.version:
-            X, y = self.memory.cases()
+            X, y = self.memory_cases()
             self._errors = model_errors([ind.fn for ind in self.population.individuals], X, y,
                                         self.config.error)
             self._errors_at = self.memory.version
@@ -475,7 +488,7 @@ class MemoryLearner:
         """Tournaments on the memory; returns how many ran."""
         errs = self.errors()
         pop, rng, err_name = self.population, self.rng, self.config.error
-        X, y = self.memory.cases()
+        X, y = self.memory_cases()
         n = 0
         while True:
             if deadline is None:
