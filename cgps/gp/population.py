@@ -156,6 +156,21 @@ def _key(f: float) -> float:
     return -math.inf if f != f else f
 
 
+def _matches(idx, fits, coin1: float, coin2: float):
+    """(winner, loser, winner's fitness) of match 1 (idx[0] vs idx[1]) and match 2 (idx[2] vs idx[3]).
+
+    Higher fitness wins; a tie goes to the first with a coin below 0.5; NaN never wins.
+    """
+    a, b, c, d = idx
+    fa, fb, fc, fd = fits
+    ka, kb, kc, kd = fa, fb, fc, fd
+    if ka != ka or kb != kb or kc != kc or kd != kd:  # some NaN: it never wins
+        ka, kb, kc, kd = _key(fa), _key(fb), _key(fc), _key(fd)
+    m1 = (a, b, fa) if ka > kb or (ka == kb and coin1 < 0.5) else (b, a, fb)
+    m2 = (c, d, fc) if kc > kd or (kc == kd and coin2 < 0.5) else (d, c, fd)
+    return m1, m2
+
+
 class Population:
     """A population of ``config.size`` individuals for programs of ``n_inputs -> n_outputs``."""
 
@@ -281,8 +296,19 @@ class Population:
         with p_crossover, else copies; each then mutated with p_mutation)
         replace the losers in place, with fitness None.
         """
-        ind = self.individuals
-        n = len(ind)
+        (a, b, c, d), (fa, fb, fc, fd) = self._contestants(indices, fitnesses)
+        u = self._replace_draws((a, b, c, d), rng)
+        (w1, l1, f1), (w2, l2, f2) = _matches((a, b, c, d), (fa, fb, fc, fd), u[0], u[1])
+        p1, p2 = self.individuals[w1], self.individuals[w2]
+        p1.fitness, p2.fitness = f1, f2
+        self.tournaments += 1
+        k1, k2 = self._offspring(p1.program.words, p2.program.words, u, rng)
+        nid = self._births((l1, l2), (p1, p2), (k1, k2))
+        return TournamentResult((a, b, c, d), (fa, fb, fc, fd), (w1, w2), (l1, l2), (nid, nid + 1))
+
+    def _contestants(self, indices, fitnesses) -> tuple[tuple[int, ...], tuple[float, ...]]:
+        """The four indices (distinct, in range) and fitnesses of a tournament, as ints and floats."""
+        n = len(self.individuals)
         try:
             a, b, c, d = indices
             fa, fb, fc, fd = fitnesses
@@ -292,35 +318,25 @@ class Population:
         if (a == b or a == c or a == d or b == c or b == d or c == d
                 or not (0 <= a < n and 0 <= b < n and 0 <= c < n and 0 <= d < n)):
             raise ValueError(f"indices must be 4 distinct positions in 0..{n - 1}, got {tuple(indices)}")
-        a, b, c, d = int(a), int(b), int(c), int(d)
-        fa, fb, fc, fd = float(fa), float(fb), float(fc), float(fd)
-        cfg = self.config
-        # 2 coins for ties, the crossover coin, 2 mutation coins, 4 crossover
-        # points: drawn by select() for this tournament, or drawn now
-        pf = self._prefetch
-        self._prefetch = None
-        if pf is not None and pf[0] == (a, b, c, d):
-            u = pf[1]
-        else:
-            u = rng.random(_REPLACE_DRAWS).tolist()
-        ka, kb, kc, kd = fa, fb, fc, fd
-        if ka != ka or kb != kb or kc != kc or kd != kd:  # some NaN: it never wins
-            ka, kb, kc, kd = _key(fa), _key(fb), _key(fc), _key(fd)
-        if ka > kb or (ka == kb and u[0] < 0.5):
-            w1, l1, f1 = a, b, fa
-        else:
-            w1, l1, f1 = b, a, fb
-        if kc > kd or (kc == kd and u[1] < 0.5):
-            w2, l2, f2 = c, d, fc
-        else:
-            w2, l2, f2 = d, c, fd
-        p1, p2 = ind[w1], ind[w2]
-        p1.fitness = f1
-        p2.fitness = f2
-        self.tournaments += 1
-        parents = (p1.id, p2.id)
+        return (int(a), int(b), int(c), int(d)), (float(fa), float(fb), float(fc), float(fd))
 
-        x1, x2 = p1.program.words, p2.program.words
+    def _replace_draws(self, idx: tuple[int, ...], rng: np.random.Generator) -> list[float]:
+        """The 9 uniforms one replacement uses: 2 coins for ties, the crossover coin, 2 mutation
+        coins, 4 crossover points.
+
+        ``select`` draws them with the selection, in one call to rng, and keeps
+        them for the ``replace`` of the same four indices (and in state_dict,
+        so a resume between the two is exact); a replace of other indices, or
+        one with no select before it, draws its own.
+        """
+        pf, self._prefetch = self._prefetch, None
+        if pf is not None and pf[0] == idx:
+            return pf[1]
+        return rng.random(_REPLACE_DRAWS).tolist()
+
+    def _offspring(self, x1: np.ndarray, x2: np.ndarray, u: list[float], rng: np.random.Generator):
+        """The two children's words from the winners' ``x1``, ``x2`` (None: an unchanged clone)."""
+        cfg = self.config
         if u[2] < cfg.p_crossover:
             i0, i1, j0, j1 = crossover_points(x1.shape[0], x2.shape[0], u[5:9], cfg.max_length)
             # bytes slicing is a memcpy and frombuffer makes no copy: cheaper
@@ -339,23 +355,25 @@ class Population:
         if u[4] < cfg.p_mutation:
             k2 = mutate(x2 if k2 is None else k2, rng, n_registers=cfg.n_registers,
                         imm_max=cfg.imm_max, ops=cfg.ops, effective_outputs=self._eff_out)
-        # the births (inline: this is the hot path); an unchanged clone shares
-        # its parent's program and compiled code
+        return k1, k2
+
+    def _births(self, places, parents, children) -> int:
+        """Put the children in the losers' places; returns the first child's id.
+
+        Inline rather than through ``_birth``: this is the hot path.  An
+        unchanged clone (None) shares its parent's program and compiled code.
+        """
         t, nid = self.tournaments, self.next_id
-        if k1 is None:
-            q1, fn1 = p1.program, p1.fn
-        else:
-            q1 = Program._trusted(k1)
-            fn1 = self.compile(q1)
-        if k2 is None:
-            q2, fn2 = p2.program, p2.fn
-        else:
-            q2 = Program._trusted(k2)
-            fn2 = self.compile(q2)
-        ind[l1] = Individual(q1, fn1, nid, t, None, parents)
-        ind[l2] = Individual(q2, fn2, nid + 1, t, None, parents)
+        ids = (parents[0].id, parents[1].id)
+        for k, (place, parent, words) in enumerate(zip(places, parents, children)):
+            if words is None:
+                prog, fn = parent.program, parent.fn
+            else:
+                prog = Program._trusted(words)
+                fn = self.compile(prog)
+            self.individuals[place] = Individual(prog, fn, nid + k, t, None, ids)
         self.next_id = nid + 2
-        return TournamentResult((a, b, c, d), (fa, fb, fc, fd), (w1, w2), (l1, l2), (nid, nid + 1))
+        return nid
 
     def score(self, indices: Sequence[int], fitnesses: Sequence[float]) -> None:
         """Record a tournament's fitnesses without breeding (learning switched off: a control run)."""
