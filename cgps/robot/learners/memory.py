@@ -47,6 +47,17 @@ that primitive's fitness (e.g. ``utility="avoid_obstacle"``).
 Robot time is counted as the on-line controller counts it: one control step
 is one evaluation period, four steps are one tournament cycle, so results,
 windows and measures line up with the on-line learner's.
+
+Measured (avoid, default arena, seeds 0-11, 1000 cycles + the last window,
+``cgps reproduce avoid --learner memory --runs 12``): it does not yet learn
+as the issue asks.  Collisions per window, median over the runs, 37 in the
+first window, 25 in the last (learning off: 106 in the last); 1 of 12 runs
+learned, 2 parked; the runs that fail end pressed against a wall.  The world
+models explain little of the pain: on a memory of one run a 15-nearest-
+neighbour predictor cut the squared error of a constant by a fifth only, so
+most bumps (the robot covers 48 mm per step, more than the IR range) are not
+predictable from one frame.  Under ``--realtime`` it ran 1227 tournaments per
+step (min 464) and its worst step took 226 ms of the 300.
 """
 
 from __future__ import annotations
