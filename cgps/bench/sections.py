@@ -28,7 +28,7 @@ from .timing import rates as _rates, time_interleaved
 
 #: One simulation tick: "The Khepera regulates its wheel speeds every 10 ms"
 #: (docs/design.md, time model), so real time = ticks x 10 ms.
-TICK_S = 0.010
+from ..robot.controller import TICK_S  # noqa: E402  (the simulator's definition, via the robot layer)
 
 #: The 20 ints of a sensor frame (docs/design.md, the robot): ambient[0..7],
 #: proximity[0..7], speed_left, speed_right, distance_left, distance_right.

@@ -44,25 +44,31 @@ from typing import Any, ClassVar, Mapping
 
 import numpy as np
 
-# --- the sensor frame (sim contract, docs/design.md "The robot") -------------------
+# --- the sensor frame and the robot's numbers: the simulator's own definitions
+# (cgps_sim.frame, cgps_sim.khepera), the layout every Khepera env (simulated or
+# over the serial line) delivers; cgps keeps no copy of them -------------------------
+from cgps_sim import frame as _frame, khepera as _khepera, sensors as _sensors
+
 #: Ambient light sensors 0..7 (about 50 bright .. 500 dark).
-AMB = slice(0, 8)
+AMB = _frame.AMBIENT
 #: Proximity (reflected IR) sensors 0..7 (0..1023, high = near); 0-5 front
 #: from the left side to the right side, 6-7 rear.
-PROX = slice(8, 16)
+PROX = _frame.PROXIMITY
 #: The six front proximity sensors (0-5 of PROX).
-FRONT_PROX = slice(8, 14)
-SPEED_L, SPEED_R, DIST_L, DIST_R = 16, 17, 18, 19
-FRAME_SIZE = 20
+FRONT_PROX = slice(PROX.start, PROX.start + 6)
+SPEED_L, SPEED_R, DIST_L, DIST_R = (_frame.SPEED_LEFT, _frame.SPEED_RIGHT,
+                                    _frame.DISTANCE_LEFT, _frame.DISTANCE_RIGHT)
+FRAME_SIZE = _frame.FRAME_SIZE
 
-#: Motor commands are clipped to +-20 units of 8 mm/s (docs/design.md, the Khepera's
-#: practical speed range; the sim contract's action space is Box(-20, 20)).
-MAX_SPEED = 20
+#: Motor commands are clipped to +-20 units of 8 mm/s (the Khepera's practical
+#: speed range; the env's action space is Box(-20, 20)).
+MAX_SPEED = _khepera.MAX_SPEED_UNITS
 #: Largest proximity reading (Khepera manual: 10-bit IR readings, 0..1023).
-PROX_MAX = 1023
+PROX_MAX = _khepera.PROXIMITY_MAX
 #: Ambient light readings: about 50 in bright light, about 500 in the dark
-#: (Khepera manual; docs/design.md).
-AMB_BRIGHT, AMB_DARK = 50, 500
+#: (Khepera manual, as cgps_sim.sensors cites it).
+AMB_BRIGHT, AMB_DARK = _sensors.AMBIENT_BRIGHT, _sensors.AMBIENT_DARK
+
 
 @dataclass
 class Evaluation:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
+from cgps_sim import khepera as _khepera
 
 from .. import common
 from .behaviours import (AvoidObstacleConfig, Evaluation, FindDarkConfig, GoAheadConfig, Primitive,
@@ -52,8 +53,8 @@ TOURNAMENT_SIZE = 4
 SLOW_FACTOR = 10
 #: The paper's measurements are per window of 100 tournament cycles (Tables 2, 3).
 WINDOW_CYCLES = 100
-#: Khepera speed regulation every 10 ms (docs/design.md): one sim tick.
-TICK_S = 0.01
+#: Khepera speed regulation every 10 ms: one tick (the simulator's definition).
+TICK_S = _khepera.SPEED_REGULATION_S
 #: One evaluation: 0.3 s = 30 ticks (docs/design.md, "Time model").
 TICKS_PER_EVAL = 30
 #: Individuals per population.  Table 1 gives 36 as the maximum ("The

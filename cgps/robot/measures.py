@@ -26,11 +26,8 @@ import numpy as np
 #: The window measures every run records, in the order results.json lists them.
 MEASURES = ("collisions", "contact_s", "mm_travelled", "dark_s", "band_exits", "mm_in_band")
 
-#: Encoder resolution: 0.08 mm per pulse (Khepera manual, section 2.2).
-MM_PER_PULSE = 0.08
-#: Sensor-frame positions of the wheel encoders (docs/design.md sensor frame: ...,
-#: distance_left, distance_right); used only when the env has no mm counter.
-_DIST_L, _DIST_R = 18, 19
+from cgps_sim.frame import DISTANCE_LEFT as _DIST_L, DISTANCE_RIGHT as _DIST_R
+from cgps_sim.khepera import ENCODER_MM_PER_PULSE as MM_PER_PULSE  # 0.08 mm (Khepera manual, 2.2)
 
 
 class MeasureCounter:

@@ -16,20 +16,17 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-import numpy as np
-
 from dataclasses import dataclass
+
+import numpy as np
 
 from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
                          forward_straight, speed_straight)
+from .measures import MM_PER_PULSE
 
 #: Width of the wall-following band: "the number of times when the robot exits
 #: a narrow space (4 cm) between the robot and the wall" (paper, Performance).
 WALL_BAND_MM = 40.0
-#: Khepera speed unit: 8 mm/s per unit of motor command (Khepera manual).
-MM_PER_S_PER_UNIT = 8.0
-#: Encoder resolution: 0.08 mm per pulse (Khepera manual).
-MM_PER_PULSE = 0.08
 
 
 class Task:

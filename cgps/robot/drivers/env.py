@@ -34,16 +34,17 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from cgps_sim import frame as _frame, khepera as _khepera
 
 from .khepera import (COUNTER_MAX, COUNTER_MIN, DEFAULT_RETRIES, DEFAULT_TIMEOUT_S, IR_MAX, Khepera,
                       ProtocolError, SPEED_LIMIT, open_line)
 
-#: The Khepera's speed regulation period: one tick of its clock (User Manual 5.02, motors).
-TICK_S = 0.01
-#: Motor commands are clipped to +-20 units by default (docs/design.md, as the simulator).
-MAX_SPEED = 20
+#: The Khepera's speed regulation period, one tick of its clock (User Manual 5.02,
+#: motors), and the default command limit: the same robot's numbers as the simulator's.
+TICK_S = _khepera.SPEED_REGULATION_S
+MAX_SPEED = _khepera.MAX_SPEED_UNITS
 #: One evaluation: 30 ticks (docs/design.md, "Time model").
-TICKS_PER_STEP = 30
+from ..controller import TICKS_PER_EVAL as TICKS_PER_STEP  # noqa: E402
 #: The simulator server's turret id (cgps_sim.kserver.SIM_TURRET; read from the robot's
 #: side of the protocol, the two packages share no code).
 SIM_TURRET = 31
@@ -53,7 +54,7 @@ STALL_MIN_COMMAND = 3
 STALL_SHARE = 0.25
 #: ... with a proximity reading at least this high (0..1023) is pressed against something.
 CONTACT_PROXIMITY = 600
-FRAME_SIZE = 20
+FRAME_SIZE = _frame.FRAME_SIZE
 
 
 def _value(text: str):
