@@ -246,7 +246,138 @@ class _Pending:
         return self.idx[len(self.fits)]
 
 
-class OnlineController:
+class RobotLoop:
+    """What every learner driving the robot shares (OnlineController, cgps.robot.learners.memory):
+    robot time counted in evaluations and tournament cycles, the window figures, the trace,
+    the env reset when an episode ends, running, and changing the world under it.
+
+    A subclass sets ``env``, ``task``, ``config`` (with ``window_cycles``) and ``primitives``
+    (what ``primitive_share`` counts), defines ``_new_window_acc``, and calls ``_start_loop``
+    at the end of its ``__init__``.
+    """
+
+    def _start_loop(self, env_seq, reset: bool) -> None:
+        """The counters, the windows and (with ``reset``) the env reset from ``env_seq``."""
+        self.evaluations = 0
+        self.windows: list[Window] = []
+        self._win = self._new_window_acc()
+        self.counter = MeasureCounter()
+        self.trace: list[tuple[float, float, int]] | None = None  # (x, y, primitive) if enabled
+        self.cycle_measures: list[float] | None = None  # the measure per cycle, if enabled
+        self._cycle_acc = 0.0
+        self.obs: np.ndarray | None = None
+        if reset:
+            self.obs, info = self.env.reset(seed=int(env_seq.generate_state(1)[0]))
+            self.obs = np.asarray(self.obs, dtype=np.int32)
+            self.counter.rebase(info)
+
+    # ---- counters ------------------------------------------------------
+    @property
+    def cycle(self) -> int:
+        """Completed tournament cycles."""
+        return self.evaluations // TOURNAMENT_SIZE
+
+    @property
+    def sim_seconds(self) -> float:
+        return self.evaluations * self.eval_period
+
+    @property
+    def eval_period(self) -> float:
+        """Seconds of robot time per evaluation, as the env says (its ticks per step times its tick)."""
+        return env_eval_period(self.env)
+
+    @property
+    def window_seconds(self) -> float:
+        return self.config.window_cycles * TOURNAMENT_SIZE * self.eval_period
+
+    # ---- after one evaluation -------------------------------------------
+    def _finish_step(self, obs: np.ndarray, after: np.ndarray, terminated: bool, truncated: bool,
+                     info: dict, who: int) -> None:
+        """Trace (``who``: what was in control), measure, put the robot back at an episode's end
+        and count the evaluation."""
+        if self.trace is not None and "pose" in info:
+            x, y = info["pose"][0], info["pose"][1]
+            self.trace.append((float(x), float(y), who))
+        self.counter.update(info, obs, after, self.eval_period, self.task.band_mm)
+        self.obs = after
+        if terminated or truncated:  # never stop: the robot is put back and goes on learning
+            obs, info = self.env.reset()
+            self.obs = np.asarray(obs, dtype=np.int32)
+            self.counter.rebase(info)
+            self.task.reset()
+        self.evaluations += 1
+
+    def _count_measure(self, measure: float) -> None:
+        """Add this evaluation's measure to its cycle (and the cycle to cycle_measures at its
+        end) and close the window at its end; the caller has counted the rest in ``_win``."""
+        self._win["measure"] += measure
+        self._cycle_acc += measure
+        if self.evaluations % TOURNAMENT_SIZE == 0:
+            if self.cycle_measures is not None:
+                self.cycle_measures.append(self._cycle_acc)
+            self._cycle_acc = 0.0
+        if self.evaluations % (self.config.window_cycles * TOURNAMENT_SIZE) == 0:
+            w = self._win
+            n = sum(w["counts"]) or 1
+            m = self.counter.take()
+            m.update(self._window_extras(w))
+            self.windows.append(Window(start_cycle=self.cycle - self.config.window_cycles,
+                                       measure=m[self.task.measure_key],
+                                       secondary=m[self.task.secondary_key],
+                                       primitive_share=[c / n for c in w["counts"]], measures=m))
+            self._win = self._new_window_acc()
+
+    def _window_extras(self, w: dict[str, Any]) -> dict[str, float]:
+        """Measures of a closing window beyond the counter's (from its accumulator ``w``)."""
+        return {}
+
+    # ---- running -------------------------------------------------------
+    def cycles(self) -> Iterator[int]:
+        """An endless generator: run one tournament cycle (4 evaluations), yield its number."""
+        while True:
+            for _ in range(TOURNAMENT_SIZE - self.evaluations % TOURNAMENT_SIZE):
+                self.step()
+            yield self.cycle
+
+    def run(self, cycles: int | None, callback: Callable[[Any], Any] | None = None,
+            stop: Callable[[], bool] | None = None):
+        """Run ``cycles`` more tournament cycles (None or 0: until ``stop()`` or Ctrl-C).
+
+        ``callback(self)`` is called after every cycle.
+        """
+        forever = not cycles
+        target = self.cycle + (cycles or 0)
+        for c in self.cycles():
+            if callback is not None:
+                callback(self)
+            if (not forever and c >= target) or (stop is not None and stop()):
+                break
+        return self
+
+    # ---- changing the world --------------------------------------------
+    def lift_to(self, arena, pose=None) -> None:
+        """Pick the robot up and put it into another arena; learning goes on."""
+        result = self.env.unwrapped.lift_to(arena, pose)
+        self._refresh_obs(result)
+        self.task.reset()
+        if isinstance(result, tuple) and len(result) > 1 and isinstance(result[1], dict):
+            self.counter.rebase(result[1])
+
+    def move_obstacle(self, name_or_index, dx_mm: float, dy_mm: float) -> None:
+        self.env.unwrapped.move_obstacle(name_or_index, dx_mm, dy_mm)
+
+    def _refresh_obs(self, result) -> None:
+        obs = result[0] if isinstance(result, tuple) else result
+        if obs is None and hasattr(self.env.unwrapped, "observe"):
+            obs = self.env.unwrapped.observe()
+        if obs is not None:
+            self.obs = np.asarray(obs, dtype=np.int32)
+
+    def measures(self) -> list[float]:
+        return [w.measure for w in self.windows]
+
+
+class OnlineController(RobotLoop):
     """The five populations learning on-line on one robot.
 
     ``env``: a cgps_sim.KheperaEnv (or anything with its interface) made with
@@ -284,37 +415,7 @@ class OnlineController:
         self._unsettled: tuple[int, _Pending] | None = None  # a full tournament awaiting the carry
         self._prev: tuple[int, int] | None = None  # (primitive, slot) of the last evaluation
         self.last_fitness: list[float | None] = [None] * k
-        self.evaluations = 0
-        self.windows: list[Window] = []
-        self._win = self._new_window_acc()
-        self.counter = MeasureCounter()
-        self.trace: list[tuple[float, float, int]] | None = None  # (x, y, primitive) if enabled
-        self.cycle_measures: list[float] | None = None  # the measure per cycle, if enabled
-        self._cycle_acc = 0.0
-        self.obs: np.ndarray | None = None
-        if _reset:
-            self.obs, info = env.reset(seed=int(env_seq.generate_state(1)[0]))
-            self.obs = np.asarray(self.obs, dtype=np.int32)
-            self.counter.rebase(info)
-
-    # ---- counters ------------------------------------------------------
-    @property
-    def cycle(self) -> int:
-        """Completed tournament cycles."""
-        return self.evaluations // TOURNAMENT_SIZE
-
-    @property
-    def sim_seconds(self) -> float:
-        return self.evaluations * self.eval_period
-
-    @property
-    def eval_period(self) -> float:
-        """Seconds of robot time per evaluation, as the env says (its ticks per step times its tick)."""
-        return env_eval_period(self.env)
-
-    @property
-    def window_seconds(self) -> float:
-        return self.config.window_cycles * TOURNAMENT_SIZE * self.eval_period
+        self._start_loop(env_seq, _reset)
 
     def _new_window_acc(self) -> dict[str, Any]:
         k = len(self.primitives)
@@ -343,17 +444,7 @@ class OnlineController:
         reward, measure, _ = self.task.observe(ev)
         self._score_selector(reward)
 
-        if self.trace is not None and "pose" in info:
-            x, y = info["pose"][0], info["pose"][1]
-            self.trace.append((float(x), float(y), p))
-        self.counter.update(info, obs, after, self.eval_period, self.task.band_mm)
-        self.obs = after
-        if terminated or truncated:  # never stop: the robot is put back and goes on learning
-            obs, info = self.env.reset()
-            self.obs = np.asarray(obs, dtype=np.int32)
-            self.counter.rebase(info)
-            self.task.reset()
-        self.evaluations += 1
+        self._finish_step(obs, after, terminated, truncated, info, p)
         self._count(p, measure, bool(info.get("in_dark", False)))
         return Step(self.evaluations, (self.evaluations - 1) // TOURNAMENT_SIZE, p, action, fit,
                     reward, measure, info)
@@ -437,30 +528,21 @@ class OnlineController:
     def _count(self, p: int, measure: float, in_dark: bool) -> None:
         """Add this evaluation to the window figures; close the window at its end."""
         w = self._win
-        w["measure"] += measure
         w["counts"][p] += 1
         if in_dark:
             w.setdefault("dark_counts", [0] * len(self.primitives))[p] += 1
-        self._cycle_acc += measure
-        if self.evaluations % TOURNAMENT_SIZE == 0:
-            if self.cycle_measures is not None:
-                self.cycle_measures.append(self._cycle_acc)
-            self._cycle_acc = 0.0
-        if self.evaluations % (self.config.window_cycles * TOURNAMENT_SIZE) == 0:
-            n = sum(w["counts"]) or 1
-            m = self.counter.take()
-            dc = w.get("dark_counts", [0] * len(self.primitives))
-            nd = sum(dc)
-            lc = [c - d for c, d in zip(w["counts"], dc)]
-            nl = sum(lc)
-            # the share of each primitive while the robot was in the dark / in the light (-1: never)
-            m.update({f"share_dark_{q.name}": dc[i] / nd if nd else -1.0 for i, q in enumerate(self.primitives)})
-            m.update({f"share_light_{q.name}": lc[i] / nl if nl else -1.0 for i, q in enumerate(self.primitives)})
-            self.windows.append(Window(start_cycle=self.cycle - self.config.window_cycles,
-                                       measure=m[self.task.measure_key],
-                                       secondary=m[self.task.secondary_key],
-                                       primitive_share=[c / n for c in w["counts"]], measures=m))
-            self._win = self._new_window_acc()
+        self._count_measure(measure)
+
+    def _window_extras(self, w: dict[str, Any]) -> dict[str, float]:
+        """The share of each primitive while the robot was in the dark / in the light (-1: never)."""
+        dc = w.get("dark_counts", [0] * len(self.primitives))
+        nd = sum(dc)
+        lc = [c - d for c, d in zip(w["counts"], dc)]
+        nl = sum(lc)
+        out = {f"share_dark_{q.name}": dc[i] / nd if nd else -1.0 for i, q in enumerate(self.primitives)}
+        out.update({f"share_light_{q.name}": lc[i] / nl if nl else -1.0
+                    for i, q in enumerate(self.primitives)})
+        return out
 
     def _remembered(self, ind, fit: float) -> float:
         m = self.config.fitness_memory
@@ -468,57 +550,12 @@ class OnlineController:
             return m * ind.fitness + (1.0 - m) * fit
         return fit
 
-    # ---- running -------------------------------------------------------
-    def cycles(self) -> Iterator[int]:
-        """An endless generator: run one tournament cycle (4 evaluations), yield its number."""
-        while True:
-            for _ in range(TOURNAMENT_SIZE - self.evaluations % TOURNAMENT_SIZE):
-                self.step()
-            yield self.cycle
-
-    def run(self, cycles: int | None, callback: Callable[["OnlineController"], Any] | None = None,
-            stop: Callable[[], bool] | None = None) -> "OnlineController":
-        """Run ``cycles`` more tournament cycles (None or 0: until ``stop()`` or Ctrl-C).
-
-        ``callback(self)`` is called after every cycle.
-        """
-        forever = not cycles
-        target = self.cycle + (cycles or 0)
-        for c in self.cycles():
-            if callback is not None:
-                callback(self)
-            if (not forever and c >= target) or (stop is not None and stop()):
-                break
-        return self
-
-    # ---- changing the world --------------------------------------------
-    def lift_to(self, arena, pose=None) -> None:
-        """Pick the robot up and put it into another arena; learning goes on."""
-        result = self.env.unwrapped.lift_to(arena, pose)
-        self._refresh_obs(result)
-        self.task.reset()
-        if isinstance(result, tuple) and len(result) > 1 and isinstance(result[1], dict):
-            self.counter.rebase(result[1])
-
-    def move_obstacle(self, name_or_index, dx_mm: float, dy_mm: float) -> None:
-        self.env.unwrapped.move_obstacle(name_or_index, dx_mm, dy_mm)
-
-    def _refresh_obs(self, result) -> None:
-        obs = result[0] if isinstance(result, tuple) else result
-        if obs is None and hasattr(self.env.unwrapped, "observe"):
-            obs = self.env.unwrapped.observe()
-        if obs is not None:
-            self.obs = np.asarray(obs, dtype=np.int32)
-
     # ---- the evolved programs -------------------------------------------
     def best(self) -> dict[str, Any]:
         """The best individual (by last fitness) of each population, by name."""
         out = {p.name: pop.best() for p, pop in zip(self.primitives, self.populations)}
         out[self.selector.name] = self.select_population.best()
         return out
-
-    def measures(self) -> list[float]:
-        return [w.measure for w in self.windows]
 
     # ---- checkpoints ---------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

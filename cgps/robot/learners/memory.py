@@ -65,7 +65,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterator, NamedTuple
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
@@ -74,8 +74,7 @@ from ...machine.backends import run_many
 from ...machine.cases import Cases
 from ..behaviours import (AMB, AMB_SHIFT, MAX_SPEED, Evaluation, PRIMITIVES, free_space, get_primitive)
 from ...common import to_jsonable
-from ..controller import TOURNAMENT_SIZE, WINDOW_CYCLES, Window, env_eval_period
-from ..measures import MeasureCounter
+from ..controller import WINDOW_CYCLES, RobotLoop, Window
 from ..tasks import Task, get_task
 
 #: Checkpoint format of the learner's state.
@@ -386,7 +385,7 @@ class _Mode(NamedTuple):
 MODES = (_Mode("planned"), _Mode("explored"))
 
 
-class MemoryLearner:
+class MemoryLearner(RobotLoop):
     """The memory-based learner driving one robot (the interface of OnlineController).
 
     ``env``: a cgps_sim.KheperaEnv made with ticks_per_step = the evaluation
@@ -423,42 +422,12 @@ class MemoryLearner:
         self._errors_at = -1
         self._mem_cases = None
         self._cases_at = -1
-        self.evaluations = 0
-        self.windows: list[Window] = []
-        self._win = self._new_window_acc()
-        self.counter = MeasureCounter()
-        self.trace: list[tuple[float, float, int]] | None = None
-        self.cycle_measures: list[float] | None = None
-        self._cycle_acc = 0.0
         self.tournaments = 0
         self.tournaments_min: int | None = None
         self.tournaments_max = 0
         self.worst_step_s = 0.0
         self._hurt = False          # whether the last event was painful
-        self.obs: np.ndarray | None = None
-        if _reset:
-            self.obs, info = env.reset(seed=int(env_seq.generate_state(1)[0]))
-            self.obs = np.asarray(self.obs, dtype=np.int32)
-            self.counter.rebase(info)
-
-    # ---- counters (as OnlineController's) --------------------------------
-    @property
-    def cycle(self) -> int:
-        """Completed tournament cycles of robot time (4 control steps each)."""
-        return self.evaluations // TOURNAMENT_SIZE
-
-    @property
-    def eval_period(self) -> float:
-        """Seconds of robot time per control step, as the env says."""
-        return env_eval_period(self.env)
-
-    @property
-    def window_seconds(self) -> float:
-        return self.config.window_cycles * TOURNAMENT_SIZE * self.eval_period
-
-    @property
-    def sim_seconds(self) -> float:
-        return self.evaluations * self.eval_period
+        self._start_loop(env_seq, _reset)
 
     def _new_window_acc(self) -> dict[str, Any]:
         return {"measure": 0.0, "secondary": 0.0, "counts": [0] * len(MODES)}
@@ -560,32 +529,9 @@ class MemoryLearner:
         self.memory.add(x, target, self._hurt)
 
         mode = int(explored)
-        if self.trace is not None and "pose" in info:
-            self.trace.append((float(info["pose"][0]), float(info["pose"][1]), mode))
-        self.counter.update(info, obs, after, self.eval_period, self.task.band_mm)
-        self.obs = after
-        if terminated or truncated:  # never stop: the robot is put back and goes on learning
-            obs, info = self.env.reset()
-            self.obs = np.asarray(obs, dtype=np.int32)
-            self.counter.rebase(info)
-            self.task.reset()
-        self.evaluations += 1
-        w = self._win
-        w["measure"] += measure
-        w["counts"][mode] += 1
-        self._cycle_acc += measure
-        if self.evaluations % TOURNAMENT_SIZE == 0:
-            if self.cycle_measures is not None:
-                self.cycle_measures.append(self._cycle_acc)
-            self._cycle_acc = 0.0
-        if self.evaluations % (cfg.window_cycles * TOURNAMENT_SIZE) == 0:
-            n = sum(w["counts"]) or 1
-            m = self.counter.take()
-            self.windows.append(Window(start_cycle=self.cycle - cfg.window_cycles,
-                                       measure=m[self.task.measure_key],
-                                       secondary=m[self.task.secondary_key],
-                                       primitive_share=[k / n for k in w["counts"]], measures=m))
-            self._win = self._new_window_acc()
+        self._finish_step(obs, after, terminated, truncated, info, mode)
+        self._win["counts"][mode] += 1
+        self._count_measure(measure)
 
         if cfg.learn:
             deadline = t0 + cfg.step_budget_s if cfg.step_budget_s > 0 else None
@@ -594,26 +540,6 @@ class MemoryLearner:
             self.tournaments_max = max(self.tournaments_max, n_t)
         self.worst_step_s = max(self.worst_step_s, time.perf_counter() - t0)
         return action, utility, measure, info
-
-    # ---- running (as OnlineController) --------------------------------------
-    def cycles(self) -> Iterator[int]:
-        """An endless generator: four control steps (one tournament cycle of robot time), yield its number."""
-        while True:
-            for _ in range(TOURNAMENT_SIZE - self.evaluations % TOURNAMENT_SIZE):
-                self.step()
-            yield self.cycle
-
-    def run(self, cycles: int | None, callback: Callable[[Any], Any] | None = None,
-            stop: Callable[[], bool] | None = None) -> "MemoryLearner":
-        """Run ``cycles`` more cycles (None or 0: until ``stop()`` or Ctrl-C); ``callback(self)`` after each."""
-        forever = not cycles
-        target = self.cycle + (cycles or 0)
-        for c in self.cycles():
-            if callback is not None:
-                callback(self)
-            if (not forever and c >= target) or (stop is not None and stop()):
-                break
-        return self
 
     def tournaments_per_step(self) -> float:
         """Mean tournaments per control step so far."""
@@ -627,28 +553,9 @@ class MemoryLearner:
                 f"(min {self.tournaments_min}, max {self.tournaments_max}), "
                 f"worst step {self.worst_step_s * 1000:.1f} ms of {self.eval_period * 1000:.0f} ms"]
 
-    # ---- changing the world -------------------------------------------------
-    def lift_to(self, arena, pose=None) -> None:
-        """Pick the robot up and put it into another arena; learning goes on (the memory too)."""
-        result = self.env.unwrapped.lift_to(arena, pose)
-        obs = result[0] if isinstance(result, tuple) else result
-        if obs is None and hasattr(self.env.unwrapped, "observe"):
-            obs = self.env.unwrapped.observe()
-        if obs is not None:
-            self.obs = np.asarray(obs, dtype=np.int32)
-        self.task.reset()
-        if isinstance(result, tuple) and len(result) > 1 and isinstance(result[1], dict):
-            self.counter.rebase(result[1])
-
-    def move_obstacle(self, name_or_index, dx_mm: float, dy_mm: float) -> None:
-        self.env.unwrapped.move_obstacle(name_or_index, dx_mm, dy_mm)
-
     # ---- results ------------------------------------------------------------
     def best(self) -> dict[str, Any]:
         return {"world_model": self.best_model()}
-
-    def measures(self) -> list[float]:
-        return [w.measure for w in self.windows]
 
     # ---- checkpoints -----------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
