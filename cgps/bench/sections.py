@@ -209,6 +209,48 @@ class Truth:
                 f"{2 * self.check_cases} of {len(self.x)}")
 
 
+def _checked(rec: dict[str, Any], build: Callable[[], tuple[Any, str | None]]) -> Any:
+    """``build()`` makes what is to be timed and says what is wrong with its outputs:
+    (value, why).  An exception marks ``rec`` "error", a ``why`` marks it "refused"; the value
+    when it passed, else None."""
+    try:
+        value, why = build()
+    except Exception as e:  # noqa: BLE001
+        rec.update(status="error", reason=f"{type(e).__name__}: {e}")
+        return None
+    if why:
+        rec.update(status="refused", reason=why)
+        return None
+    return value
+
+
+def _programs_mismatch(progs: Sequence[Program], fns: Sequence[Any],
+                       check: Callable[[Program, Any], str | None]) -> str | None:
+    """The first program whose fn fails ``check(program, fn)``, and why (None: all passed)."""
+    for i, (p, fn) in enumerate(zip(progs, fns)):
+        why = check(p, fn)
+        if why:
+            return f"program {i}: {why}"
+    return None
+
+
+def _time_kinds(ready: list[tuple[dict, Callable[[], object], str]], cfg: BenchConfig,
+                per: Sequence[int] | None = None, ops: int | None = None) -> list[tuple[dict, str]]:
+    """Time the (rec, call, kind) entries of ``ready`` side by side: each rec gets
+    ``{kind}_call_s`` (and ``{kind}_gops`` for ``ops`` operations a call) and ``repeats``;
+    returns the (rec, kind) pairs in order."""
+    times = time_interleaved([c for _, c, _ in ready], cfg.repeats, cfg.sample_s,
+                             per) if ready else []
+    out = []
+    for (rec, _, kind), t in zip(ready, times):
+        rec[f"{kind}_call_s"] = t["median_s"]
+        if ops is not None:
+            rec[f"{kind}_gops"] = ops / t["median_s"] / 1e9
+        rec["repeats"] = t["repeats"]
+        out.append((rec, kind))
+    return out
+
+
 def _mismatch(y, want: np.ndarray) -> str | None:
     y = np.asarray(y)
     if y.shape != want.shape:
@@ -418,28 +460,20 @@ def effective_code(runners: list[Runner], progs_by_len: dict[int, list[Program]]
             rec: dict[str, Any] = {"backend": r.name, "length": L, "cases": n,
                                    "effective_instructions": eff}
             out.append(rec)
-            try:
+
+            def build(r=r):
                 full = [r.make(p, cfg.n_inputs, 1) for p in progs]
                 short = [r.make_effective(p, cfg.n_inputs, 1) for p in progs]
-                why = None
-                for i, (p, fn) in enumerate(zip(progs, short)):
-                    why = _mismatch(fn(x), truth.outputs(p)[:n])
-                    if why:
-                        why = f"program {i}: {why}"
-                        break
-            except Exception as e:  # noqa: BLE001
-                rec.update(status="error", reason=f"{type(e).__name__}: {e}")
+                return (full, short), _programs_mismatch(
+                    progs, short, lambda p, fn: _mismatch(fn(x), truth.outputs(p)[:n]))
+
+            built = _checked(rec, build)
+            if built is None:
                 continue
-            if why:
-                rec.update(status="refused", reason=why)
-                continue
+            full, short = built
             ready.append((rec, lambda fs=full: [f(x) for f in fs], "full"))
             ready.append((rec, lambda fs=short: [f(x) for f in fs], "effective"))
-        times = time_interleaved([c for _, c, _ in ready], cfg.repeats, cfg.sample_s,
-                                 [len(progs)] * len(ready)) if ready else []
-        for (rec, _, kind), t in zip(ready, times):
-            rec[f"{kind}_call_s"] = t["median_s"]
-            rec["repeats"] = t["repeats"]
+        for rec, kind in _time_kinds(ready, cfg, [len(progs)] * len(ready)):
             if kind == "effective":
                 rec["status"] = "ok"
                 rec["speedup"] = rec["full_call_s"] / rec["effective_call_s"]
@@ -802,29 +836,21 @@ def prepared(runners: Sequence[Runner], cfg: BenchConfig, rng: np.random.Generat
                 continue
             rec: dict[str, Any] = {"backend": r.name, "length": L, "cases": n, "programs": len(progs)}
             rows.append(rec)
-            try:
+
+            def check(p, fn):
+                want = truth.outputs(p)
+                return _mismatch(fn(cases), want) or _mismatch(fn(x), want)
+
+            def build(r=r):
                 fns = [r.make(p, cfg.n_inputs, 1) for p in progs]
-                why = None
-                for i, (p, fn) in enumerate(zip(progs, fns)):
-                    want = truth.outputs(p)
-                    why = _mismatch(fn(cases), want) or _mismatch(fn(x), want)
-                    if why:
-                        why = f"program {i}: {why}"
-                        break
-            except Exception as e:  # noqa: BLE001
-                rec.update(status="error", reason=f"{type(e).__name__}: {e}")
-                continue
-            if why:
-                rec.update(status="refused", reason=why)
+                return fns, _programs_mismatch(progs, fns, check)
+
+            fns = _checked(rec, build)
+            if fns is None:
                 continue
             ready.append((rec, lambda fs=fns: [f(x) for f in fs], "array"))
             ready.append((rec, lambda fs=fns: [f(cases) for f in fs], "cases"))
-        times = time_interleaved([c for _, c, _ in ready], cfg.repeats, cfg.sample_s,
-                                 [len(progs)] * len(ready)) if ready else []
-        for (rec, _, kind), t in zip(ready, times):
-            rec[f"{kind}_call_s"] = t["median_s"]
-            rec[f"{kind}_gops"] = L * n / t["median_s"] / 1e9
-            rec["repeats"] = t["repeats"]
+        for rec, kind in _time_kinds(ready, cfg, [len(progs)] * len(ready), ops=L * n):
             if kind == "cases":
                 rec["status"] = "ok"
                 rec["speedup"] = rec["array_call_s"] / rec["cases_call_s"]
@@ -859,7 +885,8 @@ def batch(runners: Sequence[Runner], cfg: BenchConfig, rng: np.random.Generator,
         rec: dict[str, Any] = {"backend": r.name, "programs": P, "length": L, "cases": n}
         rows.append(rec)
         b, opts = _backend_opts(r.name)
-        try:
+
+        def build(b=b, opts=opts, r=r):
             many = compile_many(progs, cfg.n_inputs, 1, backend=b, effective=False, **opts)
             fns = [r.make(p, cfg.n_inputs, 1) for p in progs]
             why = _mismatch(np.asarray(many(cases)).reshape(P * n, 1), want.reshape(P * n, 1))
@@ -867,21 +894,16 @@ def batch(runners: Sequence[Runner], cfg: BenchConfig, rng: np.random.Generator,
             if why is None and not np.array_equal(err.astype(np.uint64), want_err):
                 bad = int(np.flatnonzero(err.astype(np.uint64) != want_err)[0])
                 why = f"batch.error: program {bad}: {int(err[bad])}, expected {int(want_err[bad])}"
-        except Exception as e:  # noqa: BLE001
-            rec.update(status="error", reason=f"{type(e).__name__}: {e}")
+            return (many, fns), why
+
+        built = _checked(rec, build)
+        if built is None:
             continue
-        if why:
-            rec.update(status="refused", reason=why)
-            continue
+        many, fns = built
         ready.append((rec, lambda fs=fns: [f(x) for f in fs], "loop"))
         ready.append((rec, lambda m=many: m(cases), "batch"))
         ready.append((rec, lambda m=many: m.error(cases, target), "error"))
-    times = time_interleaved([c for _, c, _ in ready], cfg.repeats, cfg.sample_s) if ready else []
-    ops = P * L * n
-    for (rec, _, kind), t in zip(ready, times):
-        rec[f"{kind}_call_s"] = t["median_s"]
-        rec[f"{kind}_gops"] = ops / t["median_s"] / 1e9
-        rec["repeats"] = t["repeats"]
+    for rec, kind in _time_kinds(ready, cfg, ops=P * L * n):
         if kind == "error":
             rec["status"] = "ok"
             rec["batch_speedup"] = rec["loop_call_s"] / rec["batch_call_s"]
