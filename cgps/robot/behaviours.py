@@ -134,6 +134,15 @@ def forward_straight(speeds) -> float:
     return left + right - abs(left - right)
 
 
+def own_config(owner, config=None):
+    """``config`` checked to be an ``owner.Config`` (a behaviour's or a task's reward-shaping
+    numbers), or the defaults of that class when it is None (None if the owner has no Config)."""
+    cls = type(owner).Config
+    if config is not None and cls is not None and not isinstance(config, cls):
+        raise TypeError(f"{type(owner).__name__} takes a {cls.__name__}, got {type(config).__name__}")
+    return config if config is not None else (cls() if cls is not None else None)
+
+
 class Behaviour:
     """A population's view of the robot: its inputs and its fitness."""
 
@@ -149,10 +158,7 @@ class Behaviour:
     Config: ClassVar[type | None] = None
 
     def __init__(self, config=None):
-        cls = type(self).Config
-        if config is not None and cls is not None and not isinstance(config, cls):
-            raise TypeError(f"{type(self).__name__} takes a {cls.__name__}, got {type(config).__name__}")
-        self.config = config if config is not None else (cls() if cls is not None else None)
+        self.config = own_config(self, config)
 
     @property
     def n_inputs(self) -> int:

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
-                         forward_straight, speed_straight)
+                         forward_straight, own_config, speed_straight)
 from .measures import MM_PER_PULSE
 
 #: Width of the wall-following band: "the number of times when the robot exits
@@ -62,10 +62,7 @@ class Task:
     Config: ClassVar[type | None] = None
 
     def __init__(self, config=None):
-        cls = type(self).Config
-        if config is not None and cls is not None and not isinstance(config, cls):
-            raise TypeError(f"{type(self).__name__} takes a {cls.__name__}, got {type(config).__name__}")
-        self.config = config if config is not None else (cls() if cls is not None else None)
+        self.config = own_config(self, config)
 
     def reset(self) -> None:
         """Forget the state carried between evaluations (a new run or a new arena)."""
