@@ -1,0 +1,94 @@
+"""Why avoid fails on some arenas: hook the controller on seeds 1000+ and measure.
+
+python scripts/diag_avoid.py ARENA [--seeds 1000-1011] [--jobs 2] [--set k=v ...]
+Per run: primitive share and contact share in the last window, wheel speeds
+there, the max front proximity 1 and 2 evaluations before each new contact,
+and the spread of the settled tournaments' fitness in the last window.
+"""
+import argparse, json, sys
+from multiprocessing import Pool
+import numpy as np
+from cgps.robot.controller import OnlineController, ControllerConfig, make_env
+from cgps.robot.behaviours import FRONT_PROX, PROX
+from cgps import common
+
+CYCLES = 1100
+LAST = 1000 * 4  # evaluations before the last window
+
+
+def one(args):
+    arena, seed, sets = args
+    cfg = ControllerConfig()
+    if sets:
+        cfg = common.override(cfg, sets)
+    env = make_env(arena)
+    c = OnlineController(env, "avoid", cfg, seed=seed)
+    rec = []  # per evaluation: p, maxfront before, contact after, bumps, speeds(l,r) after
+    tours = []  # (evaluation, primitive, fits)
+    orig = c._settle
+
+    def settle(pop, pend):
+        k = c.populations.index(pop) if pop in c.populations else -1
+        tours.append((c.evaluations, k, list(pend.fits)))
+        orig(pop, pend)
+    c._settle = settle
+    for _ in range(CYCLES * 4):
+        before = c.obs
+        s = c.step()
+        rec.append((s.primitive, int(max(before[FRONT_PROX].tolist())),
+                    bool(s.info.get("in_contact", False)), float(s.info.get("bumps", 0)),
+                    float(s.action[0]), float(s.action[1]), int(max(before[PROX][6:8].tolist()))))
+    env.close()
+    r = np.array(rec)
+    prims = [p.name for p in c.primitives]
+    last = r[LAST:]
+    contact = r[:, 2].astype(bool)
+    newc = [i for i in range(2, len(r)) if contact[i] and not contact[i - 1]]
+    bumps_idx = [i for i in range(2, len(r)) if r[i, 3] > 0]
+    out = {"seed": seed, "prims": prims,
+           "last_bumps": float(last[:, 3].sum()),
+           "last_contact": float(last[:, 2].mean()),
+           "share": [float((last[:, 0] == k).mean()) for k in range(len(prims))],
+           "contact_share_by_prim": [float(last[last[:, 0] == k, 2].mean()) if (last[:, 0] == k).any() else -1
+                                     for k in range(len(prims))],
+           "speed_last_mean": [float(last[:, 4].mean()), float(last[:, 5].mean())],
+           "speed_in_contact": [float(last[last[:, 2] > 0, 4].mean()) if (last[:, 2] > 0).any() else None,
+                                float(last[last[:, 2] > 0, 5].mean()) if (last[:, 2] > 0).any() else None],
+           # the front max read at the start of the contact's evaluation (1 before) and of the one before (2 before)
+           "prox1_before_bump": [int(r[i, 1]) for i in bumps_idx],
+           "prox2_before_bump": [int(r[i - 1, 1]) for i in bumps_idx],
+           "prim_at_bump": [int(r[i, 0]) for i in bumps_idx],
+           "prim_before_bump": [int(r[i - 1, 0]) for i in bumps_idx],
+           "speed_before_bump": [float(r[i - 1, 4] + r[i - 1, 5]) / 2 for i in bumps_idx],
+           "new_prox1": [int(r[i, 1]) for i in newc],
+           "new_prox2": [int(r[i - 1, 1]) for i in newc],
+           "new_prim": [int(r[i, 0]) for i in newc],
+           "new_cmd_speed": [float(r[i, 4] + r[i, 5]) / 2 for i in newc],
+           "pressed_prox": [int(r[i, 1]) for i in range(1, len(r)) if contact[i - 1]],
+           "pressed_cmd": [[int(r[i, 0]), float(r[i, 4]), float(r[i, 5]), int(r[i, 1]), int(r[i, 6])] for i in range(LAST, len(r)) if contact[i - 1]],
+           "tours_last": [(e, k, f) for e, k, f in tours if e >= LAST]}
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("arena")
+    ap.add_argument("--seeds", default="1000-1011")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--out")
+    a = ap.parse_args()
+    lo, hi = map(int, a.seeds.split("-"))
+    with Pool(a.jobs) as pool:
+        res = pool.map(one, [(a.arena, s, a.set) for s in range(lo, hi + 1)])
+    if a.out:
+        json.dump(res, open(a.out, "w"))
+    for r in res:
+        print(r["seed"], "bumps", r["last_bumps"], "contact %.2f" % r["last_contact"],
+              "share", [round(x, 2) for x in r["share"]],
+              "contact|prim", [round(x, 2) for x in r["contact_share_by_prim"]],
+              "spd", [round(x, 1) for x in r["speed_last_mean"]])
+
+
+if __name__ == "__main__":
+    main()
