@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from .. import common
 
@@ -159,48 +159,53 @@ def _effective(res: dict[str, Any]) -> list[str]:
     return L
 
 
+def _rows_section(res: dict[str, Any], key: str, name: str, head: Callable[[dict], list[str]],
+                  ok_line: Callable[[dict], str], bad_line: Callable[[dict], str]) -> list[str]:
+    """A section of rows ``res[key]``: nothing when the run has none, one line when it did not
+    run, else ``head(section)``, a line a row (``ok_line`` for a row that is ok, ``bad_line`` for
+    the others) and a blank line."""
+    sec = res.get(key)
+    if sec is None:
+        return []
+    if sec["status"] != "ok":
+        return [f"{name}: {sec['status']}: {sec['reason']}", ""]
+    return head(sec) + [ok_line(r) if r["status"] == "ok" else bad_line(r) for r in sec["rows"]] + [""]
+
+
 def _prepared(res: dict[str, Any]) -> list[str]:
     """Prepared cases (cgps.Cases) against the plain array."""
-    p = res.get("prepared")
-    if p is None:
-        return []
-    if p["status"] != "ok":
-        return [f"Prepared cases: {p['status']}: {p['reason']}", ""]
-    L = ["Prepared cases: fn(cases), cases = cgps.Cases(x) made once, against fn(x) on the int32 array "
-         f"({p['note']}):",
-         f"{'backend':<12} {'instr':>5} {'cases':>6} {'fn(x) G/s':>10} {'fn(cases) G/s':>14} "
-         f"{'x':>6} {'fn(x) of limit':>15} {'fn(cases) of limit':>19}"]
-    for r in p["rows"]:
-        if r["status"] == "ok":
-            isa_ = r["limit_isa"]
-            L.append(f"{r['backend']:<12} {r['length']:>5} {r['cases']:>6} {_g(r['array_gops']):>10} "
-                     f"{_g(r['cases_gops']):>14} {_ratio(r['speedup']):>6} "
-                     f"{_share(r['array_limit_fraction'], isa_):>15} {_share(r['limit_fraction'], isa_):>19}")
-        else:
-            L.append(f"{r['backend']:<12} {r['length']:>5} {r['cases']:>6}   {r['status']}: {r['reason']}")
-    return L + [""]
+    def head(p):
+        return ["Prepared cases: fn(cases), cases = cgps.Cases(x) made once, against fn(x) on the int32 array "
+                f"({p['note']}):",
+                f"{'backend':<12} {'instr':>5} {'cases':>6} {'fn(x) G/s':>10} {'fn(cases) G/s':>14} "
+                f"{'x':>6} {'fn(x) of limit':>15} {'fn(cases) of limit':>19}"]
+
+    def ok_line(r):
+        isa_ = r["limit_isa"]
+        return (f"{r['backend']:<12} {r['length']:>5} {r['cases']:>6} {_g(r['array_gops']):>10} "
+                f"{_g(r['cases_gops']):>14} {_ratio(r['speedup']):>6} "
+                f"{_share(r['array_limit_fraction'], isa_):>15} {_share(r['limit_fraction'], isa_):>19}")
+
+    return _rows_section(res, "prepared", "Prepared cases", head, ok_line, lambda r: (
+        f"{r['backend']:<12} {r['length']:>5} {r['cases']:>6}   {r['status']}: {r['reason']}"))
 
 
 def _batch(res: dict[str, Any]) -> list[str]:
     """Many programs per call (cgps.compile_many) against the loop of single calls."""
-    b = res.get("batch")
-    if b is None:
-        return []
-    if b["status"] != "ok":
-        return [f"Many programs per call: {b['status']}: {b['reason']}", ""]
-    L = [f"Many programs per call ({b['note']}); us per call of all of them, median:",
-         f"{'backend':<12} {'loop us':>9} {'batch us':>9} {'error us':>9} {'batch x loop':>13} "
-         f"{'error x loop':>13} {'batch of limit':>15} {'error of limit':>15}"]
-    for r in b["rows"]:
-        if r["status"] == "ok":
-            isa_ = r["limit_isa"]
-            L.append(f"{r['backend']:<12} {r['loop_call_s'] * 1e6:>9.1f} {r['batch_call_s'] * 1e6:>9.1f} "
-                     f"{r['error_call_s'] * 1e6:>9.1f} {_ratio(r['batch_speedup']):>13} "
-                     f"{_ratio(r['error_speedup']):>13} {_share(r['limit_fraction'], isa_):>15} "
-                     f"{_share(r['error_limit_fraction'], isa_):>15}")
-        else:
-            L.append(f"{r['backend']:<12}   {r['status']}: {r['reason']}")
-    return L + [""]
+    def head(b):
+        return [f"Many programs per call ({b['note']}); us per call of all of them, median:",
+                f"{'backend':<12} {'loop us':>9} {'batch us':>9} {'error us':>9} {'batch x loop':>13} "
+                f"{'error x loop':>13} {'batch of limit':>15} {'error of limit':>15}"]
+
+    def ok_line(r):
+        isa_ = r["limit_isa"]
+        return (f"{r['backend']:<12} {r['loop_call_s'] * 1e6:>9.1f} {r['batch_call_s'] * 1e6:>9.1f} "
+                f"{r['error_call_s'] * 1e6:>9.1f} {_ratio(r['batch_speedup']):>13} "
+                f"{_ratio(r['error_speedup']):>13} {_share(r['limit_fraction'], isa_):>15} "
+                f"{_share(r['error_limit_fraction'], isa_):>15}")
+
+    return _rows_section(res, "batch", "Many programs per call", head, ok_line,
+                         lambda r: f"{r['backend']:<12}   {r['status']}: {r['reason']}")
 
 
 def _compile(res: dict[str, Any]) -> list[str]:
