@@ -376,6 +376,30 @@ class RobotLoop:
     def measures(self) -> list[float]:
         return [w.measure for w in self.windows]
 
+    # ---- checkpoints ---------------------------------------------------
+    def _loop_state(self) -> dict[str, Any]:
+        """The last entries of a learner's state_dict: the windows, the counters, the frame,
+        the generator and the env's state."""
+        return {
+            "windows": [dataclasses.asdict(w) for w in self.windows],
+            "window_acc": self._win,
+            "cycle_acc": self._cycle_acc,
+            "counter": self.counter.state_dict(),
+            "obs": self.obs.tolist(),
+            "rng": to_jsonable(self.rng.bit_generator.state),
+            "env": self.env.unwrapped.get_state(),
+        }
+
+    def _load_loop_state(self, d: dict[str, Any]) -> None:
+        """Restore what ``_loop_state`` saved (the env's state too)."""
+        self.windows = [Window(**w) for w in d["windows"]]
+        self._win = d["window_acc"]
+        self._cycle_acc = float(d["cycle_acc"])
+        self.counter.load_state_dict(d["counter"])
+        self.obs = np.asarray(d["obs"], dtype=np.int32)
+        self.rng.bit_generator.state = d["rng"]
+        self.env.unwrapped.set_state(d["env"])
+
 
 class OnlineController(RobotLoop):
     """The five populations learning on-line on one robot.
@@ -578,13 +602,7 @@ class OnlineController(RobotLoop):
             "prev": None if self._prev is None else list(self._prev),
             "last_fitness": list(self.last_fitness),
             "evaluations": self.evaluations,
-            "windows": [dataclasses.asdict(w) for w in self.windows],
-            "window_acc": self._win,
-            "cycle_acc": self._cycle_acc,
-            "counter": self.counter.state_dict(),
-            "obs": self.obs.tolist(),
-            "rng": to_jsonable(self.rng.bit_generator.state),
-            "env": self.env.unwrapped.get_state(),
+            **self._loop_state(),
         }
 
     @classmethod
@@ -609,13 +627,7 @@ class OnlineController(RobotLoop):
         self._prev = None if d.get("prev") is None else (int(d["prev"][0]), int(d["prev"][1]))
         self.last_fitness = list(d["last_fitness"])
         self.evaluations = int(d["evaluations"])
-        self.windows = [Window(**w) for w in d["windows"]]
-        self._win = d["window_acc"]
-        self._cycle_acc = float(d["cycle_acc"])
-        self.counter.load_state_dict(d["counter"])
-        self.obs = np.asarray(d["obs"], dtype=np.int32)
-        self.rng.bit_generator.state = d["rng"]
-        env.unwrapped.set_state(d["env"])
+        self._load_loop_state(d)
         return self
 
 

@@ -73,8 +73,7 @@ from ...gp.population import GPConfig, Population
 from ...machine.backends import run_many
 from ...machine.cases import Cases
 from ..behaviours import (AMB, AMB_SHIFT, MAX_SPEED, Evaluation, PRIMITIVES, free_space, get_primitive)
-from ...common import to_jsonable
-from ..controller import WINDOW_CYCLES, RobotLoop, Window
+from ..controller import WINDOW_CYCLES, RobotLoop
 from ..tasks import Task, get_task
 
 #: Checkpoint format of the learner's state.
@@ -572,13 +571,7 @@ class MemoryLearner(RobotLoop):
             "evaluations": self.evaluations,
             "tournaments": self.tournaments,
             "hurt": self._hurt,
-            "windows": [dataclasses.asdict(w) for w in self.windows],
-            "window_acc": self._win,
-            "cycle_acc": self._cycle_acc,
-            "counter": self.counter.state_dict(),
-            "obs": self.obs.tolist(),
-            "rng": to_jsonable(self.rng.bit_generator.state),
-            "env": self.env.unwrapped.get_state(),
+            **self._loop_state(),
         }
 
     @classmethod
@@ -593,13 +586,7 @@ class MemoryLearner(RobotLoop):
         self.evaluations = int(d["evaluations"])
         self.tournaments = int(d["tournaments"])
         self._hurt = bool(d["hurt"])
-        self.windows = [Window(**w) for w in d["windows"]]
-        self._win = d["window_acc"]
-        self._cycle_acc = float(d["cycle_acc"])
-        self.counter.load_state_dict(d["counter"])
-        self.obs = np.asarray(d["obs"], dtype=np.int32)
-        self.rng.bit_generator.state = d["rng"]
-        env.unwrapped.set_state(d["env"])
+        self._load_loop_state(d)
         return self
 
 
