@@ -64,3 +64,15 @@ int cgps_target_supported(int target)
     return 0;
 #endif
 }
+
+int cgps_check_target(int target)
+{
+    if (target != CGPS_TARGET_SCALAR && target != CGPS_TARGET_AVX2 &&
+        target != CGPS_TARGET_AVX512)
+        return cgps_fail(CGPS_ERR_ARG, "unknown target %d", target);
+    if (!cgps_target_supported(target))
+        return cgps_fail(CGPS_ERR_UNSUPPORTED, "%s code cannot run on this machine",
+                         target == CGPS_TARGET_SCALAR ? "x86-64"
+                         : target == CGPS_TARGET_AVX2 ? "AVX2" : "AVX-512");
+    return 0;
+}

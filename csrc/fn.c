@@ -25,13 +25,9 @@ int cgps_compile(const uint32_t *words, size_t n_words, int n_inputs,
     int rc = cgps_validate_compile(words, n_words, n_inputs, n_outputs, out);
     if (rc < 0)
         return rc;
-    if (target != CGPS_TARGET_SCALAR && target != CGPS_TARGET_AVX2 &&
-        target != CGPS_TARGET_AVX512)
-        return cgps_fail(CGPS_ERR_ARG, "unknown target %d", target);
-    if (!cgps_target_supported(target))
-        return cgps_fail(CGPS_ERR_UNSUPPORTED, "%s code cannot run on this machine",
-                         target == CGPS_TARGET_SCALAR ? "x86-64"
-                         : target == CGPS_TARGET_AVX2 ? "AVX2" : "AVX-512");
+    rc = cgps_check_target(target);
+    if (rc < 0)
+        return rc;
 
     cgps_fn *fn = cgps_fn_new(target, n_inputs, n_outputs, n_words);
     if (!fn)

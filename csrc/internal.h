@@ -23,6 +23,8 @@ int cgps_fail(int code, const char *fmt, ...)
     __attribute__((format(printf, 2, 3)));
 /* Same, for a failed system call: keeps errno and appends strerror. */
 int cgps_fail_os(const char *what);
+/* 0 if target is a known machine-code target this machine can run, else cgps_fail's code. */
+int cgps_check_target(int target);
 /* Check every word; on the first bad one fail with CGPS_ERR_WORD naming its
  * index and what is wrong. */
 int cgps_validate_words(const uint32_t *words, size_t n_words);

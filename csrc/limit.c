@@ -52,13 +52,9 @@ static void limit_words(uint32_t seed, uint32_t *words)
 
 int cgps_limit(int target, uint64_t iterations, uint32_t seed, double *seconds, uint64_t *gp_ops)
 {
-    if (target != CGPS_TARGET_SCALAR && target != CGPS_TARGET_AVX2 &&
-        target != CGPS_TARGET_AVX512)
-        return cgps_fail(CGPS_ERR_ARG, "unknown target %d", target);
-    if (!cgps_target_supported(target))
-        return cgps_fail(CGPS_ERR_UNSUPPORTED, "%s code cannot run on this machine",
-                         target == CGPS_TARGET_SCALAR ? "x86-64"
-                         : target == CGPS_TARGET_AVX2 ? "AVX2" : "AVX-512");
+    int rc = cgps_check_target(target);
+    if (rc < 0)
+        return rc;
     if (iterations == 0 || !seconds || !gp_ops)
         return cgps_fail(CGPS_ERR_ARG, "iterations must be > 0 and outputs non-NULL");
     uint32_t words[LIMIT_WORDS];
@@ -66,9 +62,9 @@ int cgps_limit(int target, uint64_t iterations, uint32_t seed, double *seconds, 
     uint8_t *image = NULL, *code = NULL;
     size_t size = 0;
     int per_op = 1;
-    int rc = target == CGPS_TARGET_SCALAR
-                 ? cgps_x64_limit_kernel(words, LIMIT_WORDS, &image, &size)
-                 : cgps_simd_limit_kernel(target, words, LIMIT_WORDS, &image, &size, &per_op);
+    rc = target == CGPS_TARGET_SCALAR
+             ? cgps_x64_limit_kernel(words, LIMIT_WORDS, &image, &size)
+             : cgps_simd_limit_kernel(target, words, LIMIT_WORDS, &image, &size, &per_op);
     if (rc < 0)
         return rc;
     cgps_xslot *slot = NULL;
