@@ -79,12 +79,14 @@ def test_learning_runs_tournaments_and_fills_the_memory():
     L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(memory_size=30, window_cycles=10), seed=1)
     L.run(20)
     assert L.cycle == 20 and L.evaluations == 80 and len(L.windows) == 2
-    assert L.memory.n == 30 and L.memory.added == 80
+    # one event per control step (substeps per evaluation), each once its horizon has passed
+    cfg = L.config
+    assert L.memory.n == 30 and L.memory.added == 80 * cfg.substeps - (cfg.horizon - 1)
     assert L.population.tournaments == L.tournaments == 5 * 80
     errs = L.errors()
     X_, y = L.memory.cases()
     best = L.best_model()
-    assert model_errors([best.fn], X_, y)[0] == errs.min()
+    assert model_errors([best.fn], X_, y, regress=L.config.regress)[0] == pytest.approx(errs.min(), rel=1e-9)
     for w in L.windows:
         assert abs(sum(w.primitive_share) - 1) < 1e-9
 
@@ -132,7 +134,7 @@ def test_same_seed_same_run():
 def test_utility_can_be_one_primitive_fitness():
     L = MemoryLearner(FakeKhepera(seed=0), "avoid", config(utility="avoid_obstacle"), seed=0)
     L.run(3)
-    assert L.memory.n == 12
+    assert L.memory.n == 12 * L.config.substeps - (L.config.horizon - 1)
     with pytest.raises(ValueError, match="utility"):
         MemoryConfig(utility="fly")
 

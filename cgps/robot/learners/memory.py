@@ -48,16 +48,11 @@ Robot time is counted as the on-line controller counts it: one control step
 is one evaluation period, four steps are one tournament cycle, so results,
 windows and measures line up with the on-line learner's.
 
-Measured (avoid, default arena, seeds 0-11, 1000 cycles + the last window,
-``cgps reproduce avoid --learner memory --runs 12``): it does not yet learn
-as the issue asks.  Collisions per window, median over the runs, 37 in the
-first window, 25 in the last (learning off: 106 in the last); 1 of 12 runs
-learned, 2 parked; the runs that fail end pressed against a wall.  The world
-models explain little of the pain: on a memory of one run a 15-nearest-
-neighbour predictor cut the squared error of a constant by a fifth only, so
-most bumps (the robot covers 48 mm per step, more than the IR range) are not
-predictable from one frame.  Under ``--realtime`` it ran 1227 tournaments per
-step (min 464) and its worst step took 226 ms of the 300.
+What failed before (avoid, default arena, seeds 0-11, one 0.3 s step per plan,
+one-step utility, the raw program output as the prediction): 1 of 12 runs
+learned, median 25 collisions in the last window (learning off: 106).  Work in
+progress on the fix (sub-steps, a horizon target, the approach input, the
+regression of the prediction): see docs/results.md for the figures.
 """
 
 from __future__ import annotations
@@ -72,12 +67,13 @@ import numpy as np
 from ...gp.population import GPConfig, Population
 from ...machine.backends import run_many
 from ...machine.cases import Cases
-from ..behaviours import (AMB, AMB_SHIFT, MAX_SPEED, Evaluation, PRIMITIVES, free_space, get_primitive)
+from ..behaviours import (AMB, AMB_SHIFT, FREE_HALF, MAX_SPEED, Evaluation, PRIMITIVES, free_space,
+                          get_primitive)
 from ..controller import WINDOW_CYCLES, RobotLoop
 from ..tasks import Task, get_task
 
 #: Checkpoint format of the learner's state.
-STATE_VERSION = 1
+STATE_VERSION = 2
 
 #: Events remembered (the issue: "bounded (50 to a few hundred events)").
 #: Measured, avoid task, seeds 0-3 (collisions per 100 cycles from cycle 200):
@@ -105,6 +101,18 @@ EXPLORE_TOP = 9
 #: with 0.5, avoid, seeds 1-4, 400 cycles, the random pairs near walls made
 #: more collisions than they saved (20-80 in the last window against 3-10).
 EXPLORE_IN_PAIN = 0.0
+#: Control steps per evaluation period: each plans and drives for a third of
+#: the 0.3 s (10 ticks, 16 mm at full speed, less than the IR range of about
+#: 40 mm), so that an obstacle the robot can see is still ahead when it next
+#: chooses.  Robot time is counted as before (one evaluation is 0.3 s, four
+#: are a tournament cycle); only the learner acts more often within it.
+SUBSTEPS = 3
+#: Control steps whose utility sums into an event's target (0.6 s at 3
+#: substeps): "approaching a visible obstacle at speed" carries the pain that
+#: comes a few steps later.
+HORIZON = 6
+#: Weight of each further step's utility in the target (u0 + d u1 + d^2 u2 ...).
+DISCOUNT = 0.8
 #: At most this share of the memory is painful events (the rest stays for the world as it is).
 PAIN_SHARE = 0.5
 #: Utilities are in units of the pleasure of one evaluation (straight at full
@@ -137,6 +145,13 @@ class MemoryConfig:
     """How many of the best predicted pairs exploration draws from."""
     explore_in_pain: float = EXPLORE_IN_PAIN
     """Probability of driving a pair drawn from all of them right after a painful event."""
+    substeps: int = SUBSTEPS
+    """Control steps per evaluation period (each plans, drives for 1/substeps of it and is one
+    event); the env's ticks per step must divide by it."""
+    horizon: int = HORIZON
+    """Control steps whose (discounted) utility sums into an event's target (1: its own alone)."""
+    discount: float = DISCOUNT
+    """Weight per step of the later utilities in the target."""
     pain_share: float = PAIN_SHARE
     """Most of the memory painful events may hold."""
     pain_below: float = PAIN_BELOW
@@ -145,13 +160,17 @@ class MemoryConfig:
     """The planner averages the predictions of this many models, the best first (1: the best alone;
     measured, avoid, seeds 1, 2, 4, 400 cycles: 5 models kept the robots pressed against walls,
     64-115 collisions per window against 5-19 with the best alone)."""
+    regress: str = "inputs"
+    """How a model's output becomes its prediction: "output" linear scaling (a + b * output, a
+    and b fitted to the memory), "inputs" a linear model of the inputs with the output as one
+    more input (fitted to the memory), "none" the output as it is."""
     error: str = "sse"
     """Prediction error: "sse" (mean squared: the planner maximises the expected utility)
     or "sad" (mean absolute: the median; measured worse, avoid, seeds 1-4, 600 cycles: 8-120
     collisions in the last window against 0-17)."""
     utility: str = "task"
     """"task": the task's reward (its pleasure and pain); a primitive's name: its fitness."""
-    predict: str = "utility"
+    predict: str = "pain"
     """"utility": a model predicts the whole utility; "pain": the utility minus the pleasure of
     the speeds commanded (what the world adds: bumps, contact, stalled wheels), the planner adding
     the pleasure it knows (measured worse, avoid, seeds 1-4, 400 cycles: 5-44 collisions in the
@@ -177,6 +196,8 @@ class MemoryConfig:
             bad("explore, explore_in_pain and pain_share are probabilities in [0, 1]")
         if not 1 <= self.explore_top <= self.speeds_per_wheel ** 2:
             bad(f"explore_top must be 1..{self.speeds_per_wheel ** 2}, got {self.explore_top}")
+        if self.regress not in REGRESS:
+            bad(f"regress must be one of {list(REGRESS)}, got {self.regress!r}")
         if self.error not in ERRORS:
             bad(f"error must be one of {sorted(ERRORS)}, got {self.error!r}")
         if self.utility != "task" and self.utility not in PRIMITIVES:
@@ -188,6 +209,10 @@ class MemoryConfig:
             bad(f"plan_models must be 1..gp.size, got {self.plan_models}")
         if self.window_cycles < 1:
             bad(f"window_cycles must be >= 1, got {self.window_cycles}")
+        if self.substeps < 1 or self.horizon < 1:
+            bad(f"substeps and horizon must be >= 1, got {self.substeps} and {self.horizon}")
+        if not 0.0 <= self.discount <= 1.0:
+            bad(f"discount must be in [0, 1], got {self.discount}")
 
     @classmethod
     def for_task(cls, task: "str | Task", config: "MemoryConfig | None" = None) -> "MemoryConfig":
@@ -229,21 +254,37 @@ def _pleasure_forward(l, r):
 
 
 def _free(frame):
-    """free_space as (left, right, front, rear, the least of them): -64 touching .. +63 clear."""
-    f = free_space(frame)
-    return f + (min(f),)
+    """free_space as (left, right, front, rear): -64 touching .. +63 clear."""
+    return free_space(frame)
 
 
 def _ambient(frame):
-    """FIND DARK's view: ambient right, left, rear (>> AMB_SHIFT; higher = darker), free front, least free."""
+    """FIND DARK's view: ambient right, left, rear (>> AMB_SHIFT; higher = darker), free front."""
     a = frame[AMB].tolist()
     left, right = (a[0] + a[1] + a[2]) >> AMB_SHIFT, (a[3] + a[4] + a[5]) >> AMB_SHIFT
-    f = free_space(frame)
-    return right, left, (a[6] + a[7]) >> AMB_SHIFT, f[2], min(f)
+    return right, left, (a[6] + a[7]) >> AMB_SHIFT, free_space(frame)[2]
+
+
+def approach(frame, l, r) -> np.ndarray:
+    """How fast each candidate pair drives the body towards what the sensors see: the forward
+    speed (l + r, -40..40) times how near the nearest thing ahead is (the six front sensors,
+    0 clear .. 127 touching) when it goes forward, times how near the rear is when it backs.
+
+    Turning on the spot moves no part of the round body towards a wall, so only the
+    translation counts.  One product the world model needs ("fast towards a visible wall is
+    the pain that follows") given as an input, since a short linear program finds the
+    product of two inputs more easily than the clipping and the choice of side.
+    """
+    left, right, front, rear = free_space(frame)
+    ahead = FREE_HALF - 1 - min(left, right, front)
+    behind = FREE_HALF - 1 - rear
+    fwd = np.asarray(l, dtype=np.int64) + np.asarray(r, dtype=np.int64)
+    return np.where(fwd > 0, fwd * ahead, -fwd * behind)
 
 
 class ModelView(NamedTuple):
-    """What a world model sees: sensor aggregates from the frame, and the pleasure of the speeds."""
+    """What a world model sees: sensor aggregates from the frame, how the candidate speeds
+    approach what is seen, the speeds, and the pleasure of the speeds."""
 
     sensor_names: tuple[str, ...]
     sensors: Callable[[np.ndarray], tuple[int, ...]]
@@ -251,19 +292,18 @@ class ModelView(NamedTuple):
 
     @property
     def input_names(self) -> tuple[str, ...]:
-        return self.sensor_names + ("speed_left", "speed_right", "pleasure")
+        return self.sensor_names + ("approach", "speed_left", "speed_right", "pleasure")
 
 
-#: A task's model inputs: r0..r4 sensor aggregates (the last: the least free
-#: space in any direction, so that "near something and fast" is one product),
-#: r5 r6 the candidate speeds, r7 the pleasure those speeds give if the
-#: wheels turn as commanded (the task's: wall following pays forward motion only).
-_FREE = ("free_left", "free_right", "free_front", "free_rear", "free_least")
+#: A task's model inputs: r0..r3 sensor aggregates, r4 approach (the candidate's
+#: speed towards what is near, see ``approach``), r5 r6 the candidate speeds, r7
+#: the pleasure those speeds give if the wheels turn as commanded (the task's:
+#: wall following pays forward motion only).
+_FREE = ("free_left", "free_right", "free_front", "free_rear")
 VIEWS = {
     "avoid": ModelView(_FREE, _free, _pleasure_any),
     "wall": ModelView(_FREE, _free, _pleasure_forward),
-    "dark": ModelView(("amb_right", "amb_left", "amb_rear", "free_front", "free_least"), _ambient,
-                      _pleasure_any),
+    "dark": ModelView(("amb_right", "amb_left", "amb_rear", "free_front"), _ambient, _pleasure_any),
 }
 
 
@@ -272,7 +312,7 @@ VIEWS = {
 # ---------------------------------------------------------------------------
 
 def _sse(d: np.ndarray) -> np.ndarray:
-    d = d.astype(np.float64)
+    d = np.asarray(d, dtype=np.float64)
     return (d * d).mean(axis=1)
 
 
@@ -284,21 +324,103 @@ def _sad(d: np.ndarray) -> np.ndarray:
 ERRORS = {"sse": _sse, "sad": _sad}
 
 
-def model_errors(fns, cases, target: np.ndarray, error: str = "sse") -> np.ndarray:
-    """The error of each compiled model over all the cases, in one call for all of them.
+def linear_scaling(pred: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(a, b) per row of ``pred`` (P, n) with a + b * pred the least-squares fit of ``target`` (n,).
+
+    Keijzer's linear scaling ("Improving symbolic regression with interval
+    arithmetic and linear scaling", EuroGP 2003): a program need only find the
+    shape of the utility, its offset and scale come from the memory in closed
+    form.  A program whose output is constant over the memory gets b = 0 and
+    a = the mean.
+    """
+    p = pred.astype(np.float64)
+    y = np.asarray(target, dtype=np.float64)
+    pm = p.mean(axis=1, keepdims=True)
+    dp = p - pm
+    var = (dp * dp).sum(axis=1)
+    cov = dp @ (y - y.mean())
+    b = np.divide(cov, var, out=np.zeros_like(cov), where=var > 0)
+    a = y.mean() - b * pm[:, 0]
+    return a, b
+
+
+#: Ridge weight (relative to each standardised column's energy) that keeps the regression of
+#: ``regress="inputs"`` well posed when a program's output repeats an input or is constant.
+RIDGE = 1e-6
+
+
+def regression(pred: np.ndarray, X: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Weights (P, k + 2) per row of ``pred``: the least-squares fit of ``target`` by
+    w0 + X . w[1:k+1] + w[k+1] * pred, the program's output an evolved input to a linear model
+    of the memory's inputs (after multiple-regression GP, Arnaldo, Krawiec and O'Reilly, GECCO
+    2014: the programs find the nonlinear terms, the regression their weights).  Columns are
+    standardised and a tiny ridge (RIDGE) keeps it well posed.
+    """
+    P, n = pred.shape
+    Xf = np.asarray(X, dtype=np.float64)
+    y = np.asarray(target, dtype=np.float64)
+    D = np.empty((P, n, Xf.shape[1] + 2))
+    D[:, :, 0] = 1.0
+    D[:, :, 1:-1] = Xf
+    D[:, :, -1] = pred
+    mu = D.mean(axis=1, keepdims=True)
+    mu[:, :, 0] = 0.0
+    sd = D.std(axis=1, keepdims=True)
+    sd[:, :, 0] = 1.0
+    sd[sd == 0] = 1.0
+    Z = (D - mu) / sd
+    G = np.einsum("pni,pnj->pij", Z, Z) + RIDGE * n * np.eye(D.shape[2])
+    w = np.linalg.solve(G, np.einsum("pni,n->pi", Z, y)[:, :, None])[:, :, 0] / sd[:, 0, :]
+    w[:, 0] -= (w[:, 1:] * mu[:, 0, 1:]).sum(axis=1)
+    return w
+
+
+#: How a model's output becomes its prediction: "none" as it is, "output" a + b * output
+#: (linear_scaling), "inputs" a linear model of the inputs and the output (regression).
+REGRESS = ("none", "output", "inputs")
+
+
+def model_fit(fns, cases, target: np.ndarray, error: str = "sse",
+              regress: str = "none") -> tuple[np.ndarray, np.ndarray]:
+    """(errors, weights): each compiled model's error over all the cases, in one call for all
+    of them, and the weights (P, k + 2) of its prediction w0 + inputs . w[1:k+1] + w[k+1] *
+    output (``regress``: "none" 0 ... 0 1, "output" a 0 ... 0 b, "inputs" all fitted).
 
     ``cases``: the memory's inputs, int32 (n, k) or prepared once as cgps.Cases
     (the learner prepares them once per memory version); the models run
     together through cgps.machine.backends.run_many (one native call when
     they are machine code).
     """
-    n = cases.n if isinstance(cases, Cases) else cases.shape[0]
-    if n == 0 or not len(fns):
-        return np.zeros(len(fns), dtype=np.float64)
+    X = cases.rows if isinstance(cases, Cases) else np.asarray(cases)
+    n, k = X.shape
+    P = len(fns)
+    w = np.zeros((P, k + 2))
+    w[:, -1] = 1.0
+    if n == 0 or not P:
+        return np.zeros(P, dtype=np.float64), w
     if not isinstance(cases, Cases):
         cases = Cases(cases)
     pred = run_many(list(fns), cases)[:, :, 0].astype(np.int64)
-    return ERRORS[error](pred - np.asarray(target, dtype=np.int64))
+    y = np.asarray(target, dtype=np.int64)
+    if regress == "none":
+        return ERRORS[error](pred - y), w
+    if regress == "output":
+        a, b = linear_scaling(pred, y)
+        w[:, 0], w[:, -1] = a, b
+    else:
+        w = regression(pred, X, y)
+    return ERRORS[error](predict_with(w, X, pred) - y), w
+
+
+def predict_with(w: np.ndarray, X: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Predictions (P, n) from weights (P, k + 2), inputs (n, k) and the models' outputs (P, n)."""
+    X = np.asarray(X, dtype=np.float64)
+    return w[:, :1] + w[:, 1:-1] @ X.T + w[:, -1:] * np.asarray(out, dtype=np.float64)
+
+
+def model_errors(fns, cases, target: np.ndarray, error: str = "sse", regress: str = "none") -> np.ndarray:
+    """The error of each compiled model over all the cases (model_fit's errors)."""
+    return model_fit(fns, cases, target, error, regress)[0]
 
 
 # ---------------------------------------------------------------------------
@@ -412,12 +534,15 @@ class MemoryLearner(RobotLoop):
         self.candidates = np.array([(l, r) for l in speeds for r in speeds], dtype=np.int32)
         self._cand_pleasure = self.view.pleasure(self.candidates[:, 0].astype(np.int64),
                                                  self.candidates[:, 1].astype(np.int64))
-        k_s = len(self.view.sensor_names)
+        k_s = self._k_s = len(self.view.sensor_names)
         self._cases = np.zeros((len(self.candidates), self.n_inputs), dtype=np.int32)
-        self._cases[:, k_s:k_s + 2] = self.candidates
-        self._cases[:, k_s + 2] = self._cand_pleasure
+        self._cases[:, k_s + 1:k_s + 3] = self.candidates
+        self._cases[:, k_s + 3] = self._cand_pleasure
+        self._pending: list[tuple[list[int], int, bool]] = []  # events waiting for their horizon
+        self._step_tournaments = 0
         self.primitives = MODES
         self._errors: np.ndarray | None = None     # per position, for memory.version _errors_at
+        self._scales = np.zeros((cfg.gp.size, self.n_inputs + 2))  # model_fit's weights, with _errors
         self._errors_at = -1
         self._mem_cases = None
         self._cases_at = -1
@@ -444,12 +569,18 @@ class MemoryLearner(RobotLoop):
         """Every model's prediction error over the whole memory (cached per memory version)."""
         if self._errors is None or self._errors_at != self.memory.version:
             X, y = self.memory_cases()
-            self._errors = model_errors([ind.fn for ind in self.population.individuals], X, y,
-                                        self.config.error)
+            self._errors, self._scales = model_fit([ind.fn for ind in self.population.individuals],
+                                                   X, y, self.config.error, self.config.regress)
             self._errors_at = self.memory.version
             for ind, e in zip(self.population.individuals, self._errors.tolist()):
                 ind.fitness = -e
         return self._errors
+
+    def scales(self) -> np.ndarray:
+        """Weights (P, k + 2) per model position: its prediction is w0 + inputs . w[1:k+1]
+        + w[k+1] * output (model_fit)."""
+        self.errors()
+        return self._scales
 
     def best_model(self):
         """The world model with the lowest error over the memory."""
@@ -460,85 +591,156 @@ class MemoryLearner(RobotLoop):
         the predicted utility, or with ``predict="pain"`` the utility less the pair's pleasure."""
         model = model or self.best_model()
         cases = self._cases
-        cases[:, :len(self.view.sensor_names)] = self.view.sensors(frame)
+        k_s = self._k_s
+        cases[:, :k_s] = self.view.sensors(frame)
+        cases[:, k_s] = approach(frame, self.candidates[:, 0], self.candidates[:, 1])
         return model.fn(cases)[:, 0].astype(np.int64)
 
-    def learn(self, deadline: float | None = None) -> int:
-        """Tournaments on the memory; returns how many ran."""
+    def learn(self, deadline: float | None = None, count: int | None = None) -> int:
+        """Tournaments on the memory: ``count`` (default tournaments_per_step), or with a
+        ``deadline`` as many as fit until then (at least one); returns how many ran."""
+        count = self.config.tournaments_per_step if count is None else count
         errs = self.errors()
+        self.scales()
         pop, rng, err_name = self.population, self.rng, self.config.error
         X, y = self.memory_cases()
         n = 0
         while True:
             if deadline is None:
-                if n >= self.config.tournaments_per_step:
+                if n >= count:
                     break
             elif n and time.perf_counter() >= deadline:
                 break
             idx = pop.select(rng)
             res = pop.replace(idx, [-float(errs[i]) for i in idx], rng)
             lose = res.losers
-            new = model_errors([pop.individuals[lose[0]].fn, pop.individuals[lose[1]].fn], X, y,
-                               err_name)
-            for pos, e in zip(lose, new.tolist()):
+            new, w = model_fit([pop.individuals[lose[0]].fn, pop.individuals[lose[1]].fn], X, y,
+                               err_name, self.config.regress)
+            for j, (pos, e) in enumerate(zip(lose, new.tolist())):
                 errs[pos] = e
+                self._scales[pos] = w[j]
                 pop.individuals[pos].fitness = -e
             n += 1
         self.tournaments += n
         return n
 
     # ---- one control step ---------------------------------------------------
-    def step(self):
-        """Plan, drive the chosen speeds for one evaluation period, remember, learn."""
-        t0 = time.perf_counter()
-        cfg, rng = self.config, self.rng
-        obs = self.obs
-        u = rng.random(3).tolist()
+    def _choose(self, obs: np.ndarray, u: list[float], positions) -> tuple[int, bool]:
+        """The candidate driven at ``obs`` (its index) and whether it was explored; the models
+        at ``positions`` predict (their mean), each scaled as it was fitted."""
+        cfg = self.config
+        pop = self.population.individuals
+        # learning off: the random programs' raw outputs (fitting a and b would be learning)
         if cfg.learn:
-            ranked = np.argsort(self.errors(), kind="stable")[:cfg.plan_models]
-            models = [self.population.individuals[int(i)] for i in ranked]
-        else:  # the control: a random initial model each step, never evolved
-            models = [self.population.individuals[int(u[2] * len(self.population))]]
-        pred = self.predict(obs, models[0])
-        if len(models) > 1:
-            pred = sum((self.predict(obs, m) for m in models[1:]), pred) // len(models)
+            w = self.scales()[positions]
+        else:
+            w = np.zeros((len(positions), self.n_inputs + 2))
+            w[:, -1] = 1.0
+        out = np.stack([self.predict(obs, pop[i]) for i in positions])
+        pred = predict_with(w, self._cases, out).mean(axis=0)
         if cfg.predict == "pain":
             pred = pred + self._cand_pleasure
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
         if self._hurt and u[0] < cfg.explore_in_pain:
-            explored, c = True, int(u[1] * len(order))
-        else:
-            explored = u[0] < cfg.explore
-            c = int(order[int(u[1] * cfg.explore_top)] if explored else order[0])
-        x = self._cases[c].copy()
-        action = self.candidates[c].astype(np.float32)
+            return int(u[1] * len(order)), True
+        explored = u[0] < cfg.explore
+        return int(order[int(u[1] * cfg.explore_top)] if explored else order[0]), explored
 
-        after, _, terminated, truncated, info = self.env.step(action)
-        after = np.asarray(after, dtype=np.int32)
-        ev = Evaluation(obs, after, action, info)
-        reward, measure, _ = self.task.observe(ev)
-        if self._utility_of is None:
-            utility = reward * UTILITY_SCALE.get(self.task.name, 1.0)
-        else:
-            utility = float(self._utility_of.fitness(ev))
-        utility = int(round(utility))
-        target = utility - int(self._cand_pleasure[c]) if cfg.predict == "pain" else utility
-        self._hurt = ev.bumps > 0 or utility < cfg.pain_below
-        self.memory.add(x, target, self._hurt)
+    def _remember(self, x: list[int], utility: int, painful: bool) -> None:
+        """Queue an event; the one ``horizon`` steps back goes to the memory with its target:
+        its utility plus the discounted utilities of the steps that followed it."""
+        cfg = self.config
+        self._pending.append((x, utility, painful))
+        if len(self._pending) < cfg.horizon:
+            return
+        target, w, hurt = 0.0, 1.0, False
+        for _, ui, pi in self._pending:
+            target += w * ui
+            w *= cfg.discount
+            hurt = hurt or pi
+        x0 = self._pending.pop(0)[0]
+        target = int(round(target))
+        self.memory.add(np.asarray(x0, dtype=np.int32), target, hurt or target < cfg.pain_below)
 
-        mode = int(explored)
-        self._finish_step(obs, after, terminated, truncated, info, mode)
-        self._win["counts"][mode] += 1
-        self._count_measure(measure)
+    def _substep_ticks(self) -> int | None:
+        """Ticks of one control step, or None when the env steps as it is (substeps 1)."""
+        n = self.config.substeps
+        if n == 1:
+            return None
+        full = getattr(self.env.unwrapped, "ticks_per_step", None)
+        if not isinstance(full, int) or full % n:
+            raise ValueError(f"the memory learner's {n} substeps need an env whose ticks per step "
+                             f"divide by {n} (it has {full!r})")
+        return full // n
 
+    def step(self):
+        """One evaluation period: ``substeps`` times plan, drive the chosen speeds, remember,
+        learn (the period's tournaments spread over them)."""
+        t0 = time.perf_counter()
+        cfg, rng = self.config, self.rng
+        unwrapped = self.env.unwrapped
+        sub_ticks = self._substep_ticks()
+        full_ticks = getattr(unwrapped, "ticks_per_step", None)
+        before = obs = self.obs
+        measure, utility_sum, bumps, dark = 0.0, 0, 0, 0.0
+        terminated = truncated = False
+        explored_any = False
+        for k in range(cfg.substeps):
+            u = rng.random(3).tolist()
+            if cfg.learn:
+                positions = np.argsort(self.errors(), kind="stable")[:cfg.plan_models].tolist()
+            else:  # the control: a random initial model each step, never evolved
+                positions = [int(u[2] * len(self.population))]
+            c, explored = self._choose(obs, u, positions)
+            explored_any = explored_any or explored
+            x = self._cases[c].tolist()
+            action = self.candidates[c].astype(np.float32)
+            if sub_ticks is not None:
+                unwrapped.ticks_per_step = sub_ticks
+            try:
+                after, _, terminated, truncated, info = self.env.step(action)
+            finally:
+                if sub_ticks is not None:
+                    unwrapped.ticks_per_step = full_ticks
+            after = np.asarray(after, dtype=np.int32)
+            ev = Evaluation(obs, after, action, info)
+            reward, m, _ = self.task.observe(ev)
+            measure += m
+            bumps += int(info.get("bumps", 0))
+            dark += float(info.get("dark_time", 0.0))
+            if self._utility_of is None:
+                utility = reward * UTILITY_SCALE.get(self.task.name, 1.0)
+            else:
+                utility = float(self._utility_of.fitness(ev))
+            utility = int(round(utility))
+            utility_sum += utility
+            target = utility - int(self._cand_pleasure[c]) if cfg.predict == "pain" else utility
+            self._hurt = ev.bumps > 0 or utility < cfg.pain_below
+            self._remember(x, target, self._hurt)
+            obs = after
+            if cfg.learn:
+                share = (k + 1) / cfg.substeps
+                deadline = t0 + share * cfg.step_budget_s if cfg.step_budget_s > 0 else None
+                n_t = self.learn(deadline, (cfg.tournaments_per_step * (k + 1)) // cfg.substeps
+                                 - (cfg.tournaments_per_step * k) // cfg.substeps)
+                self._step_tournaments = (0 if k == 0 else self._step_tournaments) + n_t
+            if terminated or truncated:
+                break
         if cfg.learn:
-            deadline = t0 + cfg.step_budget_s if cfg.step_budget_s > 0 else None
-            n_t = self.learn(deadline)
+            n_t = self._step_tournaments
             self.tournaments_min = n_t if self.tournaments_min is None else min(self.tournaments_min, n_t)
             self.tournaments_max = max(self.tournaments_max, n_t)
+        # the period's info as the measures' fallbacks read it (an env without counters)
+        info = dict(info, bumps=bumps, dark_time=dark)
+        mode = int(explored_any)
+        if terminated or truncated:
+            self._pending.clear()   # the next events do not follow these
+        self._finish_step(before, after, terminated, truncated, info, mode)
+        self._win["counts"][mode] += 1
+        self._count_measure(measure)
         self.worst_step_s = max(self.worst_step_s, time.perf_counter() - t0)
-        return action, utility, measure, info
+        return self.candidates[c].astype(np.float32), utility_sum, measure, info
 
     def tournaments_per_step(self) -> float:
         """Mean tournaments per control step so far."""
@@ -571,6 +773,9 @@ class MemoryLearner(RobotLoop):
             "evaluations": self.evaluations,
             "tournaments": self.tournaments,
             "hurt": self._hurt,
+            "pending": {"X": [list(map(int, x)) for x, _, _ in self._pending],
+                        "y": [int(y) for _, y, _ in self._pending],
+                        "painful": [bool(p) for _, _, p in self._pending]},
             **self._loop_state(),
         }
 
@@ -586,6 +791,9 @@ class MemoryLearner(RobotLoop):
         self.evaluations = int(d["evaluations"])
         self.tournaments = int(d["tournaments"])
         self._hurt = bool(d["hurt"])
+        pend = d["pending"]
+        self._pending = [(list(map(int, x)), int(y), bool(p))
+                         for x, y, p in zip(pend["X"], pend["y"], pend["painful"])]
         self._load_loop_state(d)
         return self
 
@@ -611,6 +819,12 @@ def _state_rules(d: dict, where: str) -> None:
         C.fail(f"{where}.memory.X", f"each event has {k} model inputs")
     if d["population"]["n_inputs"] != k or d["population"]["n_outputs"] != 1:
         C.fail(f"{where}.population", f"world models map {k} inputs to 1 output")
+    p = d["pending"]
+    if not len(p["X"]) == len(p["y"]) == len(p["painful"]) < d["config"]["horizon"]:
+        C.fail(f"{where}.pending", "X, y and painful must hold the same number of events, "
+                                   "fewer than the horizon")
+    if any(len(x) != k for x in p["X"]):
+        C.fail(f"{where}.pending.X", f"each event has {k} model inputs")
     if len(d["window_acc"]["counts"]) != len(MODES):
         C.fail(f"{where}.window_acc.counts", f"{len(MODES)} items expected")
 
@@ -634,6 +848,8 @@ def state_schema():
         "evaluations": C.COUNT,
         "tournaments": C.COUNT,
         "hurt": C.Bool(),
+        "pending": C.Dict({"X": C.List(C.List(i32, 1, 8)), "y": C.List(C.Int(-(2**62), 2**62)),
+                           "painful": C.List(C.Bool())}),
         "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
                                   "secondary": C.NUMBER, "primitive_share": C.List(C.Float(0.0, 1.0), 0, 2),
                                   "measures": C.AnyDict()}, optional=("measures",))),
