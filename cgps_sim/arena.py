@@ -314,16 +314,38 @@ class Arena:
                 return True
         return False
 
+    def in_dark_points(self, pts: np.ndarray) -> np.ndarray:
+        """`in_dark` for points (n, 2) at once (the same even-odd and strict-circle rules)."""
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        out = np.zeros(len(pts), dtype=bool)
+        for area in self.dark_areas:
+            rect = area._rect
+            if area.shape == "circle":
+                dx, dy = pts[:, 0] - area.center[0], pts[:, 1] - area.center[1]
+                out |= dx * dx + dy * dy < area.radius * area.radius
+            elif rect is not None:  # the even-odd rule on an axis-aligned rectangle: half-open
+                cx, cy, hx, hy = rect
+                out |= ((pts[:, 0] >= cx - hx) & (pts[:, 0] < cx + hx)
+                        & (pts[:, 1] >= cy - hy) & (pts[:, 1] < cy + hy))
+            else:
+                out |= _points_in_polygon(pts, np.asarray(area.points, dtype=float))
+        return out
+
 
 # --- loading and validation ----------------------------------------------------
 
+#: The prefix of a generated arena's name (``gen:SEED``, ``gen:FAMILY:SEED``; see cgps_sim.arenagen).
+GENERATED_PREFIX = "gen:"
+
+
 def list_arenas() -> list[str]:
-    """Names of the built-in arenas."""
+    """Names of the built-in arenas (generated ones, ``gen:SEED``, are not listed: there is one per seed)."""
     return sorted(p.stem for p in ARENA_DIR.glob("*.json"))
 
 
 def load_arena(arena) -> Arena:
-    """An `Arena` from a built-in name, a path to a JSON file, a dict, or an `Arena`."""
+    """An `Arena` from a built-in name, a generated arena's name (``gen:SEED`` or
+    ``gen:FAMILY:SEED``, see `cgps_sim.arenagen`), a path to a JSON file, a dict, or an `Arena`."""
     if isinstance(arena, Arena):
         return arena
     if isinstance(arena, dict):
@@ -331,10 +353,15 @@ def load_arena(arena) -> Arena:
     if not isinstance(arena, (str, os.PathLike)):
         raise TypeError(f"arena must be a name, a path, a dict or an Arena, not {type(arena).__name__}")
     s = os.fspath(arena)
+    if isinstance(arena, str) and s.startswith(GENERATED_PREFIX):
+        from .arenagen import arena_from_spec  # the generator needs this module: imported on use
+
+        return arena_from_spec(s)
     builtin = ARENA_DIR / f"{s}.json"
     path = builtin if (os.sep not in s and not s.endswith(".json") and builtin.exists()) else Path(s)
     if not path.exists():
-        raise ArenaError(f"no arena {s!r}: not a built-in ({', '.join(list_arenas())}) nor a file")
+        raise ArenaError(f"no arena {s!r}: not a built-in ({', '.join(list_arenas())}), "
+                         f"a generated one ({GENERATED_PREFIX}SEED) nor a file")
     if not path.is_file():
         raise ArenaError(f"{path}: not a regular file")
     try:
@@ -589,3 +616,63 @@ def point_clearance_2d(arena: Arena, p) -> float:
         if d < best:
             best = d
     return best if best > 0.0 else 0.0
+
+
+def clearances_2d(arena: Arena, pts) -> np.ndarray:
+    """`point_clearance_2d` for points (n, 2) at once (0 inside a solid; inf with no solids)."""
+    pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+    best = np.full(len(pts), np.inf)
+    for cyl, cx, cy, c, sn, hx, hy in arena._solid_params:
+        dx, dy = pts[:, 0] - cx, pts[:, 1] - cy
+        if cyl:
+            d = np.hypot(dx, dy) - hx
+        else:
+            qx = np.abs(c * dx + sn * dy) - hx
+            qy = np.abs(c * dy - sn * dx) - hy
+            d = np.where((qx > 0.0) & (qy > 0.0), np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0)),
+                         np.maximum(qx, qy))
+        np.minimum(best, d, out=best)
+    return np.maximum(best, 0.0)
+
+
+def _fill_runs(free: np.ndarray, reached: np.ndarray) -> np.ndarray:
+    """Every run of free cells along a row that holds a reached cell, reached."""
+    prev = np.zeros_like(free)
+    prev[:, 1:] = free[:, :-1]
+    ids = np.where(free, np.cumsum((free & ~prev).ravel()).reshape(free.shape), 0)
+    hit = np.zeros(int(ids.max()) + 1, dtype=bool)
+    hit[ids[reached & free]] = True
+    hit[0] = False
+    return hit[ids]
+
+
+def reachable_floor(arena: Arena, radius: float, grid_mm: float = 10.0, start=None) -> np.ndarray:
+    """Centres (n, 2) of the grid cells the robot's body (``radius``) can reach from ``start``.
+
+    The floor is cut into ``grid_mm`` cells; a cell is free when its centre is at
+    least ``radius`` clear of every solid and of the floor's edge. The reachable
+    floor is the start's cell and the free cells 4-connected to it (a flood fill,
+    done as alternate row and column fills of free runs until nothing changes).
+    ``start``: (x, y), by default the arena's start position.
+    """
+    W, H = arena.size
+    g = float(grid_mm)
+    nx, ny = max(1, int(W // g)), max(1, int(H // g))
+    xs = (np.arange(nx) + 0.5) * g
+    ys = (np.arange(ny) + 0.5) * g
+    gx, gy = np.meshgrid(xs, ys)  # (ny, nx): row = y
+    pts = np.stack([gx.ravel(), gy.ravel()], axis=1)
+    edge = np.minimum(np.minimum(pts[:, 0], W - pts[:, 0]), np.minimum(pts[:, 1], H - pts[:, 1]))
+    free = ((clearances_2d(arena, pts) >= radius) & (edge >= radius)).reshape(ny, nx)
+    sx, sy = arena.start_position if start is None else start
+    i, j = min(ny - 1, max(0, int(sy // g))), min(nx - 1, max(0, int(sx // g)))
+    free[i, j] = True  # the start's own cell counts, as the robot stands there
+    reached = np.zeros_like(free)
+    reached[i, j] = True
+    while True:
+        nxt = _fill_runs(free, reached)
+        nxt = _fill_runs(free.T, nxt.T).T
+        if (nxt == reached).all():
+            break
+        reached = nxt
+    return pts[reached.ravel()]

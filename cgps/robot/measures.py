@@ -167,37 +167,14 @@ def dark_share(env) -> float:
     """The dark share of the floor the robot can reach in ``env``'s arena.
 
     The reachable floor: the centres at least a body radius clear of every
-    solid, connected to the start pose (4-neighbour flood fill on a
-    CHANCE_GRID_MM grid).  A robot that wandered at random over it would be
+    solid and of the floor's edge, connected to the start pose (4-neighbour
+    flood fill on a CHANCE_GRID_MM grid, `cgps_sim.arena.reachable_floor`).  A robot that wandered at random over it would be
     in the dark this share of the time: the chance level of the dark task.
     """
-    from collections import deque
-
-    from cgps_sim.arena import point_clearance_2d  # the arena's geometry, the sim's own
+    from cgps_sim.arena import reachable_floor  # the arena's geometry and flood fill, the sim's own
 
     u = env.unwrapped
     arena = u.arena
     radius = float(getattr(getattr(u, "spec_robot", None), "body_radius_mm", 27.5))
-    w, h = arena.size
-    g = CHANCE_GRID_MM
-    nx, ny = int(w // g), int(h // g)
-    sx, sy = u.pose[0], u.pose[1]
-    start = (min(nx - 1, int(sx // g)), min(ny - 1, int(sy // g)))
-    free: dict[tuple[int, int], bool] = {}
-
-    def ok(c):
-        if c not in free:
-            free[c] = point_clearance_2d(arena, ((c[0] + 0.5) * g, (c[1] + 0.5) * g)) >= radius
-        return free[c]
-
-    seen, todo, dark, n = {start}, deque([start]), 0, 0
-    while todo:
-        c = todo.popleft()
-        n += 1
-        dark += arena.in_dark((c[0] + 0.5) * g, (c[1] + 0.5) * g)
-        for d in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            q = (c[0] + d[0], c[1] + d[1])
-            if 0 <= q[0] < nx and 0 <= q[1] < ny and q not in seen and ok(q):
-                seen.add(q)
-                todo.append(q)
-    return dark / n if n else 0.0
+    cells = reachable_floor(arena, radius, CHANCE_GRID_MM, start=(u.pose[0], u.pose[1]))
+    return float(arena.in_dark_points(cells).mean()) if len(cells) else 0.0
