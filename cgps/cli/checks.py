@@ -54,15 +54,24 @@ def at_least(value: int | None, lo: int, flag: str, hi: int | None = None) -> No
 
 
 def arena(name: str) -> None:
-    """``name`` is a built-in arena or a readable arena JSON file that the simulator accepts."""
+    """``name`` is a built-in arena, a generated one (``gen:SEED``, ``gen:FAMILY:SEED``) or a
+    readable arena JSON file that the simulator accepts."""
     import cgps_sim
+    from cgps_sim.arena import GENERATED_PREFIX
 
     names = cgps_sim.list_arenas()
     if name in names:
         return
+    if name.startswith(GENERATED_PREFIX):
+        try:
+            cgps_sim.load_arena(name)
+        except ValueError as e:  # ArenaError: a bad spec, in one line
+            raise UsageError(f"arena {name}: {_one_line(e)}") from None
+        return
     p = Path(name)
     if not p.exists():
-        raise UsageError(f"unknown arena {name!r}; choose from {', '.join(names)} or give an arena JSON file")
+        raise UsageError(f"unknown arena {name!r}; choose from {', '.join(names)}, a generated arena "
+                         f"({GENERATED_PREFIX}SEED or {GENERATED_PREFIX}FAMILY:SEED) or give an arena JSON file")
     if p.is_dir():
         raise UsageError(f"arena {name}: is a directory, not an arena JSON file")
     if not p.is_file():

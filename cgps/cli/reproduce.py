@@ -145,7 +145,7 @@ def register(sub) -> None:
     d.add_argument("--seed", type=int, default=None,
                    help="seed of the first run, then +1, +2, ... (default 0, or the --config file's)")
     d.add_argument("--arena", default=None,
-                   help="arena name or JSON file (default: default, or the --config file's)")
+                   help="arena name, gen:SEED (a generated arena) or JSON file (default: default, or the --config file's)")
     d.add_argument("--jobs", type=int, default=os.cpu_count() or 2,
                    help="local worker processes (default: the number of cores)")
     d.add_argument("--executor", choices=("local", "dask"), default="local",

@@ -358,7 +358,7 @@ def register(sub) -> None:
     d.add_argument("--seed", type=int, default=None,
                    help="the run's seed (default 0; on resume the checkpoint's)")
     d.add_argument("--arena", default=None,
-                   help="arena name or JSON file (default: default; on resume the checkpoint's)")
+                   help="arena name, gen:SEED (a generated arena) or JSON file (default: default; on resume the checkpoint's)")
     d.add_argument("--checkpoint", default=None, metavar="FILE",
                    help="resume from this file if it exists; save to it on exit")
     d.add_argument("--save-every", type=int, default=0, metavar="N",
