@@ -138,7 +138,7 @@ def test_class_rule_names_parked_robots():
 
     def w(**kw):
         base = dict(collisions=0.0, contact_s=0.0, mm_travelled=6000.0, dark_s=0.0, band_exits=10.0,
-                    mm_in_band=3000.0)
+                    mm_in_band=3000.0, mm_along_band=2500.0)
         base.update(kw)
         return base
 
@@ -151,3 +151,34 @@ def test_class_rule_names_parked_robots():
     assert classify("dark", [w(), w(dark_s=110, contact_s=110, mm_travelled=0)], 120.0) == "parked"
     assert classify("wall", [w(band_exits=20), w(band_exits=4)], 120.0) == "learned"
     assert classify("wall", [w(band_exits=20), w(band_exits=4, mm_in_band=0)], 120.0) == "not_learned"
+    # shuttling to and fro in front of one wall: metres in the band, no progress along it
+    assert classify("wall", [w(band_exits=20), w(band_exits=0, mm_in_band=6000, mm_along_band=600)],
+                    120.0) == "not_learned"
+
+
+def test_mm_along_band_counts_progress_not_path():
+    """A robot that follows a wall collects its progress; one that shuttles in front of it, none."""
+    import numpy as np
+    from cgps.robot.measures import ALONG_SPAN_EVALS, MeasureCounter
+
+    frame = np.zeros(20, dtype=np.int32)
+
+    def run(poses, dist):
+        c = MeasureCounter()
+        c.rebase({"pose": poses[0]})
+        for p in poses[1:]:
+            c.update({"pose": p, "wall_distance": dist}, frame, frame, 0.3, 40.0)
+        return c.take()["mm_along_band"]
+
+    n = 2 * ALONG_SPAN_EVALS
+    along = [(100.0 + 10.0 * i, 50.0) for i in range(n + 1)]
+    shuttle = [(100.0, 50.0 + 15.0 * (i % 2)) for i in range(n + 1)]
+    assert run(along, 20.0) == pytest.approx(10.0 * n)
+    assert run(along, 60.0) == 0.0                       # outside the band
+    assert run(shuttle, 20.0) <= 2 * 15.0
+    # a span half in the band counts half
+    half = MeasureCounter()
+    half.rebase({"pose": along[0]})
+    for i, p in enumerate(along[1:ALONG_SPAN_EVALS + 1]):
+        half.update({"pose": p, "wall_distance": 20.0 if i % 2 else 60.0}, frame, frame, 0.3, 40.0)
+    assert half.take()["mm_along_band"] == pytest.approx(0.5 * 10.0 * ALONG_SPAN_EVALS)

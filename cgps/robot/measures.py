@@ -10,6 +10,12 @@ Where an environment lacks a counter (a stand-in robot, an older sim), the
 per-step keys stand in: ``bumps``, ``in_contact``, ``dark_time``,
 ``wall_distance`` and the wheel encoders of the sensor frame.
 
+Beside the env's counters, the counter derives ``mm_along_band`` from the poses
+it is given: the progress along the walls (see MeasureCounter), which a robot
+that shuttles to and fro in front of a wall, spins, or circles on one spot
+inside the band does not collect (``mm_in_band`` counts the centre's path, and
+those robots travel metres of it without going anywhere).
+
 ``classify`` names what a run does in its last window: ``learned`` (the task
 done while moving), ``parked`` (a good metric, but standing still or pressed
 against a wall) or ``not_learned``; the thresholds are fields of
@@ -24,7 +30,14 @@ from typing import Any, Mapping
 import numpy as np
 
 #: The window measures every run records, in the order results.json lists them.
-MEASURES = ("collisions", "contact_s", "mm_travelled", "dark_s", "band_exits", "mm_in_band")
+MEASURES = ("collisions", "contact_s", "mm_travelled", "dark_s", "band_exits", "mm_in_band",
+            "mm_along_band")
+
+#: Evaluations per span of ``mm_along_band``: 10 (3 s, one SELECT ACTION individual's time in
+#: control, cgps.robot.controller.SLOW_FACTOR).  Long enough that a robot shuttling to and fro
+#: (about 15 mm a span, measured) or circling on one spot gets little; short enough that a
+#: robot following a wall around a corner or a round obstacle keeps most of its path.
+ALONG_SPAN_EVALS = 10
 
 from cgps_sim.frame import DISTANCE_LEFT as _DIST_L, DISTANCE_RIGHT as _DIST_R
 from cgps_sim.khepera import ENCODER_MM_PER_PULSE as MM_PER_PULSE  # 0.08 mm (Khepera manual, 2.2)
@@ -37,17 +50,28 @@ class MeasureCounter:
     ``take()`` returns the figures since the last ``take`` and starts a new
     window.  ``rebase(info)`` follows the env's counters after a reset or a
     lift (they may restart from 0).
+
+    ``mm_along_band`` (no env counts it): the evaluations are cut into spans
+    of ALONG_SPAN_EVALS; each span adds the straight-line distance between
+    the body centre's positions at its start and its end (``info["pose"]``),
+    times the share of its evaluations that end inside the band
+    (``info["wall_distance"]`` <= band_mm).  A span counts in the window in
+    which it ends.  Without poses it stays 0.
     """
 
     def __init__(self):
         self._last: dict[str, float] = {}
         self._acc = dict.fromkeys(MEASURES, 0.0)
         self._inside = False  # the per-step band fallback's state
+        self._span: list[float] | None = None  # [x0, y0, evaluations, of them in the band]
 
     def rebase(self, info: Mapping[str, Any] | None) -> None:
         """Take the env's counters in ``info`` as the new origin (after reset or lift)."""
         self._last = {k: float(info[k]) for k in MEASURES if info is not None and k in info}
         self._inside = False
+        self._span = None
+        if info is not None and "pose" in info:
+            self._span = [float(info["pose"][0]), float(info["pose"][1]), 0, 0]
 
     def update(self, info: Mapping[str, Any], before: np.ndarray, after: np.ndarray,
                eval_s: float, band_mm: float) -> None:
@@ -62,6 +86,8 @@ class MeasureCounter:
                 acc[k] += self._fallback(k, info, before, after, eval_s, band_mm)
 
     def _fallback(self, k, info, before, after, eval_s, band_mm) -> float:
+        if k == "mm_along_band":
+            return self._along(info, band_mm)
         if k == "collisions":
             return float(info.get("bumps", 0))
         if k == "contact_s":
@@ -83,18 +109,40 @@ class MeasureCounter:
             return float(exited)
         raise KeyError(k)  # pragma: no cover
 
+    def _along(self, info, band_mm) -> float:
+        """This evaluation's contribution to ``mm_along_band`` (non-zero when it ends a span)."""
+        pose = info.get("pose")
+        if pose is None:
+            return 0.0
+        x, y = float(pose[0]), float(pose[1])
+        sp = self._span
+        if sp is None:  # no start known (an env that gave no pose at reset): this one starts
+            self._span = [x, y, 0, 0]
+            return 0.0
+        d = info.get("wall_distance")
+        sp[2] += 1
+        sp[3] += d is not None and float(d) <= band_mm
+        if sp[2] < ALONG_SPAN_EVALS:
+            return 0.0
+        out = float(np.hypot(x - sp[0], y - sp[1])) * sp[3] / sp[2]
+        self._span = [x, y, 0, 0]
+        return out
+
     def take(self) -> dict[str, float]:
         out = {k: round(v, 6) for k, v in self._acc.items()}
         self._acc = dict.fromkeys(MEASURES, 0.0)
         return out
 
     def state_dict(self) -> dict[str, Any]:
-        return {"last": dict(self._last), "acc": dict(self._acc), "inside": self._inside}
+        return {"last": dict(self._last), "acc": dict(self._acc), "inside": self._inside,
+                "span": None if self._span is None else list(self._span)}
 
     def load_state_dict(self, d: Mapping[str, Any]) -> None:
         self._last = {k: float(v) for k, v in d["last"].items()}
         self._acc = {k: float(d["acc"].get(k, 0.0)) for k in MEASURES}
         self._inside = bool(d["inside"])
+        sp = d.get("span")
+        self._span = None if sp is None else [float(sp[0]), float(sp[1]), int(sp[2]), int(sp[3])]
 
 
 @dataclass(frozen=True)
@@ -122,13 +170,19 @@ class ClassRule:
     """wall: band exits in the window at most this share of those in the first window."""
     wall_min_mm_in_band: float = 1000.0
     """wall: at least this many mm travelled inside the band (following, not sitting)."""
+    wall_min_mm_along_band: float = 1500.0
+    """wall: at least this much progress along the walls (``mm_along_band``; 12.5 mm/s, 8 % of full
+    speed).  Without it, robots that shuttle to and fro in front of one wall (no exits, 6,000 mm in
+    the band, about 600 along it; default arena, seeds 1000-1011: 5 of the 6 runs the rule without it
+    named learned) counted as following it."""
 
     def describe(self) -> str:
         return (f"moving: <= {100 * self.max_contact_share:g} % of the time in contact and (but in the "
                 f"dark task, where staying still in the dark is the task) >= {self.min_mm:g} mm travelled; good: avoid <= {self.avoid_max_collisions:g} collisions, "
                 f"dark >= {self.dark_min_s:g} s in the dark, wall exits <= "
                 f"{self.wall_max_exit_ratio:g} x those of the first window with >= "
-                f"{self.wall_min_mm_in_band:g} mm in the band; learned = good and moving, "
+                f"{self.wall_min_mm_in_band:g} mm in the band and >= {self.wall_min_mm_along_band:g} mm "
+                f"of progress along it (3 s spans); learned = good and moving, "
                 f"parked = good but not moving, else not_learned (the last window)")
 
 
@@ -146,7 +200,8 @@ def is_good(task: str, m: Mapping[str, float], first: Mapping[str, float], rule:
         return m["dark_s"] >= rule.dark_min_s
     if task == "wall":
         return (m["band_exits"] <= rule.wall_max_exit_ratio * max(first["band_exits"], 1.0)
-                and m["mm_in_band"] >= rule.wall_min_mm_in_band)
+                and m["mm_in_band"] >= rule.wall_min_mm_in_band
+                and m.get("mm_along_band", 0.0) >= rule.wall_min_mm_along_band)
     raise ValueError(f"no class rule for task {task!r}")
 
 

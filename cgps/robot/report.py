@@ -85,7 +85,7 @@ def markdown_table(results: dict[str, Any]) -> str:
 #: The honest measures shown per task in results.md (results.json has them all).
 TASK_MEASURES = {"avoid": ("collisions", "contact_s", "mm_travelled"),
                  "dark": ("dark_s", "mm_travelled", "collisions", "contact_s"),
-                 "wall": ("band_exits", "mm_in_band", "contact_s", "collisions")}
+                 "wall": ("band_exits", "mm_in_band", "mm_along_band", "contact_s", "collisions")}
 
 
 def _measures_section(results: dict[str, Any]) -> list[str]:
