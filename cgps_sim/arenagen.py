@@ -52,6 +52,19 @@ PLACE_TRIES = 40
 JOIN_EPS_MM = 1e-6
 #: Largest seed a spec may give.
 MAX_SEED = 2**63 - 1
+#: Generator seeds kept for reporting held-out results (scripts/held_out.py): tune on others
+#: (scripts/sweep.py refuses them).
+RESERVED_SEEDS = range(9000, 9100)
+
+
+def is_reserved(arena) -> bool:
+    """Whether ``arena`` names a generated arena of a reserved seed (any family)."""
+    if not isinstance(arena, str) or not arena.startswith(GENERATED_PREFIX):
+        return False
+    try:
+        return parse_spec(arena)[1] in RESERVED_SEEDS
+    except ArenaError:
+        return False
 
 Range = tuple[float, float]
 Count = tuple[int, int]

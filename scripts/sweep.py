@@ -10,7 +10,8 @@ cgps.robot.behaviours / cgps.robot.tasks (set in the worker before the run).
 Per configuration it prints the metric over the last three windows (mean and
 median over runs), how many runs end ``learned``/``parked``, the mm travelled
 and the contact share of the last window.  The reported seeds (0-11) are
-refused unless ``--allow-reported`` is given.
+refused unless ``--allow-reported`` is given, and so are the generated arenas kept
+for reporting (``gen:9000`` to ``gen:9099``, cgps_sim.arenagen.RESERVED_SEEDS).
 """
 
 from __future__ import annotations
@@ -99,6 +100,11 @@ def main(argv=None) -> int:
     seeds = seeds_of(a.seeds)
     if not a.allow_reported and set(seeds) & set(REPORTED_SEEDS):
         ap.error("seeds 0-11 are the reported ones: tune on others (or --allow-reported)")
+    from cgps_sim.arenagen import RESERVED_SEEDS, is_reserved
+
+    if not a.allow_reported and is_reserved(a.arena):
+        ap.error(f"generated arenas of seeds {RESERVED_SEEDS.start}-{RESERVED_SEEDS.stop - 1} are kept for "
+                 f"reporting (scripts/held_out.py): tune on others (or --allow-reported)")
     tries = a.tries or [""]
     jobs = []
     for t in tries:

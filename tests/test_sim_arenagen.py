@@ -212,3 +212,22 @@ def test_module_writes_json_and_png(tmp_path, capsys):
     assert load_arena(str(f)).solids == load_arena("gen:grey:2").solids
     assert G.main(["nope"]) == 2
     assert "bad generated arena" in capsys.readouterr().err
+
+
+def test_reserved_seeds_and_the_held_out_scripts_helpers():
+    import importlib.util
+    from pathlib import Path
+
+    assert G.is_reserved("gen:9000") and G.is_reserved("gen:grey:9099")
+    assert not G.is_reserved("gen:8999") and not G.is_reserved("gen:9100") and not G.is_reserved("default")
+    assert not G.is_reserved("gen:x")
+    path = Path(__file__).resolve().parent.parent / "scripts" / "held_out.py"
+    spec = importlib.util.spec_from_file_location("held_out", path)
+    H = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(H)
+    assert H.arenas_of("gen:9000..9002,default, gen:grey:5..6") == [
+        "gen:9000", "gen:9001", "gen:9002", "default", "gen:grey:5", "gen:grey:6"]
+    with pytest.raises(ValueError, match="empty range"):
+        H.arenas_of("gen:5..3")
+    # the paper's protocol: the best and the worst run (by their mean) left out
+    assert H._protocol_average([[1, 1], [5, 5], [9, 9], [3, 7]], lower_is_better=True) == [4.0, 6.0]
