@@ -133,6 +133,14 @@ FAMILIES: dict[str, GenConfig] = {
     "grey": GenConfig(wall_reflectivity=(0.35, 0.5), obstacle_reflectivity=(0.35, 0.5)),
 }
 FAMILY_NAMES = tuple(FAMILIES)
+#: One line per family (the module docstring's list).
+FAMILY_DESCRIPTIONS = {
+    "rooms": "bays in the corners, spurs from the walls, a few boxes and posts",
+    "corridors": "combs of parallel spurs: serpentine corridors 2-4 body widths wide",
+    "open": "a large open room with many small round posts",
+    "cluttered": "many boxes and posts of several sizes between a few spurs",
+    "grey": "like rooms, with every wall and obstacle grey (reflectivity 0.35-0.5)",
+}
 
 _SPEC = re.compile(r"^(?:([a-z]+):)?([0-9]+)$")
 SPEC_SYNTAX = f"{GENERATED_PREFIX}SEED or {GENERATED_PREFIX}FAMILY:SEED (SEED 0..2**63-1, FAMILY one of " \

@@ -231,3 +231,23 @@ def test_reserved_seeds_and_the_held_out_scripts_helpers():
         H.arenas_of("gen:5..3")
     # the paper's protocol: the best and the worst run (by their mean) left out
     assert H._protocol_average([[1, 1], [5, 5], [9, 9], [3, 7]], lower_is_better=True) == [4.0, 6.0]
+
+
+def test_cgps_arenas_lists_describes_writes_and_refuses(tmp_path, capsys):
+    from cgps.cli import main
+
+    assert main(["arenas"]) == 0
+    out = capsys.readouterr().out
+    assert "default" in out and "gen:SEED or gen:FAMILY:SEED" in out and all(f in out for f in G.FAMILY_NAMES)
+    f, png = tmp_path / "a.json", tmp_path / "a.png"
+    assert main(["arenas", "gen:open:3", "--json", str(f), "--png", str(png)]) == 0
+    out = capsys.readouterr().out
+    assert "dark share of the reachable floor" in out and f"written: {f}" in out
+    assert load_arena(str(f)).solids == load_arena("gen:open:3").solids
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    assert main(["arenas", "gen:open:3", "--json", "-"]) == 0
+    assert json.loads(capsys.readouterr().out) == load_arena("gen:open:3").data
+    assert main(["arenas", "gen:nope:3"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no family 'nope'" in err
+    assert main(["arenas", "--png", str(png)]) == 2

@@ -71,7 +71,8 @@ def arena(name: str) -> None:
     p = Path(name)
     if not p.exists():
         raise UsageError(f"unknown arena {name!r}; choose from {', '.join(names)}, a generated arena "
-                         f"({GENERATED_PREFIX}SEED or {GENERATED_PREFIX}FAMILY:SEED) or give an arena JSON file")
+                         f"({GENERATED_PREFIX}SEED or {GENERATED_PREFIX}FAMILY:SEED) or give an arena JSON file "
+                         f"(cgps arenas lists them)")
     if p.is_dir():
         raise UsageError(f"arena {name}: is a directory, not an arena JSON file")
     if not p.is_file():

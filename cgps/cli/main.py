@@ -28,12 +28,12 @@ import sys
 
 from .. import __version__
 from ..common import ConfigError
-from . import bench, compare, demo, export, fit, replay, reproduce, run, serve_sim, show
+from . import arenas, bench, compare, demo, export, fit, replay, reproduce, run, serve_sim, show
 from .errors import UsageError
 from .signals import Stopped
 
 #: The modules that define the sub-commands, in the order of ``cgps --help``.
-COMMANDS = (demo, fit, run, replay, reproduce, compare, show, bench, serve_sim, export)
+COMMANDS = (demo, fit, run, replay, reproduce, compare, show, arenas, bench, serve_sim, export)
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):

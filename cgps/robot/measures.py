@@ -223,8 +223,9 @@ def dark_share(env) -> float:
 
     The reachable floor: the centres at least a body radius clear of every
     solid and of the floor's edge, connected to the start pose (4-neighbour
-    flood fill on a CHANCE_GRID_MM grid, `cgps_sim.arena.reachable_floor`).  A robot that wandered at random over it would be
-    in the dark this share of the time: the chance level of the dark task.
+    flood fill on a CHANCE_GRID_MM grid, `cgps_sim.arena.reachable_floor`).
+    A robot that wandered at random over it would be in the dark this share
+    of the time: the chance level of the dark task.
     """
     from cgps_sim.arena import reachable_floor  # the arena's geometry and flood fill, the sim's own
 
