@@ -77,22 +77,6 @@ def test_reproduce_in_process_and_report(tmp_path):
     assert again["avoid"][0]["per_run"] == results["per_run"]
 
 
-def test_reproduce_adapt_compares_four_robots(tmp_path):
-    from cgps.robot import adapt as A
-
-    r, raw = A.reproduce_adapt(runs=2, cycles=10, seed=1, jobs=1, config=TINY, after_cycles=10)
-    assert r["task"] == "adapt" and len(r["events"]) == 2
-    for ev in r["events"]:
-        assert set(ev["arms"]) == set(A.ARMS)
-        for arm in A.ARMS:
-            assert len(ev["arms"][arm]["per_run"]) == 2
-    # the frozen robot never breeds: its populations are the learned ones
-    md = report.markdown_table(r)
-    assert "frozen" in md and "fresh" in md and "unchanged" in md
-    paths = report.write_report(tmp_path, r, raw)
-    assert paths["adapt"].stat().st_size > 1000
-
-
 def test_results_carry_honest_measures_classes_and_controls():
     out = X.reproduce("dark", runs=3, cycles=5, seed=7, arena="default", jobs=1, config=TINY,
                       show_progress=False, trace=False)

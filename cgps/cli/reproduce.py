@@ -16,6 +16,8 @@ TASK_CHOICES = ("avoid", "dark", "wall", "all", "adapt")
 
 #: The protocol's settings a --config file may give beside the controller's (cgps.robot.experiments).
 PROTOCOL_KEYS = ("task", "runs", "cycles", "seed", "arena", "learner", "faults")
+#: The adapt protocol's settings a --config file (its results.json) may give.
+ADAPT_KEYS = ("changes", "after_cycles")
 
 
 def protocol_from_file(path: str) -> dict:
@@ -39,12 +41,13 @@ def protocol_from_file(path: str) -> dict:
             out["runs"] = len(d["seeds"])
         if "cycles_learned" in d:
             out["cycles"] = d["cycles_learned"]
-    for k in PROTOCOL_KEYS:
+    for k in PROTOCOL_KEYS + ADAPT_KEYS:
         if k in d:
             out[k] = d[k]
     out["controller"] = config.controller_section(d) if "controller" in d else {}
     for k, v in out.items():
-        want = str if k in ("task", "arena", "learner") else dict if k in ("controller", "faults") else int
+        want = str if k in ("task", "arena", "learner") else dict if k in ("controller", "faults") \
+            else list if k == "changes" else int
         if not isinstance(v, want) or isinstance(v, bool):
             raise ConfigError(f"config file {path}: {k} must be {want.__name__}, got {v!r}")
     return out
@@ -78,6 +81,7 @@ def run(args: argparse.Namespace) -> int:
     if proto["task"] not in TASK_CHOICES:
         raise UsageError(f"unknown task {proto['task']!r}; choose from {', '.join(TASK_CHOICES)}")
     cfg = config.override_only(args, base, cls=config_class(args.learner))
+    changes, after = _adapt_options(args, proto)
     checks.at_least(proto["runs"], 1, "--runs")
     checks.at_least(proto["cycles"], 0, "--cycles")
     checks.seed(proto["seed"])
@@ -94,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
         done = reproduce(proto["task"], runs=proto["runs"], cycles=proto["cycles"], seed=proto["seed"],
                          arena=proto["arena"], jobs=args.jobs, executor=args.executor,
                          scheduler=args.scheduler, config=cfg, show_progress=args.progress,
-                         learner=args.learner, faults=proto["faults"])
+                         learner=args.learner, faults=proto["faults"], changes=changes,
+                         after_cycles=after)
     except (ValueError, RuntimeError, OSError) as e:
         raise UsageError(checks._one_line(e)) from None
     if args.json:
@@ -116,6 +121,36 @@ def run(args: argparse.Namespace) -> int:
         (out / "results.md").write_text("\n".join(summary))
         print(f"all tables: {out / 'results.md'}")
     return 0
+
+
+def _adapt_options(args: argparse.Namespace, proto: dict):
+    """The adapt protocol's changes and cycles after them, from --lift/--move/--fault/--after-cycles
+    (or the --config file's); None where not given.  For adapt, --fault is a change: the sensors
+    break after learning.  Other tasks refuse the adapt flags."""
+    from .errors import UsageError
+    from ..robot.adapt import as_changes
+
+    flags = [f"--lift {a}" for a in args.lift or ()] + [f"--move {m}".rstrip() for m in args.move or ()]
+    if proto["task"] != "adapt":
+        if flags or args.after_cycles is not None:
+            raise UsageError(f"{(flags or ['--after-cycles'])[0]}: a change of the world is for the adapt task, "
+                             f"not {proto['task']}")
+        return None, None
+    specs = [f"lift:{a}" for a in args.lift or ()] + [f"move:{m}" if m else "move" for m in args.move or ()]
+    if proto["faults"]:
+        late = [s for s, f in proto["faults"].items() if f.get("at_s", 0.0)]
+        if late:
+            raise UsageError(f"--fault {late[0]}: with adapt a fault strikes at the change, give no @SECONDS")
+        specs.append("fault:" + ",".join(f"{s}={f['kind']}" for s, f in proto["faults"].items()))
+        proto["faults"] = {}
+    try:
+        changes = as_changes(specs) if specs else (as_changes(proto["changes"]) if "changes" in proto else None)
+    except ValueError as e:
+        raise UsageError(checks._one_line(e)) from None
+    after = args.after_cycles if args.after_cycles is not None else proto.get("after_cycles")
+    if after is not None:
+        checks.at_least(after, 1, "--after-cycles")
+    return changes, after
 
 
 def _walls(arena: str):
@@ -157,6 +192,19 @@ def register(sub) -> None:
                         "(default online, or the --config file's)")
     d.add_argument("--fault", dest="faults", action="append", default=None, metavar="SPEC",
                    help=f"a sensor fault in every run, repeatable: {checks.FAULT_SPEC}; the same seeds "
-                        f"also learn healthy, beside (default: none, or the --config file's)")
+                        f"also learn healthy, beside (default: none, or the --config file's); with adapt, "
+                        f"a change: the sensors break after learning")
+    from ..robot.adapt import AFTER_CYCLES, DEFAULT_CHANGES
+
+    a = d.add_argument_group("adapt", "the changes of the world after learning (task adapt; default: "
+                                      + ", ".join(DEFAULT_CHANGES) + "); given ones replace the default")
+    a.add_argument("--lift", action="append", default=None, metavar="ARENA",
+                   help="lift the learned robot to ARENA (a name or JSON file), repeatable: one change each")
+    a.add_argument("--move", action="append", nargs="?", const="", default=None, metavar="I:DX:DY[,...]",
+                   help="move obstacles of the learning arena (index or name, mm) together, repeatable; "
+                        "without a value the default moves")
+    a.add_argument("--after-cycles", dest="after_cycles", type=int, default=None, metavar="N",
+                   help=f"cycles each robot runs after a change (default {AFTER_CYCLES}); with adapt, "
+                        f"--fault SPEC is a change too: the sensors break after learning")
     config.add_options(d)
     d.set_defaults(func=run)

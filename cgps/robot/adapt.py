@@ -1,26 +1,42 @@
 """Adaptation against controls: collisions after a change of the world, learning robot vs frozen, fresh, unchanged.
 
 The paper: "When the robot is placed into a different environment, it takes
-about two additional minutes until it has adapted its behavior".  Each seed
-learns collision avoidance for ``cycles`` cycles; the learned state is then
-copied into four robots per change (lift to another arena; obstacles moved):
+about two additional minutes until it has adapted its behavior, e.g., by
+adjusting to new reflection properties of the walls".  Each seed learns
+collision avoidance for ``cycles`` cycles; the learned state is then copied
+into robots that each run ``after_cycles`` more cycles:
 
-- ``learning``: the learned robot after the change, learning on;
-- ``frozen``: the same robot after the change, learning off;
-- ``fresh``: random initial programs put into the changed world, learning on;
-- ``unchanged``: the learned robot, learning on, with no change at all.
+- per change (``Change``: a lift to another arena, obstacles moved, or a
+  sensor fault):
+  - ``learning``: the learned robot after the change, learning on;
+  - ``frozen``: the same robot after the change, learning off;
+  - ``fresh``: random initial programs put into the changed world, learning on;
+- once per seed, the references without a change:
+  - ``unchanged``: the learned robot, learning on, with no change at all;
+  - ``unchanged_frozen``: the same, learning off (the recovery rule's null check).
 
-Each runs ``after_cycles`` more cycles; results.json gives their collisions
-per window (docs/design.md's honest collisions) and their medians over seeds.
-A run's recovery (the first 100-cycle window, sliding by ADAPT_STEP, at or
-below the class rule's collision bound) is counted only for seeds whose
-robot had ``learned`` before the change.
+results.json gives their collisions per window (docs/design.md's honest
+collisions), their medians over seeds, the paired comparison of the
+learning robot with the frozen one, and what the learning robot's
+populations did after the change (tournaments, diversity).
+
+The recovery rule (``recovery``), counted only for seeds whose robot had
+``learned`` before the change: the change *disrupted* a run if the frozen
+robot (the same programs, unable to adapt) is above the class rule's
+collision bound in the first window after it; a disrupted run *recovered*
+at the first cycle from which its robot holds the bound for a whole window
+(sliding by ADAPT_STEP).  A run the change did not disrupt has nothing to
+recover from and is not counted (the old rule said such runs "recovered in 0
+cycles", and did so with nothing changed at all); the same rule applied to
+the no-change pair (``unchanged`` / ``unchanged_frozen``) shows how often it
+fires by chance.
 """
 
 from __future__ import annotations
 
 import copy
 import time
+from dataclasses import dataclass, field
 from typing import Any, Sequence
 
 import numpy as np
@@ -29,44 +45,230 @@ from . import paper
 from .controller import TOURNAMENT_SIZE, ControllerConfig, OnlineController, env_eval_period, make_env
 from .measures import ClassRule, classify
 
-#: The arena the robot is lifted to, and the obstacle moves of the second change
-#: (index, dx mm, dy mm), made together in the learning arena.
-ADAPT_ARENA = "cluttered"
+#: The obstacle moves of ``move`` with no moves given (index, dx mm, dy mm), made together.
 ADAPT_MOVES = ((0, 0.0, 120.0), (1, 0.0, -100.0))
+#: The changes ``reproduce adapt`` makes by default: the paper's own example, new
+#: reflection properties of the walls (white -> the grey arena, reflectivity
+#: 0.35-0.5), and obstacles moved in the learning arena.
+DEFAULT_CHANGES = ("lift:grey", "move")
 #: Sliding-window step (cycles) when looking for the recovery after a change.
 ADAPT_STEP = 10
-#: Cycles run after each change, by each of the four robots.
+#: Cycles run after each change, by each robot.
 AFTER_CYCLES = 300
-#: The robots compared after a change.
-ARMS = ("learning", "frozen", "fresh", "unchanged")
+#: The robots compared after a change, and the two references without one.
+CHANGE_ARMS = ("learning", "frozen", "fresh")
+REFERENCE_ARMS = ("unchanged", "unchanged_frozen")
+ARMS = CHANGE_ARMS + REFERENCE_ARMS
 #: Seed offset of the fresh robot's random programs (a different draw from the learned one's).
 FRESH_SEED_OFFSET = 100_000
+#: Sensor frames kept, spread over the learning run and over the learning robot's run after a
+#: change, to probe the populations' behavioural diversity (``diversity``).
+PROBE_FRAMES = 50
+#: What a change spec may name (``parse_change``).
+CHANGE_KINDS = ("lift", "move", "fault")
+CHANGE_SPEC = ("lift:ARENA | move | move:I:DX:DY[,I:DX:DY...] (obstacle index or name, mm) | "
+               "fault:SENSOR=KIND[,SENSOR=KIND...] (ir0..ir7, amb0..amb7; dead, stuck, noisy)")
 
 
-def _changes(adapt_arena: str):
-    def lift(ctrl):
-        ctrl.lift_to(adapt_arena)
+@dataclass(frozen=True)
+class Change:
+    """One change of the world after learning: ``lift`` to ``arena``, ``move`` obstacles, or sensor ``faults``."""
 
-    def move(ctrl):
-        for i, dx, dy in ADAPT_MOVES:
+    kind: str
+    arena: str | None = None
+    moves: tuple[tuple[Any, float, float], ...] = ()
+    faults: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.kind not in CHANGE_KINDS:
+            raise ValueError(f"change kind must be one of {', '.join(CHANGE_KINDS)}, got {self.kind!r}")
+        if self.kind == "lift" and not self.arena:
+            raise ValueError("a lift needs the arena to lift to")
+        if self.kind == "move" and not self.moves:
+            raise ValueError("a move needs at least one obstacle move")
+        if self.kind == "fault":
+            from cgps_sim.faults import parse_faults
+
+            if not self.faults:
+                raise ValueError("a fault change needs at least one sensor fault")
+            parse_faults(self.faults)
+
+    @property
+    def label(self) -> str:
+        if self.kind == "lift":
+            return f"lift to {self.arena}"
+        if self.kind == "move":
+            return "move obstacles " + ", ".join(f"{i} by ({dx:+.0f}, {dy:+.0f}) mm" for i, dx, dy in self.moves)
+        return "sensor fault " + ", ".join(f"{s} {f['kind'] if isinstance(f, dict) else f}"
+                                           for s, f in self.faults.items())
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "arena": self.arena, "moves": [list(m) for m in self.moves],
+                "faults": dict(self.faults)}
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "Change":
+        if not isinstance(d, dict) or "kind" not in d:
+            raise ValueError(f"a change is a dict with a 'kind', got {d!r}")
+        unknown = sorted(set(d) - {"kind", "arena", "moves", "faults"})
+        if unknown:
+            raise ValueError(f"change: unknown field {unknown[0]!r} (allowed: kind, arena, moves, faults)")
+        moves = d.get("moves") or ()
+        try:
+            moves = tuple((m[0], float(m[1]), float(m[2])) for m in moves)
+        except (TypeError, ValueError, IndexError):
+            raise ValueError(f"change: moves must be [obstacle, dx_mm, dy_mm] triples, got {d.get('moves')!r}") \
+                from None
+        return cls(str(d["kind"]), d.get("arena"), moves, dict(d.get("faults") or {}))
+
+    def check(self, arena: str) -> None:
+        """Refuse (ValueError) a change that cannot be made after learning in ``arena``."""
+        from cgps_sim.arena import load_arena
+
+        if self.kind == "lift":
+            load_arena(self.arena)  # a name or a JSON file the sim accepts
+        elif self.kind == "move":
+            a = load_arena(arena)
+            for i, _, _ in self.moves:
+                try:
+                    a.solid_index(i)
+                except (KeyError, IndexError) as e:
+                    raise ValueError(f"move: {e.args[0]}") from None
+
+    def apply(self, ctrl) -> None:
+        """Make the change under the running robot ``ctrl``."""
+        if self.kind == "lift":
+            ctrl.lift_to(self.arena)
+        elif self.kind == "move":
+            for i, dx, dy in self.moves:
+                try:
+                    ctrl.move_obstacle(i, dx, dy)
+                except ValueError:  # it would land on the robot: move it the other way
+                    ctrl.move_obstacle(i, -dx, -dy)
+        else:
+            u = ctrl.env.unwrapped
+            now = float(u.ticks) * float(u.tick_s)  # the env's time since its reset: from now on
+            new = {s: {"kind": f["kind"] if isinstance(f, dict) else f, "at_s": now}
+                   for s, f in self.faults.items()}
+            u.set_faults(dict(u.faults, **new))
+
+
+def _index(s: str):
+    try:
+        return int(s)
+    except ValueError:
+        return s
+
+
+def parse_change(spec: str) -> Change:
+    """A change from its spec (CHANGE_SPEC): ``lift:grey``, ``move``, ``move:0:0:120,1:0:-100``, ``fault:ir3=dead``."""
+    if not isinstance(spec, str) or not spec:
+        raise ValueError(f"a change is {CHANGE_SPEC}; got {spec!r}")
+    kind, _, rest = spec.partition(":")
+    if kind == "lift":
+        if not rest:
+            raise ValueError(f"change {spec!r}: give the arena, lift:ARENA")
+        return Change("lift", arena=rest)
+    if kind == "move":
+        if not rest:
+            return Change("move", moves=ADAPT_MOVES)
+        moves = []
+        for part in rest.split(","):
+            bits = part.split(":")
             try:
-                ctrl.move_obstacle(i, dx, dy)
-            except ValueError:  # it would land on the robot: move it the other way
-                ctrl.move_obstacle(i, -dx, -dy)
-    return (("lift to " + adapt_arena, lift),
-            ("move obstacles " + ", ".join(f"{i} by ({dx:+.0f}, {dy:+.0f}) mm" for i, dx, dy in ADAPT_MOVES),
-             move))
+                if len(bits) != 3 or not bits[0]:
+                    raise ValueError
+                moves.append((_index(bits[0]), float(bits[1]), float(bits[2])))
+            except ValueError:
+                raise ValueError(f"change {spec!r}: a move is I:DX:DY (obstacle, mm, mm), got {part!r}") from None
+            if not all(np.isfinite(moves[-1][1:])):
+                raise ValueError(f"change {spec!r}: a move's mm must be finite, got {part!r}")
+        return Change("move", moves=tuple(moves))
+    if kind == "fault":
+        faults = {}
+        for part in rest.split(","):
+            name, eq, k = part.partition("=")
+            if not eq or not name or not k:
+                raise ValueError(f"change {spec!r}: a fault is SENSOR=KIND, got {part!r}")
+            if name in faults:
+                raise ValueError(f"change {spec!r}: {name} has a fault already")
+            faults[name] = k
+        return Change("fault", faults=faults)
+    raise ValueError(f"unknown change {spec!r}; a change is {CHANGE_SPEC}")
 
 
-def _per_cycle(ctrl: OnlineController, cycles: int) -> list[float]:
-    """Run ``cycles`` cycles; the collisions of each (the env's honest counter)."""
+def as_changes(changes) -> tuple[Change, ...]:
+    """Changes from specs (str), dicts (results.json's) or Change objects; None: DEFAULT_CHANGES."""
+    if changes is None:
+        changes = DEFAULT_CHANGES
+    if isinstance(changes, (str, dict, Change)):
+        changes = [changes]
     out = []
-    last = ctrl.counter.state_dict()["acc"]["collisions"]
-    for _ in range(cycles):
+    for c in changes:
+        if isinstance(c, Change):
+            out.append(c)
+        elif isinstance(c, str):
+            out.append(parse_change(c))
+        else:
+            out.append(Change.from_dict(c))
+    if not out:
+        raise ValueError("the adapt protocol needs at least one change")
+    labels = [c.label for c in out]
+    for lb in labels:
+        if labels.count(lb) > 1:
+            raise ValueError(f"change {lb!r} given twice")
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------
+# One seed
+# ---------------------------------------------------------------------------
+
+def _collisions(ctrl: OnlineController) -> float:
+    return ctrl.counter.state_dict()["acc"]["collisions"]
+
+
+def _per_cycle(ctrl: OnlineController, cycles: int, frames: list | None = None,
+               tournaments: list | None = None) -> list[float]:
+    """Run ``cycles`` cycles; the collisions of each (the env's honest counter).
+
+    ``frames``: gets PROBE_FRAMES sensor frames spread over the run;
+    ``tournaments``: gets each population's settled tournaments so far after every cycle.
+    """
+    out = []
+    last = _collisions(ctrl)
+    every = max(1, cycles // PROBE_FRAMES)
+    for k in range(cycles):
         ctrl.run(1)
-        now = ctrl.counter.state_dict()["acc"]["collisions"]
+        now = _collisions(ctrl)
         out.append(now - last if now >= last else now)
         last = now
+        if frames is not None and (k + 1) % every == 0 and len(frames) < PROBE_FRAMES:
+            frames.append(ctrl.obs.copy())
+        if tournaments is not None:
+            tournaments.append([p.tournaments for p in _pops(ctrl)])
+    return out
+
+
+def _pops(ctrl: OnlineController) -> list:
+    return list(ctrl.populations) + [ctrl.select_population]
+
+
+def diversity(ctrl: OnlineController, frames: Sequence[np.ndarray]) -> dict[str, dict[str, int]]:
+    """Per population: its distinct programs, and its distinct behaviours on ``frames``: classes
+    of individuals that give the same motor commands (SELECT ACTION: the same choices) on every
+    frame.  1 behaviour: the population has converged, whatever its programs look like."""
+    out = {}
+    for prim, pop in zip(ctrl.primitives, ctrl.populations):
+        beh = {tuple(tuple(int(v) for v in prim.action(ind.fn(prim.inputs(f)))) for f in frames)
+               for ind in pop.individuals}
+        out[prim.name] = {"programs": len({ind.program.words.tobytes() for ind in pop.individuals}),
+                          "behaviours": len(beh)}
+    sel, pop = ctrl.selector, ctrl.select_population
+    fits = list(ctrl.last_fitness)
+    beh = {tuple(sel.choose(ind.fn(sel.inputs(f, fits))) for f in frames) for ind in pop.individuals}
+    out[sel.name] = {"programs": len({ind.program.words.tobytes() for ind in pop.individuals}),
+                     "behaviours": len(beh)}
     return out
 
 
@@ -74,51 +276,86 @@ def _windows(pc: Sequence[float], window: int) -> list[float]:
     return [float(np.sum(pc[i:i + window])) for i in range(0, len(pc) - window + 1, window)]
 
 
-def _recovery(pc: Sequence[float], window: int, bound: float) -> int | None:
-    for off in range(0, len(pc) - window + 1, ADAPT_STEP):
-        if float(np.sum(pc[off:off + window])) <= bound:
-            return off
-    return None
+def recovery(pc: Sequence[float], reference: Sequence[float], window: int, bound: float) -> dict[str, Any]:
+    """The recovery rule for one run: ``pc`` the robot's collisions per cycle after the change,
+    ``reference`` the frozen twin's.  ``disrupted``: the twin is above ``bound`` in the first
+    window; ``cycles``: for a disrupted run, the first cycle from which ``pc`` holds the bound
+    for a whole window (None: never within the run, or not disrupted)."""
+    disrupted = float(np.sum(reference[:window])) > bound
+    at = None
+    if disrupted:
+        for off in range(0, len(pc) - window + 1, ADAPT_STEP):
+            if float(np.sum(pc[off:off + window])) <= bound:
+                at = off
+                break
+    return {"disrupted": bool(disrupted), "cycles": at}
 
 
-def adapt_one(seed: int, cycles: int, arena: str, config: dict, adapt_arena: str = ADAPT_ARENA,
+def _restore(env, state: dict, learn: bool = True) -> OnlineController:
+    d = copy.deepcopy(state)
+    if not learn:
+        d["config"]["learn"] = False
+    return OnlineController.from_state_dict(env, d)
+
+
+def adapt_one(seed: int, cycles: int, arena: str, config: dict, changes: Sequence[dict] | None = None,
               after_cycles: int = AFTER_CYCLES) -> dict[str, Any]:
-    """One seed: learn, then each change with the four robots (picklable arguments, JSON-able result)."""
+    """One seed: learn, then the references and each change with its three robots
+    (picklable arguments, JSON-able result)."""
     t0 = time.perf_counter()
+    changes = as_changes(changes)
     cfg = ControllerConfig.from_dict(config)
     env = make_env(arena)
     rule = ClassRule()
     try:
         ctrl = OnlineController(env, "avoid", cfg, seed=seed)
-        ctrl.run(cycles)
+        before_frames: list = []
+        _per_cycle(ctrl, cycles, before_frames)
         window = ctrl.config.window_cycles
         before = ctrl.windows[-1].measures if ctrl.windows else None
         learned = before is not None and classify("avoid", [before], ctrl.window_seconds, rule) == "learned"
         state = ctrl.state_dict()
+        at_change = [p.tournaments for p in _pops(ctrl)]
+        reference = {"unchanged": _per_cycle(_restore(env, state), after_cycles),
+                     "unchanged_frozen": _per_cycle(_restore(env, state, learn=False), after_cycles)}
+        null = recovery(reference["unchanged"], reference["unchanged_frozen"], window,
+                        rule.avoid_max_collisions)
         events = []
-        for name, change in _changes(adapt_arena):
+        for change in changes:
             arms = {}
-            for arm in ARMS:
-                if arm == "fresh":
-                    d = copy.deepcopy(state)
-                    c = OnlineController.from_state_dict(env, d)  # the changed world is the learned one's
-                    change(c)
-                    fresh = OnlineController(env, "avoid", cfg, seed=seed + FRESH_SEED_OFFSET, _reset=False)
-                    fresh.obs, fresh.counter = c.obs, c.counter
-                    c = fresh
-                else:
-                    d = copy.deepcopy(state)
-                    if arm == "frozen":
-                        d["config"]["learn"] = False
-                    c = OnlineController.from_state_dict(env, d)
-                    if arm != "unchanged":
-                        change(c)
-                arms[arm] = _per_cycle(c, after_cycles)
-            rec = _recovery(arms["learning"], window, rule.avoid_max_collisions)
-            events.append({"event": name, "per_cycle": arms,
+            frames: list = []
+            tourn: list = []
+            c = _restore(env, state)
+            change.apply(c)
+            arms["learning"] = _per_cycle(c, after_cycles, frames, tourn)
+            learner = c
+            c = _restore(env, state, learn=False)
+            change.apply(c)
+            arms["frozen"] = _per_cycle(c, after_cycles)
+            c = _restore(env, state)  # the changed world is the learned one's
+            change.apply(c)
+            fresh = OnlineController(env, "avoid", cfg, seed=seed + FRESH_SEED_OFFSET, _reset=False)
+            fresh.obs, fresh.counter = c.obs, c.counter
+            arms["fresh"] = _per_cycle(fresh, after_cycles)
+            names = [p.name for p in learner.primitives] + [learner.selector.name]
+            frames = before_frames + frames  # the situations of both worlds
+            gp = {"populations": names,
+                  "tournaments_per_window": [
+                      [t - a for t, a in zip(tourn[i + window - 1], tourn[i - 1] if i else at_change)]
+                      for i in range(0, len(tourn) - window + 1, window)],
+                  "diversity_at_change": diversity(ctrl, frames),  # ctrl: as it was at the change
+                  "diversity_end": diversity(learner, frames),
+                  "born_after_change": {n: sum(ind.born > t for ind in pop.individuals)
+                                        for n, pop, t in zip(names, _pops(learner), at_change)}}
+            rec = {arm: recovery(arms[arm], arms["frozen"], window, rule.avoid_max_collisions)
+                   for arm in CHANGE_ARMS}
+            events.append({"event": change.label, "change": change.to_dict(), "per_cycle": arms,
                            "windows": {a: _windows(v, window) for a, v in arms.items()},
-                           "recovery_cycles": rec if learned else None})
+                           "recovery": rec if learned else None, "gp": gp})
         return {"seed": seed, "learned_before": learned, "before": before, "events": events,
+                "reference": {"per_cycle": reference,
+                              "windows": {a: _windows(v, window) for a, v in reference.items()},
+                              "recovery": null if learned else None},
                 "wall_seconds": time.perf_counter() - t0}
     finally:
         env.close()
@@ -131,13 +368,27 @@ def _adapt_star(args):
 def reproduce_adapt(*, runs: int = 12, cycles: int = paper.CYCLES, seed: int = 0, arena: str = "default",
                     jobs: int = 2, executor: str = "local", scheduler: str | None = None,
                     config: ControllerConfig | None = None, show_progress: bool = True,
-                    adapt_arena: str = ADAPT_ARENA, after_cycles: int = AFTER_CYCLES):
-    """The adaptation protocol over ``runs`` seeds; (results dict, raw runs)."""
+                    changes=None, after_cycles: int = AFTER_CYCLES):
+    """The adaptation protocol over ``runs`` seeds; (results dict, raw runs).
+
+    ``changes``: specs (``parse_change``), dicts or Change objects (None: DEFAULT_CHANGES).
+    """
     import concurrent.futures as cf
     import multiprocessing as mp
 
+    changes = as_changes(changes)
+    for c in changes:
+        c.check(arena)
+    if not isinstance(after_cycles, int) or isinstance(after_cycles, bool):
+        raise ValueError(f"after_cycles must be an int, got {after_cycles!r}")
     cconf = ControllerConfig.for_task("avoid", config)
-    args = [(s, cycles, arena, cconf.to_dict(), adapt_arena, after_cycles) for s in range(seed, seed + runs)]
+    if after_cycles < cconf.window_cycles:
+        raise ValueError(f"after_cycles must be at least one window ({cconf.window_cycles} cycles), "
+                         f"got {after_cycles}")
+    if executor != "local":
+        raise ValueError(f"the adapt protocol runs on local processes only, not the {executor!r} executor")
+    cd = [c.to_dict() for c in changes]
+    args = [(s, cycles, arena, cconf.to_dict(), cd, after_cycles) for s in range(seed, seed + runs)]
     t0 = time.perf_counter()
     if jobs <= 1 or runs == 1:
         raw = [_adapt_star(a) for a in args]
@@ -147,37 +398,81 @@ def reproduce_adapt(*, runs: int = 12, cycles: int = paper.CYCLES, seed: int = 0
     env = make_env(arena)
     cycle_s = TOURNAMENT_SIZE * env_eval_period(env)
     env.close()
-    meta = {"cycle_s": cycle_s, "arena": arena, "adapt_arena": adapt_arena, "seed": seed, "cycles_learned": cycles,
+    meta = {"cycle_s": cycle_s, "arena": arena, "changes": cd, "seed": seed, "cycles_learned": cycles,
             "after_cycles": after_cycles, "controller": cconf.to_dict(), "jobs": jobs,
-            "wall_seconds": round(time.perf_counter() - t0, 2), "seeds": [r["seed"] for r in raw]}
+            "wall_seconds": round(time.perf_counter() - t0, 2), "seeds": [r["seed"] for r in raw],
+            "recovery_rule": RECOVERY_RULE.format(step=ADAPT_STEP, bound=ClassRule().avoid_max_collisions)}
     return summarize_adapt(raw, meta), raw
+
+
+RECOVERY_RULE = ("counted only for runs learned before the change; disrupted: the frozen robot has more than "
+                 "{bound:g} collisions in the first window after the change; recovered: the first cycle "
+                 "(step {step}) from which the robot holds {bound:g} or fewer for a whole window")
+
+
+def _med(arr: np.ndarray, rows: list[int]) -> list[float] | None:
+    return np.median(arr[rows], axis=0).tolist() if rows else None
+
+
+def _rec_summary(recs: list[dict | None]) -> dict[str, Any]:
+    """How many of the learned runs were disrupted, recovered, and the median recovery cycle."""
+    recs = [r for r in recs if r is not None]
+    dis = [r for r in recs if r["disrupted"]]
+    ok = [r["cycles"] for r in dis if r["cycles"] is not None]
+    return {"learned_runs": len(recs), "disrupted_runs": len(dis), "recovered_runs": len(ok),
+            "cycles": [r["cycles"] for r in dis],
+            "median_cycles": float(np.median(ok)) if ok else None}
 
 
 def summarize_adapt(raw: list[dict], config: dict) -> dict[str, Any]:
     """results.json of ``reproduce adapt``: per change, collisions per window after it, per robot."""
     window = config["controller"]["window_cycles"]
     learned = [i for i, r in enumerate(raw) if r["learned_before"]]
+    ref = {}
+    for arm in REFERENCE_ARMS:
+        per = [r["reference"]["windows"][arm] for r in raw]
+        arr = np.asarray(per, dtype=float)
+        ref[arm] = {"per_run": per, "median": np.median(arr, axis=0).tolist(),
+                    "median_learned": _med(arr, learned)}
     events = []
     for k, ev in enumerate(raw[0]["events"]):
         arms = {}
-        for arm in ARMS:
+        for arm in CHANGE_ARMS:
             per = [r["events"][k]["windows"][arm] for r in raw]
             arr = np.asarray(per, dtype=float)
             arms[arm] = {"per_run": per, "median": np.median(arr, axis=0).tolist(),
-                         "median_learned": (np.median(arr[learned], axis=0).tolist() if learned else None)}
-        rec = [raw[i]["events"][k]["recovery_cycles"] for i in learned]
-        ok = [c for c in rec if c is not None]
-        first = {a: arms[a]["median"][0] for a in ARMS}
+                         "median_learned": _med(arr, learned)}
+        arms.update(ref)
+        n_win = len(arms["learning"]["median"])
+        lrn = np.asarray(arms["learning"]["per_run"], dtype=float)
+        paired = {}
+        for other in ("frozen", "fresh"):
+            o = np.asarray(arms[other]["per_run"], dtype=float)
+            paired[other] = {"fewer": (lrn < o).sum(axis=0).tolist(), "more": (lrn > o).sum(axis=0).tolist()}
+        beats = [bool(arms["learning"]["median"][j] < arms["frozen"]["median"][j]
+                      and arms["learning"]["median"][j] < arms["fresh"]["median"][j]) for j in range(n_win)]
+        gp = [r["events"][k]["gp"] for r in raw]
+        names = gp[0]["populations"]
+        gsum = {"populations": names,
+                "tournaments_per_window_median": np.median(
+                    [g["tournaments_per_window"] for g in gp], axis=0).tolist(),
+                **{f"{what}_median": {n: {m: float(np.median([g[what][n][m] for g in gp]))
+                                          for m in ("programs", "behaviours")} for n in names}
+                   for what in ("diversity_at_change", "diversity_end")},
+                "born_after_change_median": {n: float(np.median([g["born_after_change"][n] for g in gp]))
+                                             for n in names}}
         events.append({
-            "event": ev["event"], "arms": arms,
-            "windows_after": [i * window for i in range(len(arms["learning"]["median"]))],
-            "recovery_cycles_learned_runs": rec,
-            "recovered_runs": len(ok), "learned_runs": len(learned),
-            "median_recovery_cycles": float(np.median(ok)) if ok else None,
-            "beats_frozen_and_fresh_first_window": bool(first["learning"] < first["frozen"]
-                                                        and first["learning"] < first["fresh"]),
+            "event": ev["event"], "change": ev["change"], "arms": arms,
+            "windows_after": [i * window for i in range(n_win)],
+            "paired_learning_vs": paired,
+            "beats_frozen_and_fresh": beats,
+            "recovery": {arm: _rec_summary([raw[i]["events"][k]["recovery"][arm] if raw[i]["events"][k]["recovery"]
+                                            else None for i in learned]) for arm in CHANGE_ARMS},
+            "gp": gsum,
         })
+    null = _rec_summary([raw[i]["reference"]["recovery"] for i in learned])
     return {"task": "adapt", "metric": "collisions", "runs": len(raw), "learned_runs": len(learned),
             "learned_seeds": [raw[i]["seed"] for i in learned], "events": events,
+            "no_change_recovery": null, "bound": ClassRule().avoid_max_collisions,
             "paper_seconds": paper.ADAPT_SECONDS, "config": config,
             "before": [r["before"] for r in raw]}

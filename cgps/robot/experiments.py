@@ -358,7 +358,8 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
               seed: int = 0, arena: str = "default", jobs: int = 2, executor: str = "local",
               scheduler: str | None = None, config: ControllerConfig | None = None,
               show_progress: bool = True, trace: bool = True, controls: bool = True,
-              learner: str = "online", faults: dict | None = None) -> dict[str, tuple[dict, list]]:
+              learner: str = "online", faults: dict | None = None, changes=None,
+              after_cycles: int | None = None) -> dict[str, tuple[dict, list]]:
     """The paper's protocol for each task; {task: (results dict, raw runs)}.
 
     All the runs of all the tasks go to the executor together, so that the
@@ -367,6 +368,8 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
     the same seeds with learning off (results.json's ``controls``).
     ``faults``: the env's sensor faults (``cgps_sim.faults``, e.g. ``{"ir3": "dead"}``) for
     the runs and their controls; the same seeds also learn healthy (results.json's ``healthy``).
+    ``changes``, ``after_cycles``: the adapt protocol's changes of the world and the cycles run
+    after each (cgps.robot.adapt; None: its defaults).
     """
     if isinstance(tasks, str):
         tasks = list(TASKS) if tasks == "all" else [tasks]
@@ -383,10 +386,15 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
         faults = faults_to_json(parse_faults(faults))
     if "adapt" in tasks:
         if faults:
-            raise ValueError("the adapt protocol has no sensor faults; give a task of avoid, dark, wall")
+            raise ValueError("the adapt protocol learns with sound sensors; a sensor fault after learning "
+                             "is one of its changes (fault:SENSOR=KIND)")
         if learner != "online":
             raise ValueError(f"the adapt protocol runs the on-line learner only, not {learner!r}")
-        from .adapt import reproduce_adapt  # its own protocol, with its own controls
+        from .adapt import as_changes, reproduce_adapt  # its own protocol, with its own controls
+
+        changes = as_changes(changes)  # a bad change fails before any run
+        for c in changes:
+            c.check(arena)
 
     if config is None:
         from .learners import default_config
@@ -428,5 +436,9 @@ def reproduce(tasks: str | Sequence[str], *, runs: int = paper.RUNS, cycles: int
     if "adapt" in tasks:
         out["adapt"] = reproduce_adapt(runs=runs, cycles=cycles, seed=seed, arena=arena, jobs=jobs,
                                        executor=executor, scheduler=scheduler, config=base,
-                                       show_progress=show_progress)
+                                       show_progress=show_progress, changes=changes,
+                                       **({} if after_cycles is None else {"after_cycles": after_cycles}))
+    elif changes is not None or after_cycles is not None:
+        raise ValueError("changes and after_cycles belong to the adapt protocol; the tasks here are "
+                         + ", ".join(tasks))
     return out

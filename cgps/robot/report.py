@@ -144,26 +144,66 @@ def _seeds(seeds) -> str:
     return ", ".join(map(str, seeds))
 
 
+#: How results.md names the robots of ``reproduce adapt`` (cgps.robot.adapt.ARMS).
+ADAPT_ARM_NAMES = {"learning": "learning (after the change)", "frozen": "frozen (learning off after it)",
+                   "fresh": "fresh (random programs, learning)", "unchanged": "no change, learning",
+                   "unchanged_frozen": "no change, frozen"}
+
+
 def markdown_adapt(results: dict[str, Any]) -> str:
     cfg = results["config"]
-    lines = [f"### adapt: collisions per 100 cycles after a change of the world", "",
+    n = results["runs"]
+    cyc_s = cfg.get("cycle_s", 1.2)
+    lines = ["### adapt: collisions per 100 cycles after a change of the world", "",
              f"Learned {cfg['cycles_learned']} cycles in arena {cfg['arena']}, seeds {_seeds(cfg['seeds'])}; "
-             f"{results['learned_runs']} of {results['runs']} runs learned (moving) before the changes. "
-             f"Medians over all {results['runs']} runs, per window after the change:", ""]
+             f"{results['learned_runs']} of {n} runs learned (moving) before the changes. "
+             f"Medians over all {n} runs, per window after the change "
+             f"({cfg['after_cycles']} cycles after it, {cyc_s:g} s per cycle):", ""]
     for ev in results["events"]:
         wins = ev["windows_after"]
         lines += [f"#### {ev['event']}", "",
                   "| Robot | " + " | ".join(f"{w}-{w + 100}" for w in wins) + " |",
                   "|---|" + "---|" * len(wins)]
         for arm, d in ev["arms"].items():
-            lines.append(f"| {arm} | " + " | ".join(_fmt(round(v, 2)) for v in d["median"]) + " |")
-        rec = ev["median_recovery_cycles"]
-        lines += ["", f"Recovered (a 100-cycle window at or below the learned bound), runs that had learned: "
-                      f"{ev['recovered_runs']}/{ev['learned_runs']}, median {_fmt(rec)} cycles"
-                      + ("" if rec is None else f" ({_fmt(rec * 1.2)} s; paper about "
-                                                 f"{int(results['paper_seconds'])} s)")
-                      + f"; learning beats frozen and fresh in the first window: "
-                        f"{'yes' if ev['beats_frozen_and_fresh_first_window'] else 'no'}.", ""]
+            lines.append(f"| {ADAPT_ARM_NAMES.get(arm, arm)} | "
+                         + " | ".join(_fmt(round(v, 2)) for v in d["median"]) + " |")
+        pf, pr = ev["paired_learning_vs"]["frozen"], ev["paired_learning_vs"]["fresh"]
+        lines += ["", "Learning beats frozen and fresh (median): "
+                  + ", ".join(f"{w}-{w + 100} {'yes' if b else 'no'}" for w, b in zip(wins, ev["beats_frozen_and_fresh"]))
+                  + f". Per run, learning fewer / more collisions than frozen: "
+                  + ", ".join(f"{a} / {b}" for a, b in zip(pf["fewer"], pf["more"]))
+                  + f"; than fresh: " + ", ".join(f"{a} / {b}" for a, b in zip(pr["fewer"], pr["more"]))
+                  + f" (of {n}, per window)."]
+        r = ev["recovery"]
+        lr = r["learning"]
+        med = lr["median_cycles"]
+        lines += ["", f"Recovery ({cfg.get('recovery_rule', '')}): of {lr['learned_runs']} learned runs "
+                      f"{lr['disrupted_runs']} disrupted, the learning robot recovered in {lr['recovered_runs']}, "
+                      f"median {_fmt(med)} cycles"
+                      + ("" if med is None else f" ({_fmt(round(med * cyc_s, 1))} s; paper about "
+                                                f"{int(results['paper_seconds'])} s)")
+                      + f"; the frozen robot in {r['frozen']['recovered_runs']} (median "
+                        f"{_fmt(r['frozen']['median_cycles'])}), the fresh one in {r['fresh']['recovered_runs']} "
+                        f"(median {_fmt(r['fresh']['median_cycles'])})."]
+        g = ev.get("gp")
+        if g:
+            tw = g["tournaments_per_window_median"]
+            lines += ["", "The learning robot's populations (medians over runs): tournaments per window after "
+                          "the change " + "; ".join(f"{p} " + "/".join(_fmt(round(row[k], 1)) for row in tw)
+                                                     for k, p in enumerate(g["populations"]))
+                      + f"; distinct programs / behaviours of {cfg['controller']['gp']['size']} at the change -> at the end: "
+                      + "; ".join(f"{p} {_fmt(g['diversity_at_change_median'][p]['programs'])}/"
+                                  f"{_fmt(g['diversity_at_change_median'][p]['behaviours'])} -> "
+                                  f"{_fmt(g['diversity_end_median'][p]['programs'])}/"
+                                  f"{_fmt(g['diversity_end_median'][p]['behaviours'])}" for p in g["populations"])
+                      + "; born after the change: "
+                      + ", ".join(f"{p} {_fmt(v)}" for p, v in g["born_after_change_median"].items()) + "."]
+        lines.append("")
+    nc = results.get("no_change_recovery")
+    if nc:
+        lines += [f"The rule with nothing changed (no change, learning vs no change, frozen): "
+                  f"{nc['disrupted_runs']} of {nc['learned_runs']} learned runs disrupted, "
+                  f"{nc['recovered_runs']} recovered.", ""]
     lines += [f"Wall time: {cfg.get('wall_seconds', '?')} s"]
     return "\n".join(lines) + "\n"
 
@@ -282,7 +322,10 @@ def plot_adapt(results: dict[str, Any], raw: list[dict], path: str | Path) -> Pa
     for ax, ev in zip(axes[0], evs):
         x = np.asarray(ev["windows_after"])
         for k, (arm, d) in enumerate(ev["arms"].items()):
-            ax.plot(x, d["median"], marker="o", ms=3, lw=1.6, color=f"C{k}", label=arm)
+            ref = arm.startswith("unchanged")
+            ax.plot(x, d["median"], marker="o", ms=3, lw=1.0 if ref else 1.8, ls=":" if ref else "-",
+                    color=f"C{k}", label=ADAPT_ARM_NAMES.get(arm, arm))
+        ax.axhline(results["bound"], color="0.5", lw=0.6, ls="--")
         ax.set_title(ev["event"], fontsize=8)
         ax.set_xlabel("cycles after the change (start of the window)", fontsize=7)
         ax.set_ylabel(f"collisions per 100 cycles (median of {results['runs']})", fontsize=7)
