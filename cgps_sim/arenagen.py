@@ -28,7 +28,7 @@ bumps GENERATOR_VERSION, which is part of every generated arena's description.
 from __future__ import annotations
 
 import argparse
-import dataclasses
+import copy
 import functools
 import math
 import random
@@ -185,7 +185,7 @@ def generate_arena_dict(seed: int, family: str | None = None, config: GenConfig 
     if family is not None and family not in FAMILIES:
         raise ArenaError(f"no family {family!r} of generated arenas (choose from {', '.join(FAMILY_NAMES)})")
     if config is None:
-        return _cached_dict(int(seed), family)
+        return copy.deepcopy(_cached_dict(int(seed), family))  # the cache's own copy stays untouched
     return _generate(int(seed), family, config)
 
 
@@ -195,8 +195,6 @@ def _cached_dict(seed: int, family: str | None) -> dict:
 
 
 def _generate(seed: int, family: str | None, config: GenConfig | None) -> dict:
-    import copy
-
     name = spec_name(seed, family)
     rng = random.Random(f"cgps_sim.arenagen/{GENERATOR_VERSION}/{family or '*'}/{seed}")
     fam = family if family is not None else rng.choice(FAMILY_NAMES)
