@@ -15,7 +15,11 @@ learning-off controls on the same seeds; one row per arena and task:
   not_learned, `cgps.robot.measures.classify`);
 - the same protocol's average at 1000 with learning off (the random initial
   programs kept) and its classes, and for dark the chance level (the dark
-  share of the reachable floor x the window).
+  share of the reachable floor x the window);
+- beside, the median in the last window of what a trivial behaviour would
+  miss: seconds in contact (avoid: pressed against a wall scores few
+  collisions), mm travelled (dark), mm along the band (wall: spinning in
+  the band leaves it rarely).
 
 A last row per task pools the arenas (the mean of their averages, the classes summed).
 """
@@ -28,6 +32,10 @@ import sys
 import time
 
 TASKS = ("avoid", "dark", "wall")
+#: Per task, a measure shown beside the metric (its median in the last window) and its label:
+#: what a trivial behaviour would also score well on the metric without.
+BESIDE = {"avoid": ("contact_s", "s in contact"), "dark": ("mm_travelled", "mm travelled"),
+          "wall": ("mm_along_band", "mm along the band")}
 DEFAULT_ARENAS = "gen:9000..9005"
 _RANGE = re.compile(r"^(gen:(?:[a-z]+:)?)(\d+)\.\.(\d+)$")
 
@@ -70,6 +78,7 @@ def row(arena: str, task: str, res: dict, late: tuple[int, ...]) -> dict:
         ctl["average"] = _protocol_average(ctl["per_run"], res["config"]["lower_is_better"])
     last = res["cycles"][-1]
     cls = res["classes"]
+    beside = res.get("measures", {}).get(BESIDE[task][0])
     return {
         "arena": arena, "task": task, "metric": res["metric"],
         "runs": res["runs"], "counted": res["counted_runs"],
@@ -80,19 +89,25 @@ def row(arena: str, task: str, res: dict, late: tuple[int, ...]) -> dict:
         "off_last": _at(res, ctl["average"], last) if "average" in ctl else None,
         "off_classes": [ctl.get("classes", []).count(k) for k in ("learned", "parked", "not_learned")],
         "chance_s": ctl.get("chance_s"),
+        "beside": _at(res, beside["median"], last) if beside else None,
     }
+
+
+def _beside(r: dict) -> str:
+    return "" if r.get("beside") is None else f"{r['beside']:.0f} {BESIDE[r['task']][1]}"
 
 
 def table(rows: list[dict], late: tuple[int, ...]) -> str:
     late_h = " / ".join(str(c) for c in late)
     lines = [f"| arena | task | at 0 | at {late_h} | median at {late[-1]} | learned / parked / not_learned "
-             f"| learning off at {late[-1]} (l/p/n) | chance |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"| learning off at {late[-1]} (l/p/n) | chance | beside, median at {late[-1]} |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['arena']} | {r['task']} | {_fmt(r['at_0'])} | {' / '.join(_fmt(v) for v in r['late'])} "
                      f"| {_fmt(r['median_last'])} | {' / '.join(map(str, r['classes']))} "
                      f"| {_fmt(r['off_last'])} ({'/'.join(map(str, r['off_classes']))}) "
-                     f"| {_fmt(r['chance_s']) if r['chance_s'] is not None else ''} |")
+                     f"| {_fmt(r['chance_s']) if r['chance_s'] is not None else ''} "
+                     f"| {_beside(r)} |")
     return "\n".join(lines)
 
 
@@ -112,7 +127,7 @@ def pooled(rows: list[dict], task: str) -> dict | None:
             "classes": [sum(r["classes"][i] for r in mine) for i in range(3)],
             "off_last": mean(r["off_last"] for r in mine),
             "off_classes": [sum(r["off_classes"][i] for r in mine) for i in range(3)],
-            "chance_s": mean(r["chance_s"] for r in mine)}
+            "chance_s": mean(r["chance_s"] for r in mine), "beside": mean(r.get("beside") for r in mine)}
 
 
 def main(argv=None) -> int:
