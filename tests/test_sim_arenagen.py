@@ -251,3 +251,16 @@ def test_cgps_arenas_lists_describes_writes_and_refuses(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "no family 'nope'" in err
     assert main(["arenas", "--png", str(png)]) == 2
+
+
+def test_sweep_refuses_the_reserved_generated_arenas(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parent.parent / "scripts" / "sweep.py"
+    spec = importlib.util.spec_from_file_location("sweep", path)
+    S = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(S)
+    with pytest.raises(SystemExit) as e:
+        S.main(["avoid", "--seeds", "1000", "--arena", "gen:grey:9042", "--cycles", "0"])
+    assert e.value.code == 2 and "kept for reporting" in capsys.readouterr().err
