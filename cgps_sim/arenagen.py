@@ -52,6 +52,19 @@ PLACE_TRIES = 40
 JOIN_EPS_MM = 1e-6
 #: Largest seed a spec may give.
 MAX_SEED = 2**63 - 1
+#: Generator seeds kept for reporting held-out results (scripts/held_out.py): tune on others
+#: (scripts/sweep.py refuses them).
+RESERVED_SEEDS = range(9000, 9100)
+
+
+def is_reserved(arena) -> bool:
+    """Whether ``arena`` names a generated arena of a reserved seed (any family)."""
+    if not isinstance(arena, str) or not arena.startswith(GENERATED_PREFIX):
+        return False
+    try:
+        return parse_spec(arena)[1] in RESERVED_SEEDS
+    except ArenaError:
+        return False
 
 Range = tuple[float, float]
 Count = tuple[int, int]
@@ -120,6 +133,14 @@ FAMILIES: dict[str, GenConfig] = {
     "grey": GenConfig(wall_reflectivity=(0.35, 0.5), obstacle_reflectivity=(0.35, 0.5)),
 }
 FAMILY_NAMES = tuple(FAMILIES)
+#: One line per family (the module docstring's list).
+FAMILY_DESCRIPTIONS = {
+    "rooms": "bays in the corners, spurs from the walls, a few boxes and posts",
+    "corridors": "combs of parallel spurs: serpentine corridors 2-4 body widths wide",
+    "open": "a large open room with many small round posts",
+    "cluttered": "many boxes and posts of several sizes between a few spurs",
+    "grey": "like rooms, with every wall and obstacle grey (reflectivity 0.35-0.5)",
+}
 
 _SPEC = re.compile(r"^(?:([a-z]+):)?([0-9]+)$")
 SPEC_SYNTAX = f"{GENERATED_PREFIX}SEED or {GENERATED_PREFIX}FAMILY:SEED (SEED 0..2**63-1, FAMILY one of " \
