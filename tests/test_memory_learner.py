@@ -86,7 +86,7 @@ def test_learning_runs_tournaments_and_fills_the_memory():
     errs = L.errors()
     X_, y = L.memory.cases()
     best = L.best_model()
-    assert model_errors([best.fn], X_, y, regress=L.config.regress)[0] == pytest.approx(errs.min(), rel=1e-9)
+    assert model_errors([best.fn], X_, y, regress=L.config.regress, loo=L.config.loo)[0] == pytest.approx(errs.min(), rel=1e-9)
     for w in L.windows:
         assert abs(sum(w.primitive_share) - 1) < 1e-9
 
@@ -214,3 +214,40 @@ def test_cli_compare_writes_one_table_and_plot(tmp_path, capsys):
     assert "| online | 1 |" in md and (out / "compare.png").exists()
     assert (out / "online" / "results.json").exists()
     assert main(["compare", "avoid", "--learners", "sarsa"]) == 2
+
+
+def test_regression_is_least_squares_and_loo_is_leave_one_out():
+    from cgps.robot.learners.memory import Regression
+    rng = np.random.default_rng(0)
+    Xr = rng.integers(-64, 64, (40, 3))
+    p = rng.integers(-500, 500, (2, 40))
+    p[1] = 7  # a constant output: the inputs' fit alone
+    y = Xr @ np.array([3.0, -2.0, 0.5]) + 0.2 * p[0] + rng.normal(size=40)
+    w, fitted = Regression(Xr, y).fit(p)
+    for i in range(2):
+        D = np.c_[np.ones(40), Xr, p[i]]
+        wl, *_ = np.linalg.lstsq(D, y, rcond=None)
+        assert np.allclose(fitted[i], D @ wl, atol=1e-2)
+        assert np.allclose(D @ w[i], fitted[i])
+    _, loo = Regression(Xr, y).fit(p[:1], loo=True)
+    D = np.c_[np.ones(40), Xr, p[0]]
+    for j in (0, 17, 39):
+        keep = np.arange(40) != j
+        wj, *_ = np.linalg.lstsq(D[keep], y[keep], rcond=None)
+        assert loo[0, j] == pytest.approx(D[j] @ wj, abs=1e-2)
+
+
+def test_substeps_plan_three_times_per_evaluation_and_keep_the_env_step():
+    env = make_env("default")
+    L = MemoryLearner(env, "avoid", config(), seed=0)
+    calls = []
+    orig = env.step
+
+    def spy(a):
+        calls.append(env.unwrapped.ticks_per_step)
+        return orig(a)
+    env.step = spy
+    L.step()
+    assert calls == [10, 10, 10] and env.unwrapped.ticks_per_step == 30
+    assert L.eval_period == pytest.approx(0.3)
+    env.close()

@@ -164,6 +164,9 @@ class MemoryConfig:
     """How a model's output becomes its prediction: "output" linear scaling (a + b * output, a
     and b fitted to the memory), "inputs" a linear model of the inputs with the output as one
     more input (fitted to the memory), "none" the output as it is."""
+    loo: bool = True
+    """With regress "inputs", a model's error is its leave-one-out error over the memory (each
+    event predicted by the fit on the others; Regression.fit)."""
     error: str = "sse"
     """Prediction error: "sse" (mean squared: the planner maximises the expected utility)
     or "sad" (mean absolute: the median; measured worse, avoid, seeds 1-4, 600 cycles: 8-120
@@ -349,30 +352,63 @@ def linear_scaling(pred: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np
 RIDGE = 1e-6
 
 
-def regression(pred: np.ndarray, X: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Weights (P, k + 2) per row of ``pred``: the least-squares fit of ``target`` by
-    w0 + X . w[1:k+1] + w[k+1] * pred, the program's output an evolved input to a linear model
-    of the memory's inputs (after multiple-regression GP, Arnaldo, Krawiec and O'Reilly, GECCO
-    2014: the programs find the nonlinear terms, the regression their weights).  Columns are
-    standardised and a tiny ridge (RIDGE) keeps it well posed.
+class Regression:
+    """The least-squares fit of ``target`` by w0 + X . w[1:k+1] + w[k+1] * p for programs'
+    outputs p: each program's output is an evolved input to a linear model of the memory's
+    inputs (after multiple-regression GP, Arnaldo, Krawiec and O'Reilly, GECCO 2014: the
+    programs find the nonlinear terms, the regression their weights).
+
+    The inputs' part (their standardised Gram matrix) is made once per memory and shared by
+    every program fitted on it; columns are standardised and a tiny ridge (RIDGE) keeps the
+    fit well posed when an output is constant or repeats an input.
     """
-    P, n = pred.shape
-    Xf = np.asarray(X, dtype=np.float64)
-    y = np.asarray(target, dtype=np.float64)
-    D = np.empty((P, n, Xf.shape[1] + 2))
-    D[:, :, 0] = 1.0
-    D[:, :, 1:-1] = Xf
-    D[:, :, -1] = pred
-    mu = D.mean(axis=1, keepdims=True)
-    mu[:, :, 0] = 0.0
-    sd = D.std(axis=1, keepdims=True)
-    sd[:, :, 0] = 1.0
-    sd[sd == 0] = 1.0
-    Z = (D - mu) / sd
-    G = np.einsum("pni,pnj->pij", Z, Z) + RIDGE * n * np.eye(D.shape[2])
-    w = np.linalg.solve(G, np.einsum("pni,n->pi", Z, y)[:, :, None])[:, :, 0] / sd[:, 0, :]
-    w[:, 0] -= (w[:, 1:] * mu[:, 0, 1:]).sum(axis=1)
-    return w
+
+    def __init__(self, X: np.ndarray, target: np.ndarray):
+        Xf = np.asarray(X, dtype=np.float64)
+        self.n, self.k = Xf.shape
+        self.mu = Xf.mean(axis=0)
+        sd = Xf.std(axis=0)
+        self.sd = np.where(sd > 0, sd, 1.0)
+        self.A = np.empty((self.n, self.k + 1))
+        self.A[:, 0] = 1.0
+        self.A[:, 1:] = (Xf - self.mu) / self.sd
+        self.y = np.asarray(target, dtype=np.float64)
+        self.AtA = self.A.T @ self.A
+        self.Aty = self.A.T @ self.y
+        self.ridge = RIDGE * self.n * np.eye(self.k + 2)
+
+    def fit(self, pred: np.ndarray, loo: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """(weights (P, k + 2) on the raw inputs and outputs, fitted predictions (P, n)); with
+        ``loo`` the leave-one-out predictions instead of the fitted ones (each event predicted
+        by the fit on all the others: r_i / (1 - h_ii), the PRESS residual), so that an
+        output that singles out a few events (a bump or two) does not look like a good model."""
+        p = np.asarray(pred, dtype=np.float64)
+        P, k = p.shape[0], self.k
+        pm = p.mean(axis=1, keepdims=True)
+        ps = p.std(axis=1, keepdims=True)
+        ps[ps == 0] = 1.0
+        pz = (p - pm) / ps
+        Atp = pz @ self.A                                # (P, k + 1)
+        G = np.empty((P, k + 2, k + 2))
+        G[:, :k + 1, :k + 1] = self.AtA
+        G[:, :k + 1, k + 1] = Atp
+        G[:, k + 1, :k + 1] = Atp
+        G[:, k + 1, k + 1] = (pz * pz).sum(axis=1)
+        G += self.ridge
+        rhs = np.empty((P, k + 2))
+        rhs[:, :k + 1] = self.Aty
+        rhs[:, k + 1] = pz @ self.y
+        wz = np.linalg.solve(G, rhs[:, :, None])[:, :, 0]
+        fitted = wz[:, :k + 1] @ self.A.T + wz[:, k + 1:] * pz
+        if loo:
+            Z = np.concatenate([np.broadcast_to(self.A, (P, self.n, k + 1)), pz[:, :, None]], axis=2)
+            h = np.einsum("pnj,pnj->pn", Z @ np.linalg.inv(G), Z)
+            fitted = self.y - (self.y - fitted) / np.maximum(1.0 - h, 1e-6)
+        w = np.empty((P, k + 2))
+        w[:, 1:k + 1] = wz[:, 1:k + 1] / self.sd
+        w[:, k + 1] = wz[:, k + 1] / ps[:, 0]
+        w[:, 0] = wz[:, 0] - w[:, 1:k + 1] @ self.mu - w[:, k + 1] * pm[:, 0]
+        return w, fitted
 
 
 #: How a model's output becomes its prediction: "none" as it is, "output" a + b * output
@@ -381,7 +417,8 @@ REGRESS = ("none", "output", "inputs")
 
 
 def model_fit(fns, cases, target: np.ndarray, error: str = "sse",
-              regress: str = "none") -> tuple[np.ndarray, np.ndarray]:
+              regress: str = "none", basis: "Regression | None" = None,
+              loo: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """(errors, weights): each compiled model's error over all the cases, in one call for all
     of them, and the weights (P, k + 2) of its prediction w0 + inputs . w[1:k+1] + w[k+1] *
     output (``regress``: "none" 0 ... 0 1, "output" a 0 ... 0 b, "inputs" all fitted).
@@ -389,7 +426,8 @@ def model_fit(fns, cases, target: np.ndarray, error: str = "sse",
     ``cases``: the memory's inputs, int32 (n, k) or prepared once as cgps.Cases
     (the learner prepares them once per memory version); the models run
     together through cgps.machine.backends.run_many (one native call when
-    they are machine code).
+    they are machine code).  ``basis``: the memory's Regression, made once per memory
+    (regress "inputs"); ``loo``: its error leave-one-out (Regression.fit).
     """
     X = cases.rows if isinstance(cases, Cases) else np.asarray(cases)
     n, k = X.shape
@@ -407,9 +445,9 @@ def model_fit(fns, cases, target: np.ndarray, error: str = "sse",
     if regress == "output":
         a, b = linear_scaling(pred, y)
         w[:, 0], w[:, -1] = a, b
-    else:
-        w = regression(pred, X, y)
-    return ERRORS[error](predict_with(w, X, pred) - y), w
+        return ERRORS[error](predict_with(w, X, pred) - y), w
+    w, fitted = (basis or Regression(X, y)).fit(pred, loo=loo)
+    return ERRORS[error](fitted - y), w
 
 
 def predict_with(w: np.ndarray, X: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -418,9 +456,10 @@ def predict_with(w: np.ndarray, X: np.ndarray, out: np.ndarray) -> np.ndarray:
     return w[:, :1] + w[:, 1:-1] @ X.T + w[:, -1:] * np.asarray(out, dtype=np.float64)
 
 
-def model_errors(fns, cases, target: np.ndarray, error: str = "sse", regress: str = "none") -> np.ndarray:
+def model_errors(fns, cases, target: np.ndarray, error: str = "sse", regress: str = "none",
+                 loo: bool = False) -> np.ndarray:
     """The error of each compiled model over all the cases (model_fit's errors)."""
-    return model_fit(fns, cases, target, error, regress)[0]
+    return model_fit(fns, cases, target, error, regress, loo=loo)[0]
 
 
 # ---------------------------------------------------------------------------
@@ -539,12 +578,13 @@ class MemoryLearner(RobotLoop):
         self._cases[:, k_s + 1:k_s + 3] = self.candidates
         self._cases[:, k_s + 3] = self._cand_pleasure
         self._pending: list[tuple[list[int], int, bool]] = []  # events waiting for their horizon
-        self._step_tournaments = 0
+        self._ready: list[tuple[list[int], int, bool]] = []    # matured, to the memory at the step's end
         self.primitives = MODES
         self._errors: np.ndarray | None = None     # per position, for memory.version _errors_at
         self._scales = np.zeros((cfg.gp.size, self.n_inputs + 2))  # model_fit's weights, with _errors
         self._errors_at = -1
         self._mem_cases = None
+        self._basis: Regression | None = None
         self._cases_at = -1
         self.tournaments = 0
         self.tournaments_min: int | None = None
@@ -562,6 +602,7 @@ class MemoryLearner(RobotLoop):
         if self._cases_at != self.memory.version:
             X, y = self.memory.cases()
             self._mem_cases = (Cases(X) if len(y) else X, y)
+            self._basis = Regression(X, y) if len(y) and self.config.regress == "inputs" else None
             self._cases_at = self.memory.version
         return self._mem_cases
 
@@ -570,7 +611,8 @@ class MemoryLearner(RobotLoop):
         if self._errors is None or self._errors_at != self.memory.version:
             X, y = self.memory_cases()
             self._errors, self._scales = model_fit([ind.fn for ind in self.population.individuals],
-                                                   X, y, self.config.error, self.config.regress)
+                                                   X, y, self.config.error, self.config.regress,
+                                                   self._basis, self.config.loo)
             self._errors_at = self.memory.version
             for ind, e in zip(self.population.individuals, self._errors.tolist()):
                 ind.fitness = -e
@@ -615,7 +657,7 @@ class MemoryLearner(RobotLoop):
             res = pop.replace(idx, [-float(errs[i]) for i in idx], rng)
             lose = res.losers
             new, w = model_fit([pop.individuals[lose[0]].fn, pop.individuals[lose[1]].fn], X, y,
-                               err_name, self.config.regress)
+                               err_name, self.config.regress, self._basis, self.config.loo)
             for j, (pos, e) in enumerate(zip(lose, new.tolist())):
                 errs[pos] = e
                 self._scales[pos] = w[j]
@@ -661,7 +703,14 @@ class MemoryLearner(RobotLoop):
             hurt = hurt or pi
         x0 = self._pending.pop(0)[0]
         target = int(round(target))
-        self.memory.add(np.asarray(x0, dtype=np.int32), target, hurt or target < cfg.pain_below)
+        self._ready.append((x0, target, hurt or target < cfg.pain_below))
+
+    def _flush(self) -> None:
+        """The period's events whose horizon has passed go to the memory (once per evaluation
+        period, so that the models' errors are remade once per period)."""
+        for x, y, p in self._ready:
+            self.memory.add(np.asarray(x, dtype=np.int32), y, p)
+        self._ready.clear()
 
     def _substep_ticks(self) -> int | None:
         """Ticks of one control step, or None when the env steps as it is (substeps 1)."""
@@ -675,8 +724,8 @@ class MemoryLearner(RobotLoop):
         return full // n
 
     def step(self):
-        """One evaluation period: ``substeps`` times plan, drive the chosen speeds, remember,
-        learn (the period's tournaments spread over them)."""
+        """One evaluation period: ``substeps`` times plan, drive the chosen speeds and remember;
+        then the matured events go to the memory and the period's tournaments run."""
         t0 = time.perf_counter()
         cfg, rng = self.config, self.rng
         unwrapped = self.env.unwrapped
@@ -719,16 +768,12 @@ class MemoryLearner(RobotLoop):
             self._hurt = ev.bumps > 0 or utility < cfg.pain_below
             self._remember(x, target, self._hurt)
             obs = after
-            if cfg.learn:
-                share = (k + 1) / cfg.substeps
-                deadline = t0 + share * cfg.step_budget_s if cfg.step_budget_s > 0 else None
-                n_t = self.learn(deadline, (cfg.tournaments_per_step * (k + 1)) // cfg.substeps
-                                 - (cfg.tournaments_per_step * k) // cfg.substeps)
-                self._step_tournaments = (0 if k == 0 else self._step_tournaments) + n_t
             if terminated or truncated:
                 break
+        self._flush()
         if cfg.learn:
-            n_t = self._step_tournaments
+            deadline = t0 + cfg.step_budget_s if cfg.step_budget_s > 0 else None
+            n_t = self.learn(deadline)
             self.tournaments_min = n_t if self.tournaments_min is None else min(self.tournaments_min, n_t)
             self.tournaments_max = max(self.tournaments_max, n_t)
         # the period's info as the measures' fallbacks read it (an env without counters)
