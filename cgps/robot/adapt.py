@@ -43,7 +43,7 @@ import numpy as np
 
 from . import paper
 from .controller import TOURNAMENT_SIZE, ControllerConfig, OnlineController, env_eval_period, make_env
-from .measures import ClassRule, classify
+from .measures import MEASURES, ClassRule, classify
 
 #: The obstacle moves of ``move`` with no moves given (index, dx mm, dy mm), made together.
 ADAPT_MOVES = ((0, 0.0, 120.0), (1, 0.0, -100.0))
@@ -224,29 +224,58 @@ def as_changes(changes) -> tuple[Change, ...]:
 # One seed
 # ---------------------------------------------------------------------------
 
-def _collisions(ctrl: OnlineController) -> float:
-    return ctrl.counter.state_dict()["acc"]["collisions"]
+class _Tally:
+    """The honest measures (cgps.robot.measures.MEASURES) of a robot cycle by cycle, from its
+    counter, whatever windows the controller closes (and so resets the counter) meanwhile."""
+
+    def __init__(self, ctrl: OnlineController):
+        self.ctrl = ctrl
+        self.n = len(ctrl.windows)
+        self.mark = dict(ctrl.counter.state_dict()["acc"])
+
+    def step(self) -> dict[str, float]:
+        """What the robot did since the last call."""
+        now = dict(self.ctrl.counter.state_dict()["acc"])
+        if len(self.ctrl.windows) > self.n:  # a window closed: it took the counter up to then
+            closed = self.ctrl.windows[-1].measures
+            d = {k: closed[k] - self.mark.get(k, 0.0) + now[k] for k in MEASURES}
+            self.n = len(self.ctrl.windows)
+        else:
+            d = {k: now[k] - self.mark.get(k, 0.0) for k in MEASURES}
+        self.mark = now
+        return d
 
 
 def _per_cycle(ctrl: OnlineController, cycles: int, frames: list | None = None,
-               tournaments: list | None = None) -> list[float]:
+               tournaments: list | None = None, each=None, window: int | None = None,
+               measures: list | None = None) -> list[float]:
     """Run ``cycles`` cycles; the collisions of each (the env's honest counter).
 
     ``frames``: gets PROBE_FRAMES sensor frames spread over the run;
-    ``tournaments``: gets each population's settled tournaments so far after every cycle.
+    ``tournaments``: gets each population's settled tournaments so far after every cycle;
+    ``each()``: called after every cycle; ``measures``: gets the honest measures of every
+    ``window`` cycles.
     """
     out = []
-    last = _collisions(ctrl)
+    tally = _Tally(ctrl)
+    acc = dict.fromkeys(MEASURES, 0.0)
     every = max(1, cycles // PROBE_FRAMES)
     for k in range(cycles):
         ctrl.run(1)
-        now = _collisions(ctrl)
-        out.append(now - last if now >= last else now)
-        last = now
+        d = tally.step()
+        out.append(round(d["collisions"], 6))
         if frames is not None and (k + 1) % every == 0 and len(frames) < PROBE_FRAMES:
             frames.append(ctrl.obs.copy())
         if tournaments is not None:
             tournaments.append([p.tournaments for p in _pops(ctrl)])
+        if each is not None:
+            each()
+        if measures is not None:
+            for m in MEASURES:
+                acc[m] += d[m]
+            if (k + 1) % window == 0:
+                measures.append({m: round(v, 6) for m, v in acc.items()})
+                acc = dict.fromkeys(MEASURES, 0.0)
     return out
 
 
@@ -254,22 +283,67 @@ def _pops(ctrl: OnlineController) -> list:
     return list(ctrl.populations) + [ctrl.select_population]
 
 
+def _signatures(ctrl: OnlineController, frames: Sequence[np.ndarray]):
+    """Per population, a function individual -> its behaviour on ``frames`` (the motor commands it
+    gives on each; SELECT ACTION: the primitive it picks, with the primitives' last fitness)."""
+    out = []
+    for prim in ctrl.primitives:
+        def sig(ind, prim=prim):
+            return tuple(tuple(int(v) for v in prim.action(ind.fn(prim.inputs(f)))) for f in frames)
+        out.append(sig)
+    sel = ctrl.selector
+    fits = list(ctrl.last_fitness)
+    out.append(lambda ind: tuple(sel.choose(ind.fn(sel.inputs(f, fits))) for f in frames))
+    return out
+
+
+def _names(ctrl: OnlineController) -> list[str]:
+    return [p.name for p in ctrl.primitives] + [ctrl.selector.name]
+
+
 def diversity(ctrl: OnlineController, frames: Sequence[np.ndarray]) -> dict[str, dict[str, int]]:
     """Per population: its distinct programs, and its distinct behaviours on ``frames``: classes
     of individuals that give the same motor commands (SELECT ACTION: the same choices) on every
     frame.  1 behaviour: the population has converged, whatever its programs look like."""
     out = {}
-    for prim, pop in zip(ctrl.primitives, ctrl.populations):
-        beh = {tuple(tuple(int(v) for v in prim.action(ind.fn(prim.inputs(f)))) for f in frames)
-               for ind in pop.individuals}
-        out[prim.name] = {"programs": len({ind.program.words.tobytes() for ind in pop.individuals}),
-                          "behaviours": len(beh)}
-    sel, pop = ctrl.selector, ctrl.select_population
-    fits = list(ctrl.last_fitness)
-    beh = {tuple(sel.choose(ind.fn(sel.inputs(f, fits))) for f in frames) for ind in pop.individuals}
-    out[sel.name] = {"programs": len({ind.program.words.tobytes() for ind in pop.individuals}),
-                     "behaviours": len(beh)}
+    for name, pop, sig in zip(_names(ctrl), _pops(ctrl), _signatures(ctrl, frames)):
+        out[name] = {"programs": len({ind.program.words.tobytes() for ind in pop.individuals}),
+                     "behaviours": len({sig(ind) for ind in pop.individuals})}
     return out
+
+
+class _Births:
+    """Counts, per population and window, the children born and the *novel* ones: those that
+    behave (on the probe frames) unlike both their parents and unlike every individual of the
+    population at the change.  After convergence only novel children can make the learning
+    robot act otherwise than its frozen twin."""
+
+    def __init__(self, ctrl: OnlineController, frames: Sequence[np.ndarray], window: int):
+        self.ctrl, self.window = ctrl, window
+        self.sigs = _signatures(ctrl, frames)
+        self.known = [{ind.id: sig(ind) for ind in pop.individuals} for pop, sig in zip(_pops(ctrl), self.sigs)]
+        self.old = [set(k.values()) for k in self.known]
+        self.next_id = [pop.next_id for pop in _pops(ctrl)]
+        self.births: list[list[int]] = []
+        self.novel: list[list[int]] = []
+        self._cycles = 0
+
+    def __call__(self) -> None:
+        if self._cycles % self.window == 0:
+            self.births.append([0] * len(self.known))
+            self.novel.append([0] * len(self.known))
+        self._cycles += 1
+        for k, (pop, sig) in enumerate(zip(_pops(self.ctrl), self.sigs)):
+            if pop.next_id == self.next_id[k]:
+                continue
+            for ind in pop.individuals:
+                if ind.id >= self.next_id[k] and ind.id not in self.known[k]:
+                    s = sig(ind)
+                    self.known[k][ind.id] = s
+                    self.births[-1][k] += 1
+                    parents = {self.known[k].get(i) for i in ind.parents}
+                    self.novel[-1][k] += s not in parents and s not in self.old[k]
+            self.next_id[k] = pop.next_id
 
 
 def _windows(pc: Sequence[float], window: int) -> list[float]:
@@ -298,6 +372,14 @@ def _restore(env, state: dict, learn: bool = True) -> OnlineController:
     return OnlineController.from_state_dict(env, d)
 
 
+def _arm(ctrl: OnlineController, after_cycles: int, window: int, rule: ClassRule, **kw) -> dict[str, Any]:
+    """Run one robot after the change: its collisions per cycle, honest measures and class per window."""
+    ms: list = []
+    pc = _per_cycle(ctrl, after_cycles, window=window, measures=ms, **kw)
+    return {"per_cycle": pc, "measures": ms,
+            "classes": [classify("avoid", [m], ctrl.window_seconds, rule) for m in ms]}
+
+
 def adapt_one(seed: int, cycles: int, arena: str, config: dict, changes: Sequence[dict] | None = None,
               after_cycles: int = AFTER_CYCLES) -> dict[str, Any]:
     """One seed: learn, then the references and each change with its three robots
@@ -315,46 +397,53 @@ def adapt_one(seed: int, cycles: int, arena: str, config: dict, changes: Sequenc
         before = ctrl.windows[-1].measures if ctrl.windows else None
         learned = before is not None and classify("avoid", [before], ctrl.window_seconds, rule) == "learned"
         state = ctrl.state_dict()
+        names = _names(ctrl)
         at_change = [p.tournaments for p in _pops(ctrl)]
-        reference = {"unchanged": _per_cycle(_restore(env, state), after_cycles),
-                     "unchanged_frozen": _per_cycle(_restore(env, state, learn=False), after_cycles)}
-        null = recovery(reference["unchanged"], reference["unchanged_frozen"], window,
+        ref = {"unchanged": _arm(_restore(env, state), after_cycles, window, rule),
+               "unchanged_frozen": _arm(_restore(env, state, learn=False), after_cycles, window, rule)}
+        null = recovery(ref["unchanged"]["per_cycle"], ref["unchanged_frozen"]["per_cycle"], window,
                         rule.avoid_max_collisions)
         events = []
         for change in changes:
             arms = {}
             frames: list = []
+            c = _restore(env, state, learn=False)
+            change.apply(c)
+            arms["frozen"] = _arm(c, after_cycles, window, rule, frames=frames)
+            probe = before_frames + frames  # the situations of both worlds (the new one as the frozen robot met it)
             tourn: list = []
             c = _restore(env, state)
             change.apply(c)
-            arms["learning"] = _per_cycle(c, after_cycles, frames, tourn)
+            births = _Births(c, probe, window)
+            arms["learning"] = _arm(c, after_cycles, window, rule, tournaments=tourn, each=births)
             learner = c
-            c = _restore(env, state, learn=False)
-            change.apply(c)
-            arms["frozen"] = _per_cycle(c, after_cycles)
             c = _restore(env, state)  # the changed world is the learned one's
             change.apply(c)
             fresh = OnlineController(env, "avoid", cfg, seed=seed + FRESH_SEED_OFFSET, _reset=False)
             fresh.obs, fresh.counter = c.obs, c.counter
-            arms["fresh"] = _per_cycle(fresh, after_cycles)
-            names = [p.name for p in learner.primitives] + [learner.selector.name]
-            frames = before_frames + frames  # the situations of both worlds
+            arms["fresh"] = _arm(fresh, after_cycles, window, rule)
             gp = {"populations": names,
                   "tournaments_per_window": [
                       [t - a for t, a in zip(tourn[i + window - 1], tourn[i - 1] if i else at_change)]
                       for i in range(0, len(tourn) - window + 1, window)],
-                  "diversity_at_change": diversity(ctrl, frames),  # ctrl: as it was at the change
-                  "diversity_end": diversity(learner, frames),
+                  "births_per_window": births.births, "novel_births_per_window": births.novel,
+                  "diversity_at_change": diversity(ctrl, probe),  # ctrl: as it was at the change
+                  "diversity_end": diversity(learner, probe),
                   "born_after_change": {n: sum(ind.born > t for ind in pop.individuals)
                                         for n, pop, t in zip(names, _pops(learner), at_change)}}
-            rec = {arm: recovery(arms[arm], arms["frozen"], window, rule.avoid_max_collisions)
-                   for arm in CHANGE_ARMS}
-            events.append({"event": change.label, "change": change.to_dict(), "per_cycle": arms,
-                           "windows": {a: _windows(v, window) for a, v in arms.items()},
+            rec = {arm: recovery(arms[arm]["per_cycle"], arms["frozen"]["per_cycle"], window,
+                                 rule.avoid_max_collisions) for arm in CHANGE_ARMS}
+            events.append({"event": change.label, "change": change.to_dict(),
+                           "per_cycle": {a: arms[a]["per_cycle"] for a in CHANGE_ARMS},
+                           "windows": {a: _windows(arms[a]["per_cycle"], window) for a in CHANGE_ARMS},
+                           "measures": {a: arms[a]["measures"] for a in CHANGE_ARMS},
+                           "classes": {a: arms[a]["classes"] for a in CHANGE_ARMS},
                            "recovery": rec if learned else None, "gp": gp})
         return {"seed": seed, "learned_before": learned, "before": before, "events": events,
-                "reference": {"per_cycle": reference,
-                              "windows": {a: _windows(v, window) for a, v in reference.items()},
+                "reference": {"per_cycle": {a: ref[a]["per_cycle"] for a in REFERENCE_ARMS},
+                              "windows": {a: _windows(ref[a]["per_cycle"], window) for a in REFERENCE_ARMS},
+                              "measures": {a: ref[a]["measures"] for a in REFERENCE_ARMS},
+                              "classes": {a: ref[a]["classes"] for a in REFERENCE_ARMS},
                               "recovery": null if learned else None},
                 "wall_seconds": time.perf_counter() - t0}
     finally:
@@ -414,6 +503,23 @@ def _med(arr: np.ndarray, rows: list[int]) -> list[float] | None:
     return np.median(arr[rows], axis=0).tolist() if rows else None
 
 
+def _arm_summary(recs: list[dict], arm: str, learned: list[int]) -> dict[str, Any]:
+    """One robot's figures over the runs: collisions per window (every run, median, median of the
+    learned runs), the median of every honest measure and the runs of each class, per window."""
+    per = [r["windows"][arm] for r in recs]
+    arr = np.asarray(per, dtype=float)
+    out = {"per_run": per, "median": np.median(arr, axis=0).tolist(), "median_learned": _med(arr, learned)}
+    if all("measures" in r for r in recs):
+        ms = [r["measures"][arm] for r in recs]
+        out["measures_median"] = {m: np.median([[w[m] for w in run] for run in ms], axis=0).round(3).tolist()
+                                  for m in ("collisions", "contact_s", "mm_travelled")}
+        cl = [r["classes"][arm] for r in recs]
+        out["classes"] = cl
+        out["class_counts"] = {c: [sum(run[j] == c for run in cl) for j in range(len(cl[0]))]
+                               for c in ("learned", "parked", "not_learned")}
+    return out
+
+
 def _rec_summary(recs: list[dict | None]) -> dict[str, Any]:
     """How many of the learned runs were disrupted, recovered, and the median recovery cycle."""
     recs = [r for r in recs if r is not None]
@@ -430,18 +536,12 @@ def summarize_adapt(raw: list[dict], config: dict) -> dict[str, Any]:
     learned = [i for i, r in enumerate(raw) if r["learned_before"]]
     ref = {}
     for arm in REFERENCE_ARMS:
-        per = [r["reference"]["windows"][arm] for r in raw]
-        arr = np.asarray(per, dtype=float)
-        ref[arm] = {"per_run": per, "median": np.median(arr, axis=0).tolist(),
-                    "median_learned": _med(arr, learned)}
+        ref[arm] = _arm_summary([r["reference"] for r in raw], arm, learned)
     events = []
     for k, ev in enumerate(raw[0]["events"]):
         arms = {}
         for arm in CHANGE_ARMS:
-            per = [r["events"][k]["windows"][arm] for r in raw]
-            arr = np.asarray(per, dtype=float)
-            arms[arm] = {"per_run": per, "median": np.median(arr, axis=0).tolist(),
-                         "median_learned": _med(arr, learned)}
+            arms[arm] = _arm_summary([r["events"][k] for r in raw], arm, learned)
         arms.update(ref)
         n_win = len(arms["learning"]["median"])
         lrn = np.asarray(arms["learning"]["per_run"], dtype=float)
@@ -459,6 +559,9 @@ def summarize_adapt(raw: list[dict], config: dict) -> dict[str, Any]:
                 **{f"{what}_median": {n: {m: float(np.median([g[what][n][m] for g in gp]))
                                           for m in ("programs", "behaviours")} for n in names}
                    for what in ("diversity_at_change", "diversity_end")},
+                "births_per_window_total": np.sum([g["births_per_window"] for g in gp], axis=0).tolist(),
+                "novel_births_per_window_total": np.sum([g["novel_births_per_window"] for g in gp],
+                                                        axis=0).tolist(),
                 "born_after_change_median": {n: float(np.median([g["born_after_change"][n] for g in gp]))
                                              for n in names}}
         events.append({

@@ -157,16 +157,19 @@ def markdown_adapt(results: dict[str, Any]) -> str:
     lines = ["### adapt: collisions per 100 cycles after a change of the world", "",
              f"Learned {cfg['cycles_learned']} cycles in arena {cfg['arena']}, seeds {_seeds(cfg['seeds'])}; "
              f"{results['learned_runs']} of {n} runs learned (moving) before the changes. "
-             f"Medians over all {n} runs, per window after the change "
-             f"({cfg['after_cycles']} cycles after it, {cyc_s:g} s per cycle):", ""]
+             f"Per window after the change ({cfg['after_cycles']} cycles after it, {cyc_s:g} s per cycle): "
+             f"the median of the collisions over all {n} runs, and in brackets the runs `learned` in "
+             f"that window (at most {_fmt(results.get('bound', 10.0))} collisions while moving):", ""]
     for ev in results["events"]:
         wins = ev["windows_after"]
         lines += [f"#### {ev['event']}", "",
                   "| Robot | " + " | ".join(f"{w}-{w + 100}" for w in wins) + " |",
                   "|---|" + "---|" * len(wins)]
         for arm, d in ev["arms"].items():
+            cc = d.get("class_counts", {}).get("learned")
             lines.append(f"| {ADAPT_ARM_NAMES.get(arm, arm)} | "
-                         + " | ".join(_fmt(round(v, 2)) for v in d["median"]) + " |")
+                         + " | ".join(_fmt(round(v, 2)) + ("" if cc is None else f" ({cc[j]})")
+                                      for j, v in enumerate(d["median"])) + " |")
         pf, pr = ev["paired_learning_vs"]["frozen"], ev["paired_learning_vs"]["fresh"]
         lines += ["", "Learning beats frozen and fresh (median): "
                   + ", ".join(f"{w}-{w + 100} {'yes' if b else 'no'}" for w, b in zip(wins, ev["beats_frozen_and_fresh"]))
@@ -196,6 +199,11 @@ def markdown_adapt(results: dict[str, Any]) -> str:
                                   f"{_fmt(g['diversity_at_change_median'][p]['behaviours'])} -> "
                                   f"{_fmt(g['diversity_end_median'][p]['programs'])}/"
                                   f"{_fmt(g['diversity_end_median'][p]['behaviours'])}" for p in g["populations"])
+                      + ("; children born / novel (unlike their parents and all at the change), summed over "
+                         "the runs, per window: " + "; ".join(
+                             f"{p} " + ", ".join(f"{int(b[k])}/{int(v[k])}" for b, v in zip(
+                                 g["births_per_window_total"], g["novel_births_per_window_total"]))
+                             for k, p in enumerate(g["populations"])) if "births_per_window_total" in g else "")
                       + "; born after the change: "
                       + ", ".join(f"{p} {_fmt(v)}" for p, v in g["born_after_change_median"].items()) + "."]
         lines.append("")
