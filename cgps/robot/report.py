@@ -323,23 +323,36 @@ def arena_drawing(arena) -> dict | None:
 
 
 def plot_adapt(results: dict[str, Any], raw: list[dict], path: str | Path) -> Path:
-    """One panel per change: median collisions per window after it, for each of the four robots."""
+    """One panel per change: the median over runs of the collisions in the last 100 cycles (a
+    window sliding by 10 cycles), for each robot after the change and the two without one."""
     plt = _mpl()
     evs = results["events"]
-    fig, axes = plt.subplots(1, len(evs), figsize=(4.2 * len(evs), 3.4), dpi=80, squeeze=False)
-    for ax, ev in zip(axes[0], evs):
-        x = np.asarray(ev["windows_after"])
-        for k, (arm, d) in enumerate(ev["arms"].items()):
+    window = results["config"]["controller"]["window_cycles"]
+    step = max(1, window // 10)
+    fig, axes = plt.subplots(1, len(evs), figsize=(4.2 * len(evs), 3.6), dpi=80, squeeze=False)
+    for k, (ax, ev) in enumerate(zip(axes[0], evs)):
+        for j, arm in enumerate(ev["arms"]):
             ref = arm.startswith("unchanged")
-            ax.plot(x, d["median"], marker="o", ms=3, lw=1.0 if ref else 1.8, ls=":" if ref else "-",
-                    color=f"C{k}", label=ADAPT_ARM_NAMES.get(arm, arm))
+            try:
+                pcs = [np.asarray((r["reference"] if ref else r["events"][k])["per_cycle"][arm], dtype=float)
+                       for r in raw]
+                cs = [np.concatenate([[0.0], np.cumsum(pc)]) for pc in pcs]
+                ends = np.arange(window, len(pcs[0]) + 1, step)
+                y = np.median([c[ends] - c[ends - window] for c in cs], axis=0)
+                x = ends
+            except (KeyError, IndexError, TypeError, ValueError):  # a results.json without raw runs
+                x = np.asarray(ev["windows_after"]) + window
+                y = ev["arms"][arm]["median"]
+            ax.plot(x, y, lw=1.0 if ref else 1.8, ls=":" if ref else "-", color=f"C{j}",
+                    label=ADAPT_ARM_NAMES.get(arm, arm))
         ax.axhline(results["bound"], color="0.5", lw=0.6, ls="--")
+        ax.axvline(window, color="0.7", lw=0.6)
         ax.set_title(ev["event"], fontsize=8)
-        ax.set_xlabel("cycles after the change (start of the window)", fontsize=7)
-        ax.set_ylabel(f"collisions per 100 cycles (median of {results['runs']})", fontsize=7)
+        ax.set_xlabel(f"cycles after the change (end of a {window}-cycle window)", fontsize=7)
+        ax.set_ylabel(f"collisions in the last {window} cycles (median of {results['runs']})", fontsize=7)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
-    fig.suptitle(f"adapt: arena {results['config']['arena']}, seeds {_seeds(results['config']['seeds'])}",
+    fig.suptitle(f"adapt: learned in arena {results['config']['arena']}, seeds {_seeds(results['config']['seeds'])}",
                  fontsize=9)
     return _save(fig, path)
 
