@@ -503,12 +503,23 @@ def _med(arr: np.ndarray, rows: list[int]) -> list[float] | None:
     return np.median(arr[rows], axis=0).tolist() if rows else None
 
 
-def _arm_summary(recs: list[dict], arm: str, learned: list[int]) -> dict[str, Any]:
+def _sliding(pcs: list[Sequence[float]], window: int) -> dict[str, list]:
+    """The median over runs of the collisions in the last ``window`` cycles, every ADAPT_STEP cycles."""
+    cs = [np.concatenate([[0.0], np.cumsum(np.asarray(pc, dtype=float))]) for pc in pcs]
+    ends = np.arange(window, min(len(c) for c in cs), ADAPT_STEP)
+    if ends.size == 0:
+        return {"ends": [], "median": []}
+    return {"ends": ends.tolist(), "median": np.median([c[ends] - c[ends - window] for c in cs], axis=0).tolist()}
+
+
+def _arm_summary(recs: list[dict], arm: str, learned: list[int], window: int) -> dict[str, Any]:
     """One robot's figures over the runs: collisions per window (every run, median, median of the
     learned runs), the median of every honest measure and the runs of each class, per window."""
     per = [r["windows"][arm] for r in recs]
     arr = np.asarray(per, dtype=float)
     out = {"per_run": per, "median": np.median(arr, axis=0).tolist(), "median_learned": _med(arr, learned)}
+    if all("per_cycle" in r for r in recs) and recs:
+        out["sliding"] = _sliding([r["per_cycle"][arm] for r in recs], window)
     if all("measures" in r for r in recs):
         ms = [r["measures"][arm] for r in recs]
         out["measures_median"] = {m: np.median([[w[m] for w in run] for run in ms], axis=0).round(3).tolist()
@@ -536,12 +547,12 @@ def summarize_adapt(raw: list[dict], config: dict) -> dict[str, Any]:
     learned = [i for i, r in enumerate(raw) if r["learned_before"]]
     ref = {}
     for arm in REFERENCE_ARMS:
-        ref[arm] = _arm_summary([r["reference"] for r in raw], arm, learned)
+        ref[arm] = _arm_summary([r["reference"] for r in raw], arm, learned, window)
     events = []
     for k, ev in enumerate(raw[0]["events"]):
         arms = {}
         for arm in CHANGE_ARMS:
-            arms[arm] = _arm_summary([r["events"][k] for r in raw], arm, learned)
+            arms[arm] = _arm_summary([r["events"][k] for r in raw], arm, learned, window)
         arms.update(ref)
         n_win = len(arms["learning"]["median"])
         lrn = np.asarray(arms["learning"]["per_run"], dtype=float)

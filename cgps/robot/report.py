@@ -328,21 +328,19 @@ def plot_adapt(results: dict[str, Any], raw: list[dict], path: str | Path) -> Pa
     plt = _mpl()
     evs = results["events"]
     window = results["config"]["controller"]["window_cycles"]
-    step = max(1, window // 10)
-    fig, axes = plt.subplots(1, len(evs), figsize=(4.2 * len(evs), 3.6), dpi=80, squeeze=False)
-    for k, (ax, ev) in enumerate(zip(axes[0], evs)):
-        for j, arm in enumerate(ev["arms"]):
+    cols = min(3, len(evs))
+    rows = -(-len(evs) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), dpi=80, squeeze=False)
+    for ax in axes.flat[len(evs):]:
+        ax.set_visible(False)
+    for k, (ax, ev) in enumerate(zip(axes.flat, evs)):
+        for j, (arm, d) in enumerate(ev["arms"].items()):
             ref = arm.startswith("unchanged")
-            try:
-                pcs = [np.asarray((r["reference"] if ref else r["events"][k])["per_cycle"][arm], dtype=float)
-                       for r in raw]
-                cs = [np.concatenate([[0.0], np.cumsum(pc)]) for pc in pcs]
-                ends = np.arange(window, len(pcs[0]) + 1, step)
-                y = np.median([c[ends] - c[ends - window] for c in cs], axis=0)
-                x = ends
-            except (KeyError, IndexError, TypeError, ValueError):  # a results.json without raw runs
-                x = np.asarray(ev["windows_after"]) + window
-                y = ev["arms"][arm]["median"]
+            sl = d.get("sliding")
+            if sl and sl["ends"]:
+                x, y = sl["ends"], sl["median"]
+            else:  # a results.json of before the sliding window: the windows' medians
+                x, y = np.asarray(ev["windows_after"]) + window, d["median"]
             ax.plot(x, y, lw=1.0 if ref else 1.8, ls=":" if ref else "-", color=f"C{j}",
                     label=ADAPT_ARM_NAMES.get(arm, arm))
         ax.axhline(results["bound"], color="0.5", lw=0.6, ls="--")
