@@ -81,6 +81,40 @@ def test_find_dark_rewards_darkness_and_its_gradient():
     assert f(ev(before=bright, after=frame(amb=200))) > f(ev(before=frame(amb=200), after=bright))
 
 
+def test_find_dark_light_inputs_make_the_identity_a_coward():
+    """Light in (about 76 in the room, 0 in the dark), uncrossed: the program that passes r0, r1 to
+    the motors drives ahead in the light, turns toward the darker side and stands in the dark."""
+    fd = B.FindDark()
+    room, dark = fd.inputs(frame(amb=95)), fd.inputs(frame(amb=500))
+    assert room[0] == room[1] == (3 * 500 - 3 * 95) >> B.LIGHT_SHIFT and room[2] == 0
+    assert dark[0] == dark[1] == 0
+    assert fd.inputs(frame(amb=900))[0] == 0  # never negative (a reading above the dark level)
+    identity = fd.action
+    assert identity(room).tolist() == [room[0] >> B.OUTPUT_SHIFT] * 2 and identity(room)[0] > 0
+    assert identity(dark).tolist() == [0, 0]
+    right_darker = frame(amb=95)
+    right_darker[3:6] = 400
+    x = fd.inputs(right_darker)
+    assert x[0] > x[1] and x[2] > 0  # the left motor runs faster: it turns right, toward the dark
+    # r3 is the free space on the right (crossed): a wall on the right slows the left motor
+    wall_right = frame(amb=95)
+    wall_right[8 + 3:8 + 6] = 1023
+    assert fd.inputs(wall_right)[3] < -60 < 60 < fd.inputs(wall_right)[4]
+
+
+def test_find_dark_pays_standing_in_the_dark():
+    f = B.FindDark().fitness
+    dark = frame(amb=500)
+    stood = f(ev(before=dark, after=dark))
+    drove = f(ev(before=dark, after=frame(amb=500, speeds=(10, 10))))
+    assert stood - drove == pytest.approx(B.FindDarkConfig().still_gain * 0.5)
+    # in the light standing earns nothing extra: exploring pays there
+    room = frame(amb=95)
+    assert f(ev(before=room, after=frame(amb=95, speeds=(10, 10)))) > f(ev(before=room, after=room))
+    off = B.FindDark(B.FindDarkConfig(still_gain=0.0)).fitness
+    assert off(ev(before=dark, after=dark)) == pytest.approx(stood - B.FindDarkConfig().still_gain)
+
+
 def test_go_ahead_wants_full_speed_straight():
     f = B.GoAhead().fitness
     assert f(ev(after=frame(speeds=(20, 20)))) == 40

@@ -400,8 +400,24 @@ class SeekObstacle(Primitive):
         return near + c.speed_gain * speed_straight(ev.speeds) - self.bump_pain(ev)
 
 
-#: Ambient sums are divided by this before they become FIND DARK inputs.
+#: Ambient sums are divided by this before they become darkness inputs (higher = darker).
 AMB_SHIFT = 2
+#: FIND DARK's light inputs: (3 * AMB_DARK - the sum of three ambient readings) >> LIGHT_SHIFT,
+#: at least 0: about 76 in the room light (readings about 95), 0 in the full dark (500).  On
+#: the motor registers they make the identity program a Braitenberg "coward": ahead at about
+#: 9 units in the light, slower on the darker side (it turns toward the dark), standing where
+#: it is dark.  The earlier darkness inputs (higher = darker) made the identity program drive
+#: faster the darker it got: FIND DARK's evolved programs crossed the dark places at about 34
+#: of 40 units (|l| + |r|) and none stopped there (dark task, seeds 1000-1003; docs/results.md).
+LIGHT_SHIFT = 4
+
+
+def light_inputs(frame: np.ndarray) -> tuple[int, int]:
+    """The light on the left (ambient sensors 0-2) and on the right (3-5), see LIGHT_SHIFT."""
+    a = frame[AMB].tolist()
+    full = 3 * AMB_DARK
+    left, right = full - (a[0] + a[1] + a[2]), full - (a[3] + a[4] + a[5])
+    return (left if left > 0 else 0) >> LIGHT_SHIFT, (right if right > 0 else 0) >> LIGHT_SHIFT
 
 
 @dataclass(frozen=True)
@@ -417,6 +433,12 @@ class FindDarkConfig:
     explore_gain: float = 0.1
     """Pay per unit of speed_straight where it is light (scaled by how light): the room is evenly lit
     away from the dark places, so there is no gradient to follow until the robot wanders near one."""
+    still_gain: float = 5.0
+    """Pay for standing still where it is dark (scaled by how dark, and by how slow the measured
+    wheels are: 1 - (|l| + |r|) / 40): standing in the dark is the task, and the darkness level
+    alone pays a robot driving through a dark place as much as one that stays.  Dark task, seeds
+    1000-1023, at the end: FIND DARK's programs stand on a dark frame in 54 % of the cases against
+    40 % without it; seconds in the dark in the last window 30.6 against 27.7 (docs/results.md)."""
     contact_pain: float = 10.0
     """Pain of an evaluation that ends pressed against a wall."""
     wall_pain: float = 1.0
@@ -432,26 +454,28 @@ class FindDarkConfig:
 class FindDark(Primitive):
     """FIND DARK: "the robot searches for a dark gradient to head towards".
 
-    Inputs (6): r0 the ambient light of the right side (sensors 3+4+5) >> 2,
-    r1 of the left side (0+1+2) >> 2 (higher = darker; crossed, so that
-    ``r0 = r0 - c`` turns toward the darker side), r2 the left minus the right,
-    r3 the free space on the right and r4 on the left (crossed as AVOID's, so
-    that the same programs that turn toward the dark turn away from walls),
-    r5 the free space in front.  Without the free space on the sides a
-    program cannot see the walls it meets while it searches.
+    Inputs (6): r0 the light on the left (ambient sensors 0-2), r1 on the
+    right (3-5), both as light_inputs (about 76 in the room light, 0 in the
+    dark; uncrossed, so that the identity program turns toward the darker
+    side and stands in the dark), r2 the left minus the right, r3 the free
+    space on the right and r4 on the left (crossed as AVOID's, so that
+    ``r0 = r0 + r3`` slows the left motor when the right side is crowded and
+    turns away from the wall), r5 the free space in front.  Without the free
+    space on the sides a program cannot see the walls it meets while it searches.
     Fitness: level_gain times the mean ambient reading after the evaluation
-    / 50 (about 1..10: darker is better, so staying in the dark pays), plus
-    gradient_gain times its increase during the evaluation (heading toward
-    the dark pays), plus explore_gain * speed_straight of the measured speeds
-    scaled by how light it is (0 in the dark, 1 at 50: exploring pays where
-    there is no gradient yet), minus contact_pain if it ends pressed against
-    a wall, minus wall_pain times the pain of nearness, minus bump_pain per
+    / 50 (about 1..10: darker is better), plus gradient_gain times its
+    increase during the evaluation (heading toward the dark pays), plus
+    still_gain times how dark and how still (standing in the dark pays),
+    plus explore_gain * speed_straight of the measured speeds scaled by how
+    light it is (0 in the dark, 1 at 50: exploring pays where there is no
+    gradient yet), minus contact_pain if it ends pressed against a wall,
+    minus wall_pain times the pain of nearness, minus bump_pain per
     collision.  The numbers: FindDarkConfig.
     SELECT ACTION sees it times fitness_scale (4).
     """
 
     name = "find_dark"
-    input_names = ("amb_right", "amb_left", "amb_left_minus_right", "free_right", "free_left", "free_front")
+    input_names = ("light_left", "light_right", "light_left_minus_right", "free_right", "free_left", "free_front")
     Config = FindDarkConfig
     #: Its fitness (about 1..10 from the darkness) is fed to SELECT ACTION times
     #: 4, on the scale of AVOID's (0..40 of pleasure), so that the plain choice
@@ -461,10 +485,9 @@ class FindDark(Primitive):
     fitness_scale = 4.0
 
     def inputs(self, frame):
-        a = frame[AMB].tolist()
-        left, right = (a[0] + a[1] + a[2]) >> AMB_SHIFT, (a[3] + a[4] + a[5]) >> AMB_SHIFT
+        left, right = light_inputs(frame)
         fl, fr, ff, _ = free_space(frame)
-        return _i32(right, left, left - right, fr, fl, ff)
+        return _i32(left, right, left - right, fr, fl, ff)
 
     def fitness(self, ev):
         c = self.config
@@ -472,7 +495,10 @@ class FindDark(Primitive):
         now = amb / AMB_BRIGHT
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
         light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
+        left, right = ev.speeds
+        still = max(0.0, 1.0 - (abs(left) + abs(right)) / (2.0 * MAX_SPEED))
         return (c.level_gain * now + c.gradient_gain * (now - was)
+                + c.still_gain * (1.0 - light) * still
                 + light * c.explore_gain * speed_straight(ev.speeds)
                 - c.contact_pain * bool(ev.info.get("in_contact", False)) - self.bump_pain(ev)
                 - c.wall_pain * wall_pain(ev, c.prox_pain, c.approach_pain))

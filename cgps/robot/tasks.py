@@ -144,17 +144,24 @@ class DarkTaskConfig:
     costs, staying is 0, whoever brought the robot there) plus the darkness's increase / 50; else
     the time itself plus the darkness / 50.  Measured, seeds 1000-1015: 58 against 43 s in the
     dark over the last 3 windows (docs/results.md)."""
-    bump_cost: float = 50.0
-    """Cost per collision."""
+    bump_cost: float = 0.0
+    """Cost per collision.  Off: the primitives feel their own bump pain.  With 50, SELECT ACTION
+    learned to avoid FIND DARK, whose young programs bump (0.9 collisions per 3 s period against
+    0.2 with AVOID; seeds 1000-1007), so FIND DARK ran 17-32 tournaments in 1,100 cycles and never
+    learned.  With the light inputs and the choice at every evaluation, seeds 1000-1023: SELECT
+    ACTION's programs choose FIND DARK at the end in 39 % of the cases against 25 % with 50; the
+    seconds in the dark in the last window, 30.6 against 32.9, are equal within the noise
+    (docs/results.md)."""
 
 
 class HideInDark(Task):
     """Hiding in the dark (Table 3): seconds spent in a dark area in the window.
 
     One point per second in the dark (info["dark_time"]); 100 cycles are 120 s,
-    so 120 is the maximum.  SELECT ACTION's reward: 10 per second in the dark
-    plus the mean ambient reading / 50 (a gradient before it gets there),
-    minus a bump penalty.
+    so 120 is the maximum.  SELECT ACTION's reward (DarkTaskConfig): 10 per
+    second of the change of the time in the dark plus the darkness's increase
+    / 50 (or the time and the darkness themselves, ``pay_change`` False),
+    minus ``bump_cost`` per collision (0 by default).
     """
 
     name = "dark"
@@ -162,6 +169,11 @@ class HideInDark(Task):
     measure_key = "dark_s"
     lower_is_better = False
     primitives = ("avoid_obstacle", "find_dark")
+    #: SELECT ACTION picks at every evaluation: with one choice per 3 s period a robot that
+    #: enters a dark place with AVOID in control drives on through it (AVOID at 100 mm/s crosses
+    #: the default arena's bay in 3 s).  Measured, seeds 1000-1023, last window: 24.6 s with one
+    #: choice per period, 30.6 s with a choice per evaluation (docs/results.md).
+    repick = True
 
     Config = DarkTaskConfig
 

@@ -1,0 +1,48 @@
+"""The tasks' SELECT ACTION rewards and window measures (cgps.robot.tasks)."""
+
+import numpy as np
+import pytest
+
+from cgps.robot import tasks as T
+from cgps.robot.behaviours import Evaluation
+from cgps.robot.controller import ControllerConfig
+
+
+def frame(amb=100, speeds=(0, 0)):
+    f = np.zeros(20, dtype=np.int32)
+    f[0:8] = amb
+    f[16:18] = speeds
+    return f
+
+
+def ev(dark_time, amb_before=100, amb_after=100, bumps=0):
+    return Evaluation(frame(amb_before), frame(amb_after), np.zeros(2, dtype=np.float32),
+                      {"dark_time": dark_time, "bumps": bumps})
+
+
+def test_hide_in_dark_pays_the_change_of_the_time_in_the_dark():
+    t = T.HideInDark()
+    enter, measure, _ = t.observe(ev(0.3, 100, 450))
+    stay, _, _ = t.observe(ev(0.3, 450, 450))
+    leave, _, _ = t.observe(ev(0.0, 450, 100))
+    assert measure == 0.3
+    assert enter == pytest.approx(10 * 0.3 + 350 / 50) and stay == 0.0
+    assert leave == pytest.approx(-(10 * 0.3 + 350 / 50))
+    t.reset()
+    assert t.observe(ev(0.3, 450, 450))[0] == pytest.approx(3.0)  # a new run: the dark is new
+
+
+def test_hide_in_dark_leaves_bumps_to_the_primitives_by_default():
+    t = T.HideInDark()
+    assert t.observe(ev(0.0, bumps=2))[0] == 0.0
+    t = T.HideInDark(T.DarkTaskConfig(bump_cost=50.0))
+    assert t.observe(ev(0.0, bumps=2))[0] == -100.0
+    with pytest.raises(TypeError):
+        T.HideInDark(T.AvoidTaskConfig())
+
+
+def test_only_the_dark_task_repicks_with_wall_following():
+    """SELECT ACTION chooses at every evaluation in the dark task (it must stop on entering a dark
+    place) and in wall following; once per period in collision avoidance."""
+    assert {t: ControllerConfig.for_task(t).repick for t in T.TASKS} == {"avoid": False, "dark": True,
+                                                                          "wall": True}
