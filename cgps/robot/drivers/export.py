@@ -28,7 +28,7 @@ import numpy as np
 
 from ...machine.export_c import c_identifier, module_c, program_c
 from ...machine.program import Program
-from ..behaviours import (AMB_SHIFT, FREE_HALF, FREE_SHIFT, MAX_SPEED, OUTPUT_SHIFT, PROX, PROX_MAX,
+from ..behaviours import (AMB_DARK, FREE_HALF, LIGHT_SHIFT, FREE_SHIFT, MAX_SPEED, OUTPUT_SHIFT, PROX, PROX_MAX,
                           SPEED_L, SPEED_R, get_primitive)
 
 _P = PROX.start
@@ -59,6 +59,14 @@ static int32_t cgps_free(int32_t nearest)
 }}
 """
 
+_LIGHT_C = f"""\
+/* The light over three ambient sensors: (3 * {AMB_DARK} - their sum) >> {LIGHT_SHIFT}, at least 0. */
+static int32_t cgps_light(int32_t v)
+{{
+    return v > 0 ? (int32_t)(v >> {LIGHT_SHIFT}u) : 0;
+}}
+"""
+
 _SPEEDS_C = f"""\
 /* The output registers r0 (left), r1 (right) as wheel speeds: >> {OUTPUT_SHIFT}, clipped to +-{MAX_SPEED}. */
 void cgps_motor_speeds(const int32_t out[2], int32_t speeds[2])
@@ -80,6 +88,8 @@ def _mapping_prelude(exprs) -> str:
         parts.append(_MAX3_C)
     if "cgps_free" in text:
         parts.append(_FREE_C)
+    if "cgps_light" in text:
+        parts.append(_LIGHT_C)
     parts.append(_SPEEDS_C)
     return "\n".join(parts)
 
@@ -91,16 +101,16 @@ _FREE = {
     "rear": f"cgps_free(frame[{_P + 6}] > frame[{_P + 7}] ? frame[{_P + 6}] : frame[{_P + 7}])",
 }
 
+_LIGHT = {side: f"cgps_light({3 * AMB_DARK} - (frame[{i}] + frame[{i + 1}] + frame[{i + 2}]))"
+          for side, i in (("left", 0), ("right", 3))}
+
 #: The input mapping of each built-in primitive, in C (one expression per input register).
 INPUTS_C: dict[str, tuple[str, ...]] = {
     "go_ahead": (_FREE["right"], _FREE["left"], _FREE["front"]),
     "avoid_obstacle": (_FREE["right"], _FREE["left"], _FREE["front"], _FREE["rear"],
                        f"frame[{SPEED_L}] + frame[{SPEED_R}]"),
     "seek_obstacle": (_FREE["left"], _FREE["right"], _FREE["front"], _FREE["rear"]),
-    "find_dark": (f"cgps_asr(frame[3] + frame[4] + frame[5], {AMB_SHIFT}u)",
-                  f"cgps_asr(frame[0] + frame[1] + frame[2], {AMB_SHIFT}u)",
-                  f"cgps_asr(frame[0] + frame[1] + frame[2], {AMB_SHIFT}u)"
-                  f" - cgps_asr(frame[3] + frame[4] + frame[5], {AMB_SHIFT}u)",
+    "find_dark": (_LIGHT["left"], _LIGHT["right"], f"{_LIGHT['left']} - {_LIGHT['right']}",
                   _FREE["right"], _FREE["left"], _FREE["front"]),
 }
 
