@@ -157,16 +157,19 @@ def markdown_adapt(results: dict[str, Any]) -> str:
     lines = ["### adapt: collisions per 100 cycles after a change of the world", "",
              f"Learned {cfg['cycles_learned']} cycles in arena {cfg['arena']}, seeds {_seeds(cfg['seeds'])}; "
              f"{results['learned_runs']} of {n} runs learned (moving) before the changes. "
-             f"Medians over all {n} runs, per window after the change "
-             f"({cfg['after_cycles']} cycles after it, {cyc_s:g} s per cycle):", ""]
+             f"Per window after the change ({cfg['after_cycles']} cycles after it, {cyc_s:g} s per cycle): "
+             f"the median of the collisions over all {n} runs, and in brackets the runs `learned` in "
+             f"that window (at most {_fmt(results.get('bound', 10.0))} collisions while moving):", ""]
     for ev in results["events"]:
         wins = ev["windows_after"]
         lines += [f"#### {ev['event']}", "",
                   "| Robot | " + " | ".join(f"{w}-{w + 100}" for w in wins) + " |",
                   "|---|" + "---|" * len(wins)]
         for arm, d in ev["arms"].items():
+            cc = d.get("class_counts", {}).get("learned")
             lines.append(f"| {ADAPT_ARM_NAMES.get(arm, arm)} | "
-                         + " | ".join(_fmt(round(v, 2)) for v in d["median"]) + " |")
+                         + " | ".join(_fmt(round(v, 2)) + ("" if cc is None else f" ({cc[j]})")
+                                      for j, v in enumerate(d["median"])) + " |")
         pf, pr = ev["paired_learning_vs"]["frozen"], ev["paired_learning_vs"]["fresh"]
         lines += ["", "Learning beats frozen and fresh (median): "
                   + ", ".join(f"{w}-{w + 100} {'yes' if b else 'no'}" for w, b in zip(wins, ev["beats_frozen_and_fresh"]))
@@ -196,6 +199,11 @@ def markdown_adapt(results: dict[str, Any]) -> str:
                                   f"{_fmt(g['diversity_at_change_median'][p]['behaviours'])} -> "
                                   f"{_fmt(g['diversity_end_median'][p]['programs'])}/"
                                   f"{_fmt(g['diversity_end_median'][p]['behaviours'])}" for p in g["populations"])
+                      + ("; children born / novel (unlike their parents and all at the change), summed over "
+                         "the runs, per window: " + "; ".join(
+                             f"{p} " + ", ".join(f"{int(b[k])}/{int(v[k])}" for b, v in zip(
+                                 g["births_per_window_total"], g["novel_births_per_window_total"]))
+                             for k, p in enumerate(g["populations"])) if "births_per_window_total" in g else "")
                       + "; born after the change: "
                       + ", ".join(f"{p} {_fmt(v)}" for p, v in g["born_after_change_median"].items()) + "."]
         lines.append("")
@@ -315,23 +323,34 @@ def arena_drawing(arena) -> dict | None:
 
 
 def plot_adapt(results: dict[str, Any], raw: list[dict], path: str | Path) -> Path:
-    """One panel per change: median collisions per window after it, for each of the four robots."""
+    """One panel per change: the median over runs of the collisions in the last 100 cycles (a
+    window sliding by 10 cycles), for each robot after the change and the two without one."""
     plt = _mpl()
     evs = results["events"]
-    fig, axes = plt.subplots(1, len(evs), figsize=(4.2 * len(evs), 3.4), dpi=80, squeeze=False)
-    for ax, ev in zip(axes[0], evs):
-        x = np.asarray(ev["windows_after"])
-        for k, (arm, d) in enumerate(ev["arms"].items()):
+    window = results["config"]["controller"]["window_cycles"]
+    cols = min(3, len(evs))
+    rows = -(-len(evs) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.4 * rows), dpi=80, squeeze=False)
+    for ax in axes.flat[len(evs):]:
+        ax.set_visible(False)
+    for k, (ax, ev) in enumerate(zip(axes.flat, evs)):
+        for j, (arm, d) in enumerate(ev["arms"].items()):
             ref = arm.startswith("unchanged")
-            ax.plot(x, d["median"], marker="o", ms=3, lw=1.0 if ref else 1.8, ls=":" if ref else "-",
-                    color=f"C{k}", label=ADAPT_ARM_NAMES.get(arm, arm))
+            sl = d.get("sliding")
+            if sl and sl["ends"]:
+                x, y = sl["ends"], sl["median"]
+            else:  # a results.json of before the sliding window: the windows' medians
+                x, y = np.asarray(ev["windows_after"]) + window, d["median"]
+            ax.plot(x, y, lw=1.0 if ref else 1.8, ls=":" if ref else "-", color=f"C{j}",
+                    label=ADAPT_ARM_NAMES.get(arm, arm))
         ax.axhline(results["bound"], color="0.5", lw=0.6, ls="--")
+        ax.axvline(window, color="0.7", lw=0.6)
         ax.set_title(ev["event"], fontsize=8)
-        ax.set_xlabel("cycles after the change (start of the window)", fontsize=7)
-        ax.set_ylabel(f"collisions per 100 cycles (median of {results['runs']})", fontsize=7)
+        ax.set_xlabel(f"cycles after the change (end of a {window}-cycle window)", fontsize=7)
+        ax.set_ylabel(f"collisions in the last {window} cycles (median of {results['runs']})", fontsize=7)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6)
-    fig.suptitle(f"adapt: arena {results['config']['arena']}, seeds {_seeds(results['config']['seeds'])}",
+    fig.suptitle(f"adapt: learned in arena {results['config']['arena']}, seeds {_seeds(results['config']['seeds'])}",
                  fontsize=9)
     return _save(fig, path)
 
