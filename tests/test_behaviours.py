@@ -129,3 +129,15 @@ def test_register_primitive_extension_point():
         input_names = ("a",)
     with pytest.raises(ValueError, match="name"):
         B.register_primitive(Nameless)
+
+
+def test_go_ahead_feels_a_stall_as_touching_unless_the_rear_is_crowded():
+    g = B.GoAhead()
+    clear = g.inputs(frame(prox=0, speeds=(7, 7)))
+    assert clear.tolist() == [63, 63, 63]
+    stalled = g.inputs(frame(prox=0, speeds=(0, 0)))  # pressed against a wall the IR misses
+    assert stalled.tolist() == [-B.FREE_HALF] * 3
+    behind = frame(prox=0, speeds=(0, 0))
+    behind[14:16] = 1023  # the rear sensors see what stops it: the IR's view stays
+    assert g.inputs(behind).tolist() == clear.tolist()
+    assert B.stalled(frame(speeds=(0, 0))) and not B.stalled(frame(speeds=(0, 3)))

@@ -247,11 +247,23 @@ class GoAhead(Primitive):
     """GO AHEAD: "the robot learns to move straight ahead at maximum speed".
 
     Inputs (3): the free space (see free_space) on the right, on the left
-    (crossed as AVOID's) and in front.  Not the measured wheel speeds: with
-    them a stopped robot is a fixed point (inputs 0, 0; programs that scale
-    them output 0, 0 for ever), and long runs parked or stood pressed against
-    a wall (avoid, seeds 1008-1019, 5000 cycles: 4/12 runs learned at the
-    end with the speeds, 8/12 with the free space; docs/results.md).
+    (crossed as AVOID's) and in front, as the robot feels it: while both
+    wheels stand still (see stalled) and the rear is clear, all three read
+    touching (-FREE_HALF), whatever the IR sensors say.  The wheels feel a
+    wall the IR misses: a grey wall's end or a post seen edge-on reads
+    under 100 while the robot is pressed against it, open space to the IR,
+    and the converged GO AHEAD programs (the crossed free space passed
+    through, a Braitenberg vehicle) pushed on for the rest of the run.
+    With the rear crowded the stall is taken to be behind, and the IR's
+    view stays (backing off would be blocked again).  Measured, avoid,
+    seeds 1000-1015, collisions over the last 3 windows (mean, runs
+    learned of 16): grey 58.2, 5 -> 15.2, 12; default 4.0, 14 -> 4.5, 15;
+    cluttered 59.7, 3 -> 54.3, 2 (docs/results.md).
+    Not the measured wheel speeds themselves: with them a stopped robot is
+    a fixed point (inputs 0, 0; programs that scale them output 0, 0 for
+    ever), and long runs parked or stood pressed against a wall (avoid,
+    seeds 1008-1019, 5000 cycles: 4/12 runs learned at the end with the
+    speeds, 8/12 with the free space; docs/results.md).
     Fitness: forward_straight(measured speeds), 0..40: the maximum needs
     both wheels at +MAX_SPEED; minus ``bump_pain`` per collision (every
     primitive feels the pain of a collision, as the robot would).
@@ -262,7 +274,9 @@ class GoAhead(Primitive):
     Config = GoAheadConfig
 
     def inputs(self, frame):
-        left, right, front, _ = free_space(frame)
+        left, right, front, rear = free_space(frame)
+        if rear > 0 and stalled(frame):
+            return _i32(-FREE_HALF, -FREE_HALF, -FREE_HALF)
         return _i32(right, left, front)
 
     def fitness(self, ev):
@@ -305,6 +319,19 @@ def wall_pain(ev: Evaluation, prox_pain: float, approach_pain: float, away_pays:
     if not away_pays:
         closer = max(0.0, closer)
     return near * prox_pain + closer * approach_pain
+
+
+def stalled(frame: np.ndarray) -> bool:
+    """Whether both wheels stood still at the end of the last evaluation (measured speeds 0).
+
+    The robot's odometry: the wheels stall while the robot pushes against a
+    wall (the sim reverts a move into a solid), which the IR sensors do not
+    always see; it also stands still when it was told to stop.  Measured,
+    grey arena, seeds 1000-1011: 98 % of the evaluations that end in contact
+    end with both speeds 0, and 95 % of those that end with both 0 are in
+    contact.
+    """
+    return int(frame[SPEED_L]) == 0 and int(frame[SPEED_R]) == 0
 
 
 def free_space(frame: np.ndarray) -> tuple[int, int, int, int]:
