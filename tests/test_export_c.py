@@ -110,6 +110,7 @@ def random_frames(rng, n):
     f[:, :16] = rng.integers(0, 1024, size=(n, 16))
     f[: n // 4, 8:16] = rng.choice([0, 1023, 1000, 7], size=(n // 4, 8))
     f[:, 16:18] = rng.integers(-20, 21, size=(n, 2))
+    f[n // 4: n // 2, 16:18] = 0  # stalled wheels (GO AHEAD reads them)
     f[:, 18:20] = rng.integers(-(2 ** 31), 2 ** 31, size=(n, 2))
     return f
 

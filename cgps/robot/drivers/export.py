@@ -91,9 +91,18 @@ _FREE = {
     "rear": f"cgps_free(frame[{_P + 6}] > frame[{_P + 7}] ? frame[{_P + 6}] : frame[{_P + 7}])",
 }
 
+#: behaviours.GoAhead: both wheels stand still (behaviours.stalled) and the rear is clear.
+_STALLED_REAR_CLEAR = f"(frame[{SPEED_L}] == 0 && frame[{SPEED_R}] == 0 && {_FREE['rear']} > 0)"
+
+
+def _felt(expr: str) -> str:
+    """GO AHEAD's free space as the robot feels it: touching while stalled with the rear clear."""
+    return f"({_STALLED_REAR_CLEAR} ? -{FREE_HALF} : {expr})"
+
+
 #: The input mapping of each built-in primitive, in C (one expression per input register).
 INPUTS_C: dict[str, tuple[str, ...]] = {
-    "go_ahead": (_FREE["right"], _FREE["left"], _FREE["front"]),
+    "go_ahead": (_felt(_FREE["right"]), _felt(_FREE["left"]), _felt(_FREE["front"])),
     "avoid_obstacle": (_FREE["right"], _FREE["left"], _FREE["front"], _FREE["rear"],
                        f"frame[{SPEED_L}] + frame[{SPEED_R}]"),
     "seek_obstacle": (_FREE["left"], _FREE["right"], _FREE["front"], _FREE["rear"]),
