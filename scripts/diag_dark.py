@@ -129,10 +129,11 @@ def main(argv=None):
     if any(s < 12 for s in seeds):
         sys.exit("tune on seeds >= 12 only (0-11 are reported)")
     sets = list(a.set)
-    last, canon_stop, canon_l, canon_d = [], [], [], []
+    last, last3, canon_stop, canon_l, canon_d = [], [], [], [], []
     with Pool(a.jobs) as pool:
         for o in pool.imap(one, [(a.arena, s, sets, a.const) for s in seeds]):
             last.append(o["dark_s"][-1])
+            last3.append(float(np.mean(o["dark_s"][-3:])))
             canon_stop.append(o["canon_fd_stop_in_dark"])
             canon_l.append(o["canon_select_fd_light"])
             canon_d.append(o["canon_select_fd_dark"])
@@ -149,7 +150,8 @@ def main(argv=None):
     print("canon means: fd stop", round(float(np.mean(canon_stop)), 2), "select fd light", round(float(np.mean(canon_l)), 2),
           "dark", round(float(np.mean(canon_d)), 2), "switch (dark - light)", round(float(np.mean(canon_d) - np.mean(canon_l)), 2))
     print("last window: mean", round(float(np.mean(v)), 1), "protocol", round(float(np.mean(v[1:-1])), 1)
-          if len(v) > 2 else "", "median", round(float(np.median(v)), 1), ">=60:", sum(x >= 60 for x in v))
+          if len(v) > 2 else "", "median", round(float(np.median(v)), 1), ">=60:", sum(x >= 60 for x in v),
+          "| last 3 windows: mean", round(float(np.mean(last3)), 1))
 
 
 if __name__ == "__main__":
