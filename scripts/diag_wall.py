@@ -1,0 +1,163 @@
+"""Why wall following fails: hook the controller on seeds 1000+ and measure (docs/results.md).
+
+    python scripts/diag_wall.py control --arena default --seeds 1000-1011
+    python scripts/diag_wall.py select --arena cluttered --seeds 1000-1011 --choose rule
+    python scripts/diag_wall.py hand --arena cluttered --seeds 1000-1002
+
+``control`` (wall task, learning as configured): per run, in the first and the
+last window, the band exits split by the primitive in control when the robot
+left the band, SEEK OBSTACLE's share of control, mm in the band, mm along it
+(cgps.robot.measures, ``mm_along_band``) and seconds in contact.
+
+``select``: SELECT ACTION's choice replaced by a fixed one while the primitives
+learn (``rule``: AVOID OBSTACLE when SELECT ACTION's proximity input, the
+summed front proximity >> 6, exceeds ``--threshold``, else SEEK OBSTACLE;
+``seek``; ``avoid``); per arena the paper's protocol of the exits at 0 and at
+1000, the runs learned, the medians of the last window and SELECT ACTION's
+reward per evaluation there (what its tournaments would have preferred).
+
+``hand``: a hand-written follower, no learning (SEEK = the constant right curve
+(8, 4), AVOID = the spin (-6, 6), switched as ``rule``); the measures of
+cycles 100-200: what the class rule asks is within reach of a simple follower.
+
+``--set k=v`` overrides ControllerConfig fields as the CLI's ``--set`` does.
+Seeds 0-11 and the reserved generated arenas are refused (scripts/sweep.py).
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import sys
+from multiprocessing import get_context
+
+import numpy as np
+
+from cgps import common
+from cgps.robot.behaviours import FRONT_PROX, SELECT_PROX_SHIFT
+from cgps.robot.controller import TOURNAMENT_SIZE, ControllerConfig, OnlineController, make_env
+from cgps.robot.measures import MeasureCounter, classify
+
+CYCLES = 1100
+WINDOW = 100 * TOURNAMENT_SIZE  # evaluations per window
+HAND_SEEK, HAND_AVOID = (8.0, 4.0), (-6.0, 6.0)
+
+
+def _rule(obs, threshold: int) -> int:
+    """0 (AVOID) when SELECT ACTION's proximity input exceeds ``threshold``, else 1 (SEEK)."""
+    return 0 if (sum(obs[FRONT_PROX].tolist()) >> SELECT_PROX_SHIFT) > threshold else 1
+
+
+def _controller(arena, seed, sets):
+    config = common.override(ControllerConfig(), sets) if sets else None
+    return OnlineController(make_env(arena), "wall", config, seed=seed)
+
+
+def run_control(args):
+    arena, seed, sets = args
+    c = _controller(arena, seed, sets)
+    names = [p.name for p in c.primitives]
+    exits, share = collections.defaultdict(collections.Counter), collections.defaultdict(collections.Counter)
+    last = 0.0
+    for i in range(CYCLES * TOURNAMENT_SIZE):
+        st = c.step()
+        w = i // WINDOW
+        exits[w][names[st.primitive]] += st.info["band_exits"] - last
+        last = st.info["band_exits"]
+        share[w][names[st.primitive]] += 1
+    c.env.close()
+    out = []
+    for w in (0, len(c.windows) - 1):
+        m = c.windows[w].measures
+        out.append({"exits": dict(exits[w]), "seek": share[w]["seek_obstacle"] / WINDOW,
+                    **{k: m[k] for k in ("band_exits", "mm_in_band", "mm_along_band", "contact_s")}})
+    return seed, out
+
+
+def run_select(args):
+    arena, seed, sets, choose, threshold = args
+    c = _controller(arena, seed, sets)
+    pick = c._choose_primitive
+    fixed = {"seek": 1, "avoid": 0}
+
+    def choose_fixed(obs):
+        pick(obs)  # SELECT ACTION's bookkeeping goes on; its choice is overridden
+        c._choice = _rule(obs, threshold) if choose == "rule" else fixed[choose]
+        return c._choice
+
+    c._choose_primitive = choose_fixed
+    rewards = []
+    for _ in range(CYCLES * TOURNAMENT_SIZE):
+        rewards.append(c.step().reward)
+    c.env.close()
+    ws = [w.measures for w in c.windows]
+    return seed, ws, classify("wall", ws, c.window_seconds), float(np.mean(rewards[-WINDOW:]))
+
+
+def run_hand(args):
+    arena, seed, threshold = args
+    env = make_env(arena)
+    obs, info = env.reset(seed=seed)
+    obs = np.asarray(obs, dtype=np.int32)
+    counter = MeasureCounter()
+    counter.rebase(info)
+    for i in range(2 * WINDOW):
+        if i == WINDOW:
+            counter.take()
+        a = np.array(HAND_AVOID if _rule(obs, threshold) == 0 else HAND_SEEK, dtype=np.float32)
+        after, _, _, _, info = env.step(a)
+        after = np.asarray(after, dtype=np.int32)
+        counter.update(info, obs, after, 0.3, float(env.unwrapped.wall_band_mm))
+        obs = after
+    env.close()
+    return seed, counter.take()
+
+
+def _trimmed(v):
+    v = sorted(v)
+    return float(np.mean(v[1:-1])) if len(v) > 2 else float(np.mean(v))
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("mode", choices=("control", "select", "hand"))
+    ap.add_argument("--arena", default="cluttered")
+    ap.add_argument("--seeds", default="1000-1011")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--choose", choices=("rule", "seek", "avoid"), default="rule")
+    ap.add_argument("--threshold", type=int, default=8)
+    ap.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    a = ap.parse_args(argv)
+    sys.path.insert(0, __file__.rsplit("/", 1)[0])
+    from sweep import REPORTED_SEEDS, seeds_of
+    from cgps_sim.arenagen import is_reserved
+
+    seeds = seeds_of(a.seeds)
+    if set(seeds) & set(REPORTED_SEEDS) or is_reserved(a.arena):
+        ap.error("seeds 0-11 and the reserved generated arenas are for reporting: diagnose on others")
+    sets = list(a.sets)
+    with get_context("spawn").Pool(a.jobs) as pool:
+        if a.mode == "control":
+            for seed, (w0, wl) in pool.map(run_control, [(a.arena, s, sets) for s in seeds]):
+                print(f"{a.arena} {seed}: " + " -> ".join(
+                    f"exits {w['band_exits']:.0f} (by {', '.join(f'{k} {v:.0f}' for k, v in w['exits'].items())}), "
+                    f"SEEK {100 * w['seek']:.0f} %, in band {w['mm_in_band']:.0f}, along {w['mm_along_band']:.0f}, "
+                    f"contact {w['contact_s']:.1f} s" for w in (w0, wl)))
+        elif a.mode == "select":
+            res = pool.map(run_select, [(a.arena, s, sets, a.choose, a.threshold) for s in seeds])
+            e0, el = (_trimmed([r[1][j]["band_exits"] for r in res]) for j in (0, -1))
+            med = {k: float(np.median([r[1][-1][k] for r in res])) for k in ("mm_in_band", "mm_along_band",
+                                                                               "contact_s")}
+            cls = [r[2] for r in res]
+            print(f"{a.arena}, SELECT ACTION fixed to {a.choose} (threshold {a.threshold}): exits {e0:.1f} -> "
+                  f"{el:.1f}; learned {cls.count('learned')}/{len(res)}; last window medians: in band "
+                  f"{med['mm_in_band']:.0f} mm, along {med['mm_along_band']:.0f} mm, contact {med['contact_s']:.1f} s; "
+                  f"SELECT ACTION's reward per evaluation {np.median([r[3] for r in res]):.2f}")
+        else:
+            for seed, m in pool.map(run_hand, [(a.arena, s, a.threshold) for s in seeds]):
+                print(f"{a.arena} {seed}, hand follower, cycles 100-200: exits {m['band_exits']:.0f}, in band "
+                      f"{m['mm_in_band']:.0f} mm, along {m['mm_along_band']:.0f} mm, contact {m['contact_s']:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
