@@ -8,30 +8,57 @@ system").  The on-line GP learns only as fast as the world answers, one
 0.3 s evaluation per individual; here the robot's experience is stored and
 the programs are evolved on it, decoupled from robot time:
 
-- **Memory.**  An event is (the model's inputs at time t: sensor aggregates
-  and the motor speeds chosen, the utility that followed: the task's
-  pleasure and pain over the evaluation period).  The memory is bounded
+- **Control steps.**  Each 0.3 s evaluation period is ``substeps`` (3)
+  control steps of 10 ticks: at full speed the robot covers 48 mm in 0.3 s,
+  more than the IR range (about 40 mm), so a wall it could not see at one
+  plan was hit before the next; in 0.1 s it covers 16 mm and sees the wall
+  coming.  Robot time is counted as the on-line learner counts it (the env's
+  ticks; one evaluation is 0.3 s, four are a tournament cycle).
+- **Memory.**  An event is (the model's inputs at one control step: sensor
+  aggregates, the approach of the speeds chosen, the speeds, their pleasure;
+  its target: the discounted sum of the utility of that step and the next
+  ``horizon - 1`` (6 steps, 0.6 s), so that "towards a visible wall at
+  speed" carries the bump that comes two steps later).  With ``predict``
+  "pain" (the default) the target leaves out the pleasure of the speeds
+  commanded (the planner knows it) and holds what the world adds: bumps,
+  contact, proximity, stalled wheels.  The memory is bounded
   (``memory_size``).  When it is full a new event replaces the *most similar*
   event of its kind, so the memory keeps covering the situations and actions
   seen rather than the last few seconds; painful events (a bump, contact, or
-  a utility below ``pain_below``) are never replaced by painless ones, and
+  a target below ``pain_below``) are never replaced by painless ones, and
   while they are fewer than ``pain_share`` of the memory they are never
   replaced at all (past that share a new painful event replaces the most
   similar painful one, so no kind of pain is forgotten).
 - **World models.**  A population of linear GP programs (cgps.Program,
-  compiled at birth like every individual) maps (sensor aggregates,
-  candidate speeds, the pleasure those speeds would give) to the predicted
-  utility.  They are evolved by the paper's steady-state tournaments of four
-  (cgps.gp.population) with fitness = minus the prediction error over the
-  whole memory, one call of the compiled code per program.
+  compiled at birth like every individual) on (sensor aggregates, approach,
+  candidate speeds, pleasure).  A model's prediction is a linear model of
+  those inputs with the program's output as one more input, fitted to the
+  memory in closed form (``regress`` "inputs", class Regression: the program
+  finds a nonlinear term, the regression its weight); its fitness is minus
+  the leave-one-out error of that fit over the whole memory (``loo``), one
+  call of the compiled code per program, the inputs' part of the fit made
+  once per memory.  They are evolved by the paper's steady-state tournaments
+  of four (cgps.gp.population).
 - **Planning.**  At each control step the model with the lowest error is run
   on the current frame with every candidate speed pair (9 x 9 = 81 by
   default, one call) and the best is driven; with probability ``explore`` a
   pair drawn from the ``explore_top`` best is driven instead, so that the
   memory keeps seeing new actions without driving into walls at random.
-- **Learning time.**  ``tournaments_per_step`` tournaments after every step
-  (reproducible), or as many as fit in ``step_budget_s`` of wall time
-  (``cgps run --realtime``: the 0.3 s step on one core).
+- **Learning time.**  ``tournaments_per_step`` tournaments after every
+  evaluation period (reproducible), or as many as fit in ``step_budget_s`` of
+  wall time (``cgps run --realtime``: the 0.3 s step on one core).
+
+Why it failed before, measured (docs/results.md, "The memory learner"): one
+plan per 0.3 s could not see the wall it would hit; the one-step utility was
+hardly predictable from the frame (least squares, 15 nearest neighbours and
+the best evolved model all left 60-80 % of its variance); and with the raw
+program output as the prediction the planner ranked the 81 pairs by
+programs that fitted the memory about as well as least squares but
+extrapolated to the pairs never tried in wild ways.  With the same memory and
+inputs, a plain least-squares model drove the robots with 0-4 collisions
+per window: the representation was enough, the search was the limit.  So the
+linear part is now fitted, not searched for; what the evolved term adds is
+small (docs/results.md).
 
 The learner replaces the whole hierarchy of the paper (four primitives and
 SELECT ACTION) with one model of the task's own utility: the task's reward
@@ -44,15 +71,7 @@ robot time, which remembered events do not.  The same learner learns one
 primitive at a time when ``utility`` names it: the events' utility is then
 that primitive's fitness (e.g. ``utility="avoid_obstacle"``).
 
-Robot time is counted as the on-line controller counts it: one control step
-is one evaluation period, four steps are one tournament cycle, so results,
-windows and measures line up with the on-line learner's.
-
-What failed before (avoid, default arena, seeds 0-11, one 0.3 s step per plan,
-one-step utility, the raw program output as the prediction): 1 of 12 runs
-learned, median 25 collisions in the last window (learning off: 106).  Work in
-progress on the fix (sub-steps, a horizon target, the approach input, the
-regression of the prediction): see docs/results.md for the figures.
+Figures: docs/results.md, "The memory learner".
 """
 
 from __future__ import annotations
