@@ -99,6 +99,26 @@ def test_the_frozen_robot_never_breeds():
         env.close()
 
 
+def test_the_tally_counts_across_the_controllers_own_windows():
+    env, state = _learned(cycles=12)  # 12 cycles: the change falls inside a 5-cycle window
+    try:
+        c = A._restore(env, state)
+        A.parse_change("lift:grey").apply(c)
+        ms: list = []
+        pc = A._per_cycle(c, 20, window=5, measures=ms)
+        assert len(pc) == 20 and len(ms) == 4
+        assert A._windows(pc, 5) == [m["collisions"] for m in ms]
+        # nothing lost where the controller closed its windows (cycles 15 and 20 after 12)
+        again = A._restore(env, state)
+        A.parse_change("lift:grey").apply(again)
+        start = sum(w.measures["collisions"] for w in again.windows) + again.counter.state_dict()["acc"]["collisions"]
+        again.run(20)
+        end = sum(w.measures["collisions"] for w in again.windows) + again.counter.state_dict()["acc"]["collisions"]
+        assert sum(pc) == pytest.approx(end - start)
+    finally:
+        env.close()
+
+
 # ---- the recovery rule -----------------------------------------------------------
 
 def test_recovery_needs_a_disruption():
