@@ -89,7 +89,7 @@ def test_results_carry_honest_measures_classes_and_controls():
     assert 0 < r["controls"]["chance_s"] < 60   # the default arena's dark places: under half the floor
     assert len(r["stats"]["median"]) == len(r["cycles"])
     assert None not in r["config"]["controller"].values()
-    assert r["config"]["controller"]["primitives"] == ["avoid_obstacle", "find_dark"]
+    assert r["config"]["controller"]["primitives"] == ["find_dark", "avoid_obstacle"]
     md = report.markdown_table(r)
     assert "learning off" in md and "Chance level" in md and "Rule:" in md
 

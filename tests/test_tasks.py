@@ -46,3 +46,12 @@ def test_only_the_dark_task_repicks_with_wall_following():
     place) and in wall following; once per period in collision avoidance."""
     assert {t: ControllerConfig.for_task(t).repick for t in T.TASKS} == {"avoid": False, "dark": True,
                                                                           "wall": True}
+
+
+def test_select_actions_ties_go_to_find_dark_in_the_dark_task():
+    from cgps.robot.behaviours import SelectAction, get_primitive
+
+    names = ControllerConfig.for_task("dark").primitives
+    s = SelectAction(tuple(get_primitive(n) for n in names))
+    assert names[s.choose(np.array([7, 7], dtype=np.int32))] == "find_dark"
+    assert names[s.choose(np.array([7, 8], dtype=np.int32))] == "avoid_obstacle"

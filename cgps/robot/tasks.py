@@ -168,7 +168,15 @@ class HideInDark(Task):
     metric = "seconds in the dark"
     measure_key = "dark_s"
     lower_is_better = False
-    primitives = ("avoid_obstacle", "find_dark")
+    #: FIND DARK first, so that SELECT ACTION's ties (the first of the largest outputs) go to it.
+    #: SELECT ACTION earns about the same in the light whichever primitive it picks, so most of
+    #: its tournaments are drift and a run ends with the primitive its population drifted to;
+    #: under drift that happens about as often as the primitive's share at the start.  Random
+    #: programs pick FIND DARK 33-40 % of the time when it is listed second, 60-67 % first (36 %
+    #: of them tie).  Measured, seeds 1000-1023 (default 1000-1047), last window, second -> first:
+    #: default 31.9 -> 36.2 s, open_round 9.0 -> 19.7, grey 30.9 -> 35.1, dark_rooms 39.3 -> 55.5,
+    #: corridors 6.0 -> 2.5 (docs/results.md).
+    primitives = ("find_dark", "avoid_obstacle")
     #: SELECT ACTION picks at every evaluation: with one choice per 3 s period a robot that
     #: enters a dark place with AVOID in control drives on through it (AVOID at 100 mm/s crosses
     #: the default arena's bay in 3 s).  Measured, seeds 1000-1023, last window: 24.6 s with one
