@@ -74,6 +74,43 @@ def test_seek_is_the_inverse_of_avoid_on_proximity():
     assert f(ev(after=frame(prox=150), bumps=1)) < f(ev(after=frame(prox=150)))
 
 
+def side_frame(left=0, right=0, front=0, speeds=(0, 0)):
+    f = frame(speeds=speeds)
+    f[8], f[13], f[10], f[11] = left, right, front, front
+    return f
+
+
+def test_seek_side_error_input_steers_along_the_nearer_wall():
+    """r0 = the nearer side's error (positive: steer right), r1 = -r0: the program
+    r0 = r0 + c, r1 = r1 + c is a proportional wall follower on either side."""
+    seek = B.SeekObstacle(B.SeekObstacleConfig(mode="side"))
+    assert seek.input_names[0] == "side_error"
+    target = B.SeekObstacleConfig().side_target
+    assert seek.inputs(side_frame(left=target)).tolist()[:2] == [0, 0]
+    close_left = seek.inputs(side_frame(left=target + 400))
+    assert close_left[0] == 400 >> B.SIDE_SHIFT and close_left[1] == -close_left[0]
+    close_right = seek.inputs(side_frame(right=target + 400))
+    assert close_right[0] == -(400 >> B.SIDE_SHIFT)  # slow the left motor: turn left, away
+    far_right = seek.inputs(side_frame(right=target - 200))
+    assert far_right[0] > 0  # too far from a wall on the right: turn right, toward it
+    assert seek.inputs(side_frame(front=1023))[2] < -60
+    with pytest.raises(ValueError, match="mode"):
+        B.SeekObstacle(B.SeekObstacleConfig(mode="sideways"))
+
+
+def test_seek_side_pays_forward_motion_only_beside_a_wall():
+    f = B.SeekObstacle(B.SeekObstacleConfig(mode="side")).fitness
+    beside = f(ev(after=side_frame(left=500, speeds=(8, 8))))
+    assert beside == pytest.approx(16.0)
+    assert f(ev(after=side_frame(right=500, speeds=(8, 8)))) == beside
+    assert f(ev(after=side_frame(left=20, speeds=(8, 8)))) == 0.0  # lost: nothing
+    assert f(ev(after=side_frame(left=1023, speeds=(8, 8)))) == 0.0  # touching: nothing
+    assert f(ev(after=side_frame(left=500, speeds=(-8, -8)))) == 0.0  # backing away does not pay
+    assert f(ev(after=side_frame(left=500, speeds=(8, 8), front=800))) < beside  # heading into a wall
+    assert f(ev(after=side_frame(left=500, speeds=(8, 8)), bumps=1)) < 0
+    assert f(ev(after=side_frame(left=500), in_contact=True)) < f(ev(after=side_frame(left=500)))
+
+
 def test_find_dark_rewards_darkness_and_its_gradient():
     f = B.FindDark().fitness
     dark, bright = frame(amb=480), frame(amb=60)

@@ -46,3 +46,20 @@ def test_only_the_dark_task_repicks_with_wall_following():
     place) and in wall following; once per period in collision avoidance."""
     assert {t: ControllerConfig.for_task(t).repick for t in T.TASKS} == {"avoid": False, "dark": True,
                                                                           "wall": True}
+
+
+def wall_ev(distance, speeds=(8, 8), bumps=0, contact=False):
+    return Evaluation(frame(), frame(speeds=speeds), np.zeros(2, dtype=np.float32),
+                      {"wall_distance": distance, "bumps": bumps, "in_contact": contact})
+
+
+def test_wall_task_exit_and_contact_costs():
+    old = T.WallFollowing()
+    assert old.observe(wall_ev(20.0))[0] == 16.0  # forward motion in the band
+    reward, exited, _ = old.observe(wall_ev(60.0))
+    assert exited == 1.0 and reward == pytest.approx(0.1 * 16 - 200)  # exit_cost None: bump_cost
+    assert old.observe(wall_ev(20.0, contact=True))[0] == 16.0  # contact_cost 0: the old reward
+    t = T.WallFollowing(T.WallTaskConfig(exit_cost=40.0, contact_cost=20.0))
+    t.observe(wall_ev(20.0))
+    assert t.observe(wall_ev(60.0))[0] == pytest.approx(0.1 * 16 - 40)
+    assert t.observe(wall_ev(20.0, speeds=(0, 0), bumps=1, contact=True))[0] == -220.0

@@ -398,6 +398,37 @@ class SeekObstacleConfig:
     (a few cm), not pressed against it."""
     speed_gain: float = 0.5
     """Weight of speed_straight (measured speeds) in the fitness, so that it approaches rather than waits."""
+    mode: str = "front"
+    """"front": free-space inputs and the fitness of front nearness + speed (it pays a shuttle toward
+    and away from a wall, docs/results.md, "Why wall following fails"); "side": inputs and pay from
+    the side sensors (0 and 5, see SeekObstacle).  "side" is not the default: measured, the robots
+    then travel along walls but leave the band as often as with learning off, and none learns
+    (docs/results.md, "Side-sensor SEEK OBSTACLE, measured")."""
+    side_lo: int = 100
+    """"side": forward motion pays while the nearer side sensor (0 or 5) reads at least this (the
+    wall beside, not lost: a white wall reads 18 at 40 mm, 621 at 30)..."""
+    side_hi: int = 900
+    """... and at most this (not touched: 1023 at 25 mm or nearer)."""
+    side_target: int = 500
+    """"side": the reading the side-error input is measured from (about 31 mm from a white wall)."""
+    front_pain: float = 1.0 / 50.0
+    """"side": pain per unit of the larger front reading (sensors 2, 3) after: up to 20."""
+    contact_pain: float = 10.0
+    """"side": pain of an evaluation that ends pressed against a wall."""
+
+
+#: SEEK OBSTACLE's side-error input: (side reading - side_target) >> SIDE_SHIFT (about +-64).
+SIDE_SHIFT = 3
+
+
+def side_error(frame: np.ndarray, target: int) -> int:
+    """The nearer side's error: (p0 - target) if sensor 0 (left) reads at least sensor 5 (right),
+    else (target - p5); >> SIDE_SHIFT.  Positive: steer right (left motor faster) -- too close to
+    a wall on the left, or too far from one on the right."""
+    p = frame[PROX].tolist()
+    left, right = p[0], p[5]
+    e = left - target if left >= right else target - right
+    return e >> SIDE_SHIFT
 
 
 @register_primitive
@@ -411,18 +442,43 @@ class SeekObstacle(Primitive):
     Fitness: the summed front proximity (sensors 0-5) capped at seek_cap,
     * seek_gain (0..15), plus speed_gain * speed_straight(measured speeds),
     minus bump_pain per collision.  The numbers: SeekObstacleConfig.
+
+    With ``mode = "side"``: inputs r0 = side_error (the nearer side's, see
+    side_error; positive: steer right), r1 = -r0, r2 free front, r3 free rear,
+    so that ``r0 = r0 + 64; r1 = r1 + 64`` is a proportional wall follower on
+    either side; fitness: forward_straight of the measured speeds (at least 0)
+    while the nearer side sensor reads side_lo..side_hi (the wall beside,
+    neither lost nor touched), minus front_pain * the larger front reading
+    (2, 3), contact_pain when it ends pressed, bump_pain per collision.
     """
 
     name = "seek_obstacle"
     input_names = ("free_left", "free_right", "free_front", "free_rear")
     Config = SeekObstacleConfig
 
+    def __init__(self, config=None):
+        super().__init__(config)
+        if self.config.mode not in ("side", "front"):
+            raise ValueError(f"seek_obstacle.mode must be 'side' or 'front', got {self.config.mode!r}")
+        if self.config.mode == "side":
+            self.input_names = ("side_error", "minus_side_error", "free_front", "free_rear")
+
     def inputs(self, frame):
         left, right, front, rear = free_space(frame)
+        if self.config.mode == "side":
+            e = side_error(frame, self.config.side_target)
+            return _i32(e, -e, front, rear)
         return _i32(left, right, front, rear)
 
     def fitness(self, ev):
         c = self.config
+        if c.mode == "side":
+            p = ev.after[PROX].tolist()
+            side = max(p[0], p[5])
+            pay = max(0.0, forward_straight(ev.speeds)) if c.side_lo <= side <= c.side_hi else 0.0
+            pain = (c.front_pain * max(p[2], p[3])
+                    + c.contact_pain * bool(ev.info.get("in_contact", False)))
+            return pay - pain - self.bump_pain(ev)
         near = min(_total(ev.after[FRONT_PROX]), c.seek_cap) * c.seek_gain
         return near + c.speed_gain * speed_straight(ev.speeds) - self.bump_pain(ev)
 

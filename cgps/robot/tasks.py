@@ -212,7 +212,11 @@ class WallTaskConfig:
     outside_share: float = 0.1
     """Share of the forward motion that pays outside the band (all of it pays inside)."""
     bump_cost: float = 200.0
-    """Cost per collision and per exit from the band."""
+    """Cost per collision (and per exit from the band when exit_cost is None)."""
+    exit_cost: float | None = None
+    """Cost per exit from the band; None: bump_cost (the old reward)."""
+    contact_cost: float = 0.0
+    """Cost of an evaluation that ends pressed against a wall (0: the old reward)."""
 
 
 class WallFollowing(Task):
@@ -255,7 +259,9 @@ class WallFollowing(Task):
         self.inside = inside
         moved = forward_straight(ev.speeds)
         c = self.config
-        reward = (moved if inside else c.outside_share * moved) - c.bump_cost * (ev.bumps + exited)
+        exit_cost = c.bump_cost if c.exit_cost is None else c.exit_cost
+        reward = ((moved if inside else c.outside_share * moved) - c.bump_cost * ev.bumps - exit_cost * exited
+                  - c.contact_cost * bool(ev.info.get("in_contact", False)))
         return reward, float(exited), self.travelled_mm(ev) if inside else 0.0
 
     def state_dict(self):
