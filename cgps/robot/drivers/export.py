@@ -167,6 +167,8 @@ def controller_c(state: dict[str, Any], population: str, source: str = "") -> st
         extra += "\n" + _choose_c(m)
     else:
         exprs = INPUTS_C.get(population)
+        if population == "seek_obstacle" and state["config"].get("seek_obstacle", {}).get("mode", "front") != "front":
+            exprs = None  # INPUTS_C holds the free-space inputs only (behaviours.SeekObstacleConfig.mode)
         prim = get_primitive(population)
         if exprs is None or len(exprs) != prim.n_inputs:
             extra += f"\n/* {population}: no C input mapping is known; call {ident}_program yourself. */\n"
