@@ -48,6 +48,15 @@ def test_only_the_dark_task_repicks_with_wall_following():
                                                                           "wall": True}
 
 
+def test_select_actions_ties_go_to_find_dark_in_the_dark_task():
+    from cgps.robot.behaviours import SelectAction, get_primitive
+
+    names = ControllerConfig.for_task("dark").primitives
+    s = SelectAction(tuple(get_primitive(n) for n in names))
+    assert names[s.choose(np.array([7, 7], dtype=np.int32))] == "find_dark"
+    assert names[s.choose(np.array([7, 8], dtype=np.int32))] == "avoid_obstacle"
+
+
 def wall_ev(distance, speeds=(8, 8), bumps=0, contact=False):
     return Evaluation(frame(), frame(speeds=speeds), np.zeros(2, dtype=np.float32),
                       {"wall_distance": distance, "bumps": bumps, "in_contact": contact})
