@@ -66,7 +66,7 @@ def test_wall_task_exit_and_contact_costs():
     old = T.WallFollowing()
     assert old.observe(wall_ev(20.0))[0] == 16.0  # forward motion in the band
     reward, exited, _ = old.observe(wall_ev(60.0))
-    assert exited == 1.0 and reward == pytest.approx(0.1 * 16 - 200)  # exit_cost None: bump_cost
+    assert exited == 1.0 and reward == pytest.approx(0.1 * 16 - 200)  # exit_cost 200
     assert old.observe(wall_ev(20.0, contact=True))[0] == 16.0  # contact_cost 0: the old reward
     t = T.WallFollowing(T.WallTaskConfig(exit_cost=40.0, contact_cost=20.0))
     t.observe(wall_ev(20.0))

@@ -220,9 +220,9 @@ class WallTaskConfig:
     outside_share: float = 0.1
     """Share of the forward motion that pays outside the band (all of it pays inside)."""
     bump_cost: float = 200.0
-    """Cost per collision (and per exit from the band when exit_cost is None)."""
-    exit_cost: float | None = None
-    """Cost per exit from the band; None: bump_cost (the old reward)."""
+    """Cost per collision."""
+    exit_cost: float = 200.0
+    """Cost per exit from the band (as a collision's)."""
     contact_cost: float = 0.0
     """Cost of an evaluation that ends pressed against a wall (0: the old reward)."""
 
@@ -235,7 +235,8 @@ class WallFollowing(Task):
     from inside to outside.  The secondary figure is mm travelled inside the
     band, which a robot that parks or wanders in the open does not collect.
     SELECT ACTION's reward: forward motion while inside the band (outside_share
-    of it outside), minus bump_cost per collision and per exit (WallTaskConfig).
+    of it outside), minus bump_cost per collision, exit_cost per exit and contact_cost
+    per evaluation ending in contact (WallTaskConfig).
     The band's width is the env's (its wall_band_mm, where it says).
     """
 
@@ -267,8 +268,7 @@ class WallFollowing(Task):
         self.inside = inside
         moved = forward_straight(ev.speeds)
         c = self.config
-        exit_cost = c.bump_cost if c.exit_cost is None else c.exit_cost
-        reward = ((moved if inside else c.outside_share * moved) - c.bump_cost * ev.bumps - exit_cost * exited
+        reward = ((moved if inside else c.outside_share * moved) - c.bump_cost * ev.bumps - c.exit_cost * exited
                   - c.contact_cost * bool(ev.info.get("in_contact", False)))
         return reward, float(exited), self.travelled_mm(ev) if inside else 0.0
 
