@@ -21,7 +21,7 @@ def ev(dark_time, amb_before=100, amb_after=100, bumps=0):
 
 
 def test_hide_in_dark_pays_the_change_of_the_time_in_the_dark():
-    t = T.HideInDark()
+    t = T.HideInDark(T.DarkTaskConfig(still_pay=0.0))
     enter, measure, _ = t.observe(ev(0.3, 100, 450))
     stay, _, _ = t.observe(ev(0.3, 450, 450))
     leave, _, _ = t.observe(ev(0.0, 450, 100))
@@ -30,6 +30,18 @@ def test_hide_in_dark_pays_the_change_of_the_time_in_the_dark():
     assert leave == pytest.approx(-(10 * 0.3 + 350 / 50))
     t.reset()
     assert t.observe(ev(0.3, 450, 450))[0] == pytest.approx(3.0)  # a new run: the dark is new
+
+
+def test_hide_in_dark_pays_standing_in_the_dark():
+    still = T.DarkTaskConfig().still_pay
+    assert still > 0
+    t = T.HideInDark()
+    t.observe(ev(0.3, 450, 450))
+    stood = t.observe(ev(0.3, 450, 450))[0]
+    drove = t.observe(Evaluation(frame(450), frame(450, speeds=(10, 10)), np.zeros(2, dtype=np.float32),
+                                 {"dark_time": 0.3}))[0]
+    assert stood == pytest.approx(still * 0.3) and drove == pytest.approx(still * 0.3 * 0.5)
+    assert t.observe(ev(0.0, 100, 100))[0] == pytest.approx(-3.0)  # standing in the light: nothing
 
 
 def test_hide_in_dark_leaves_bumps_to_the_primitives_by_default():

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
+from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, MAX_SPEED, PROX, Evaluation,
                          forward_straight, own_config, speed_straight)
 from .measures import MM_PER_PULSE
 
@@ -152,6 +152,13 @@ class DarkTaskConfig:
     ACTION's programs choose FIND DARK at the end in 39 % of the cases against 25 % with 50; the
     seconds in the dark in the last window, 30.6 against 32.9, are equal within the noise
     (docs/results.md)."""
+    still_pay: float = 30.0
+    """Pay per second stood still in the dark (scaled by 1 - (|l| + |r|) / 40 of the measured wheels).
+    The change of the time in the dark summed over a 3 s period is only where the robot ends up, so a
+    choice that drives on inside a dark place earned as much as one that stands, and handed the next
+    period a robot nearer the edge.  Measured, seeds 1000-1023 (default 1000-1047), last window,
+    0 -> 30: default 36.2 -> 55.8 s (runs at 60 s or more 11 -> 22 of 48), grey 35.1 -> 55.2,
+    dark_rooms 55.5 -> 77.3, open_round 19.7 -> 18.5, corridors 2.5 -> 3.9 (docs/results.md)."""
 
 
 class HideInDark(Task):
@@ -161,7 +168,8 @@ class HideInDark(Task):
     so 120 is the maximum.  SELECT ACTION's reward (DarkTaskConfig): 10 per
     second of the change of the time in the dark plus the darkness's increase
     / 50 (or the time and the darkness themselves, ``pay_change`` False),
-    minus ``bump_cost`` per collision (0 by default).
+    plus ``still_pay`` per second stood still in the dark, minus ``bump_cost``
+    per collision (0 by default).
     """
 
     name = "dark"
@@ -203,6 +211,9 @@ class HideInDark(Task):
         else:
             reward = c.dark_pay * dark + (_total(ev.after[AMB]) / 8.0) / AMB_BRIGHT
         self.was_dark = dark
+        if c.still_pay:
+            left, right = ev.speeds
+            reward += c.still_pay * dark * max(0.0, 1.0 - (abs(left) + abs(right)) / (2.0 * MAX_SPEED))
         reward -= c.bump_cost * ev.bumps
         return reward, dark, self.travelled_mm(ev)
 
