@@ -175,3 +175,5 @@ def test_go_ahead_feels_a_stall_as_touching_unless_the_rear_is_crowded():
     behind[14:16] = 1023  # the rear sensors see what stops it: the IR's view stays
     assert g.inputs(behind).tolist() == clear.tolist()
     assert B.stalled(frame(speeds=(0, 0))) and not B.stalled(frame(speeds=(0, 3)))
+    off = B.GoAhead(B.GoAheadConfig(feel_stall=False))
+    assert off.inputs(frame(prox=0, speeds=(0, 0))).tolist() == clear.tolist()

@@ -240,6 +240,9 @@ class GoAheadConfig:
 
     bump_pain: float = 200.0
     """Pain per collision: five evaluations of full pleasure (40 each), Nordin and Banzhaf's pain."""
+    feel_stall: bool = True
+    """Whether the free-space inputs read touching while both wheels stand still and the rear is
+    clear (GoAhead; False: the IR's view alone, as before)."""
 
 
 @register_primitive
@@ -275,7 +278,7 @@ class GoAhead(Primitive):
 
     def inputs(self, frame):
         left, right, front, rear = free_space(frame)
-        if rear > 0 and stalled(frame):
+        if rear > 0 and self.config.feel_stall and stalled(frame):
             return _i32(-FREE_HALF, -FREE_HALF, -FREE_HALF)
         return _i32(right, left, front)
 
