@@ -123,6 +123,9 @@ INPUTS_C: dict[str, tuple[str, ...]] = {
                   _FREE["right"], _FREE["left"], _FREE["front"]),
 }
 
+#: GO AHEAD's mapping with ``go_ahead.feel_stall`` off: the IR's view alone.
+GO_AHEAD_IR_ONLY = (_FREE["right"], _FREE["left"], _FREE["front"])
+
 SELECT_ACTION = "select_action"
 
 
@@ -167,6 +170,8 @@ def controller_c(state: dict[str, Any], population: str, source: str = "") -> st
         extra += "\n" + _choose_c(m)
     else:
         exprs = INPUTS_C.get(population)
+        if population == "go_ahead" and not state["config"].get("go_ahead", {}).get("feel_stall", True):
+            exprs = GO_AHEAD_IR_ONLY
         prim = get_primitive(population)
         if exprs is None or len(exprs) != prim.n_inputs:
             extra += f"\n/* {population}: no C input mapping is known; call {ident}_program yourself. */\n"
