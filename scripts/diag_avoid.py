@@ -3,7 +3,9 @@
 python scripts/diag_avoid.py ARENA [--seeds 1000-1011] [--jobs 2] [--set k=v ...]
 Per run: primitive share and contact share in the last window, wheel speeds
 there, the max front proximity 1 and 2 evaluations before each new contact,
-and the spread of the settled tournaments' fitness in the last window.
+the spread of the settled tournaments' fitness in the last window, and where
+the robot was pressed at the end (pose, the 8 proximity readings) with what
+each GO AHEAD individual commands there (12 alike: the population converged).
 """
 import argparse, json, sys
 from multiprocessing import Pool
@@ -38,6 +40,15 @@ def one(args):
         rec.append((s.primitive, int(max(before[FRONT_PROX].tolist())),
                     bool(s.info.get("in_contact", False)), float(s.info.get("bumps", 0)),
                     float(s.action[0]), float(s.action[1]), int(max(before[PROX][6:8].tolist()))))
+    ga = c.primitives[0]
+    pressed_at = None
+    if env.unwrapped.in_contact:
+        x = ga.inputs(c.obs)
+        pressed_at = {"pose": [round(float(v), 1) for v in env.unwrapped.pose],
+                      "prox": c.obs[PROX].tolist(), "speeds": c.obs[16:18].tolist(),
+                      "inputs": x.tolist(),
+                      "commands": [ga.action(ind.fn(x)).astype(int).tolist()
+                                   for ind in c.populations[0].individuals]}
     env.close()
     r = np.array(rec)
     prims = [p.name for p in c.primitives]
@@ -45,7 +56,7 @@ def one(args):
     contact = r[:, 2].astype(bool)
     newc = [i for i in range(2, len(r)) if contact[i] and not contact[i - 1]]
     bumps_idx = [i for i in range(2, len(r)) if r[i, 3] > 0]
-    out = {"seed": seed, "prims": prims,
+    out = {"seed": seed, "prims": prims, "pressed_at_end": pressed_at,
            "last_bumps": float(last[:, 3].sum()),
            "last_contact": float(last[:, 2].mean()),
            "share": [float((last[:, 0] == k).mean()) for k in range(len(prims))],
@@ -88,6 +99,10 @@ def main():
               "share", [round(x, 2) for x in r["share"]],
               "contact|prim", [round(x, 2) for x in r["contact_share_by_prim"]],
               "spd", [round(x, 1) for x in r["speed_last_mean"]])
+        if r["pressed_at_end"]:
+            e = r["pressed_at_end"]
+            print("   pressed at the end: pose", e["pose"], "prox", e["prox"],
+                  "GO AHEAD inputs", e["inputs"], "commands", sorted(set(map(tuple, e["commands"]))))
 
 
 if __name__ == "__main__":
