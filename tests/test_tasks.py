@@ -67,3 +67,20 @@ def test_select_actions_ties_go_to_find_dark_in_the_dark_task():
     s = SelectAction(tuple(get_primitive(n) for n in names))
     assert names[s.choose(np.array([7, 7], dtype=np.int32))] == "find_dark"
     assert names[s.choose(np.array([7, 8], dtype=np.int32))] == "avoid_obstacle"
+
+
+def wall_ev(distance, speeds=(8, 8), bumps=0, contact=False):
+    return Evaluation(frame(), frame(speeds=speeds), np.zeros(2, dtype=np.float32),
+                      {"wall_distance": distance, "bumps": bumps, "in_contact": contact})
+
+
+def test_wall_task_exit_and_contact_costs():
+    old = T.WallFollowing()
+    assert old.observe(wall_ev(20.0))[0] == 16.0  # forward motion in the band
+    reward, exited, _ = old.observe(wall_ev(60.0))
+    assert exited == 1.0 and reward == pytest.approx(0.1 * 16 - 200)  # exit_cost 200
+    assert old.observe(wall_ev(20.0, contact=True))[0] == 16.0  # contact_cost 0: the old reward
+    t = T.WallFollowing(T.WallTaskConfig(exit_cost=40.0, contact_cost=20.0))
+    t.observe(wall_ev(20.0))
+    assert t.observe(wall_ev(60.0))[0] == pytest.approx(0.1 * 16 - 40)
+    assert t.observe(wall_ev(20.0, speeds=(0, 0), bumps=1, contact=True))[0] == -220.0

@@ -231,7 +231,11 @@ class WallTaskConfig:
     outside_share: float = 0.1
     """Share of the forward motion that pays outside the band (all of it pays inside)."""
     bump_cost: float = 200.0
-    """Cost per collision and per exit from the band."""
+    """Cost per collision."""
+    exit_cost: float = 200.0
+    """Cost per exit from the band (as a collision's)."""
+    contact_cost: float = 0.0
+    """Cost of an evaluation that ends pressed against a wall (0: the old reward)."""
 
 
 class WallFollowing(Task):
@@ -242,7 +246,8 @@ class WallFollowing(Task):
     from inside to outside.  The secondary figure is mm travelled inside the
     band, which a robot that parks or wanders in the open does not collect.
     SELECT ACTION's reward: forward motion while inside the band (outside_share
-    of it outside), minus bump_cost per collision and per exit (WallTaskConfig).
+    of it outside), minus bump_cost per collision, exit_cost per exit and contact_cost
+    per evaluation ending in contact (WallTaskConfig).
     The band's width is the env's (its wall_band_mm, where it says).
     """
 
@@ -274,7 +279,8 @@ class WallFollowing(Task):
         self.inside = inside
         moved = forward_straight(ev.speeds)
         c = self.config
-        reward = (moved if inside else c.outside_share * moved) - c.bump_cost * (ev.bumps + exited)
+        reward = ((moved if inside else c.outside_share * moved) - c.bump_cost * ev.bumps - c.exit_cost * exited
+                  - c.contact_cost * bool(ev.info.get("in_contact", False)))
         return reward, float(exited), self.travelled_mm(ev) if inside else 0.0
 
     def state_dict(self):

@@ -172,6 +172,8 @@ def controller_c(state: dict[str, Any], population: str, source: str = "") -> st
         exprs = INPUTS_C.get(population)
         if population == "go_ahead" and not state["config"].get("go_ahead", {}).get("feel_stall", True):
             exprs = GO_AHEAD_IR_ONLY
+        if population == "seek_obstacle" and state["config"].get("seek_obstacle", {}).get("mode", "front") != "front":
+            exprs = None  # INPUTS_C holds the free-space inputs only (behaviours.SeekObstacleConfig.mode)
         prim = get_primitive(population)
         if exprs is None or len(exprs) != prim.n_inputs:
             extra += f"\n/* {population}: no C input mapping is known; call {ident}_program yourself. */\n"
