@@ -21,7 +21,7 @@ def ev(dark_time, amb_before=100, amb_after=100, bumps=0):
 
 
 def test_hide_in_dark_pays_the_change_of_the_time_in_the_dark():
-    t = T.HideInDark()
+    t = T.HideInDark(T.DarkTaskConfig(still_pay=0.0))
     enter, measure, _ = t.observe(ev(0.3, 100, 450))
     stay, _, _ = t.observe(ev(0.3, 450, 450))
     leave, _, _ = t.observe(ev(0.0, 450, 100))
@@ -30,6 +30,18 @@ def test_hide_in_dark_pays_the_change_of_the_time_in_the_dark():
     assert leave == pytest.approx(-(10 * 0.3 + 350 / 50))
     t.reset()
     assert t.observe(ev(0.3, 450, 450))[0] == pytest.approx(3.0)  # a new run: the dark is new
+
+
+def test_hide_in_dark_pays_standing_in_the_dark():
+    still = T.DarkTaskConfig().still_pay
+    assert still > 0
+    t = T.HideInDark()
+    t.observe(ev(0.3, 450, 450))
+    stood = t.observe(ev(0.3, 450, 450))[0]
+    drove = t.observe(Evaluation(frame(450), frame(450, speeds=(10, 10)), np.zeros(2, dtype=np.float32),
+                                 {"dark_time": 0.3}))[0]
+    assert stood == pytest.approx(still * 0.3) and drove == pytest.approx(still * 0.3 * 0.5)
+    assert t.observe(ev(0.0, 100, 100))[0] == pytest.approx(-3.0)  # standing in the light: nothing
 
 
 def test_hide_in_dark_leaves_bumps_to_the_primitives_by_default():
@@ -55,3 +67,20 @@ def test_select_actions_ties_go_to_find_dark_in_the_dark_task():
     s = SelectAction(tuple(get_primitive(n) for n in names))
     assert names[s.choose(np.array([7, 7], dtype=np.int32))] == "find_dark"
     assert names[s.choose(np.array([7, 8], dtype=np.int32))] == "avoid_obstacle"
+
+
+def wall_ev(distance, speeds=(8, 8), bumps=0, contact=False):
+    return Evaluation(frame(), frame(speeds=speeds), np.zeros(2, dtype=np.float32),
+                      {"wall_distance": distance, "bumps": bumps, "in_contact": contact})
+
+
+def test_wall_task_exit_and_contact_costs():
+    old = T.WallFollowing()
+    assert old.observe(wall_ev(20.0))[0] == 16.0  # forward motion in the band
+    reward, exited, _ = old.observe(wall_ev(60.0))
+    assert exited == 1.0 and reward == pytest.approx(0.1 * 16 - 200)  # exit_cost 200
+    assert old.observe(wall_ev(20.0, contact=True))[0] == 16.0  # contact_cost 0: the old reward
+    t = T.WallFollowing(T.WallTaskConfig(exit_cost=40.0, contact_cost=20.0))
+    t.observe(wall_ev(20.0))
+    assert t.observe(wall_ev(60.0))[0] == pytest.approx(0.1 * 16 - 40)
+    assert t.observe(wall_ev(20.0, speeds=(0, 0), bumps=1, contact=True))[0] == -220.0
