@@ -175,27 +175,11 @@ OUR_ARENAS = ("corridors", "open_round", "grey", "dark_rooms")
 
 
 def _reachable(arena, radius, g=10.0):
-    """Grid cells (g mm) whose centre the body can reach from the start (4-neighbour flood fill)."""
-    from collections import deque
+    """Grid cells (g mm) whose centre the body can reach from the start (4-neighbour flood fill):
+    the plain reference fill of the generator's tests."""
+    from test_sim_arenagen import _reference_reachable
 
-    from cgps_sim.arena import point_clearance_2d
-    W, H = arena.size
-    nx, ny = int(W // g), int(H // g)
-
-    def free(c):
-        x, y = (c[0] + 0.5) * g, (c[1] + 0.5) * g
-        return point_clearance_2d(arena, (x, y)) >= radius and min(x, W - x, y, H - y) >= radius
-
-    start = (int(arena.start_position[0] // g), int(arena.start_position[1] // g))
-    seen, todo = {start}, deque([start])
-    while todo:
-        c = todo.popleft()
-        for d in ((1, 0), (-1, 0), (0, 1), (0, -1)):
-            q = (c[0] + d[0], c[1] + d[1])
-            if 0 <= q[0] < nx and 0 <= q[1] < ny and q not in seen and free(q):
-                seen.add(q)
-                todo.append(q)
-    return {((c[0] + 0.5) * g, (c[1] + 0.5) * g) for c in seen}
+    return _reference_reachable(arena, radius, g)
 
 
 @pytest.mark.parametrize("name", OUR_ARENAS)
