@@ -120,6 +120,12 @@ def speed_straight(speeds) -> float:
     return abs(left) + abs(right) - abs(left - right)
 
 
+def stillness(speeds) -> float:
+    """How still the measured wheels are: 1 - (|l| + |r|) / (2 * MAX_SPEED), 0..1 (1: standing)."""
+    left, right = float(speeds[0]), float(speeds[1])
+    return max(0.0, 1.0 - (abs(left) + abs(right)) / (2.0 * MAX_SPEED))
+
+
 def forward_straight(speeds) -> float:
     """Speed and straight motion: |l| + |r| - |l - r| for forward motion (2 * min(l, r)).
 
@@ -581,10 +587,8 @@ class FindDark(Primitive):
         now = amb / AMB_BRIGHT
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
         light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
-        left, right = ev.speeds
-        still = max(0.0, 1.0 - (abs(left) + abs(right)) / (2.0 * MAX_SPEED))
         return (c.level_gain * now + c.gradient_gain * (now - was)
-                + c.still_gain * (1.0 - light) * still
+                + c.still_gain * (1.0 - light) * stillness(ev.speeds)
                 + light * c.explore_gain * speed_straight(ev.speeds)
                 - c.contact_pain * bool(ev.info.get("in_contact", False)) - self.bump_pain(ev)
                 - c.wall_pain * wall_pain(ev, c.prox_pain, c.approach_pain))

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, MAX_SPEED, PROX, Evaluation,
-                         forward_straight, own_config, speed_straight)
+from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
+                         forward_straight, own_config, speed_straight, stillness)
 from .measures import MM_PER_PULSE
 
 #: Width of the wall-following band: "the number of times when the robot exits
@@ -212,8 +212,7 @@ class HideInDark(Task):
             reward = c.dark_pay * dark + (_total(ev.after[AMB]) / 8.0) / AMB_BRIGHT
         self.was_dark = dark
         if c.still_pay:
-            left, right = ev.speeds
-            reward += c.still_pay * dark * max(0.0, 1.0 - (abs(left) + abs(right)) / (2.0 * MAX_SPEED))
+            reward += c.still_pay * dark * stillness(ev.speeds)
         reward -= c.bump_cost * ev.bumps
         return reward, dark, self.travelled_mm(ev)
 
