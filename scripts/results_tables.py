@@ -12,7 +12,6 @@ paper's figure; then the last window's classes and, for dark, the chance level.
 from __future__ import annotations
 
 import json
-import statistics
 import sys
 from pathlib import Path
 
@@ -28,20 +27,13 @@ def _fmt(x) -> str:
     return (f"{x:.1f}".rstrip("0").rstrip(".") or "0") if isinstance(x, float) else str(x)
 
 
-def _median_column(measures: dict, key: str) -> list:
-    per_run = measures.get(key, {}).get("per_run")
-    if not per_run:
-        return []
-    return [statistics.median(col) for col in zip(*per_run)]
-
-
 def table(path: Path, every: int = 100) -> str:
     d = json.loads(path.read_text())
     task, cycles, arena = d["task"], d["cycles"], d["config"]["arena"]
     ctrl = d.get("controls", {})
     st, cst = d["stats"], ctrl.get("stats", {})
     second = SECOND.get(task)
-    sec = _median_column(d.get("measures", {}), second) if second else []
+    sec = d.get("measures", {}).get(second, {}).get("median", []) if second else []
     pap = paper.table(task)
     head = ["cycles", f"average ({d['counted_runs']} counted)", "best", "worst",
             f"median of {d['runs']} [95 % CI]", f"learning off (median of {d['runs']})"]

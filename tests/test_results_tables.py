@@ -27,7 +27,7 @@ def _results(task="avoid", cycles=(0, 100, 200)):
         "stats": {"median": [31.0, 21.0, 11.0][:n], "ci95_low": [30.0, 20.0, 10.0][:n],
                   "ci95_high": [32.0, 22.0, 12.0][:n]},
         "config": {"arena": "empty"},
-        "measures": {"contact_s": {"per_run": [[1.0, 2.0, 3.5][:n]] * 3}},
+        "measures": {"contact_s": {"per_run": [[1.0, 2.0, 3.5][:n]] * 3, "median": [1.0, 2.0, 3.5][:n]}},
         "classes": ["learned", "parked", "not_learned"],
         "controls": {"stats": {"median": [40.0, 41.0, 42.0][:n]}, "classes": ["not_learned"] * 3},
     }
