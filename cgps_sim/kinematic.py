@@ -83,8 +83,9 @@ class KinematicRobot:
         scaled by (1 + slip); every tick counted in `measures`.
 
         Every tick's new pose is tested for overlap with the arena's static body, with the
-        exact 2D solids and with the floor's edge; on overlap the pose is reverted (the
-        wheels stall) and the robot is in contact until it is CONTACT_RELEASE_MM clear
+        exact 2D solids and with the floor's edge; on overlap the centre stays where it
+        was, the wheels stall but for the part of their motion that turns the body on
+        the spot (which is kept: a round body never turns into a solid), and the robot is in contact until it is CONTACT_RELEASE_MM clear
         again. The robot is never inside a solid by either geometry (pybullet's cylinders
         are polygons whose edges cut up to `mesh_tolerance_mm` into the true circle) and
         never beyond the floor. pybullet decides every test the exact distance leaves open;
@@ -178,8 +179,16 @@ class KinematicRobot:
                         break
                     clear, acc = (q if q < q2 else q2), 0.0
             if blocked:
-                # the pose is reverted; the wheels stall against the obstacle
-                sl = sr = 0
+                # the centre stays where it was; the wheels stall against the obstacle, all
+                # but the part of their motion that turns the round body on the spot (a
+                # Khepera pressed against a wall with one wheel faster turns, its wheels
+                # slipping: turning about its centre never brings it into anything)
+                spin = int((cr - cl) / 2)
+                if spin:
+                    th += (dr - dl) / spec.wheel_base_mm
+                    enc_l -= spin
+                    enc_r += spin
+                sl, sr = -spin, spin
                 clear, acc = -math.inf, 0.0
                 in_contact = True
                 moved = 0.0

@@ -81,10 +81,12 @@ def test_checkpoint_resumes_exactly():
 def test_learning_happens_collisions_fall():
     """600 cycles of AVOID OBSTACLE from random programs: clearly fewer bumps at the end, over seeds.
 
-    In the cluttered arena, where random programs bump most.  The robot must
-    keep moving (a robot parked against a wall has no new collisions): the
-    last window's travel is at least 30 % of the first's (it learns to slow
-    down among the obstacles).
+    In the cluttered arena, where random programs bump most.  Not every run
+    learns in 600 cycles (the reported figures count how many do): at least 3
+    of 4 seeds end with at most half their first window's collisions.  The
+    robot must keep moving (a robot parked against a wall has no new
+    collisions): the last window's travel is at least 30 % of the first's (it
+    learns to slow down among the obstacles).
     """
     first, last, moved0, moved = [], [], [], []
     for seed in range(4):
@@ -97,7 +99,7 @@ def test_learning_happens_collisions_fall():
         moved0.append(w[0].secondary)
         moved.append(w[-1].secondary)
     assert len(w) == 6
-    assert sum(last) < 0.6 * sum(first), (first, last)
+    assert sum(b <= 0.5 * a for a, b in zip(first, last)) >= 3, (first, last)
     assert sum(moved) > 0.3 * sum(moved0), (moved0, moved)
 
 

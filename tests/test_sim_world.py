@@ -72,6 +72,31 @@ def test_turning_against_a_wall_is_one_unbroken_contact():
     assert total == info["collisions"] == 1  # less than a second: its start only
 
 
+def test_pressed_robot_turns_on_the_spot_and_gets_free():
+    """A round body pressed against a wall with one wheel faster turns about its centre.
+
+    The wheels slip: they measure the command's turning part only, (r - l) / 2
+    each way; the centre stays.  Turned far enough, the forward part takes it
+    along the wall and away.
+    """
+    env = cgps_sim.KheperaEnv(arena="empty", ticks_per_step=10, noise=False)
+    x0 = 590.0 - R - 0.5
+    env.reset(seed=0, options={"pose": (x0, 300.0, 0.0)})
+    obs, _, _, _, info = env.step([20, 20])  # straight into the wall: no turn, no motion
+    assert info["in_contact"] and env.unwrapped.pose[2] == 0.0
+    assert obs[K.SPEED_LEFT] == 0 and obs[K.SPEED_RIGHT] == 0
+    obs, _, _, _, info = env.step([8, 14])  # forward and left: it turns where it is
+    x, y, th = env.unwrapped.pose
+    assert (x, y) == pytest.approx((x0, 300.0)) and th > 0.0 and info["in_contact"]
+    assert (obs[K.SPEED_LEFT], obs[K.SPEED_RIGHT]) == (-3, 3)
+    for _ in range(20):
+        _, _, _, _, info = env.step([8, 14])
+        if not info["in_contact"]:
+            break
+    assert not info["in_contact"] and env.unwrapped.pose[1] > 310.0  # it slid along the wall
+    assert env.unwrapped.pose[0] <= 590.0 - R + 1e-9
+
+
 def test_no_tunnelling_through_a_thin_wall_at_full_speed():
     arena = _box(extra_walls=[{"from": [400, 20], "to": [400, 580], "thickness": 2}])
     for max_speed in (20, 127):
