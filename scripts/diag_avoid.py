@@ -34,9 +34,17 @@ def one(args):
         tours.append((c.evaluations, k, list(pend.fits)))
         orig(pop, pend)
     c._settle = settle
+    events = []  # last window: per evaluation, what was fed and done (for the contacts' story)
     for _ in range(CYCLES * 4):
         before = c.obs
         s = c.step()
+        if c.evaluations > LAST:
+            prim = c.primitives[s.primitive]
+            events.append({"p": s.primitive, "in": prim.inputs(before).tolist(),
+                           "cmd": [int(s.action[0]), int(s.action[1])],
+                           "spd_before": before[16:18].tolist(), "spd_after": c.obs[16:18].tolist(),
+                           "contact": bool(s.info.get("in_contact", False)),
+                           "bumps": int(s.info.get("bumps", 0))})
         rec.append((s.primitive, int(max(before[FRONT_PROX].tolist())),
                     bool(s.info.get("in_contact", False)), float(s.info.get("bumps", 0)),
                     float(s.action[0]), float(s.action[1]), int(max(before[PROX][6:8].tolist()))))
@@ -56,7 +64,18 @@ def one(args):
     contact = r[:, 2].astype(bool)
     newc = [i for i in range(2, len(r)) if contact[i] and not contact[i - 1]]
     bumps_idx = [i for i in range(2, len(r)) if r[i, 3] > 0]
-    out = {"seed": seed, "prims": prims, "pressed_at_end": pressed_at,
+    # the story of each new contact of the last window: who was in control the evaluation
+    # before and at it, what it commanded, whether the wheels were stalled (both 0) or
+    # turning on the spot (l + r = 0, l != 0) before, and how long the contact lasted
+    stories = []
+    for i in range(1, len(events)):
+        if events[i]["contact"] and not events[i - 1]["contact"]:
+            j = i
+            while j < len(events) and events[j]["contact"]:
+                j += 1
+            stories.append({"prev": events[i - 1], "at": events[i], "evals": j - i,
+                            "after": events[j] if j < len(events) else None})
+    out = {"seed": seed, "prims": prims, "pressed_at_end": pressed_at, "stories": stories,
            "last_bumps": float(last[:, 3].sum()),
            "last_contact": float(last[:, 2].mean()),
            "share": [float((last[:, 0] == k).mean()) for k in range(len(prims))],
@@ -99,6 +118,13 @@ def main():
               "share", [round(x, 2) for x in r["share"]],
               "contact|prim", [round(x, 2) for x in r["contact_share_by_prim"]],
               "spd", [round(x, 1) for x in r["speed_last_mean"]])
+        st = r["stories"]
+        if st:
+            by = [sum(1 for x in st if x["at"]["p"] == k) for k in range(len(r["prims"]))]
+            lens = sorted(x["evals"] for x in st)
+            spin = sum(1 for x in st if x["at"]["spd_after"][0] == -x["at"]["spd_after"][1] != 0)
+            print("   new contacts", len(st), "by primitive at contact", by, "evals in contact (median)",
+                  lens[len(lens) // 2], "turning on the spot at the contact's end", spin)
         if r["pressed_at_end"]:
             e = r["pressed_at_end"]
             print("   pressed at the end: pose", e["pose"], "prox", e["prox"],
