@@ -214,3 +214,18 @@ def test_go_ahead_feels_a_stall_as_touching_unless_the_rear_is_crowded():
     assert B.stalled(frame(speeds=(0, 0))) and not B.stalled(frame(speeds=(0, 3)))
     off = B.GoAhead(B.GoAheadConfig(feel_stall=False))
     assert off.inputs(frame(prox=0, speeds=(0, 0))).tolist() == clear.tolist()
+
+
+def test_go_ahead_can_feel_a_stall_as_a_turn_whatever_the_rear():
+    g = B.GoAhead(B.GoAheadConfig(stall_as="turn"))
+    turn = [B.FREE_HALF - 1, -B.FREE_HALF, -B.FREE_HALF]  # right clear, left and front touching
+    assert g.inputs(frame(prox=0, speeds=(0, 0))).tolist() == turn
+    behind = frame(prox=0, speeds=(0, 0))
+    behind[14:16] = 1023  # pressed from behind: turning frees it too
+    assert g.inputs(behind).tolist() == turn
+    assert g.inputs(frame(prox=0, speeds=(7, 7))).tolist() == [63, 63, 63]
+    # the crossed vehicle (left motor = free right, right motor = free left) spins on the spot
+    left, right = B.motor_speeds(np.array(turn[:2]) * 8).tolist()
+    assert left > 0 > right
+    with pytest.raises(ValueError, match="stall_as"):
+        B.GoAheadConfig(stall_as="sideways")

@@ -249,6 +249,20 @@ class GoAheadConfig:
     feel_stall: bool = True
     """Whether the free-space inputs read touching while both wheels stand still and the rear is
     clear (GoAhead; False: the IR's view alone, as before)."""
+    stall_as: str = "touching"
+    """What a stall (with ``feel_stall``) reads as: "touching" (all three free spaces -FREE_HALF,
+    and only while the rear is clear) or "turn" (right clear, left and front touching, whatever
+    the rear: the crossed vehicle spins on the spot, which frees a round body pressed from any
+    side)."""
+
+    def __post_init__(self):
+        if self.stall_as not in STALL_READINGS:
+            raise ValueError(f"go_ahead.stall_as must be one of {', '.join(STALL_READINGS)}, "
+                             f"got {self.stall_as!r}")
+
+
+#: GoAheadConfig.stall_as: what GO AHEAD's inputs read while its wheels are stalled.
+STALL_READINGS = ("touching", "turn")
 
 
 @register_primitive
@@ -284,8 +298,12 @@ class GoAhead(Primitive):
 
     def inputs(self, frame):
         left, right, front, rear = free_space(frame)
-        if rear > 0 and self.config.feel_stall and stalled(frame):
-            return _i32(-FREE_HALF, -FREE_HALF, -FREE_HALF)
+        c = self.config
+        if c.feel_stall and stalled(frame):
+            if c.stall_as == "turn":
+                return _i32(FREE_HALF - 1, -FREE_HALF, -FREE_HALF)
+            if rear > 0:
+                return _i32(-FREE_HALF, -FREE_HALF, -FREE_HALF)
         return _i32(right, left, front)
 
     def fitness(self, ev):
