@@ -115,15 +115,23 @@ def random_frames(rng, n):
     return f
 
 
-@pytest.mark.parametrize("population", ["go_ahead", "avoid_obstacle", "seek_obstacle", "find_dark"])
-def test_the_controllers_mapping_and_programs_agree_with_python(tmp_path, controller_state, population):
-    from cgps.robot.behaviours import get_primitive
+@pytest.mark.parametrize("population, stall_as", [("go_ahead", "touching"), ("go_ahead", "turn"),
+                                                   ("avoid_obstacle", None), ("seek_obstacle", None),
+                                                   ("find_dark", None)])
+def test_the_controllers_mapping_and_programs_agree_with_python(tmp_path, controller_state, population, stall_as):
+    import copy
+
+    from cgps.robot.behaviours import GoAheadConfig, get_primitive
     from cgps.robot.drivers.export import controller_c
 
     state = controller_state
+    prim = get_primitive(population)
+    if stall_as is not None:  # GO AHEAD's two readings of a stall (behaviours.GoAheadConfig.stall_as)
+        state = copy.deepcopy(state)
+        state["config"].setdefault("go_ahead", {})["stall_as"] = stall_as
+        prim = get_primitive(population, GoAheadConfig(stall_as=stall_as))
     names = list(state["config"]["primitives"])
     pop = state["populations"][names.index(population)]
-    prim = get_primitive(population)
     k = prim.n_inputs
     src = controller_c(state, population)
     main = f"""

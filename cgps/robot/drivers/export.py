@@ -29,7 +29,7 @@ import numpy as np
 from ...machine.export_c import c_identifier, module_c, program_c
 from ...machine.program import Program
 from ..behaviours import (AMB_DARK, FREE_HALF, LIGHT_SHIFT, FREE_SHIFT, MAX_SPEED, OUTPUT_SHIFT, PROX, PROX_MAX,
-                          SPEED_L, SPEED_R, get_primitive)
+                          SPEED_L, SPEED_R, GoAheadConfig, get_primitive)
 
 _P = PROX.start
 
@@ -125,6 +125,13 @@ INPUTS_C: dict[str, tuple[str, ...]] = {
 
 #: GO AHEAD's mapping with ``go_ahead.feel_stall`` off: the IR's view alone.
 GO_AHEAD_IR_ONLY = (_FREE["right"], _FREE["left"], _FREE["front"])
+#: behaviours.stalled: both wheels stand still.
+_STALLED = f"(frame[{SPEED_L}] == 0 && frame[{SPEED_R}] == 0)"
+#: GO AHEAD's mapping with ``go_ahead.stall_as = "turn"``: stalled, right clear and left and front
+#: touching, whatever the rear.
+GO_AHEAD_STALL_TURN = (f"({_STALLED} ? {FREE_HALF - 1} : {_FREE['right']})",
+                       f"({_STALLED} ? -{FREE_HALF} : {_FREE['left']})",
+                       f"({_STALLED} ? -{FREE_HALF} : {_FREE['front']})")
 
 SELECT_ACTION = "select_action"
 
@@ -170,8 +177,12 @@ def controller_c(state: dict[str, Any], population: str, source: str = "") -> st
         extra += "\n" + _choose_c(m)
     else:
         exprs = INPUTS_C.get(population)
-        if population == "go_ahead" and not state["config"].get("go_ahead", {}).get("feel_stall", True):
-            exprs = GO_AHEAD_IR_ONLY
+        if population == "go_ahead":
+            ga = state["config"].get("go_ahead", {})
+            if not ga.get("feel_stall", True):
+                exprs = GO_AHEAD_IR_ONLY
+            elif ga.get("stall_as", GoAheadConfig.stall_as) == "turn":
+                exprs = GO_AHEAD_STALL_TURN
         if population == "seek_obstacle" and state["config"].get("seek_obstacle", {}).get("mode", "front") != "front":
             exprs = None  # INPUTS_C holds the free-space inputs only (behaviours.SeekObstacleConfig.mode)
         prim = get_primitive(population)
