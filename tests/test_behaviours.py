@@ -203,7 +203,7 @@ def test_register_primitive_extension_point():
 
 
 def test_go_ahead_feels_a_stall_as_touching_unless_the_rear_is_crowded():
-    g = B.GoAhead()
+    g = B.GoAhead(B.GoAheadConfig(stall_as="touching"))
     clear = g.inputs(frame(prox=0, speeds=(7, 7)))
     assert clear.tolist() == [63, 63, 63]
     stalled = g.inputs(frame(prox=0, speeds=(0, 0)))  # pressed against a wall the IR misses
@@ -217,7 +217,8 @@ def test_go_ahead_feels_a_stall_as_touching_unless_the_rear_is_crowded():
 
 
 def test_go_ahead_can_feel_a_stall_as_a_turn_whatever_the_rear():
-    g = B.GoAhead(B.GoAheadConfig(stall_as="turn"))
+    g = B.GoAhead()  # the default reading
+    assert g.config.stall_as == "turn"
     turn = [B.FREE_HALF - 1, -B.FREE_HALF, -B.FREE_HALF]  # right clear, left and front touching
     assert g.inputs(frame(prox=0, speeds=(0, 0))).tolist() == turn
     behind = frame(prox=0, speeds=(0, 0))

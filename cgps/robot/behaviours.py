@@ -249,11 +249,14 @@ class GoAheadConfig:
     feel_stall: bool = True
     """Whether the free-space inputs read touching while both wheels stand still and the rear is
     clear (GoAhead; False: the IR's view alone, as before)."""
-    stall_as: str = "touching"
-    """What a stall (with ``feel_stall``) reads as: "touching" (all three free spaces -FREE_HALF,
-    and only while the rear is clear) or "turn" (right clear, left and front touching, whatever
-    the rear: the crossed vehicle spins on the spot, which frees a round body pressed from any
-    side)."""
+    stall_as: str = "turn"
+    """What a stall (with ``feel_stall``) reads as: "turn" (right clear, left and front touching,
+    whatever the rear: the crossed vehicle spins on the spot, which frees a round body pressed from
+    any side) or "touching" (all three free spaces -FREE_HALF, and only while the rear is clear: the
+    vehicle backs straight, the reading before the simulator let a pressed robot turn).  Measured,
+    avoid, seeds 1000-1011, runs learned of 12, touching -> turn: default 9 -> 12, cluttered 7 -> 6,
+    grey 10 -> 11, corridors 10 -> 11, gen:100 10 -> 9, gen:120 11 -> 12 (docs/results.md,
+    "Avoidance and adaptation, session 4")."""
 
     def __post_init__(self):
         if self.stall_as not in STALL_READINGS:
@@ -271,8 +274,15 @@ class GoAhead(Primitive):
 
     Inputs (3): the free space (see free_space) on the right, on the left
     (crossed as AVOID's) and in front, as the robot feels it: while both
-    wheels stand still (see stalled) and the rear is clear, all three read
-    touching (-FREE_HALF), whatever the IR sensors say.  The wheels feel a
+    wheels stand still (see stalled) they read a turn (right clear, left and
+    front touching, GoAheadConfig.stall_as), whatever the IR sensors say.  A
+    robot pressed against a solid turns on the spot in the simulator as on
+    the robot (cgps_sim.kinematic), so its wheels stand still only while it
+    pushes straight; the turn then frees it from whichever side it is
+    pressed, where backing straight (the older reading, "touching": all
+    three -FREE_HALF while the rear is clear) runs into what the two rear
+    sensors miss behind and beside it, and drives back into the same spot.
+    The wheels feel a
     wall the IR misses: a grey wall's end or a post seen edge-on reads
     under 100 while the robot is pressed against it, open space to the IR,
     and the converged GO AHEAD programs (the crossed free space passed
