@@ -51,7 +51,7 @@ def test_free_space_is_signed_and_crossed_for_avoid():
     # AVOID feeds the right side first: r0 (left motor) follows the right side's free space
     a = B.AvoidObstacle().inputs(crowded_left)
     assert a[0] > 60 and a[1] < -60
-    s = B.SeekObstacle().inputs(crowded_left)
+    s = B.SeekObstacle(B.SeekObstacleConfig(mode="front")).inputs(crowded_left)
     assert s[0] < -60 and s[1] > 60
 
 
@@ -69,7 +69,7 @@ def test_avoid_fitness_pain_and_pleasure():
 
 
 def test_seek_is_the_inverse_of_avoid_on_proximity():
-    f = B.SeekObstacle().fitness
+    f = B.SeekObstacle(B.SeekObstacleConfig(mode="front")).fitness
     assert f(ev(after=frame(prox=150))) > f(ev(after=frame(prox=0)))
     assert f(ev(after=frame(prox=150), bumps=1)) < f(ev(after=frame(prox=150)))
 
@@ -109,6 +109,49 @@ def test_seek_side_pays_forward_motion_only_beside_a_wall():
     assert f(ev(after=side_frame(left=500, speeds=(8, 8), front=800))) < beside  # heading into a wall
     assert f(ev(after=side_frame(left=500, speeds=(8, 8)), bumps=1)) < 0
     assert f(ev(after=side_frame(left=500), in_contact=True)) < f(ev(after=side_frame(left=500)))
+
+
+def follow_frame(left=0, right=0, front=0, speeds=(0, 0)):
+    f = frame(speeds=speeds)
+    f[8], f[9], f[12], f[13], f[10], f[11] = left, left, right, right, front, front
+    return f
+
+
+def test_seek_follow_inputs_make_the_identity_a_wall_follower():
+    """r0 = base + e, r1 = base - e: the program that passes them to the motors drives on in the
+    open, holds the target reading beside a wall on either side and turns away from a wall ahead."""
+    seek = B.SeekObstacle()
+    c = B.SeekObstacleConfig()
+    assert c.mode == "follow" and seek.input_names[0] == "follow_error"
+
+    def motors(f):
+        return B.motor_speeds(seek.inputs(f)[:2]).tolist()
+
+    ahead = [c.follow_base >> 3] * 2
+    assert motors(follow_frame()) == ahead  # nothing seen: straight on
+    assert motors(follow_frame(left=c.follow_target)) == ahead  # on the line: straight on
+    near_l, far_l = motors(follow_frame(left=1000)), motors(follow_frame(left=200))
+    assert near_l[0] > near_l[1] and far_l[0] < far_l[1]  # wall on the left: away when near, toward when far
+    near_r, far_r = motors(follow_frame(right=1000)), motors(follow_frame(right=200))
+    assert near_r[0] < near_r[1] and far_r[0] > far_r[1]
+    wall_ahead = motors(follow_frame(left=c.follow_target, front=600))
+    assert wall_ahead[0] > 0 > wall_ahead[1]  # a wall ahead with one on the left: spin right, away
+    assert B.follow_error(follow_frame(left=1023, front=1023), c.follow_target, c.follow_front) == B.FOLLOW_CLIP >> 3
+
+
+def test_seek_follow_pays_motion_along_the_target_line():
+    f = B.SeekObstacle().fitness
+    c = B.SeekObstacleConfig()
+    on_line = f(ev(after=follow_frame(left=c.follow_target, speeds=(6, 6))))
+    assert on_line == pytest.approx(12.0)
+    assert f(ev(after=follow_frame(left=c.follow_target, speeds=(9, 3)))) == on_line  # a zig-zag pays
+    assert 0 < f(ev(after=follow_frame(left=300, speeds=(6, 6)))) < on_line  # off the line: less
+    assert f(ev(after=follow_frame(left=c.follow_target, speeds=(-6, 6)))) == 0.0  # spinning: nothing
+    assert f(ev(after=follow_frame(left=c.follow_target, speeds=(-6, -6)))) == 0.0  # backing: nothing
+    assert f(ev(after=follow_frame(speeds=(6, 6)))) == pytest.approx(c.follow_outside * 12)  # the open
+    assert f(ev(after=follow_frame(left=c.follow_target, front=800, speeds=(6, 6)))) < on_line
+    assert f(ev(after=follow_frame(left=c.follow_target), in_contact=True)) < 0
+    assert f(ev(after=follow_frame(left=c.follow_target, speeds=(6, 6)), bumps=1)) < 0
 
 
 def test_find_dark_rewards_darkness_and_its_gradient():

@@ -84,3 +84,14 @@ def test_wall_task_exit_and_contact_costs():
     t.observe(wall_ev(20.0))
     assert t.observe(wall_ev(60.0))[0] == pytest.approx(0.1 * 16 - 40)
     assert t.observe(wall_ev(20.0, speeds=(0, 0), bumps=1, contact=True))[0] == -220.0
+
+
+def test_wall_task_pays_a_zig_zag_along_the_wall():
+    """pay_ahead (the default): l + r of the measured wheels, so a follower zig-zagging in the band is
+    paid for its progress; forward_straight (2 x min) paid it 4 of 14; spinning and backing pay 0."""
+    t = T.WallFollowing()
+    assert t.observe(wall_ev(20.0, speeds=(12, 2)))[0] == 14.0
+    assert t.observe(wall_ev(20.0, speeds=(-6, 6)))[0] == 0.0
+    assert t.observe(wall_ev(20.0, speeds=(-6, -6)))[0] == 0.0
+    old = T.WallFollowing(T.WallTaskConfig(pay_ahead=False))
+    assert old.observe(wall_ev(20.0, speeds=(12, 2)))[0] == 4.0

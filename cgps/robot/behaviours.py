@@ -407,12 +407,14 @@ class SeekObstacleConfig:
     (a few cm), not pressed against it."""
     speed_gain: float = 0.5
     """Weight of speed_straight (measured speeds) in the fitness, so that it approaches rather than waits."""
-    mode: str = "front"
-    """"front": free-space inputs and the fitness of front nearness + speed (it pays a shuttle toward
-    and away from a wall, docs/results.md, "Why wall following fails"); "side": inputs and pay from
-    the side sensors (0 and 5, see SeekObstacle).  "side" is not the default: measured, the robots
-    then travel along walls but leave the band as often as with learning off, and none learns
-    (docs/results.md, "Side-sensor SEEK OBSTACLE, measured")."""
+    mode: str = "follow"
+    """"follow" (the default): inputs and pay of a wall follower (see SeekObstacle and follow_error);
+    "front": free-space inputs and the fitness of front nearness + speed (it pays a shuttle toward
+    and away from a wall, docs/results.md, "Why wall following fails"); "side": the side sensors
+    0 and 5 alone (their followers drove into walls ahead: docs/results.md, "Side-sensor SEEK
+    OBSTACLE, measured").  Measured, wall task, seeds 1000-1011, runs learned of 12 in the last
+    window, front -> follow: default 0 -> 5, cluttered 0 -> 7 (docs/results.md, "Wall following,
+    session 4")."""
     side_lo: int = 100
     """"side": forward motion pays while the nearer side sensor (0 or 5) reads at least this (the
     wall beside, not lost: a white wall reads 18 at 40 mm, 621 at 30)..."""
@@ -424,10 +426,50 @@ class SeekObstacleConfig:
     """"side": pain per unit of the larger front reading (sensors 2, 3) after: up to 20."""
     contact_pain: float = 10.0
     """"side": pain of an evaluation that ends pressed against a wall."""
+    follow_target: int = 700
+    """"follow": the side reading the follow error is measured from (about 28 mm from a white wall:
+    inside the 4 cm band with room to spare; a hand follower at 500 left the band 13-18 times a
+    window, at 700 5-10, docs/results.md "Wall following, session 4")."""
+    follow_front: int = 2
+    """"follow": weight of the larger front reading (sensors 2, 3) in the follow error (a wall ahead
+    turns the robot away from it as a wall too near on its side does)."""
+    follow_base: int = 48
+    """"follow": added to the error on r0 and subtracted from it on r1 (``b + e``, ``b - e``): the
+    identity program is then the proportional follower at 6 units (48 mm/s), as the free-space and
+    light inputs make the identity program of AVOID and FIND DARK a controller.  Measured, seeds
+    1000-1011, learned of 12: 0 (default) and 0 (cluttered) with 0, 1 and 7 with 48."""
+    follow_tolerance: float = 700.0
+    """"follow": the forward motion pays times 1 - |follow error| / this (before the shift), at least
+    0: all of it on the target line, none when the wall is lost or 700 too near (a wall ahead adds
+    twice its reading to the error, so it pays little)."""
+    follow_outside: float = 0.25
+    """"follow": share of the forward motion that pays where no sensor sees a wall (driving on to find
+    one beats circling or standing in the open)."""
 
 
 #: SEEK OBSTACLE's side-error input: (side reading - side_target) >> SIDE_SHIFT (about +-64).
 SIDE_SHIFT = 3
+#: The follow error is clipped to +-FOLLOW_CLIP before the shift (+-127 after it): large enough
+#: that ``r0 = r0 + 48; r1 = r1 + 48`` spins away from a wall ahead (motors 20, -10) instead of
+#: grinding into it with one wheel stopped.
+FOLLOW_CLIP = PROX_MAX
+
+
+def follow_error(frame: np.ndarray, target: int, front_weight: int) -> int:
+    """The wall follower's error, positive: steer right (left motor faster).
+
+    The nearer side is the one whose larger reading (left: sensors 0-1, right: 4-5) is larger; its
+    error is that reading minus ``target`` plus ``front_weight`` x the larger front reading (2-3),
+    signed so that a wall too near (or ahead) turns the robot away and a wall too far turns it
+    toward the wall; 0 where no sensor sees anything (drive on).  Clipped to +-FOLLOW_CLIP,
+    >> SIDE_SHIFT.
+    """
+    p = frame[PROX].tolist()
+    left, right, front = max(p[0], p[1]), max(p[4], p[5]), max(p[2], p[3])
+    if left == 0 and right == 0 and front == 0:
+        return 0
+    e = left - target + front_weight * front if left >= right else target - right - front_weight * front
+    return (FOLLOW_CLIP if e > FOLLOW_CLIP else -FOLLOW_CLIP if e < -FOLLOW_CLIP else e) >> SIDE_SHIFT
 
 
 def side_error(frame: np.ndarray, target: int) -> int:
@@ -459,6 +501,21 @@ class SeekObstacle(Primitive):
     while the nearer side sensor reads side_lo..side_hi (the wall beside,
     neither lost nor touched), minus front_pain * the larger front reading
     (2, 3), contact_pain when it ends pressed, bump_pain per collision.
+
+    With ``mode = "follow"`` (the default): inputs r0 = follow_base + e,
+    r1 = follow_base - e (e = follow_error: the nearer side's reading, sensors
+    0-1 or 4-5, from follow_target, plus follow_front x the front reading, so
+    that a wall ahead turns the robot away as a wall too near does; 0 where
+    nothing is seen), r2 free front, r3 free rear: the identity program is a
+    proportional follower at 6 units that drives straight on in the open until
+    it meets a wall.  Fitness: the forward motion l + r of the measured wheels
+    (at least 0: a zig-zag along the wall pays, a spin or backing does not)
+    times 1 - |e| / follow_tolerance (on the target line all of it), or
+    follow_outside of it where no sensor sees a wall; minus contact_pain when
+    it ends pressed, bump_pain per collision.  Measured on a hand-written
+    follower (docs/results.md, "Wall following, session 4"): it scores 2-4 an
+    evaluation, standing or spinning 0, a shuttle or a robot pressed against
+    a wall -70 to -100.
     """
 
     name = "seek_obstacle"
@@ -467,16 +524,22 @@ class SeekObstacle(Primitive):
 
     def __init__(self, config=None):
         super().__init__(config)
-        if self.config.mode not in ("side", "front"):
-            raise ValueError(f"seek_obstacle.mode must be 'side' or 'front', got {self.config.mode!r}")
+        if self.config.mode not in ("side", "front", "follow"):
+            raise ValueError(f"seek_obstacle.mode must be 'follow', 'side' or 'front', got {self.config.mode!r}")
         if self.config.mode == "side":
             self.input_names = ("side_error", "minus_side_error", "free_front", "free_rear")
+        elif self.config.mode == "follow":
+            self.input_names = ("follow_error", "minus_follow_error", "free_front", "free_rear")
 
     def inputs(self, frame):
         left, right, front, rear = free_space(frame)
         if self.config.mode == "side":
             e = side_error(frame, self.config.side_target)
             return _i32(e, -e, front, rear)
+        if self.config.mode == "follow":
+            e = follow_error(frame, self.config.follow_target, self.config.follow_front)
+            b = self.config.follow_base
+            return _i32(b + e, b - e, front, rear)
         return _i32(left, right, front, rear)
 
     def fitness(self, ev):
@@ -488,6 +551,15 @@ class SeekObstacle(Primitive):
             pain = (c.front_pain * max(p[2], p[3])
                     + c.contact_pain * bool(ev.info.get("in_contact", False)))
             return pay - pain - self.bump_pain(ev)
+        if c.mode == "follow":
+            moved = max(0.0, float(ev.speeds[0] + ev.speeds[1]))  # ahead, turning or not: see SeekObstacle
+            e = follow_error(ev.after, c.follow_target, c.follow_front) << SIDE_SHIFT
+            if e == 0 and not ev.after[PROX].any():
+                pay = c.follow_outside * moved
+            else:
+                pay = moved * max(0.0, 1.0 - abs(e) / c.follow_tolerance)
+            return (pay - c.contact_pain * bool(ev.info.get("in_contact", False))
+                    - self.bump_pain(ev))
         near = min(_total(ev.after[FRONT_PROX]), c.seek_cap) * c.seek_gain
         return near + c.speed_gain * speed_straight(ev.speeds) - self.bump_pain(ev)
 

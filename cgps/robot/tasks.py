@@ -235,6 +235,13 @@ class WallTaskConfig:
     """Cost per exit from the band (as a collision's)."""
     contact_cost: float = 0.0
     """Cost of an evaluation that ends pressed against a wall (0: the old reward)."""
+    pay_ahead: bool = True
+    """Pay the forward motion as l + r of the measured wheels (at least 0, turning or not) rather than
+    forward_straight (2 x min(l, r)), which pays a proportional follower zig-zagging along a wall
+    almost nothing: SELECT ACTION's tournaments then preferred AVOID OBSTACLE's straight runs across
+    the band.  Measured with SEEK OBSTACLE's "follow" mode, seeds 1000-1011, default arena: learned
+    1 -> 5 of 12, median mm along the band 1,865 -> 3,112 (docs/results.md, "Wall following,
+    session 4")."""
 
 
 class WallFollowing(Task):
@@ -276,8 +283,8 @@ class WallFollowing(Task):
         inside = d is not None and float(d) <= self.band_mm
         exited = self.inside and not inside
         self.inside = inside
-        moved = forward_straight(ev.speeds)
         c = self.config
+        moved = max(0.0, float(ev.speeds[0] + ev.speeds[1])) if c.pay_ahead else forward_straight(ev.speeds)
         reward = ((moved if inside else c.outside_share * moved) - c.bump_cost * ev.bumps - c.exit_cost * exited
                   - c.contact_cost * bool(ev.info.get("in_contact", False)))
         return reward, float(exited), self.travelled_mm(ev) if inside else 0.0
