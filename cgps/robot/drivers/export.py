@@ -28,8 +28,8 @@ import numpy as np
 
 from ...machine.export_c import c_identifier, module_c, program_c
 from ...machine.program import Program
-from ..behaviours import (AMB_DARK, FREE_HALF, LIGHT_SHIFT, FREE_SHIFT, MAX_SPEED, OUTPUT_SHIFT, PROX, PROX_MAX,
-                          SPEED_L, SPEED_R, get_primitive)
+from ..behaviours import (AMB_DARK, FOLLOW_CLIP, FREE_HALF, LIGHT_SHIFT, FREE_SHIFT, MAX_SPEED, OUTPUT_SHIFT, PROX,
+                          PROX_MAX, SIDE_SHIFT, SPEED_L, SPEED_R, SeekObstacleConfig, get_primitive)
 
 _P = PROX.start
 
@@ -80,6 +80,32 @@ void cgps_motor_speeds(const int32_t out[2], int32_t speeds[2])
 """
 
 
+_FOLLOW_C = f"""\
+/* behaviours.follow_error: the nearer side's reading (0-1 or 4-5) from target plus front_weight x the
+   front (2-3), signed to steer away from a wall too near; 0 where nothing is seen; clipped, >> {SIDE_SHIFT}. */
+static int32_t cgps_follow(const int32_t frame[20], int32_t target, int32_t front_weight)
+{{
+    int32_t l = frame[{_P}] > frame[{_P + 1}] ? frame[{_P}] : frame[{_P + 1}];
+    int32_t r = frame[{_P + 4}] > frame[{_P + 5}] ? frame[{_P + 4}] : frame[{_P + 5}];
+    int32_t f = frame[{_P + 2}] > frame[{_P + 3}] ? frame[{_P + 2}] : frame[{_P + 3}];
+    int32_t e;
+    if (l == 0 && r == 0 && f == 0)
+        return 0;
+    e = l >= r ? l - target + front_weight * f : target - r - front_weight * f;
+    e = e > {FOLLOW_CLIP} ? {FOLLOW_CLIP} : (e < -{FOLLOW_CLIP} ? -{FOLLOW_CLIP} : e);
+    return cgps_asr(e, {SIDE_SHIFT}u);
+}}
+"""
+
+
+def _seek_follow(cfg: dict[str, Any]) -> tuple[str, ...]:
+    """SEEK OBSTACLE's "follow" inputs in C, with the state's numbers (behaviours.SeekObstacle)."""
+    d = SeekObstacleConfig()
+    t, w, b = (int(cfg.get(k, getattr(d, k))) for k in ("follow_target", "follow_front", "follow_base"))
+    e = f"cgps_follow(frame, {t}, {w})"
+    return (f"{b} + {e}", f"{b} - {e}", _FREE["front"], _FREE["rear"])
+
+
 def _mapping_prelude(exprs) -> str:
     """The helpers the mapping uses (only those: an unused static function is a warning)."""
     text = " ".join(exprs)
@@ -90,6 +116,8 @@ def _mapping_prelude(exprs) -> str:
         parts.append(_FREE_C)
     if "cgps_light" in text:
         parts.append(_LIGHT_C)
+    if "cgps_follow" in text:
+        parts.append(_FOLLOW_C)
     parts.append(_SPEEDS_C)
     return "\n".join(parts)
 
@@ -172,9 +200,13 @@ def controller_c(state: dict[str, Any], population: str, source: str = "") -> st
         exprs = INPUTS_C.get(population)
         if population == "go_ahead" and not state["config"].get("go_ahead", {}).get("feel_stall", True):
             exprs = GO_AHEAD_IR_ONLY
-        if population == "seek_obstacle" and state["config"].get("seek_obstacle", {}).get("mode", "front") != "front":
-            exprs = None  # INPUTS_C holds the free-space inputs only (behaviours.SeekObstacleConfig.mode)
-        prim = get_primitive(population)
+        seek_cfg = state["config"].get("seek_obstacle", {})
+        if population == "seek_obstacle" and seek_cfg.get("mode", "front") == "follow":
+            exprs = _seek_follow(seek_cfg)
+        elif population == "seek_obstacle" and seek_cfg.get("mode", "front") != "front":
+            exprs = None  # no C mapping of the "side" mode (behaviours.SeekObstacleConfig.mode)
+        prim = get_primitive(population, SeekObstacleConfig(**{"mode": "front", **seek_cfg})
+                             if population == "seek_obstacle" else None)
         if exprs is None or len(exprs) != prim.n_inputs:
             extra += f"\n/* {population}: no C input mapping is known; call {ident}_program yourself. */\n"
         else:
