@@ -138,6 +138,60 @@ def test_class_rule_names_parked_robots():
     # shuttling to and fro in front of one wall: metres in the band, no progress along it
     assert classify("wall", [w(band_exits=20), w(band_exits=0, mm_in_band=6000, mm_along_band=600)],
                     120.0) == "not_learned"
+    # circling on one spot: metres travelled over a few floor cells is not moving; staying in the
+    # dark is (the dark task); an env without poses (0 cells) is not judged by them
+    assert classify("avoid", [w(), w(floor_cells=40)], 120.0) == "learned"
+    assert classify("avoid", [w(), w(floor_cells=6)], 120.0) == "parked"
+    assert classify("wall", [w(band_exits=20), w(band_exits=4, floor_cells=6)], 120.0) == "parked"
+    assert classify("dark", [w(), w(dark_s=110, floor_cells=1)], 120.0) == "learned"
+    assert classify("avoid", [w(), w(floor_cells=0)], 120.0) == "learned"
+
+
+@pytest.mark.parametrize("wheels", [(10, 5), (20, 12)])
+def test_a_scripted_circle_is_not_learned_avoidance(wheels):
+    """Driving one constant circle avoids every wall of the default arena; the rule must not call it
+    learned (it covers a few floor cells), while a wanderer's path covers dozens."""
+    import numpy as np
+    from cgps.robot.controller import TOURNAMENT_SIZE, make_env
+    from cgps.robot.measures import MeasureCounter, classify
+
+    env = make_env("default")
+    obs, info = env.reset(seed=1000)
+    c = MeasureCounter()
+    c.rebase(info)
+    windows = []
+    for i in range(2 * 100 * TOURNAMENT_SIZE):
+        after, _, _, _, info = env.step(np.array(wheels, dtype=np.float32))
+        c.update(info, obs, after, 0.3, float(env.unwrapped.wall_band_mm))
+        obs = after
+        if (i + 1) % (100 * TOURNAMENT_SIZE) == 0:
+            windows.append(c.take())
+    env.close()
+    last = windows[-1]
+    assert last["collisions"] <= 10 and last["mm_travelled"] > 5000  # it does avoid, and travels
+    assert 1 <= last["floor_cells"] < 16
+    assert classify("avoid", windows, 120.0) == "parked"
+
+
+def test_floor_cells_count_distinct_cells_and_resume():
+    import numpy as np
+    from cgps.robot.measures import FLOOR_CELL_MM, MeasureCounter
+
+    frame = np.zeros(20, dtype=np.int32)
+    c = MeasureCounter()
+    c.rebase({"pose": (50.0, 50.0)})
+    path = [(50.0 + 0.5 * FLOOR_CELL_MM * i, 50.0) for i in range(1, 9)]  # 4.5 cells further east
+    back = list(reversed(path))
+    for p in path[:4]:
+        c.update({"pose": p}, frame, frame, 0.3, 40.0)
+    twin = MeasureCounter()
+    twin.load_state_dict(c.state_dict())
+    for m in (c, twin):
+        for p in path[4:] + back:
+            m.update({"pose": p}, frame, frame, 0.3, 40.0)
+    a, b = c.take(), twin.take()
+    assert a["floor_cells"] == b["floor_cells"] == 5  # cells 0..4, the way back adds none
+    assert c.take()["floor_cells"] == 1  # a new window starts in the cell the robot is in
 
 
 def test_mm_along_band_counts_progress_not_path():

@@ -14,7 +14,10 @@ Beside the env's counters, the counter derives ``mm_along_band`` from the poses
 it is given: the progress along the walls (see MeasureCounter), which a robot
 that shuttles to and fro in front of a wall, spins, or circles on one spot
 inside the band does not collect (``mm_in_band`` counts the centre's path, and
-those robots travel metres of it without going anywhere).
+those robots travel metres of it without going anywhere); and ``floor_cells``,
+the number of FLOOR_CELL_MM floor cells the centre was in at the end of an
+evaluation of the window: how much of the arena the robot went over (a robot
+that circles on one spot travels metres and covers a few cells).
 
 ``classify`` names what a run does in its last window: ``learned`` (the task
 done while moving), ``parked`` (a good metric, but standing still or pressed
@@ -24,6 +27,7 @@ against a wall) or ``not_learned``; the thresholds are fields of
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -31,13 +35,18 @@ import numpy as np
 
 #: The window measures every run records, in the order results.json lists them.
 MEASURES = ("collisions", "contact_s", "mm_travelled", "dark_s", "band_exits", "mm_in_band",
-            "mm_along_band")
+            "mm_along_band", "floor_cells")
 
 #: Evaluations per span of ``mm_along_band``: 10 (3 s, one SELECT ACTION individual's time in
 #: control, cgps.robot.controller.SLOW_FACTOR).  Long enough that a robot shuttling to and fro
 #: (about 15 mm a span, measured) or circling on one spot gets little; short enough that a
 #: robot following a wall around a corner or a round obstacle keeps most of its path.
 ALONG_SPAN_EVALS = 10
+
+#: Side (mm) of the floor cells ``floor_cells`` counts: about two body widths (the Khepera is 55 mm
+#: across), so that a robot circling or spinning on one spot enters a handful of them in a window
+#: and one that wanders enters dozens.
+FLOOR_CELL_MM = 100.0
 
 from cgps_sim.frame import DISTANCE_LEFT as _DIST_L, DISTANCE_RIGHT as _DIST_R
 from cgps_sim.khepera import ENCODER_MM_PER_PULSE as MM_PER_PULSE  # 0.08 mm (Khepera manual, 2.2)
@@ -57,6 +66,10 @@ class MeasureCounter:
     times the share of its evaluations that end inside the band
     (``info["wall_distance"]`` <= band_mm).  A span counts in the window in
     which it ends.  Without poses it stays 0.
+
+    ``floor_cells`` (from the poses too): the distinct FLOOR_CELL_MM cells of
+    the floor the centre was in at the end of the window's evaluations (and at
+    its start); 0 without poses.
     """
 
     def __init__(self):
@@ -64,14 +77,18 @@ class MeasureCounter:
         self._acc = dict.fromkeys(MEASURES, 0.0)
         self._inside = False  # the per-step band fallback's state
         self._span: list[float] | None = None  # [x0, y0, evaluations, of them in the band]
+        self._cells: set[tuple[int, int]] = set()  # the floor cells entered in this window
+        self._now: tuple[int, int] | None = None  # the cell the centre is in
 
     def rebase(self, info: Mapping[str, Any] | None) -> None:
         """Take the env's counters in ``info`` as the new origin (after reset or lift)."""
         self._last = {k: float(info[k]) for k in MEASURES if info is not None and k in info}
         self._inside = False
         self._span = None
+        self._cells, self._now = set(), None
         if info is not None and "pose" in info:
             self._span = [float(info["pose"][0]), float(info["pose"][1]), 0, 0]
+            self._acc["floor_cells"] += self._enter(info["pose"])
 
     def update(self, info: Mapping[str, Any], before: np.ndarray, after: np.ndarray,
                eval_s: float, band_mm: float) -> None:
@@ -88,6 +105,9 @@ class MeasureCounter:
     def _fallback(self, k, info, before, after, eval_s, band_mm) -> float:
         if k == "mm_along_band":
             return self._along(info, band_mm)
+        if k == "floor_cells":
+            pose = info.get("pose")
+            return 0.0 if pose is None else self._enter(pose)
         if k == "collisions":
             return float(info.get("bumps", 0))
         if k == "contact_s":
@@ -128,14 +148,29 @@ class MeasureCounter:
         self._span = [x, y, 0, 0]
         return out
 
+    def _enter(self, pose) -> float:
+        """1.0 if ``pose``'s centre is in a floor cell not yet entered in this window (it now is)."""
+        cell = (math.floor(float(pose[0]) / FLOOR_CELL_MM), math.floor(float(pose[1]) / FLOOR_CELL_MM))
+        self._now = cell
+        if cell in self._cells:
+            return 0.0
+        self._cells.add(cell)
+        return 1.0
+
     def take(self) -> dict[str, float]:
         out = {k: round(v, 6) for k, v in self._acc.items()}
         self._acc = dict.fromkeys(MEASURES, 0.0)
+        self._cells = set()
+        if self._now is not None:  # the new window starts in the cell the robot is in
+            self._cells.add(self._now)
+            self._acc["floor_cells"] = 1.0
         return out
 
     def state_dict(self) -> dict[str, Any]:
         return {"last": dict(self._last), "acc": dict(self._acc), "inside": self._inside,
-                "span": None if self._span is None else list(self._span)}
+                "span": None if self._span is None else list(self._span),
+                "cells": sorted([int(a), int(b)] for a, b in self._cells),
+                "now": None if self._now is None else list(self._now)}
 
     def load_state_dict(self, d: Mapping[str, Any]) -> None:
         self._last = {k: float(v) for k, v in d["last"].items()}
@@ -143,6 +178,9 @@ class MeasureCounter:
         self._inside = bool(d["inside"])
         sp = d.get("span")
         self._span = None if sp is None else [float(sp[0]), float(sp[1]), int(sp[2]), int(sp[3])]
+        self._cells = {(int(a), int(b)) for a, b in d.get("cells", ())}
+        now = d.get("now")
+        self._now = None if now is None else (int(now[0]), int(now[1]))
 
 
 @dataclass(frozen=True)
@@ -162,6 +200,14 @@ class ClassRule:
     2,000 is 10 % of that, a robot that creeps or turns on the spot stays below it)."""
     max_contact_share: float = 0.2
     """Largest share of the window's time in contact with a wall for a moving robot."""
+    min_floor_cells: float = 16.0
+    """Fewest floor cells (``floor_cells``, FLOOR_CELL_MM a side) a moving robot goes over in the
+    window (but in the dark task).  Without it, a robot driving a constant circle on one spot counted
+    as having learned to avoid: wheels (10, 5) or (20, 12), scripted, were classed learned on the
+    default, open_round and grey arenas, covering 4-13 cells; learned avoid runs (seeds 1000-1011,
+    default, grey, corridors, gen:101) cover 20-73, and in the cluttered arena 3 of the 7 runs the
+    rule without it named learned were spinning on one spot (1-2 cells).  A window of an env that
+    gives no poses has 0 cells and is not judged by them."""
     avoid_max_collisions: float = 10.0
     """avoid: at most this many collisions in the window (Table 2's worst rate at 800-1000 is 8-11)."""
     dark_min_s: float = 60.0
@@ -178,7 +224,8 @@ class ClassRule:
 
     def describe(self) -> str:
         return (f"moving: <= {100 * self.max_contact_share:g} % of the time in contact and (but in the "
-                f"dark task, where staying still in the dark is the task) >= {self.min_mm:g} mm travelled; good: avoid <= {self.avoid_max_collisions:g} collisions, "
+                f"dark task, where staying still in the dark is the task) >= {self.min_mm:g} mm travelled over "
+                f">= {self.min_floor_cells:g} floor cells of {FLOOR_CELL_MM:g} mm; good: avoid <= {self.avoid_max_collisions:g} collisions, "
                 f"dark >= {self.dark_min_s:g} s in the dark, wall exits <= "
                 f"{self.wall_max_exit_ratio:g} x those of the first window with >= "
                 f"{self.wall_min_mm_in_band:g} mm in the band and >= {self.wall_min_mm_along_band:g} mm "
@@ -188,9 +235,13 @@ class ClassRule:
 
 def is_moving(m: Mapping[str, float], window_s: float, rule: ClassRule, task: str = "avoid") -> bool:
     """Not parked: not pressed against a wall and (but in the dark task, where staying still in
-    the dark is the task) travelling at least ``min_mm``."""
+    the dark is the task) travelling at least ``min_mm`` over at least ``min_floor_cells`` cells
+    of the floor."""
     free = m["contact_s"] <= rule.max_contact_share * window_s
-    return free if task == "dark" else free and m["mm_travelled"] >= rule.min_mm
+    if task == "dark":
+        return free
+    cells = m.get("floor_cells", 0.0)
+    return free and m["mm_travelled"] >= rule.min_mm and not 0.0 < cells < rule.min_floor_cells
 
 
 def is_good(task: str, m: Mapping[str, float], first: Mapping[str, float], rule: ClassRule) -> bool:
