@@ -10,6 +10,24 @@ frames met: share that stop, mean speed); how SELECT ACTION's programs choose on
 light and dark frames (share choosing FIND DARK); and the spread of SELECT
 ACTION's settled tournament fitness (between-individual share of its variance
 from the two matches' pairs).
+
+Other measurements (``--mode``; each over seeds, the second half of CYCLES cycles):
+
+- ``hand``: FIND DARK's population all the hand-made program
+  (cgps.robot.behaviours.HAND_FIND_DARK), SELECT ACTION's all "choose FIND DARK",
+  learning off: what the inputs and outputs allow (seconds in the dark per window).
+- ``exits``: per contestant stint (its evaluations in a row) that starts in the
+  dark, whether the robot leaves the dark during it, for untried individuals
+  (never won a match: fresh offspring) and tried ones, per primitive.
+- ``matches``: FIND DARK's matches where both contestants were mostly in the dark
+  and one ended more evaluations standing (measured |l|+|r| <= 2): how often the
+  stiller won; and how many matches were between a contestant in the dark and one
+  in the light.
+- ``compete``: half of FIND DARK's population the hand-made program, learning on,
+  SELECT ACTION fixed to FIND DARK: how often it wins its matches against other
+  programs, and how many copies are left after each 100 cycles.
+- ``light``: what the robot does in the light: the lengths of its spells in the
+  light (s), its measured speed and time in contact there.
 """
 import argparse
 import json
@@ -19,7 +37,9 @@ from multiprocessing import Pool
 import numpy as np
 
 from cgps import common
-from cgps.robot.behaviours import AMB
+from cgps.gp.population import Population
+from cgps.machine.program import Program
+from cgps.robot.behaviours import AMB, HAND_FIND_DARK
 from cgps.robot.controller import ControllerConfig, OnlineController, make_env
 
 CYCLES = 1100
@@ -115,6 +135,197 @@ def one(args):
     return out
 
 
+def _controller(arena, seed, sets):
+    cfg = ControllerConfig()
+    if sets:
+        cfg = common.override(cfg, sets)
+    env = make_env(arena)
+    return env, OnlineController(env, "dark", cfg, seed=seed)
+
+
+def _fill(c, pop_index, programs):
+    """Population ``pop_index`` (None: SELECT ACTION's) made of ``programs`` (as many as its size)."""
+    old = c.select_population if pop_index is None else c.populations[pop_index]
+    new = Population(old.n_inputs, old.n_outputs, old.config, programs=programs)
+    if pop_index is None:
+        c.select_population = new
+    else:
+        c.populations[pop_index] = new
+
+
+def _fd_index(c):
+    return [p.name for p in c.primitives].index("find_dark")
+
+
+def _fix_select_on_find_dark(c):
+    """SELECT ACTION always choosing FIND DARK (r[k] = 1 > 0 = the others)."""
+    k, n = _fd_index(c), c.selector.n_outputs
+    text = "".join(f"r{i} = r{i} ^ r{i}\n" for i in range(n) if i != k) + f"r{k} = r{k} ^ r{k}\nr{k} = r{k} + 1\n"
+    _fill(c, None, [Program.from_text(text)] * c.select_population.config.size)
+
+
+def mode_hand(args):
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets + ["learn=false"])
+    k = _fd_index(c)
+    _fill(c, k, [Program.from_text(HAND_FIND_DARK)] * c.populations[k].config.size)
+    _fix_select_on_find_dark(c)
+    c.run(cycles)
+    env.close()
+    return {"seed": seed, "dark_s": [round(w.measure, 1) for w in c.windows]}
+
+
+def mode_exits(args):
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets)
+    names = [p.name for p in c.primitives]
+    stints, cur, state = [], [None], [False]
+    orig = c._score_primitive
+
+    def score(p, pend, ind, ev, fit):
+        key = (p, id(pend), len(pend.fits))
+        if cur[0] != key:
+            cur[0] = key
+            stints.append([p, ind.fitness is None, state[0], False, c.evaluations])
+        d = bool(ev.info.get("in_dark", False))
+        if stints[-1][2] and not d:
+            stints[-1][3] = True
+        state[0] = d
+        orig(p, pend, ind, ev, fit)
+    c._score_primitive = score
+    c.run(cycles)
+    env.close()
+    half = c.evaluations // 2
+    out = {"seed": seed, "dark_s": [round(w.measure, 1) for w in c.windows]}
+    for i, nm in enumerate(names):
+        for untried in (False, True):
+            s_ = [x for x in stints if x[4] > half and x[0] == i and x[1] == untried and x[2]]
+            out[f"{nm}_{'untried' if untried else 'tried'}"] = [len(s_), sum(x[3] for x in s_)]
+    return out
+
+
+def mode_matches(args):
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets)
+    k = _fd_index(c)
+    where = {}
+    orig_score, orig_settle = c._score_primitive, c._settle
+    out = {"seed": seed, "dark_dark": 0, "stiller_won": 0, "stiller_lost": 0, "light_light": 0, "mixed": 0,
+           "mixed_dark_won": 0}
+
+    def score(p, pend, ind, ev, fit):
+        if p == k:
+            w = where.setdefault(id(pend), [])
+            if len(w) <= len(pend.fits):
+                w.append([0, 0, 0])  # evaluations in the dark, evaluations, evaluations ending standing
+            sp = ev.after[16:18].tolist()
+            w[-1][0] += bool(ev.info.get("in_dark", False))
+            w[-1][1] += 1
+            w[-1][2] += abs(sp[0]) + abs(sp[1]) <= 2
+        orig_score(p, pend, ind, ev, fit)
+
+    def settle(pop, pend):
+        w = where.pop(id(pend), None)
+        if pop is c.populations[k] and w is not None and c.evaluations > cycles * 2:
+            for a, b in ((0, 1), (2, 3)):
+                da, db = w[a][0] * 2 > w[a][1], w[b][0] * 2 > w[b][1]
+                a_won = pend.fits[a] >= pend.fits[b]
+                if da and db:
+                    out["dark_dark"] += 1
+                    if w[a][2] != w[b][2]:
+                        out["stiller_won" if (w[a][2] > w[b][2]) == a_won else "stiller_lost"] += 1
+                elif not da and not db:
+                    out["light_light"] += 1
+                else:
+                    out["mixed"] += 1
+                    out["mixed_dark_won"] += a_won == da
+        orig_settle(pop, pend)
+    c._score_primitive, c._settle = score, settle
+    c.run(cycles)
+    env.close()
+    out["dark_s"] = [round(w.measure, 1) for w in c.windows]
+    return out
+
+
+def mode_compete(args):
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets)
+    k = _fd_index(c)
+    hand = Program.from_text(HAND_FIND_DARK)
+    _fill(c, k, [hand if i % 2 == 0 else ind.program for i, ind in enumerate(c.populations[k].individuals)])
+    _fix_select_on_find_dark(c)
+    out = {"seed": seed, "hand_won": 0, "hand_lost": 0, "copies": []}
+    orig = c._settle
+
+    def settle(pop, pend):
+        if pop is c.populations[k]:
+            for a, b in ((0, 1), (2, 3)):
+                ha = pop.individuals[pend.idx[a]].program == hand
+                hb = pop.individuals[pend.idx[b]].program == hand
+                if ha != hb:
+                    out["hand_won" if (pend.fits[a] >= pend.fits[b]) == ha else "hand_lost"] += 1
+        orig(pop, pend)
+    c._settle = settle
+    for _ in range(cycles // 100):
+        c.run(100)
+        out["copies"].append(sum(ind.program == hand for ind in c.populations[k].individuals))
+    env.close()
+    out["dark_s"] = [round(w.measure, 1) for w in c.windows]
+    return out
+
+
+def mode_light(args):
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets)
+    rec = []
+    for _ in range(cycles * 4):
+        s = c.step()
+        sp = c.obs[16:18].tolist()
+        rec.append((bool(s.info.get("in_dark", False)), bool(s.info.get("in_contact", False)),
+                    abs(sp[0]) + abs(sp[1])))
+    env.close()
+    r = rec[len(rec) // 2:]
+    light = [q for q in r if not q[0]]
+    spells, n = [], 0
+    for q in r:
+        if not q[0]:
+            n += 1
+        elif n:
+            spells.append(round(n * c.eval_period))
+            n = 0
+    return {"seed": seed, "dark_s": [round(w.measure, 1) for w in c.windows],
+            "light_share": round(len(light) / len(r), 2),
+            "light_speed": round(float(np.mean([q[2] for q in light])), 1) if light else -1,
+            "light_contact": round(float(np.mean([q[1] for q in light])), 2) if light else -1,
+            "light_spells_s": spells + ([f"{round(n * c.eval_period)}+"] if n else [])}
+
+
+MODES = {"hand": mode_hand, "exits": mode_exits, "matches": mode_matches, "compete": mode_compete,
+         "light": mode_light}
+
+
+def run_mode(a, seeds):
+    """Run ``a.mode`` on ``seeds``; print each run and the sums of the counts."""
+    cycles = a.cycles or (200 if a.mode == "hand" else CYCLES)
+    total, last = {}, []
+    with Pool(a.jobs) as pool:
+        for o in pool.imap(MODES[a.mode], [(a.arena, s, list(a.set), cycles) for s in seeds]):
+            print(json.dumps(o), flush=True)
+            last.append(o["dark_s"][-1])
+            for key, v in o.items():
+                if key in ("seed", "dark_s", "copies", "light_spells_s") or isinstance(v, str):
+                    continue
+                if isinstance(v, list):
+                    t = total.setdefault(key, [0, 0])
+                    t[0] += v[0]
+                    t[1] += v[1]
+                else:
+                    total[key] = round(total.get(key, 0) + v, 2)
+    print("sums:", json.dumps(total))
+    print("last window: mean", round(float(np.mean(last)), 1), "median", round(float(np.median(last)), 1),
+          ">=60:", sum(x >= 60 for x in last), "of", len(last))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--arena", default="default")
@@ -123,11 +334,17 @@ def main(argv=None):
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--const", action="append", default=[])
     ap.add_argument("--brief", action="store_true")
+    ap.add_argument("--mode", choices=sorted(MODES), help="another measurement (see the docstring)")
+    ap.add_argument("--hand", action="store_const", const="hand", dest="mode", help="the same as --mode hand")
+    ap.add_argument("--cycles", type=int, default=0, help="cycles per run (default 1100; --mode hand 200)")
     a = ap.parse_args(argv)
     lo, _, hi = a.seeds.partition("-")
     seeds = range(int(lo), int(hi or lo) + 1)
     if any(s < 12 for s in seeds):
         sys.exit("tune on seeds >= 12 only (0-11 are reported)")
+    if a.mode:
+        run_mode(a, seeds)
+        return
     sets = list(a.set)
     last, last3, canon_stop, canon_l, canon_d = [], [], [], [], []
     with Pool(a.jobs) as pool:

@@ -594,6 +594,25 @@ class FindDark(Primitive):
                 - c.wall_pain * wall_pain(ev, c.prox_pain, c.approach_pain))
 
 
+#: A FIND DARK program written by hand, in the text form of cgps.Program.from_text: the light
+#: inputs times the crossed free space on each side, so that each motor runs at full speed in the
+#: room light and slows as its side gets crowded (it turns away from walls) or dark (it turns
+#: toward the dark and stands where it is dark), plus a turn on the spot when the front is
+#: blocked.  It shows what these inputs and outputs allow (an upper bound for what evolution can
+#: find): with SELECT ACTION always choosing it and learning off, it holds 120 s in the dark in
+#: the last of two windows on the default arena, seeds 1000-1003 (docs/results.md,
+#: "Hiding in the dark, session 4"; ``scripts/diag_dark.py --hand``).
+HAND_FIND_DARK = """
+r3 = r3 + 64   # free space on the right, 0 (touching) .. 127 (clear)
+r4 = r4 + 64   # on the left
+r0 = r0 * r3   # left motor: the light on the left times the free space on the right
+r1 = r1 * r4   # right motor: the light on the right times the free space on the left
+r0 = r0 >> 5
+r1 = r1 >> 5
+r6 = r5 - 63   # free space in front - 63: 0 when clear, down to -127 when blocked
+r0 = r0 - r6   # a blocked front speeds the left motor: it turns right on the spot
+"""
+
 #: Default primitives, in the order of the paper's list.
 DEFAULT_PRIMITIVES = ("go_ahead", "avoid_obstacle", "seek_obstacle", "find_dark")
 
