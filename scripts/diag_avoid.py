@@ -76,6 +76,7 @@ def one(args):
             stories.append({"prev": events[i - 1], "at": events[i], "evals": j - i,
                             "after": events[j] if j < len(events) else None})
     out = {"seed": seed, "prims": prims, "pressed_at_end": pressed_at, "stories": stories,
+           "last_cmds": [e["cmd"] for e in events],
            "last_bumps": float(last[:, 3].sum()),
            "last_contact": float(last[:, 2].mean()),
            "share": [float((last[:, 0] == k).mean()) for k in range(len(prims))],
@@ -118,6 +119,10 @@ def main():
               "share", [round(x, 2) for x in r["share"]],
               "contact|prim", [round(x, 2) for x in r["contact_share_by_prim"]],
               "spd", [round(x, 1) for x in r["speed_last_mean"]])
+        cmd = r["last_cmds"]
+        print("   last window's commands: ahead %.2f back %.2f spin %.2f (both wheels > 0, < 0, opposite)"
+              % tuple(sum(1 for l, rr in cmd if t(l, rr)) / max(1, len(cmd)) for t in (
+                  lambda l, rr: l > 0 and rr > 0, lambda l, rr: l < 0 and rr < 0, lambda l, rr: l * rr < 0)))
         st = r["stories"]
         if st:
             by = [sum(1 for x in st if x["at"]["p"] == k) for k in range(len(r["prims"]))]

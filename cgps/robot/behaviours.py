@@ -254,9 +254,9 @@ class GoAheadConfig:
     whatever the rear: the crossed vehicle spins on the spot, which frees a round body pressed from
     any side) or "touching" (all three free spaces -FREE_HALF, and only while the rear is clear: the
     vehicle backs straight, the reading before the simulator let a pressed robot turn).  Measured,
-    avoid, seeds 1000-1011, runs learned of 12, touching -> turn: default 9 -> 12, cluttered 7 -> 6,
-    grey 10 -> 11, corridors 10 -> 11, gen:100 10 -> 9, gen:120 11 -> 12 (docs/results.md,
-    "Avoidance and adaptation, session 4")."""
+    avoid, seeds 1000-1011, runs learned of 12, touching -> turn: default 9 -> 12, cluttered 4 -> 2
+    (the runs stay on one spot, spinning), grey 10 -> 11, corridors 10 -> 11, gen:100 9 -> 9,
+    gen:120 11 -> 12 (docs/results.md, "Avoidance and adaptation, session 4")."""
 
     def __post_init__(self):
         if self.stall_as not in STALL_READINGS:
