@@ -26,6 +26,10 @@ Other measurements (``--mode``; each over seeds, the second half of CYCLES cycle
 - ``compete``: half of FIND DARK's population the hand-made program, learning on,
   SELECT ACTION fixed to FIND DARK: how often it wins its matches against other
   programs, and how many copies are left after each 100 cycles.
+- ``forget``: at each spell in the light of 30 s or more (second half), what FIND DARK's
+  population does on a canonical dark frame (share standing) and what SELECT ACTION's chooses
+  (share choosing FIND DARK on a light and a dark frame), when the spell starts and when it ends:
+  whether the populations lose the task while the robot is in the light.
 - ``light``: what the robot does in the light: the lengths of its spells in the
   light (s), its measured speed and time in contact there.
 """
@@ -300,7 +304,33 @@ def mode_light(args):
             "light_spells_s": spells + ([f"{round(n * c.eval_period)}+"] if n else [])}
 
 
-MODES = {"hand": mode_hand, "exits": mode_exits, "matches": mode_matches, "compete": mode_compete,
+def mode_forget(args):
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets)
+    was, start, spells = True, None, []
+    for _ in range(cycles * 4):
+        s = c.step()
+        d = bool(s.info.get("in_dark", False))
+        if was and not d:
+            start = (c.evaluations, _frames_stats(c, [_frame(480)], [_frame(95)]))
+        elif d and not was and start is not None:
+            length = (c.evaluations - start[0]) * c.eval_period
+            if start[0] > cycles * 2 and length >= 30:
+                spells.append((length, start[1], _frames_stats(c, [_frame(480)], [_frame(95)])))
+            start = None
+        was = d
+    if start is not None and start[0] > cycles * 2 and (c.evaluations - start[0]) * c.eval_period >= 30:
+        spells.append(((c.evaluations - start[0]) * c.eval_period, start[1],
+                       _frames_stats(c, [_frame(480)], [_frame(95)])))
+    env.close()
+    out = {"seed": seed, "dark_s": [round(w.measure, 1) for w in c.windows], "spells": len(spells)}
+    for key in ("fd_stop_in_dark", "select_fd_light", "select_fd_dark"):
+        out[key + "_start_end"] = [round(sum(sp[1][key] for sp in spells), 2), round(sum(sp[2][key] for sp in spells), 2)]
+    out["spell_s"] = [round(sp[0]) for sp in spells]
+    return out
+
+
+MODES = {"hand": mode_hand, "forget": mode_forget, "exits": mode_exits, "matches": mode_matches, "compete": mode_compete,
          "light": mode_light}
 
 
@@ -313,7 +343,7 @@ def run_mode(a, seeds):
             print(json.dumps(o), flush=True)
             last.append(o["dark_s"][-1])
             for key, v in o.items():
-                if key in ("seed", "dark_s", "copies", "light_spells_s") or isinstance(v, str):
+                if key in ("seed", "dark_s", "copies", "light_spells_s", "spell_s") or isinstance(v, str):
                     continue
                 if isinstance(v, list):
                     t = total.setdefault(key, [0, 0])
