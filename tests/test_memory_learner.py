@@ -251,3 +251,31 @@ def test_substeps_plan_three_times_per_evaluation_and_keep_the_env_step():
     assert calls == [10, 10, 10] and env.unwrapped.ticks_per_step == 30
     assert L.eval_period == pytest.approx(0.3)
     env.close()
+
+
+def test_interactions_rank_every_candidate_alike_where_nothing_is_near():
+    from cgps.robot.learners.memory import VIEWS, interactions, motion_terms
+    L = MemoryLearner(FakeKhepera(seed=0), "avoid", config(regress="interact"), seed=0)
+    cases = L._cases.copy()
+    cases[:, :4] = 63                       # free space all round
+    cases[:, 4] = 0
+    F = interactions(VIEWS["avoid"], cases)
+    assert F.shape == (81, L.n_features) and L.n_features == 5 + 4 * 4
+    assert np.ptp(F, axis=0).max() == 0     # no column tells the candidates apart
+    cases[:, 2] = 0                         # something 3 cm ahead
+    F = interactions(VIEWS["avoid"], cases)
+    near = 63
+    assert F[:, 5 + 2 * 4:5 + 3 * 4].tolist() == (near * motion_terms(cases[:, 5], cases[:, 6])).tolist()
+    with_terms = interactions(VIEWS["avoid"], cases, action_terms=True)
+    assert with_terms.shape[1] == F.shape[1] + 4
+
+
+def test_interact_learner_fits_and_plans_with_its_columns():
+    L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(regress="interact", memory_size=30,
+                                                          window_cycles=10), seed=1)
+    L.run(10)
+    X_, y = L.memory.cases()
+    best = L.best_model()
+    assert L.scales().shape == (16, L.n_features + 2)
+    assert model_errors([best.fn], X_, y, regress="interact", loo=True,
+                        features=L.features)[0] == pytest.approx(L.errors().min(), rel=1e-6)

@@ -182,7 +182,20 @@ class MemoryConfig:
     regress: str = "inputs"
     """How a model's output becomes its prediction: "output" linear scaling (a + b * output, a
     and b fitted to the memory), "inputs" a linear model of the inputs with the output as one
-    more input (fitted to the memory), "none" the output as it is."""
+    more input (fitted to the memory), "interact" the same on the sensor aggregates and the
+    products of how near each side is with how the candidate moves (``interactions``), "none"
+    the output as it is."""
+    pleasure_steps: float = 1.0
+    """With predict "pain", the planner adds the candidate's pleasure times this (1: for the step
+    it is driven alone; the horizon's discounted sum, 3.69 at the defaults, as if it were held for
+    the whole target, as the predicted pain is)."""
+    gate_output: bool = False
+    """With regress "interact", the program's output enters the regression times how near the
+    nearest thing is (0 clear .. 1 touching), as the interactions do: the evolved term can tell
+    candidates apart only where something is near."""
+    action_terms: bool = False
+    """With regress "interact", also the candidate's motion alone (forward, backward, turn,
+    |turn|: terms that rank the candidates the same wherever the robot is)."""
     loo: bool = True
     """With regress "inputs", a model's error is its leave-one-out error over the memory (each
     event predicted by the fit on the others; Regression.fit)."""
@@ -233,6 +246,8 @@ class MemoryConfig:
             bad(f"window_cycles must be >= 1, got {self.window_cycles}")
         if self.substeps < 1 or self.horizon < 1:
             bad(f"substeps and horizon must be >= 1, got {self.substeps} and {self.horizon}")
+        if self.pleasure_steps < 0:
+            bad(f"pleasure_steps must be >= 0, got {self.pleasure_steps}")
         if not 0.0 <= self.discount <= 1.0:
             bad(f"discount must be in [0, 1], got {self.discount}")
 
@@ -306,11 +321,14 @@ def approach(frame, l, r) -> np.ndarray:
 
 class ModelView(NamedTuple):
     """What a world model sees: sensor aggregates from the frame, how the candidate speeds
-    approach what is seen, the speeds, and the pleasure of the speeds."""
+    approach what is seen, the speeds, and the pleasure of the speeds.  ``free_columns``: the
+    sensor aggregates that are free space (FREE_HALF - 1 when nothing is near; ``interactions``
+    multiplies how near each is with the candidate's motion)."""
 
     sensor_names: tuple[str, ...]
     sensors: Callable[[np.ndarray], tuple[int, ...]]
     pleasure: Callable[[np.ndarray, np.ndarray], np.ndarray]
+    free_columns: tuple[int, ...] = (0, 1, 2, 3)
 
     @property
     def input_names(self) -> tuple[str, ...]:
@@ -325,8 +343,49 @@ _FREE = ("free_left", "free_right", "free_front", "free_rear")
 VIEWS = {
     "avoid": ModelView(_FREE, _free, _pleasure_any),
     "wall": ModelView(_FREE, _free, _pleasure_forward),
-    "dark": ModelView(("amb_right", "amb_left", "amb_rear", "free_front"), _ambient, _pleasure_any),
+    "dark": ModelView(("amb_right", "amb_left", "amb_rear", "free_front"), _ambient, _pleasure_any, (3,)),
 }
+
+
+def motion_terms(l, r) -> np.ndarray:
+    """How candidate speeds move the body, (n, 4): forward (l + r when > 0), backward (-(l + r)
+    when > 0), turn (r - l, > 0 to the left) and |turn|."""
+    l = np.asarray(l, dtype=np.float64)
+    r = np.asarray(r, dtype=np.float64)
+    fwd, turn = l + r, r - l
+    return np.stack([np.maximum(fwd, 0.0), np.maximum(-fwd, 0.0), turn, np.abs(turn)], axis=1)
+
+
+def nearness_gate(view: ModelView, X: np.ndarray) -> np.ndarray:
+    """How near the nearest thing the free-space aggregates see is, per row of X: 0 clear .. 1 touching."""
+    X = np.asarray(X, dtype=np.float64)
+    near = np.clip(FREE_HALF - 1 - X[:, list(view.free_columns)], 0.0, None).max(axis=1)
+    return near / (2 * FREE_HALF - 1)
+
+
+def interactions(view: ModelView, X: np.ndarray, action_terms: bool = False) -> np.ndarray:
+    """The regression's columns for ``regress="interact"`` from model inputs X (n, k): the
+    sensor aggregates, the approach, and for each free-space aggregate its nearness (0 clear
+    .. 127 touching) times each of the candidate's motion terms (motion_terms), so that
+    where nothing is near every candidate is predicted the same pain and the planner drives
+    the pleasure it knows; with ``action_terms`` the motion terms alone too.
+
+    Why: with the inputs alone (``regress="inputs"``) the candidate's speeds and pleasure
+    enter the prediction linearly, the same everywhere, and a memory whose pain came while
+    moving fits them with weights that rank the pairs in the open by that pain: pleasure
+    weights below -1 (the planner's best pair a pivot or a slow arc), or one wheel
+    weighted 18 times the other (circling); docs/results.md.
+    """
+    X = np.asarray(X, dtype=np.float64)
+    k_s = len(view.sensor_names)
+    m = motion_terms(X[:, k_s + 1], X[:, k_s + 2])
+    cols = [X[:, :k_s + 1]]
+    if action_terms:
+        cols.append(m)
+    for j in view.free_columns:
+        near = np.clip(FREE_HALF - 1 - X[:, j], 0.0, None)
+        cols.append(near[:, None] * m)
+    return np.concatenate(cols, axis=1)
 
 
 # ---------------------------------------------------------------------------
@@ -432,12 +491,14 @@ class Regression:
 
 #: How a model's output becomes its prediction: "none" as it is, "output" a + b * output
 #: (linear_scaling), "inputs" a linear model of the inputs and the output (regression).
-REGRESS = ("none", "output", "inputs")
+REGRESS = ("none", "output", "inputs", "interact")
 
 
 def model_fit(fns, cases, target: np.ndarray, error: str = "sse",
               regress: str = "none", basis: "Regression | None" = None,
-              loo: bool = False) -> tuple[np.ndarray, np.ndarray]:
+              loo: bool = False, features: Callable[[np.ndarray], np.ndarray] | None = None,
+              gate: Callable[[np.ndarray], np.ndarray] | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
     """(errors, weights): each compiled model's error over all the cases, in one call for all
     of them, and the weights (P, k + 2) of its prediction w0 + inputs . w[1:k+1] + w[k+1] *
     output (``regress``: "none" 0 ... 0 1, "output" a 0 ... 0 b, "inputs" all fitted).
@@ -446,10 +507,15 @@ def model_fit(fns, cases, target: np.ndarray, error: str = "sse",
     (the learner prepares them once per memory version); the models run
     together through cgps.machine.backends.run_many (one native call when
     they are machine code).  ``basis``: the memory's Regression, made once per memory
-    (regress "inputs"); ``loo``: its error leave-one-out (Regression.fit).
+    (regress "inputs"); ``loo``: its error leave-one-out (Regression.fit); ``features``: the
+    regression's columns from the inputs (regress "interact": ``interactions``; default the
+    inputs), k their number; ``gate``: a weight per case (n,) the outputs are multiplied by
+    before they are fitted (``nearness_gate``).
     """
     X = cases.rows if isinstance(cases, Cases) else np.asarray(cases)
-    n, k = X.shape
+    n = X.shape[0]
+    F = X if features is None else features(X)
+    k = basis.k if basis is not None else F.shape[1]
     P = len(fns)
     w = np.zeros((P, k + 2))
     w[:, -1] = 1.0
@@ -458,14 +524,16 @@ def model_fit(fns, cases, target: np.ndarray, error: str = "sse",
     if not isinstance(cases, Cases):
         cases = Cases(cases)
     pred = run_many(list(fns), cases)[:, :, 0].astype(np.int64)
+    if gate is not None:
+        pred = pred * gate(X)
     y = np.asarray(target, dtype=np.int64)
     if regress == "none":
         return ERRORS[error](pred - y), w
     if regress == "output":
         a, b = linear_scaling(pred, y)
         w[:, 0], w[:, -1] = a, b
-        return ERRORS[error](predict_with(w, X, pred) - y), w
-    w, fitted = (basis or Regression(X, y)).fit(pred, loo=loo)
+        return ERRORS[error](predict_with(w, F, pred) - y), w
+    w, fitted = (basis or Regression(F, y)).fit(pred, loo=loo)
     return ERRORS[error](fitted - y), w
 
 
@@ -476,9 +544,10 @@ def predict_with(w: np.ndarray, X: np.ndarray, out: np.ndarray) -> np.ndarray:
 
 
 def model_errors(fns, cases, target: np.ndarray, error: str = "sse", regress: str = "none",
-                 loo: bool = False) -> np.ndarray:
+                 loo: bool = False, features: Callable[[np.ndarray], np.ndarray] | None = None
+                 ) -> np.ndarray:
     """The error of each compiled model over all the cases (model_fit's errors)."""
-    return model_fit(fns, cases, target, error, regress, loo=loo)[0]
+    return model_fit(fns, cases, target, error, regress, loo=loo, features=features)[0]
 
 
 # ---------------------------------------------------------------------------
@@ -596,11 +665,21 @@ class MemoryLearner(RobotLoop):
         self._cases = np.zeros((len(self.candidates), self.n_inputs), dtype=np.int32)
         self._cases[:, k_s + 1:k_s + 3] = self.candidates
         self._cases[:, k_s + 3] = self._cand_pleasure
+        self._plan_pleasure = cfg.pleasure_steps * self._cand_pleasure
         self._pending: list[tuple[list[int], int, bool]] = []  # events waiting for their horizon
         self._ready: list[tuple[list[int], int, bool]] = []    # matured, to the memory at the step's end
         self.primitives = MODES
         self._errors: np.ndarray | None = None     # per position, for memory.version _errors_at
-        self._scales = np.zeros((cfg.gp.size, self.n_inputs + 2))  # model_fit's weights, with _errors
+        if cfg.regress == "interact":
+            view, terms = self.view, cfg.action_terms
+            self.features = lambda X: interactions(view, X, terms)
+        else:
+            self.features = None
+        self.gate = ((lambda X: nearness_gate(view, X))
+                     if cfg.regress == "interact" and cfg.gate_output else None)
+        self.n_features = (self.n_inputs if self.features is None
+                           else self.features(np.zeros((1, self.n_inputs))).shape[1])
+        self._scales = np.zeros((cfg.gp.size, self.n_features + 2))  # model_fit's weights, with _errors
         self._errors_at = -1
         self._mem_cases = None
         self._basis: Regression | None = None
@@ -621,7 +700,8 @@ class MemoryLearner(RobotLoop):
         if self._cases_at != self.memory.version:
             X, y = self.memory.cases()
             self._mem_cases = (Cases(X) if len(y) else X, y)
-            self._basis = Regression(X, y) if len(y) and self.config.regress == "inputs" else None
+            self._basis = (Regression(X if self.features is None else self.features(X), y)
+                           if len(y) and self.config.regress in ("inputs", "interact") else None)
             self._cases_at = self.memory.version
         return self._mem_cases
 
@@ -631,7 +711,8 @@ class MemoryLearner(RobotLoop):
             X, y = self.memory_cases()
             self._errors, self._scales = model_fit([ind.fn for ind in self.population.individuals],
                                                    X, y, self.config.error, self.config.regress,
-                                                   self._basis, self.config.loo)
+                                                   self._basis, self.config.loo, self.features,
+                                                   self.gate)
             self._errors_at = self.memory.version
             for ind, e in zip(self.population.individuals, self._errors.tolist()):
                 ind.fitness = -e
@@ -676,7 +757,8 @@ class MemoryLearner(RobotLoop):
             res = pop.replace(idx, [-float(errs[i]) for i in idx], rng)
             lose = res.losers
             new, w = model_fit([pop.individuals[lose[0]].fn, pop.individuals[lose[1]].fn], X, y,
-                               err_name, self.config.regress, self._basis, self.config.loo)
+                               err_name, self.config.regress, self._basis, self.config.loo,
+                               self.features, self.gate)
             for j, (pos, e) in enumerate(zip(lose, new.tolist())):
                 errs[pos] = e
                 self._scales[pos] = w[j]
@@ -695,12 +777,15 @@ class MemoryLearner(RobotLoop):
         if cfg.learn:
             w = self.scales()[positions]
         else:
-            w = np.zeros((len(positions), self.n_inputs + 2))
+            w = np.zeros((len(positions), self.n_features + 2))
             w[:, -1] = 1.0
         out = np.stack([self.predict(obs, pop[i]) for i in positions])
-        pred = predict_with(w, self._cases, out).mean(axis=0)
+        if self.gate is not None:
+            out = out * self.gate(self._cases)
+        cols = self._cases if self.features is None else self.features(self._cases)
+        pred = predict_with(w, cols, out).mean(axis=0)
         if cfg.predict == "pain":
-            pred = pred + self._cand_pleasure
+            pred = pred + self._plan_pleasure
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
         if self._hurt and u[0] < cfg.explore_in_pain:
