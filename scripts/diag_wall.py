@@ -3,6 +3,8 @@
     python scripts/diag_wall.py control --arena default --seeds 1000-1011
     python scripts/diag_wall.py select --arena cluttered --seeds 1000-1011 --choose rule
     python scripts/diag_wall.py hand --arena cluttered --seeds 1000-1002
+    python scripts/diag_wall.py score --arena default --seeds 1000-1003
+    python scripts/diag_wall.py signal --arena default --seeds 1000,1003,1008,1011
 
 ``control`` (wall task, learning as configured): per run, in the first and the
 last window, the band exits split by the primitive in control when the robot
@@ -20,6 +22,20 @@ reward per evaluation there (what its tournaments would have preferred).
 (8, 4), AVOID = the spin (-6, 6), switched as ``rule``); the measures of
 cycles 100-200: what the class rule asks is within reach of a simple follower.
 
+``score``: fixed behaviours, no learning (the follower = the identity program
+on SEEK OBSTACLE's "follow" inputs; standing; spinning; shuttling to and fro;
+straight ahead; a circle); 2 x 400 evaluations from each seed's start, the
+second window's exits, mm along the band, collisions, and the mean per
+evaluation of what each would be paid: SEEK's fitness in the configured mode
+and in "front" mode, AVOID's, SELECT ACTION's wall reward.  Can one
+evaluation's pay rank a follower above a stander, spinner or shuttler?
+
+``signal`` (learning as configured): each SELECT ACTION individual's summed
+reward over its 10 evaluations against the share of them SEEK OBSTACLE had;
+the correlation, the means with SEEK in control under / over half the time,
+the spread, and the share of periods charged an exit or a bump.  How well can
+a tournament tell a SEEK-chooser from an AVOID-chooser?
+
 ``--set k=v`` overrides ControllerConfig fields as the CLI's ``--set`` does.
 Seeds 0-11 and the reserved generated arenas are refused (scripts/sweep.py).
 """
@@ -27,13 +43,15 @@ from __future__ import annotations
 
 import argparse
 import collections
+from dataclasses import replace as dataclasses_replace
 import sys
 from multiprocessing import get_context
 
 import numpy as np
 
 from cgps import common
-from cgps.robot.behaviours import FRONT_PROX, SELECT_PROX_SHIFT
+from cgps.robot.behaviours import (FRONT_PROX, SELECT_PROX_SHIFT, AvoidObstacle, Evaluation, SeekObstacle,
+                                   SeekObstacleConfig)
 from cgps.robot.controller import TOURNAMENT_SIZE, ControllerConfig, OnlineController, make_env
 from cgps.robot.measures import MeasureCounter, classify
 
@@ -112,6 +130,70 @@ def run_hand(args):
     return seed, counter.take()
 
 
+SCORED = {
+    "stand": lambda seek, obs, i: (0.0, 0.0),
+    "spin": lambda seek, obs, i: (-6.0, 6.0),
+    "shuttle": lambda seek, obs, i: (7.0, 7.0) if i % 2 else (-8.0, -8.0),
+    "straight": lambda seek, obs, i: (8.0, 8.0),
+    "circle": lambda seek, obs, i: (2.0, 10.0),
+}
+
+
+def _follower(seek, obs, i):
+    """The identity program on the "follow" inputs: r0, r1 to the motors."""
+    return tuple(seek.action(seek.inputs(obs)[:2]))
+
+
+def run_score(args):
+    arena, seed, sets, name = args
+    config = common.override(ControllerConfig(), sets) if sets else ControllerConfig()
+    follow = SeekObstacle(dataclasses_replace(config.seek_obstacle, mode="follow"))
+    seek, front = SeekObstacle(config.seek_obstacle), SeekObstacle(SeekObstacleConfig(mode="front"))
+    avoid = AvoidObstacle(config.avoid_obstacle)
+    from cgps.robot.tasks import WallFollowing
+    task = WallFollowing(config.wall_task)
+    act = _follower if name == "follower" else SCORED[name]
+    env = make_env(arena)
+    obs, info = env.reset(seed=seed)
+    obs = np.asarray(obs, dtype=np.int32)
+    counter = MeasureCounter()
+    counter.rebase(info)
+    pay = collections.defaultdict(float)
+    for i in range(2 * WINDOW):
+        if i == WINDOW:
+            counter.take()
+        a = np.array(act(follow, obs, i), dtype=np.float32)
+        after, _, _, _, info = env.step(a)
+        after = np.asarray(after, dtype=np.int32)
+        ev = Evaluation(obs, after, a, info)
+        for k, f in (("seek", seek.fitness), ("seek_front", front.fitness), ("avoid", avoid.fitness),
+                     ("select", lambda e: task.observe(e)[0])):
+            pay[k] += f(ev) / (2 * WINDOW)
+        counter.update(info, obs, after, 0.3, float(env.unwrapped.wall_band_mm))
+        obs = after
+    env.close()
+    return name, counter.take(), dict(pay)
+
+
+def run_signal(args):
+    arena, seed, sets = args
+    c = _controller(arena, seed, sets)
+    seek = [p.name for p in c.primitives].index("seek_obstacle")
+    rewards, shares, hit, acc, n, h = [], [], [], 0.0, 0, False
+    for _ in range(CYCLES * TOURNAMENT_SIZE):
+        st = c.step()
+        acc += st.reward
+        n += st.primitive == seek
+        h = h or st.measure > 0 or st.info.get("bumps", 0) > 0
+        if c._sel_left == 0:  # the SELECT ACTION individual's period ends
+            rewards.append(acc)
+            shares.append(n / c.config.slow_factor)
+            hit.append(h)
+            acc, n, h = 0.0, 0, False
+    c.env.close()
+    return seed, rewards, shares, hit
+
+
 def _trimmed(v):
     v = sorted(v)
     return float(np.mean(v[1:-1])) if len(v) > 2 else float(np.mean(v))
@@ -119,7 +201,7 @@ def _trimmed(v):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("mode", choices=("control", "select", "hand"))
+    ap.add_argument("mode", choices=("control", "select", "hand", "score", "signal"))
     ap.add_argument("--arena", default="cluttered")
     ap.add_argument("--seeds", default="1000-1011")
     ap.add_argument("--jobs", type=int, default=2)
@@ -152,6 +234,25 @@ def main(argv=None) -> int:
                   f"{el:.1f}; learned {cls.count('learned')}/{len(res)}; last window medians: in band "
                   f"{med['mm_in_band']:.0f} mm, along {med['mm_along_band']:.0f} mm, contact {med['contact_s']:.1f} s; "
                   f"SELECT ACTION's reward per evaluation {np.median([r[3] for r in res]):.2f}")
+        elif a.mode == "score":
+            names = ("follower",) + tuple(SCORED)
+            res = pool.map(run_score, [(a.arena, s, sets, n) for n in names for s in seeds])
+            for n in names:
+                rs = [r for r in res if r[0] == n]
+                m = {k: float(np.mean([r[1][k] for r in rs])) for k in ("band_exits", "mm_along_band", "collisions")}
+                p = {k: float(np.mean([r[2][k] for r in rs])) for k in rs[0][2]}
+                print(f"{a.arena} {n:9s}: exits {m['band_exits']:4.1f}, along {m['mm_along_band']:5.0f} mm, "
+                      f"collisions {m['collisions']:5.1f} a window; pay per evaluation: SEEK {p['seek']:6.1f} "
+                      f"(front mode {p['seek_front']:6.1f}), AVOID {p['avoid']:6.1f}, SELECT ACTION {p['select']:6.1f}")
+        elif a.mode == "signal":
+            res = pool.map(run_signal, [(a.arena, s, sets) for s in seeds])
+            r = np.concatenate([np.asarray(x[1]) for x in res])
+            sh = np.concatenate([np.asarray(x[2]) for x in res])
+            hit = np.concatenate([np.asarray(x[3]) for x in res])
+            print(f"{a.arena}, seeds {a.seeds}, {len(r)} SELECT ACTION periods: corr(reward, SEEK share) "
+                  f"{np.corrcoef(r, sh)[0, 1]:.2f}; mean reward SEEK < half {r[sh < 0.5].mean():.1f}, "
+                  f">= half {r[sh >= 0.5].mean():.1f}; sd {r.std():.0f}; periods with an exit or a bump "
+                  f"{hit.mean():.2f}")
         else:
             for seed, m in pool.map(run_hand, [(a.arena, s, a.threshold) for s in seeds]):
                 print(f"{a.arena} {seed}, hand follower, cycles 100-200: exits {m['band_exits']:.0f}, in band "
