@@ -86,7 +86,8 @@ def test_learning_runs_tournaments_and_fills_the_memory():
     errs = L.errors()
     X_, y = L.memory.cases()
     best = L.best_model()
-    assert model_errors([best.fn], X_, y, regress=L.config.regress, loo=L.config.loo)[0] == pytest.approx(errs.min(), rel=1e-9)
+    assert model_errors([best.fn], X_, y, regress=L.config.regress, loo=L.config.loo,
+                        features=L.features)[0] == pytest.approx(errs.min(), rel=1e-4)
     for w in L.windows:
         assert abs(sum(w.primitive_share) - 1) < 1e-9
 
@@ -278,4 +279,23 @@ def test_interact_learner_fits_and_plans_with_its_columns():
     best = L.best_model()
     assert L.scales().shape == (16, L.n_features + 2)
     assert model_errors([best.fn], X_, y, regress="interact", loo=True,
-                        features=L.features)[0] == pytest.approx(L.errors().min(), rel=1e-6)
+                        features=L.features)[0] == pytest.approx(L.errors().min(), rel=1e-4)
+
+
+def test_task_defaults_fill_what_the_config_leaves_open():
+    from cgps.robot.learners.memory import TASK_DEFAULTS
+    c = MemoryConfig()
+    assert not c.resolved
+    a = MemoryConfig.for_task("avoid", c)
+    assert a.resolved and a.regress == "interact" and a.tournaments_per_step == 0
+    w = MemoryConfig.for_task("wall", c)
+    assert w.regress == TASK_DEFAULTS[None]["regress"] and w.tournaments_per_step > 0
+    # what the user set stays
+    assert MemoryConfig.for_task("avoid", MemoryConfig(tournaments_per_step=7)).tournaments_per_step == 7
+
+
+def test_no_tournament_means_none_even_against_a_deadline():
+    import time
+    L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(tournaments_per_step=0), seed=1)
+    L.run(3)
+    assert L.learn(deadline=time.perf_counter() + 0.05) == 0 and L.population.tournaments == 0

@@ -143,6 +143,19 @@ UTILITY_SCALE = {"avoid": 40.0, "dark": 1.0, "wall": 1.0}
 PAIN_BELOW = -40.0
 
 
+#: The settings MemoryConfig leaves to the task (its None fields), by task (None: the others).
+#: avoid: the regression on nearness x motion, the candidate's pleasure counted twice, and no
+#: tournament (measured, docs/results.md "The memory learner": on those columns the evolved
+#: term made more collisions than it saved; cluttered, seeds 1000-1003, 500 cycles, from cycle
+#: 200 on: 1.4 collisions per window with no tournament against 9.3 with 10 per step and the
+#: term gated by nearness).  The others keep last session's learner (wall and dark not learned
+#: with either, wall measured).
+TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
+    "avoid": {"regress": "interact", "pleasure_steps": 2.0, "tournaments_per_step": 0},
+    None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP},
+}
+
+
 @dataclass(frozen=True)
 class MemoryConfig:
     """The memory-based learner's settings (defaults: the module's constants)."""
@@ -151,8 +164,9 @@ class MemoryConfig:
     """Events the memory holds."""
     gp: GPConfig = field(default_factory=lambda: MODEL_GP)
     """The world models' population."""
-    tournaments_per_step: int = TOURNAMENTS_PER_STEP
-    """Tournaments after each control step (with step_budget_s 0)."""
+    tournaments_per_step: int | None = None
+    """Tournaments after each control step (with step_budget_s 0); 0: none, the models are never
+    evolved, also under ``--realtime``; None: the task's (TASK_DEFAULTS, ``for_task``)."""
     step_budget_s: float = 0.0
     """> 0: instead, as many tournaments as fit until this many wall seconds after the step
     began (real time; not reproducible)."""
@@ -179,16 +193,16 @@ class MemoryConfig:
     """The planner averages the predictions of this many models, the best first (1: the best alone;
     measured, avoid, seeds 1, 2, 4, 400 cycles: 5 models kept the robots pressed against walls,
     64-115 collisions per window against 5-19 with the best alone)."""
-    regress: str = "inputs"
+    regress: str | None = None
     """How a model's output becomes its prediction: "output" linear scaling (a + b * output, a
     and b fitted to the memory), "inputs" a linear model of the inputs with the output as one
     more input (fitted to the memory), "interact" the same on the sensor aggregates and the
     products of how near each side is with how the candidate moves (``interactions``), "none"
-    the output as it is."""
-    pleasure_steps: float = 1.0
+    the output as it is; None: the task's."""
+    pleasure_steps: float | None = None
     """With predict "pain", the planner adds the candidate's pleasure times this (1: for the step
     it is driven alone; the horizon's discounted sum, 3.69 at the defaults, as if it were held for
-    the whole target, as the predicted pain is)."""
+    the whole target, as the predicted pain is); None: the task's."""
     gate_output: bool = False
     """With regress "interact", the program's output enters the regression times how near the
     nearest thing is (0 clear .. 1 touching), as the interactions do: the evolved term can tell
@@ -221,7 +235,7 @@ class MemoryConfig:
             raise ValueError(f"MemoryConfig: {msg}")
         if self.memory_size < 4:
             bad(f"memory_size must be >= 4, got {self.memory_size}")
-        if self.tournaments_per_step < 0:
+        if self.tournaments_per_step is not None and self.tournaments_per_step < 0:
             bad(f"tournaments_per_step must be >= 0, got {self.tournaments_per_step}")
         if self.step_budget_s < 0:
             bad(f"step_budget_s must be >= 0, got {self.step_budget_s}")
@@ -231,7 +245,7 @@ class MemoryConfig:
             bad("explore, explore_in_pain and pain_share are probabilities in [0, 1]")
         if not 1 <= self.explore_top <= self.speeds_per_wheel ** 2:
             bad(f"explore_top must be 1..{self.speeds_per_wheel ** 2}, got {self.explore_top}")
-        if self.regress not in REGRESS:
+        if self.regress is not None and self.regress not in REGRESS:
             bad(f"regress must be one of {list(REGRESS)}, got {self.regress!r}")
         if self.error not in ERRORS:
             bad(f"error must be one of {sorted(ERRORS)}, got {self.error!r}")
@@ -246,18 +260,25 @@ class MemoryConfig:
             bad(f"window_cycles must be >= 1, got {self.window_cycles}")
         if self.substeps < 1 or self.horizon < 1:
             bad(f"substeps and horizon must be >= 1, got {self.substeps} and {self.horizon}")
-        if self.pleasure_steps < 0:
+        if self.pleasure_steps is not None and self.pleasure_steps < 0:
             bad(f"pleasure_steps must be >= 0, got {self.pleasure_steps}")
         if not 0.0 <= self.discount <= 1.0:
             bad(f"discount must be in [0, 1], got {self.discount}")
 
     @classmethod
     def for_task(cls, task: "str | Task", config: "MemoryConfig | None" = None) -> "MemoryConfig":
-        """``config`` for ``task`` (nothing is left to the task: the same config), checked."""
+        """``config`` (default: the defaults) with every None filled in from TASK_DEFAULTS[task]."""
         t = get_task(task)
         if t.name not in VIEWS:
             raise ValueError(f"the memory learner has no model inputs for task {t.name!r}")
-        return config or cls()
+        c = config or cls()
+        fill = TASK_DEFAULTS.get(t.name, TASK_DEFAULTS[None])
+        return dataclasses.replace(c, **{k: v for k, v in fill.items() if getattr(c, k) is None})
+
+    @property
+    def resolved(self) -> bool:
+        """Whether no field is left to the task (see ``for_task``)."""
+        return None not in (self.tournaments_per_step, self.regress, self.pleasure_steps)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -645,7 +666,7 @@ class MemoryLearner(RobotLoop):
                  seed: int = 0, *, _reset: bool = True):
         self.env = env
         self.task = get_task(task)
-        self.config = config or MemoryConfig()
+        self.config = MemoryConfig.for_task(self.task, config)
         if self.task.name not in VIEWS:
             raise ValueError(f"the memory learner has no model inputs for task {self.task.name!r}")
         self.view = VIEWS[self.task.name]
@@ -742,6 +763,8 @@ class MemoryLearner(RobotLoop):
         """Tournaments on the memory: ``count`` (default tournaments_per_step), or with a
         ``deadline`` as many as fit until then (at least one); returns how many ran."""
         count = self.config.tournaments_per_step if count is None else count
+        if self.config.tournaments_per_step == 0:
+            deadline = None     # no tournament, also against a deadline (the models stay as born)
         errs = self.errors()
         self.scales()
         pop, rng, err_name = self.population, self.rng, self.config.error
