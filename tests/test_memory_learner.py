@@ -286,12 +286,12 @@ def test_task_defaults_fill_what_the_config_leaves_open():
     from cgps.robot.learners.memory import TASK_DEFAULTS
     c = MemoryConfig()
     assert not c.resolved
-    a = MemoryConfig.for_task("avoid", c)
-    assert a.resolved and a.regress == "interact" and a.tournaments_per_step == 0
-    w = MemoryConfig.for_task("wall", c)
-    assert w.regress == TASK_DEFAULTS[None]["regress"] and w.tournaments_per_step > 0
+    for task in ("avoid", "wall", "dark"):
+        t = MemoryConfig.for_task(task, c)
+        assert t.resolved and t.regress == TASK_DEFAULTS.get(task, TASK_DEFAULTS[None])["regress"]
     # what the user set stays
-    assert MemoryConfig.for_task("avoid", MemoryConfig(tournaments_per_step=7)).tournaments_per_step == 7
+    a = MemoryConfig.for_task("avoid", MemoryConfig(tournaments_per_step=0, regress="interact"))
+    assert a.resolved and a.tournaments_per_step == 0 and a.regress == "interact"
 
 
 def test_no_tournament_means_none_even_against_a_deadline():

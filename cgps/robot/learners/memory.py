@@ -144,14 +144,14 @@ PAIN_BELOW = -40.0
 
 
 #: The settings MemoryConfig leaves to the task (its None fields), by task (None: the others).
-#: avoid: the regression on nearness x motion, the candidate's pleasure counted twice, and no
-#: tournament (measured, docs/results.md "The memory learner": on those columns the evolved
-#: term made more collisions than it saved; cluttered, seeds 1000-1003, 500 cycles, from cycle
-#: 200 on: 1.4 collisions per window with no tournament against 9.3 with 10 per step and the
-#: term gated by nearness).  The others keep last session's learner (wall and dark not learned
-#: with either, wall measured).
+#: Every task keeps last session's learner for now.  The candidate for avoid, ``AVOID_CANDIDATE``
+#: (the regression on nearness x motion, the candidate's pleasure counted twice, no tournament),
+#: made fewer collisions on the tuning arenas (cluttered, seeds 1000-1003, 500 cycles, from
+#: cycle 200 on: 1.4 per window against 7.7) but on seeds 0-11 of the default arena 9 of 12
+#: robots ended circling on 4-9 floor cells (measures.ClassRule.min_floor_cells: parked);
+#: docs/results.md "The memory learner".
+AVOID_CANDIDATE = {"regress": "interact", "pleasure_steps": 2.0, "tournaments_per_step": 0}
 TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
-    "avoid": {"regress": "interact", "pleasure_steps": 2.0, "tournaments_per_step": 0},
     None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP},
 }
 
