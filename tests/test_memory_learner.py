@@ -299,3 +299,29 @@ def test_no_tournament_means_none_even_against_a_deadline():
     L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(tournaments_per_step=0), seed=1)
     L.run(3)
     assert L.learn(deadline=time.perf_counter() + 0.05) == 0 and L.population.tournaments == 0
+
+
+def test_plan_pleasure_ahead_drives_forward_where_the_task_credit_backs():
+    """Where the model predicts every pair the same pain, the task's credit ties full speed back
+    and ahead (and the tie goes to the first pair, backing: the shuttling of issue 13); "ahead"
+    credits backing at BACK_CREDIT and "forward" at minus its speed."""
+    from cgps.robot.learners.memory import BACK_CREDIT
+    prog = Program.from_text("r0 = r0 - r0")  # predicts 0 pain for every pair
+    chosen, credit = {}, {}
+    for pp in ("task", "ahead", "forward"):
+        L = MemoryLearner(FakeKhepera(seed=1), "avoid",
+                          config(explore=0.0, regress="none", pleasure_steps=2.0, plan_pleasure=pp),
+                          seed=0)
+        for ind in L.population.individuals:
+            ind.program, ind.fn = prog, L.population.compile(prog)
+        c, _ = L._choose(L.obs, [0.5, 0.0, 0.0], [0])
+        chosen[pp] = L.candidates[c].tolist()
+        credit[pp] = dict(zip(map(tuple, L.candidates.tolist()), L._plan_pleasure.tolist()))
+    assert chosen == {"task": [-20, -20], "ahead": [20, 20], "forward": [20, 20]}
+    assert credit["task"][(-20, -20)] == credit["task"][(20, 20)] == 80
+    assert credit["ahead"][(-20, -20)] == 80 * BACK_CREDIT and credit["ahead"][(20, 20)] == 80
+    assert credit["forward"][(-20, -20)] == -80 and credit["forward"][(20, 0)] == 0
+    # the events' targets keep the task's pleasure whatever the planner credits
+    assert L._cases[:, 7].tolist() == L._cand_pleasure.tolist()
+    with pytest.raises(ValueError, match="plan_pleasure"):
+        MemoryConfig(plan_pleasure="sideways")

@@ -144,15 +144,18 @@ PAIN_BELOW = -40.0
 
 
 #: The settings MemoryConfig leaves to the task (its None fields), by task (None: the others).
-#: Every task keeps last session's learner for now.  The candidate for avoid, ``AVOID_CANDIDATE``
-#: (the regression on nearness x motion, the candidate's pleasure counted twice, no tournament),
-#: made fewer collisions on the tuning arenas (cluttered, seeds 1000-1003, 500 cycles, from
-#: cycle 200 on: 1.4 per window against 7.7) but on seeds 0-11 of the default arena 9 of 12
-#: robots ended circling on 4-9 floor cells (measures.ClassRule.min_floor_cells: parked);
-#: docs/results.md "The memory learner".
+#: ``AVOID_CANDIDATE`` (the regression on nearness x motion, the candidate's pleasure counted
+#: twice, no tournament) made few collisions but its robots circled or shuttled on 4-9 floor
+#: cells (measures.ClassRule: parked): in the open every pair is predicted about the same pain,
+#: backing full speed ties with going ahead (the task pays both), and the tie and the best
+#: model's program term sent it backwards, blind, into a wall and back.  Avoid's default adds
+#: ``plan_pleasure="ahead"``: the planner credits backing with BACK_CREDIT of its pleasure, so
+#: that in the open it goes ahead (docs/results.md "The memory learner", third session).
 AVOID_CANDIDATE = {"regress": "interact", "pleasure_steps": 2.0, "tournaments_per_step": 0}
 TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
-    None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP},
+    None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP,
+           "plan_pleasure": "task"},
+    "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead"),
 }
 
 
@@ -203,6 +206,12 @@ class MemoryConfig:
     """With predict "pain", the planner adds the candidate's pleasure times this (1: for the step
     it is driven alone; the horizon's discounted sum, 3.69 at the defaults, as if it were held for
     the whole target, as the predicted pain is); None: the task's."""
+    plan_pleasure: str | None = None
+    """Which pleasure the planner credits the candidate with (times ``pleasure_steps``): "task"
+    the task's own (the model view's: avoid pays backing as much as going ahead), "forward"
+    forward, straight motion only (behaviours.forward_straight, the paper's GO AHEAD: backing
+    is credited negative, a pivot nothing); the events' targets keep the task's pleasure either
+    way.  None: the task's."""
     gate_output: bool = False
     """With regress "interact", the program's output enters the regression times how near the
     nearest thing is (0 clear .. 1 touching), as the interactions do: the evolved term can tell
@@ -260,6 +269,8 @@ class MemoryConfig:
             bad(f"window_cycles must be >= 1, got {self.window_cycles}")
         if self.substeps < 1 or self.horizon < 1:
             bad(f"substeps and horizon must be >= 1, got {self.substeps} and {self.horizon}")
+        if self.plan_pleasure is not None and self.plan_pleasure not in PLAN_PLEASURES:
+            bad(f"plan_pleasure must be one of {sorted(PLAN_PLEASURES)}, got {self.plan_pleasure!r}")
         if self.pleasure_steps is not None and self.pleasure_steps < 0:
             bad(f"pleasure_steps must be >= 0, got {self.pleasure_steps}")
         if not 0.0 <= self.discount <= 1.0:
@@ -278,7 +289,8 @@ class MemoryConfig:
     @property
     def resolved(self) -> bool:
         """Whether no field is left to the task (see ``for_task``)."""
-        return None not in (self.tournaments_per_step, self.regress, self.pleasure_steps)
+        return None not in (self.tournaments_per_step, self.regress, self.pleasure_steps,
+                            self.plan_pleasure)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -309,6 +321,20 @@ def _pleasure_any(l, r):
 def _pleasure_forward(l, r):
     """behaviours.forward_straight, vectorised: l + r - |l - r| (forward only)."""
     return l + r - np.abs(l - r)
+
+
+#: With plan_pleasure "ahead", the share of its pleasure the planner credits backing with.
+BACK_CREDIT = 0.5
+
+
+def _pleasure_ahead(l, r):
+    """speed_straight going ahead, BACK_CREDIT of it backing (ties in the open go ahead)."""
+    p = _pleasure_any(l, r).astype(np.float64)
+    return np.where(np.asarray(l) + np.asarray(r) < 0, BACK_CREDIT * p, p)
+
+
+#: MemoryConfig.plan_pleasure: the pleasure the planner credits ("task": the view's own).
+PLAN_PLEASURES = {"task": None, "forward": _pleasure_forward, "ahead": _pleasure_ahead}
 
 
 def _free(frame):
@@ -686,7 +712,10 @@ class MemoryLearner(RobotLoop):
         self._cases = np.zeros((len(self.candidates), self.n_inputs), dtype=np.int32)
         self._cases[:, k_s + 1:k_s + 3] = self.candidates
         self._cases[:, k_s + 3] = self._cand_pleasure
-        self._plan_pleasure = cfg.pleasure_steps * self._cand_pleasure
+        credit = (self._cand_pleasure if cfg.plan_pleasure == "task" else
+                  PLAN_PLEASURES[cfg.plan_pleasure](self.candidates[:, 0].astype(np.int64),
+                                                    self.candidates[:, 1].astype(np.int64)))
+        self._plan_pleasure = cfg.pleasure_steps * credit
         self._pending: list[tuple[list[int], int, bool]] = []  # events waiting for their horizon
         self._ready: list[tuple[list[int], int, bool]] = []    # matured, to the memory at the step's end
         self.primitives = MODES
