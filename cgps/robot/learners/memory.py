@@ -210,8 +210,9 @@ class MemoryConfig:
     """Which pleasure the planner credits the candidate with (times ``pleasure_steps``): "task"
     the task's own (the model view's: avoid pays backing as much as going ahead), "forward"
     forward, straight motion only (behaviours.forward_straight, the paper's GO AHEAD: backing
-    is credited negative, a pivot nothing); the events' targets keep the task's pleasure either
-    way.  None: the task's."""
+    is credited negative, a pivot nothing), "ahead" the task's going ahead and BACK_CREDIT of it
+    backing (avoid's default: in the open it goes ahead, docs/results.md); the events' targets
+    keep the task's pleasure either way.  None: the task's."""
     gate_output: bool = False
     """With regress "interact", the program's output enters the regression times how near the
     nearest thing is (0 clear .. 1 touching), as the interactions do: the evolved term can tell
