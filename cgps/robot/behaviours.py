@@ -140,6 +140,16 @@ def forward_straight(speeds) -> float:
     return left + right - abs(left - right)
 
 
+def forward_motion(speeds) -> float:
+    """Forward motion, turning or not: max(0, l + r) of the measured wheel speeds, 0..2*MAX_SPEED.
+
+    What a wall follower is paid (SEEK OBSTACLE's "follow" mode, the wall task's ``pay_ahead``): a
+    proportional follower zig-zags along the wall, which forward_straight pays almost nothing;
+    a spin or backing earns 0.
+    """
+    return max(0.0, float(speeds[0]) + float(speeds[1]))
+
+
 def own_config(owner, config=None):
     """``config`` checked to be an ``owner.Config`` (a behaviour's or a task's reward-shaping
     numbers), or the defaults of that class when it is None (None if the owner has no Config)."""
@@ -580,7 +590,7 @@ class SeekObstacle(Primitive):
                     + c.contact_pain * bool(ev.info.get("in_contact", False)))
             return pay - pain - self.bump_pain(ev)
         if c.mode == "follow":
-            moved = max(0.0, float(ev.speeds[0] + ev.speeds[1]))  # ahead, turning or not: see SeekObstacle
+            moved = forward_motion(ev.speeds)
             e = follow_error(ev.after, c.follow_target, c.follow_front) << SIDE_SHIFT
             if e == 0 and not ev.after[PROX].any():
                 pay = c.follow_outside * moved

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
-                         forward_straight, own_config, speed_straight, stillness)
+                         forward_motion, forward_straight, own_config, speed_straight, stillness)
 from .measures import MM_PER_PULSE
 
 #: Width of the wall-following band: "the number of times when the robot exits
@@ -284,7 +284,7 @@ class WallFollowing(Task):
         exited = self.inside and not inside
         self.inside = inside
         c = self.config
-        moved = max(0.0, float(ev.speeds[0] + ev.speeds[1])) if c.pay_ahead else forward_straight(ev.speeds)
+        moved = forward_motion(ev.speeds) if c.pay_ahead else forward_straight(ev.speeds)
         reward = ((moved if inside else c.outside_share * moved) - c.bump_cost * ev.bumps - c.exit_cost * exited
                   - c.contact_cost * bool(ev.info.get("in_contact", False)))
         return reward, float(exited), self.travelled_mm(ev) if inside else 0.0

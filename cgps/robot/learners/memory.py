@@ -404,11 +404,16 @@ def motion_terms(l, r) -> np.ndarray:
     return np.stack([np.maximum(fwd, 0.0), np.maximum(-fwd, 0.0), turn, np.abs(turn)], axis=1)
 
 
+def nearness(view: ModelView, X: np.ndarray) -> np.ndarray:
+    """How near each free-space aggregate of the model inputs X (n, k) sees something, (n, m):
+    0 clear .. 2 * FREE_HALF - 1 touching, one column per ``view.free_columns``."""
+    X = np.asarray(X, dtype=np.float64)
+    return np.clip(FREE_HALF - 1 - X[:, list(view.free_columns)], 0.0, None)
+
+
 def nearness_gate(view: ModelView, X: np.ndarray) -> np.ndarray:
     """How near the nearest thing the free-space aggregates see is, per row of X: 0 clear .. 1 touching."""
-    X = np.asarray(X, dtype=np.float64)
-    near = np.clip(FREE_HALF - 1 - X[:, list(view.free_columns)], 0.0, None).max(axis=1)
-    return near / (2 * FREE_HALF - 1)
+    return nearness(view, X).max(axis=1) / (2 * FREE_HALF - 1)
 
 
 def interactions(view: ModelView, X: np.ndarray, action_terms: bool = False) -> np.ndarray:
@@ -430,8 +435,7 @@ def interactions(view: ModelView, X: np.ndarray, action_terms: bool = False) -> 
     cols = [X[:, :k_s + 1]]
     if action_terms:
         cols.append(m)
-    for j in view.free_columns:
-        near = np.clip(FREE_HALF - 1 - X[:, j], 0.0, None)
+    for near in nearness(view, X).T:
         cols.append(near[:, None] * m)
     return np.concatenate(cols, axis=1)
 
