@@ -5,8 +5,8 @@ python scripts/diag_dark.py [--arena default] [--seeds 1000-1003] [--jobs 2] [--
 Per run (dark task, 1100 cycles): tournaments each population ran; the
 primitive in control in the light and in the dark (all run, last window);
 the share of dark evaluations in which the robot stood (|l|+|r| <= 2 measured);
-what FIND DARK's population does in the dark (its programs run on the dark
-frames met: share that stop, mean speed); how SELECT ACTION's programs choose on
+what FIND DARK's population does in the dark and in the light (its programs run
+on the dark and the light frames met: share that stop, mean speed); how SELECT ACTION's programs choose on
 light and dark frames (share choosing FIND DARK); and the spread of SELECT
 ACTION's settled tournament fitness (between-individual share of its variance
 from the two matches' pairs).
@@ -32,6 +32,16 @@ Other measurements (``--mode``; each over seeds, the second half of CYCLES cycle
   whether the populations lose the task while the robot is in the light.
 - ``light``: what the robot does in the light: the lengths of its spells in the
   light (s), its measured speed and time in contact there.
+- ``seek``: the light, second half: the share of FIND DARK in control there; SELECT ACTION's
+  matches whose two 3 s stints were both in the light (how many, how many decided by less than
+  0.5 of reward, how often the contestant with more FIND DARK in control won); the mm each stint
+  got closer to the nearest dark area (straight line, from the arena's geometry) with FIND DARK
+  mostly in control or not, and the correlation of a stint's reward with that and with the change
+  of the mean ambient reading; per primitive in the light, the mm closer per evaluation, the
+  measured speed (|l| + |r|) and the share of evaluations ending in contact.
+- ``history``: per window, the seconds in the dark, FIND DARK's programs standing on a canonical
+  dark and a canonical light frame, and SELECT ACTION's choosing FIND DARK: when the populations
+  settle, and on what.
 - ``plain``: the runs alone (the seconds in the dark per window; the last line gives
   the paper's protocol at cycle 1000 with ``--cycles 1100``, as ``cgps reproduce dark``
   without its controls).
@@ -56,12 +66,13 @@ def _frames_stats(c, frames_dark, frames_light):
     """FIND DARK's programs on dark frames; SELECT ACTION's choices on dark and light frames."""
     k_fd = [p.name for p in c.primitives].index("find_dark")
     fd, pop = c.primitives[k_fd], c.populations[k_fd]
-    stop, speed = [], []
+    stop, speed, stop_l, speed_l = [], [], [], []
     for ind in pop.individuals:
-        for fr in frames_dark:
-            a = fd.action(ind.fn(fd.inputs(fr)))
-            stop.append(abs(a[0]) + abs(a[1]) <= 2)
-            speed.append(abs(a[0]) + abs(a[1]))
+        for frames, st, spd in ((frames_dark, stop, speed), (frames_light, stop_l, speed_l)):
+            for fr in frames:
+                a = fd.action(ind.fn(fd.inputs(fr)))
+                st.append(abs(a[0]) + abs(a[1]) <= 2)
+                spd.append(abs(a[0]) + abs(a[1]))
     choose = {}
     for name, frames in (("dark", frames_dark), ("light", frames_light)):
         ch = []
@@ -71,6 +82,8 @@ def _frames_stats(c, frames_dark, frames_light):
         choose[name] = float(np.mean(ch)) if ch else -1.0
     return {"fd_stop_in_dark": float(np.mean(stop)) if stop else -1.0,
             "fd_speed_in_dark": float(np.mean(speed)) if speed else -1.0,
+            "fd_stop_in_light": float(np.mean(stop_l)) if stop_l else -1.0,
+            "fd_speed_in_light": float(np.mean(speed_l)) if speed_l else -1.0,
             "select_fd_dark": choose["dark"], "select_fd_light": choose["light"]}
 
 
@@ -334,8 +347,109 @@ def mode_plain(args):
     return {"seed": seed, "dark_s": [round(w.measure, 1) for w in c.windows]}
 
 
+def _dark_distance(env, x, y):
+    """Straight-line distance (mm) from (x, y) to the nearest dark area's edge (negative inside)."""
+    arena = env.unwrapped.arena
+    pt = np.array([[x, y]], dtype=float)
+    return float(min(a.signed_distance(pt)[0] for a in arena.dark_areas))
+
+
+def mode_seek(args):
+    """What happens in the light, second half: see the docstring (``--mode seek``)."""
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets)
+    k = _fd_index(c)
+    half = cycles * 2
+    matches = []   # (share FIND DARK a, share b, reward a, reward b, amb change a, b, closer a, b)
+    cur = []       # the stints of the SELECT ACTION tournament under way
+    per_prim = {i: [[], [], []] for i in range(len(c.primitives))}  # speed, mm closer, in contact
+    orig_settle = c._settle
+
+    def settle(pop, pend):
+        if pop is c.select_population and len(cur) >= 4 and c.evaluations > half:
+            for a, b in ((0, 1), (2, 3)):
+                sa, sb = cur[-4 + a], cur[-4 + b]
+                if sa["light"] and sb["light"]:
+                    matches.append((sa["fd"], sb["fd"], pend.fits[a], pend.fits[b], sa["amb"], sb["amb"],
+                                    sa["closer"], sb["closer"]))
+        orig_settle(pop, pend)
+    c._settle = settle
+    rec = []
+    d0 = None
+    st = None
+    for _ in range(cycles * 4):
+        fresh = c._sel_left == 0
+        if fresh:
+            st = {"fd": 0, "n": 0, "light": True, "amb0": float(np.mean(c.obs[AMB])), "d0": d0}
+        s = c.step()
+        pose = s.info.get("pose")
+        d1 = _dark_distance(env, pose[0], pose[1]) if pose is not None else None
+        dark = bool(s.info.get("in_dark", False))
+        st["fd"] += s.primitive == k
+        st["n"] += 1
+        st["light"] &= not dark
+        if c._sel_left == 0:  # the stint ended
+            st["fd"] /= st["n"]
+            st["amb"] = float(np.mean(c.obs[AMB])) - st["amb0"]
+            st["closer"] = (st["d0"] - d1) if st["d0"] is not None and d1 is not None else 0.0
+            cur.append(st)
+            del cur[:-8]
+        if c.evaluations > half and not dark and d0 is not None and d1 is not None:
+            sp = c.obs[16:18].tolist()
+            per_prim[s.primitive][0].append(abs(sp[0]) + abs(sp[1]))
+            per_prim[s.primitive][1].append(d0 - d1)
+            per_prim[s.primitive][2].append(bool(s.info.get("in_contact", False)))
+        rec.append((s.primitive, dark))
+        d0 = d1
+    env.close()
+    r = rec[len(rec) // 2:]
+    light = [q for q in r if not q[1]]
+    out = {"seed": seed, "dark_s": [round(w.measure, 1) for w in c.windows],
+           "light_evals": len(light), "fd_share_light": round(float(np.mean([q[0] == k for q in light])), 2)
+           if light else -1, "select_matches_light": len(matches)}
+    m = np.array(matches) if matches else np.zeros((0, 8))
+    diff = m[:, 0] != m[:, 1]
+    if diff.any():
+        more_fd_won = ((m[diff, 0] > m[diff, 1]) == (m[diff, 2] >= m[diff, 3]))
+        out["more_fd_won"] = [int(more_fd_won.sum()), int(diff.sum())]
+    out["coin_matches"] = [int((np.abs(m[:, 2] - m[:, 3]) < 0.5).sum()), len(m)]
+    if len(m):
+        fit = np.concatenate([m[:, 2], m[:, 3]])
+        closer = np.concatenate([m[:, 6], m[:, 7]])
+        amb = np.concatenate([m[:, 4], m[:, 5]])
+        fdsh = np.concatenate([m[:, 0], m[:, 1]])
+        out["stint_closer_mm_fd_hi_lo"] = [round(float(closer[fdsh > 0.5].mean()), 1) if (fdsh > 0.5).any() else None,
+                                         round(float(closer[fdsh <= 0.5].mean()), 1) if (fdsh <= 0.5).any() else None]
+        out["corr_fit_closer"] = round(float(np.corrcoef(fit, closer)[0, 1]), 2) if closer.std() > 0 and fit.std() > 0 else None
+        out["corr_fit_amb"] = round(float(np.corrcoef(fit, amb)[0, 1]), 2) if amb.std() > 0 and fit.std() > 0 else None
+        out["stint_fit_sd"] = round(float(fit.std()), 2)
+    for i, p in enumerate(c.primitives):
+        v = per_prim[i][1]
+        out[f"closer_mm_per_eval_{p.name}"] = round(float(np.mean(v)), 2) if v else None
+        out[f"light_speed_{p.name}"] = round(float(np.mean(per_prim[i][0])), 1) if v else None
+        out[f"light_contact_{p.name}"] = round(float(np.mean(per_prim[i][2])), 2) if v else None
+        out[f"light_evals_{p.name}"] = len(v)
+    return out
+
+
+def mode_history(args):
+    """Per window: the seconds in the dark, FIND DARK's programs standing on a canonical dark and
+    a canonical light frame, SELECT ACTION's choosing FIND DARK (``--mode history``)."""
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets)
+    rows = []
+    for _ in range(cycles // c.config.window_cycles):
+        c.run(c.config.window_cycles)
+        fs = _frames_stats(c, [_frame(480)], [_frame(95)])
+        rows.append([round(c.windows[-1].measure), round(fs["fd_stop_in_dark"], 2), round(fs["fd_stop_in_light"], 2),
+                     round(fs["select_fd_dark"], 2)])
+    env.close()
+    return {"seed": seed, "dark_s": [round(w.measure, 1) for w in c.windows],
+            "dark_fdstop_dark_fdstop_light_selfd": rows}
+
+
 MODES = {"plain": mode_plain, "hand": mode_hand, "forget": mode_forget, "exits": mode_exits, "matches": mode_matches, "compete": mode_compete,
-         "light": mode_light}
+         "light": mode_light, "seek": mode_seek, "history": mode_history}
 
 
 def run_mode(a, seeds):
@@ -347,7 +461,7 @@ def run_mode(a, seeds):
             print(json.dumps(o), flush=True)
             last.append(o["dark_s"][-1])
             for key, v in o.items():
-                if key in ("seed", "dark_s", "copies", "light_spells_s", "spell_s") or isinstance(v, str):
+                if key in ("seed", "dark_s", "copies", "light_spells_s", "spell_s", "dark_fdstop_dark_fdstop_light_selfd") or isinstance(v, str):
                     continue
                 if isinstance(v, list):
                     t = total.setdefault(key, [0, 0])
@@ -394,9 +508,11 @@ def main(argv=None):
             if a.brief:
                 print(o["seed"], o["dark_s"][-1], o["tournaments"], "fd light/dark (last)",
                       round(o["last_fd_in_light"], 2), round(o["last_fd_in_dark"], 2), "still in dark",
-                      round(o["last_still_in_dark"], 2), "fd stop", round(o["fd_stop_in_dark"], 2),
+                      round(o["last_still_in_dark"], 2), "fd stop dark/light", round(o["fd_stop_in_dark"], 2),
+                      round(o["fd_stop_in_light"], 2), "fd speed light", round(o["fd_speed_in_light"], 1),
                       "sel fd", round(o["select_fd_light"], 2), round(o["select_fd_dark"], 2),
-                      "| canon: fd stop", round(o["canon_fd_stop_in_dark"], 2), "sel fd light/dark",
+                      "| canon: fd stop dark/light", round(o["canon_fd_stop_in_dark"], 2),
+                      round(o["canon_fd_stop_in_light"], 2), "sel fd light/dark",
                       round(o["canon_select_fd_light"], 2), round(o["canon_select_fd_dark"], 2), flush=True)
             else:
                 print(json.dumps(o), flush=True)
