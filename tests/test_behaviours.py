@@ -208,6 +208,21 @@ def test_find_dark_light_inputs_make_the_identity_a_coward():
     assert fd.inputs(wall_right)[3] < -60 < 60 < fd.inputs(wall_right)[4]
 
 
+def test_find_dark_free_space_by_the_light():
+    """free_by_light: the free-space inputs are scaled by the summed light inputs, 0 in the dark
+    (every input about 0 there, walls or not), about 1.2 times the free space in the room light."""
+    plain, gated = B.FindDark(), B.FindDark(B.FindDarkConfig(free_by_light=True))
+    assert not B.FindDarkConfig().free_by_light
+    wall = frame(amb=95, prox=600)
+    x, y = plain.inputs(wall), gated.inputs(wall)
+    assert x[:3].tolist() == y[:3].tolist()
+    g = int(x[0]) + int(x[1])
+    assert y[3:].tolist() == [(int(v) * g) >> B.FREE_BY_LIGHT for v in x[3:]]
+    assert 1.1 < y[3] / x[3] < 1.3
+    dark_wall = frame(amb=B.AMB_DARK, prox=600)
+    assert gated.inputs(dark_wall).tolist() == [0] * 6 and plain.inputs(dark_wall)[3:].tolist() != [0, 0, 0]
+
+
 def test_find_dark_pays_standing_in_the_dark():
     f = B.FindDark().fitness
     dark = frame(amb=500)

@@ -696,6 +696,11 @@ AMB_SHIFT = 2
 LIGHT_SHIFT = 4
 
 
+#: FindDarkConfig.free_by_light: the free space times the summed light inputs (about 152 in the
+#: room light, 0 in the dark) >> FREE_BY_LIGHT, about 1.2 times the free space in the room light.
+FREE_BY_LIGHT = 7
+
+
 def light_inputs(frame: np.ndarray) -> tuple[int, int]:
     """The light on the left (ambient sensors 0-2) and on the right (3-5), see LIGHT_SHIFT."""
     a = frame[AMB].tolist()
@@ -756,6 +761,12 @@ class FindDarkConfig:
     than 20 % of the last window in contact 8 -> 6 of 48: within the noise, not taken
     (docs/results.md, "Hiding in the dark, session 5")."""
 
+    free_by_light: bool = False
+    """Whether the three free-space inputs are scaled by the light (r0 + r1, see light_inputs, over
+    FREE_BY_LIGHT: 0 in the dark, about 1.2 in the room light): in the dark every input then reads
+    about 0, so that a program whose outputs are made of its inputs alone stands there, whatever
+    the walls; in the light the free space steers as before."""
+
     def __post_init__(self):
         if not 0.0 <= self.still_from < 1.0:
             raise ValueError(f"find_dark.still_from must be in [0, 1), got {self.still_from!r}")
@@ -801,6 +812,9 @@ class FindDark(Primitive):
     def inputs(self, frame):
         left, right = light_inputs(frame)
         fl, fr, ff, _ = free_space(frame)
+        if self.config.free_by_light:
+            g = left + right
+            fl, fr, ff = (fl * g) >> FREE_BY_LIGHT, (fr * g) >> FREE_BY_LIGHT, (ff * g) >> FREE_BY_LIGHT
         return _i32(left, right, left - right, fr, fl, ff)
 
     def fitness(self, ev):

@@ -165,6 +165,10 @@ class DarkTaskConfig:
     With FIND DARK's pains off in the dark (FindDarkConfig.pain_in_dark 0), seeds 1000-1011 on
     gen:102, cluttered, grey, gen:rooms:110 and gen:open:111, 10 / 30 / 60: 60.4 / 57.0 / 50.0 s at
     cycle 1000, within the noise: kept (docs/results.md, "Hiding in the dark, session 5")."""
+    light_still_cost: float = 0.0
+    """Cost per evaluation that ends standing in the light (not in the dark; scaled by
+    1 - (|l| + |r|) / 40 of the measured wheels): a robot standing in the light does not find the
+    dark, whichever primitive stands it there."""
 
 
 class HideInDark(Task):
@@ -217,8 +221,11 @@ class HideInDark(Task):
         else:
             reward = c.dark_pay * dark + (_total(ev.after[AMB]) / 8.0) / AMB_BRIGHT
         self.was_dark = dark
-        if c.still_pay:
-            reward += c.still_pay * dark * stillness(ev.speeds)
+        if c.still_pay or c.light_still_cost:
+            still = stillness(ev.speeds)
+            reward += c.still_pay * dark * still
+            if not ev.info.get("in_dark", False):
+                reward -= c.light_still_cost * still
         reward -= c.bump_cost * ev.bumps
         return reward, dark, self.travelled_mm(ev)
 
