@@ -6,6 +6,7 @@
     python scripts/diag_wall.py score --arena default --seeds 1000-1003
     python scripts/diag_wall.py signal --arena default --seeds 1000,1003,1008,1011
     python scripts/diag_wall.py exits --arena default --seeds 1000-1011
+    python scripts/diag_wall.py memory --arena cluttered --seeds 1000-1003 [--cycles 1000]
 
 ``control`` (wall task, learning as configured): per run, in the first and the
 last window, the band exits split by the primitive in control when the robot
@@ -46,6 +47,13 @@ primitive in control and whether SELECT ACTION had just switched, and what
 the sensors read before (side: the nearer side's larger reading; "lost":
 every front sensor read 0); per run, each population's settled tournaments.
 
+``memory`` (the memory learner, ``--learner memory``'s MemoryConfig, ``--set`` its fields):
+per run and window, the measures (exits, mm in and along the band, contact, floor cells), the
+share of control steps ending in the band, and of the pairs driven: ahead (l + r > 0, |l - r| <=
+10), arcs and pivots (|l - r| > 10), backing, standing; the nearer side's free space (the model's
+free_left / free_right) at the control step before each exit; and how the planner's prediction
+of the chosen pair compares with the target that followed (corr, bias) and with straight ahead.
+
 ``--set k=v`` overrides ControllerConfig fields as the CLI's ``--set`` does.
 Seeds 0-11 and the reserved generated arenas are refused (scripts/sweep.py).
 """
@@ -53,6 +61,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import json
 from dataclasses import replace as dataclasses_replace
 import sys
 from multiprocessing import get_context
@@ -247,6 +256,99 @@ def run_exits(args):
     return seed, rows, tourn, (n // WINDOW) - 1
 
 
+def run_memory(args):
+    """The memory learner on the wall task, hooked: per window what it did and predicted."""
+    from cgps.robot.learners import memory as M
+
+    arena, seed, sets, cycles = args
+    cfg = common.override(M.MemoryConfig(), sets) if sets else None
+    env = make_env(arena)
+    lr = M.MemoryLearner(env, "wall", cfg, seed=seed)
+    band = float(env.unwrapped.wall_band_mm)
+    steps = []  # per control step: cycle, pair, predicted (chosen, ahead), free (l, r, f, b), in band, exited
+    orig_choose, orig_observe = lr._choose, lr.task.observe
+    cand = lr.candidates
+    ahead = int(np.flatnonzero((cand[:, 0] == cand[:, 1]) & (cand[:, 0] == cand.max()))[0])
+
+    def choose(obs, u, positions):
+        c, explored = orig_choose(obs, u, positions)
+        w = lr.scales()[positions] if lr.config.learn else None
+        pred = None
+        if w is not None:
+            out = np.stack([lr.predict(obs, lr.population.individuals[i]) for i in positions])
+            if lr._plan_gate is not None:
+                out = out * lr._plan_gate(lr._cases)
+            cols = lr._cases if lr.features is None else lr.features(lr._cases)
+            pred = M.predict_with(w, cols, out).mean(axis=0)
+            if lr.config.predict == "pain":
+                pred = pred + lr._plan_pleasure
+        steps.append({"cycle": lr.cycle, "pair": cand[c].tolist(), "explored": explored,
+                      "free": list(M.free_space(obs)),
+                      "pred": None if pred is None else (float(pred[c]), float(pred[ahead]))})
+        return c, explored
+
+    def observe(ev):
+        r = orig_observe(ev)
+        d = ev.info.get("wall_distance")
+        if steps:
+            steps[-1]["inside"] = d is not None and float(d) <= band
+            steps[-1]["d"] = None if d is None else float(d)
+            steps[-1]["exit"] = bool(r[1])
+            steps[-1]["u"] = r[0]
+        return r
+
+    lr._choose, lr.task.observe = choose, observe
+    lr.run(cycles)
+    env.close()
+    # each step's realised discounted utility over the horizon (what the model's target holds)
+    u = np.array([s.get("u", 0.0) for s in steps])
+    H, disc = lr.config.horizon, lr.config.discount
+    real = np.array([sum(disc ** j * u[i + j] for j in range(H) if i + j < len(u)) for i in range(len(u))])
+    rows = []
+    for w, win in enumerate(lr.windows):
+        idx = [i for i, s in enumerate(steps) if w * 100 <= s["cycle"] < (w + 1) * 100]
+        if not idx:
+            continue
+        ss = [steps[i] for i in idx]
+        pr = np.array([s["pair"] for s in ss])
+        turn = np.abs(pr[:, 0] - pr[:, 1])
+        fwd = pr.sum(axis=1)
+        m = win.measures or {}
+        pre = [min(steps[i - 1]["free"][0], steps[i - 1]["free"][1]) for i in idx if steps[i].get("exit") and i]
+        pp = [(steps[i]["pred"][0], real[i], steps[i]["pred"][1]) for i in idx if steps[i]["pred"] is not None]
+        pp = np.array(pp) if pp else np.zeros((0, 3))
+        rows.append({
+            "w": w, "exits": m.get("band_exits", win.measure), "in_band_mm": round(m.get("mm_in_band", 0)),
+            "along": round(m.get("mm_along_band", 0)), "contact": round(m.get("contact_s", 0), 1),
+            "cells": m.get("floor_cells"), "mm": round(m.get("mm_travelled", 0)),
+            "in_band": round(float(np.mean([s.get("inside", False) for s in ss])), 2),
+            "ahead": round(float(((fwd > 0) & (turn <= 10)).mean()), 2),
+            "turning": round(float((turn > 10).mean()), 2), "back": round(float(((fwd < 0) & (turn <= 10)).mean()), 2),
+            "stand": round(float(((fwd == 0) & (turn == 0)).mean()), 2),
+            "top": [(list(t), n) for t, n in collections.Counter(map(tuple, pr.tolist())).most_common(3)],
+            "near_side_before_exit": collections.Counter(
+                "<= 0" if v <= 0 else "1-40" if v <= 40 else "41-58" if v <= 58 else "59-61" if v <= 61 else "62-63"
+                for v in pre).most_common(),
+            "blind_in_band": _blind(steps, idx),
+            "pred_chosen": round(float(pp[:, 0].mean()), 1) if len(pp) else None,
+            "real_chosen": round(float(pp[:, 1].mean()), 1) if len(pp) else None,
+            "corr": round(float(np.corrcoef(pp[:, 0], pp[:, 1])[0, 1]), 2) if len(pp) > 2 and pp[:, 0].std() > 0 else None,
+            "pred_ahead": round(float(pp[:, 2].mean()), 1) if len(pp) else None})
+    return seed, rows, classify("wall", [w.measures for w in lr.windows], 120.0)
+
+
+def _blind(steps, idx):
+    """Per band of the wall distance after the step before (mm), the share of the control steps
+    whose frame saw nothing on the sides and in front (free space 62-63: readings under about 10)."""
+    out = {}
+    for lo, hi in ((0, 25), (25, 30), (30, 35), (35, 40), (40, 50)):
+        fr = [min(steps[i]["free"][:3]) >= 62 for i in idx if i and steps[i - 1].get("d") is not None
+              and lo <= steps[i - 1]["d"] < hi]
+        if fr:
+            out[f"{lo}-{hi}"] = round(float(np.mean(fr)), 2)
+    return out
+
+
 def _bucket(reading: int) -> str:
     """A proximity reading as a range, for the ``exits`` listing."""
     for hi in (0, 20, 100, 300, 700):
@@ -262,12 +364,13 @@ def _trimmed(v):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("mode", choices=("control", "select", "hand", "score", "signal", "exits"))
+    ap.add_argument("mode", choices=("control", "select", "hand", "score", "signal", "exits", "memory"))
     ap.add_argument("--arena", default="cluttered")
     ap.add_argument("--seeds", default="1000-1011")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--choose", choices=("rule", "seek", "avoid"), default="rule")
     ap.add_argument("--threshold", type=int, default=8)
+    ap.add_argument("--cycles", type=int, default=CYCLES, help="memory: tournament cycles")
     ap.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     a = ap.parse_args(argv)
     sys.path.insert(0, __file__.rsplit("/", 1)[0])
@@ -285,6 +388,11 @@ def main(argv=None) -> int:
                     f"exits {w['band_exits']:.0f} (by {', '.join(f'{k} {v:.0f}' for k, v in w['exits'].items())}), "
                     f"SEEK {100 * w['seek']:.0f} %, in band {w['mm_in_band']:.0f}, along {w['mm_along_band']:.0f}, "
                     f"contact {w['contact_s']:.1f} s" for w in (w0, wl)))
+        elif a.mode == "memory":
+            for seed, rows, cls in pool.map(run_memory, [(a.arena, s, sets, a.cycles) for s in seeds]):
+                print(f"{a.arena} {seed}: {cls}")
+                for r in rows:
+                    print("  " + json.dumps(r))
         elif a.mode == "select":
             res = pool.map(run_select, [(a.arena, s, sets, a.choose, a.threshold) for s in seeds])
             e0, el = (_trimmed([r[1][j]["band_exits"] for r in res]) for j in (0, -1))

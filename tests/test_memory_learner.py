@@ -371,3 +371,56 @@ def test_state_terms_add_each_sides_nearness_squared():
     near = nearness(VIEWS["avoid"], cases)
     assert F[:, 5:9].tolist() == (near * near / 127).tolist() and F[0, 5:9].tolist() == [0, 63 * 63 / 127, 1.0 * 127, 0]
     assert np.ptp(F[:, 5:9], axis=0).max() == 0     # the same for every candidate: a term of the state
+
+
+def test_follow_terms_turn_toward_the_nearer_wall_and_see_nothing_in_the_open():
+    from cgps.robot.learners.memory import VIEWS, follow_terms
+    view = VIEWS["wall"]
+    # free left, right, front, lost; approach; speeds l, r; pleasure
+    left = [40, 63, 63, 0, 0, 10, 20, 30]     # wall on the left, turning left (toward it)
+    right = [63, 40, 63, 0, 0, 10, 20, 30]    # the same turn with the wall on the right: away
+    open_ = [63, 63, 63, 0, 0, 10, 20, 30]
+    lost_left = [63, 63, 63, 2, 0, 10, 20, 30]  # the wall was on the left two steps ago
+    F = follow_terms(view, np.array([left, right, open_, lost_left]))
+    assert F.shape[1] == 5 + 4 * 6 + 4 + 4
+    hats = F[:, 5:29].reshape(4, 6, 4)         # per hat: forward, toward, toward^2, back
+    assert hats[0, :, 1].sum() == pytest.approx(10) and hats[1, :, 1].sum() == pytest.approx(-10)
+    assert hats[0, :, 0].sum() == pytest.approx(30) and hats[0, :, 3].sum() == 0
+    # in the open only the clear hat's forward motion (and the sensors) differ between candidates
+    assert hats[2, 0].tolist() == [30, 0, 0, 0] and not hats[2, 1:].any() and not F[2, 29:].any()
+    # just lost: the turn counts toward the side last seen
+    assert F[3, 29:33].tolist() == [0, 0, 0, 0] and F[3, 33:].tolist() == [1, 30, 10, 2.5]
+
+
+def test_the_wall_view_recalls_the_side_the_wall_was_last_seen_on():
+    from cgps.robot.learners.memory import _lost
+    assert _lost((40, 63, 63, 63), [[63, 63]]) == 0           # seen now
+    assert _lost((63, 63, 63, 63), [[50, 63], [63, 63]]) == 2  # left, two steps back
+    assert _lost((63, 63, 63, 63), [[63, 50]]) == -1           # right, one step back
+    assert _lost((63, 63, 63, 63), [[63, 63]]) == 0            # not in the recalled steps
+
+
+def test_wall_utility_pays_the_band_only_where_the_wall_is_seen():
+    from cgps.robot.behaviours import Evaluation, PROX, SPEED_L, SPEED_R
+    from cgps.robot.learners.memory import wall_seen_utility
+    from cgps.robot.tasks import WallFollowing
+    from cgps_sim.frame import FRAME_SIZE
+    t = WallFollowing()
+    t.inside = True
+    blind, seen = np.zeros(FRAME_SIZE, dtype=np.int32), np.zeros(FRAME_SIZE, dtype=np.int32)
+    for f in (blind, seen):
+        f[SPEED_L] = f[SPEED_R] = 15                             # measured: 30 of forward motion
+    seen[PROX.start] = 500                                       # sensor 0 sees the wall
+    for after, want in ((seen, 30.0), (blind, 30.0 * t.config.outside_share)):
+        ev = Evaluation(blind, after, np.array([15.0, 15.0]), {"wall_distance": 30.0})
+        assert wall_seen_utility(t, ev, 30.0) == pytest.approx(want)
+    t.inside = False                                             # outside: the task's reward as it is
+    assert wall_seen_utility(t, Evaluation(blind, blind, np.array([15.0, 15.0]), {}), 3.0) == 3.0
+
+
+def test_wall_defaults_fill_its_open_fields():
+    from cgps.robot.learners.memory import WALL_DEFAULTS
+    w = MemoryConfig.for_task("wall")
+    assert w.resolved and all(getattr(w, k) == v for k, v in WALL_DEFAULTS.items())
+    a = MemoryConfig.for_task("avoid")
+    assert a.resolved and not a.seen_pay and a.contact_pain == 0 and a.explore_top == 9

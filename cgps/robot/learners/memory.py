@@ -86,8 +86,8 @@ import numpy as np
 from ...gp.population import GPConfig, Population
 from ...machine.backends import run_many
 from ...machine.cases import Cases
-from ..behaviours import (AMB, AMB_SHIFT, FREE_HALF, MAX_SPEED, Evaluation, PRIMITIVES, free_space,
-                          get_primitive)
+from ..behaviours import (AMB, AMB_SHIFT, FREE_HALF, MAX_SPEED, Evaluation, PRIMITIVES, forward_motion,
+                          forward_straight, free_space, get_primitive)
 from ..controller import WINDOW_CYCLES, RobotLoop
 from ..tasks import Task, get_task
 
@@ -157,10 +157,28 @@ PAIN_BELOW = -40.0
 #: ``plan_pleasure="ahead"``: the planner credits backing with BACK_CREDIT of its pleasure, so
 #: that in the open it goes ahead (docs/results.md "The memory learner", third session).
 AVOID_CANDIDATE = {"regress": "interact", "pleasure_steps": 2.0, "tournaments_per_step": 0}
+#: Wall following's settings (docs/results.md, "Wall following with the memory learner, session
+#: 6"): the least-squares model on the wall follower's columns (``follow_terms``), no tournament
+#: and no program term (with the evolved term and 40 tournaments a step, the default before, the
+#: predictions of the pairs driven did not correlate with what followed, -0.16 .. 0.07, and the
+#: robots pivoted or stayed pressed against walls); the candidate's pleasure credited for the
+#: horizon's discounted sum, as its predicted pain is (3.69 = sum of DISCOUNT ** j, j < HORIZON);
+#: exploration among all 81 pairs, and at random half the time right after pain (from the 9 best,
+#: a robot pivoting in the open or pressed against a wall tried only pairs like the one it drove);
+#: painful = an exit or a bump (a step out of the band at full speed loses 36, and at -40 nine in
+#: ten events were "painful", so the memory kept what came first); the band paid only where the
+#: frame sees the wall (``seen_pay``), and a step pressed against a wall costs a step of pleasure.
+WALL_DEFAULTS = {"regress": "follow", "tournaments_per_step": 0, "program_term": False,
+                 "pleasure_steps": (1 - DISCOUNT ** HORIZON) / (1 - DISCOUNT), "plan_pleasure": "task",
+                 "explore_top": SPEEDS_PER_WHEEL ** 2, "explore_in_pain": 0.5, "pain_below": -150.0,
+                 "seen_pay": True, "contact_pain": 40.0}
 TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
     None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP,
-           "plan_pleasure": "task", "program_term": True},
+           "plan_pleasure": "task", "program_term": True,
+           "explore_top": EXPLORE_TOP, "explore_in_pain": EXPLORE_IN_PAIN, "pain_below": PAIN_BELOW,
+           "seen_pay": False, "contact_pain": 0.0},
     "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", program_term=True),
+    "wall": WALL_DEFAULTS,
 }
 
 
@@ -182,10 +200,12 @@ class MemoryConfig:
     """Candidate speeds per wheel, evenly from -MAX_SPEED to +MAX_SPEED (n x n pairs)."""
     explore: float = EXPLORE
     """Probability of driving a pair drawn from the explore_top best instead of the best."""
-    explore_top: int = EXPLORE_TOP
-    """How many of the best predicted pairs exploration draws from."""
-    explore_in_pain: float = EXPLORE_IN_PAIN
-    """Probability of driving a pair drawn from all of them right after a painful event."""
+    explore_top: int | None = None
+    """How many of the best predicted pairs exploration draws from; None: the task's (EXPLORE_TOP
+    but for wall)."""
+    explore_in_pain: float | None = None
+    """Probability of driving a pair drawn from all of them right after a painful event; None: the
+    task's (EXPLORE_IN_PAIN but for wall)."""
     substeps: int = SUBSTEPS
     """Control steps per evaluation period (each plans, drives for 1/substeps of it and is one
     event); the env's ticks per step must divide by it."""
@@ -195,8 +215,9 @@ class MemoryConfig:
     """Weight per step of the later utilities in the target."""
     pain_share: float = PAIN_SHARE
     """Most of the memory painful events may hold."""
-    pain_below: float = PAIN_BELOW
-    """An event is painful when its utility is below this (or it had a bump)."""
+    pain_below: float | None = None
+    """An event is painful when its utility is below this (or it had a bump); None: the task's
+    (PAIN_BELOW but for wall)."""
     plan_models: int = 1
     """The planner averages the predictions of this many models, the best first (1: the best alone;
     measured, avoid, seeds 1, 2, 4, 400 cycles: 5 models kept the robots pressed against walls,
@@ -205,8 +226,9 @@ class MemoryConfig:
     """How a model's output becomes its prediction: "output" linear scaling (a + b * output, a
     and b fitted to the memory), "inputs" a linear model of the inputs with the output as one
     more input (fitted to the memory), "interact" the same on the sensor aggregates and the
-    products of how near each side is with how the candidate moves (``interactions``), "none"
-    the output as it is; None: the task's."""
+    products of how near each side is with how the candidate moves (``interactions``), "follow"
+    the same on the wall follower's columns (``follow_terms``: the candidate's motion and its turn
+    toward the nearer wall, per distance from it), "none" the output as it is; None: the task's."""
     pleasure_steps: float | None = None
     """With predict "pain", the planner adds the candidate's pleasure times this (1: for the step
     it is driven alone; the horizon's discounted sum, 3.69 at the defaults, as if it were held for
@@ -245,6 +267,17 @@ class MemoryConfig:
     action_terms: bool = False
     """With regress "interact", also the candidate's motion alone (forward, backward, turn,
     |turn|: terms that rank the candidates the same wherever the robot is)."""
+    seen_pay: bool | None = None
+    """Wall: the band pays its forward motion (the task's reward) only where the frame after the
+    step sees the wall (a side or the front under SIDE_SEEN_BELOW); in the band's blind part it
+    pays as outside it (the task's outside_share): the frame cannot tell that part from the open
+    (``wall_seen_utility``).  None: the task's (wall: its TASK_DEFAULTS; elsewhere off)."""
+    contact_pain: float | None = None
+    """Pain added to the utility of a control step that ends pressed against a wall (info
+    "in_contact"), in the utility's units (40: a step of full pleasure).  The wall task charges
+    contact only by its collisions, one per second of unbroken contact (-200 per 10 control
+    steps), less than the band's pay for sliding along a wall at full speed (40 a step): the
+    robots learned to grind along walls (docs/results.md, session 6).  None: the task's."""
     loo: bool = True
     """With regress "inputs", a model's error is its leave-one-out error over the memory (each
     event predicted by the fit on the others; Regression.fit)."""
@@ -276,9 +309,10 @@ class MemoryConfig:
             bad(f"step_budget_s must be >= 0, got {self.step_budget_s}")
         if self.speeds_per_wheel < 2:
             bad(f"speeds_per_wheel must be >= 2, got {self.speeds_per_wheel}")
-        if not all(0.0 <= v <= 1.0 for v in (self.explore, self.explore_in_pain, self.pain_share)):
+        if not all(0.0 <= v <= 1.0 for v in (self.explore, self.explore_in_pain, self.pain_share)
+                   if v is not None):
             bad("explore, explore_in_pain and pain_share are probabilities in [0, 1]")
-        if not 1 <= self.explore_top <= self.speeds_per_wheel ** 2:
+        if self.explore_top is not None and not 1 <= self.explore_top <= self.speeds_per_wheel ** 2:
             bad(f"explore_top must be 1..{self.speeds_per_wheel ** 2}, got {self.explore_top}")
         if self.regress is not None and self.regress not in REGRESS:
             bad(f"regress must be one of {list(REGRESS)}, got {self.regress!r}")
@@ -309,14 +343,15 @@ class MemoryConfig:
         if t.name not in VIEWS:
             raise ValueError(f"the memory learner has no model inputs for task {t.name!r}")
         c = config or cls()
-        fill = TASK_DEFAULTS.get(t.name, TASK_DEFAULTS[None])
+        fill = {**TASK_DEFAULTS[None], **TASK_DEFAULTS.get(t.name, {})}
         return dataclasses.replace(c, **{k: v for k, v in fill.items() if getattr(c, k) is None})
 
     @property
     def resolved(self) -> bool:
         """Whether no field is left to the task (see ``for_task``)."""
         return None not in (self.tournaments_per_step, self.regress, self.pleasure_steps,
-                            self.plan_pleasure, self.program_term)
+                            self.plan_pleasure, self.program_term, self.explore_top,
+                            self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -347,6 +382,13 @@ def _pleasure_any(l, r):
 def _pleasure_forward(l, r):
     """behaviours.forward_straight, vectorised: l + r - |l - r| (forward only)."""
     return l + r - np.abs(l - r)
+
+
+def _pleasure_moved(l, r):
+    """behaviours.forward_motion, vectorised: max(0, l + r), turning or not (what the wall task
+    pays with its ``pay_ahead``, the default: forward_straight's 2 x min(l, r) put a pivot's
+    pleasure at -40 where the task pays it 0, so the events' pain targets held +40 for a pivot)."""
+    return np.maximum(np.asarray(l) + np.asarray(r), 0)
 
 
 def _pleasure_ahead(l, r, back_credit: float = BACK_CREDIT):
@@ -398,20 +440,45 @@ class ModelView(NamedTuple):
     sensors: Callable[[np.ndarray], tuple[int, ...]]
     pleasure: Callable[[np.ndarray, np.ndarray], np.ndarray]
     free_columns: tuple[int, ...] = (0, 1, 2, 3)
+    #: If set, the last sensor aggregate is recalled rather than seen: recall(the sensor
+    #: aggregates now, those of the learner's last control steps, oldest first) -> its value
+    #: (the steps are the events waiting for their horizon, so a checkpoint holds them).
+    recall: Callable[[tuple[int, ...], list], int] | None = None
 
     @property
     def input_names(self) -> tuple[str, ...]:
         return self.sensor_names + ("approach", "speed_left", "speed_right", "pleasure")
 
 
+#: Free space at or above this on the left and right (readings under about 16, the simulator's noise
+#: in the open reads 0-9) is nothing seen on that side: at 30-40 mm from the nearest solid, the outer
+#: quarter of the 4 cm wall band, 60-100 % of the control steps saw nothing (docs/results.md,
+#: "Wall following with the memory learner, session 6").
+SIDE_SEEN_BELOW = 62
+
+
+def _lost(now, past) -> int:
+    """The wall view's recalled aggregate: 0 while a side sees something (free space under
+    SIDE_SEEN_BELOW on the left or the right) or when no recalled step did; else +j (-j) when the
+    newest recalled step that saw something, j steps back, saw it nearer on the left (right).  The
+    frame cannot tell a robot that has just left a wall on its left from one in the open."""
+    if min(now[0], now[1]) < SIDE_SEEN_BELOW:
+        return 0
+    for j, x in enumerate(reversed(past), 1):
+        if min(x[0], x[1]) < SIDE_SEEN_BELOW:
+            return j if x[0] <= x[1] else -j
+    return 0
+
+
 #: A task's model inputs: r0..r3 sensor aggregates, r4 approach (the candidate's
 #: speed towards what is near, see ``approach``), r5 r6 the candidate speeds, r7
 #: the pleasure those speeds give if the wheels turn as commanded (the task's:
-#: wall following pays forward motion only).
+#: wall following pays the forward motion l + r, turning or not, at least 0).
 _FREE = ("free_left", "free_right", "free_front", "free_rear")
 VIEWS = {
     "avoid": ModelView(_FREE, _free, _pleasure_any),
-    "wall": ModelView(_FREE, _free, _pleasure_forward),
+    "wall": ModelView(("free_left", "free_right", "free_front", "lost"), _free, _pleasure_moved,
+                      (0, 1, 2), _lost),
     "dark": ModelView(("amb_right", "amb_left", "amb_rear", "free_front"), _ambient, _pleasure_any, (3,)),
 }
 
@@ -463,6 +530,67 @@ def interactions(view: ModelView, X: np.ndarray, action_terms: bool = False,
     for near in near_all.T:
         cols.append(near[:, None] * m)
     return np.concatenate(cols, axis=1)
+
+
+#: The nearness levels (0 clear .. 127 touching, of the nearer side's free-space aggregate) at which
+#: ``follow_terms`` places its hat functions: the readings 0 (nothing seen), 18 (a white wall at
+#: 40 mm, the band's outer edge: behaviours.SeekObstacleConfig.side_lo's note), 100, 300, 700 (SEEK
+#: OBSTACLE's follow_target, about 28 mm) and 1023 (25 mm or nearer), as free space
+#: ((1023 - reading) >> 3) - 64 turns them into nearness 63 - free.
+FOLLOW_KNOTS = (0.0, 2.0, 12.0, 37.0, 87.0, 127.0)
+
+
+def follow_terms(view: ModelView, X: np.ndarray) -> np.ndarray:
+    """The regression's columns for ``regress="follow"`` (wall following) from model inputs X (n, k):
+    the sensor aggregates and the approach, then, for each hat function of the nearer side's
+    nearness (FOLLOW_KNOTS: piecewise linear between them), that hat times the candidate's forward
+    motion, its turn toward the nearer side's wall (r - l with the wall on the left, l - r on the
+    right; toward the side it was last seen on while the view's recalled ``lost`` says it was just
+    lost; 0 where no side sees anything), its turn squared / 40 and its backing; the front's
+    nearness times the forward motion, the turn toward the wall, |turn| and the backing; and,
+    where the wall was just lost, the same motion terms alone.
+
+    Why: ``interactions`` multiplies each side's nearness with the turn as such (left or right),
+    linearly, so its prediction cannot say "turn toward the wall at the band's edge, away from it
+    when too near" (the sign of the best turn must change with the distance), nor tell a wall
+    followed on the left from one on the right.  The hats let each distance have its own weights;
+    the square lets the best turn at a distance be a graded one, not a pivot (a prediction linear
+    in the speeds is best at a corner of the candidates' diamond: straight on or a pivot).
+    """
+    X = np.asarray(X, dtype=np.float64)
+    k_s = len(view.sensor_names)
+    near = nearness(view, X)                         # left, right, front (the wall view's)
+    nl, nr, nf = near[:, 0], near[:, 1], near[:, 2]
+    n = np.maximum(nl, nr)
+    l, r = X[:, k_s + 1], X[:, k_s + 2]
+    turn = r - l
+    lost = X[:, k_s - 1] if view.recall is not None else np.zeros(len(X))
+    seen = np.minimum(X[:, 0], X[:, 1]) < SIDE_SEEN_BELOW
+    # toward the nearer side's wall while one is seen, toward the side it was last seen on after
+    toward = np.where(seen, np.where(nl >= nr, turn, -turn), np.sign(lost) * turn)
+    toward = np.where(seen | (lost != 0), toward, 0.0)
+    fwd, back = np.maximum(l + r, 0.0), np.maximum(-(l + r), 0.0)
+    knots = np.asarray(FOLLOW_KNOTS)
+    hats = np.stack([np.interp(n, knots, np.eye(len(knots))[j]) for j in range(len(knots))], axis=1)
+    sq = toward * toward / (2 * MAX_SPEED)
+    cols = [X[:, :k_s + 1]]
+    for h in hats.T:
+        cols.append(np.stack([h * fwd, h * toward, h * sq, h * back], axis=1))
+    cols.append(np.stack([nf * fwd, nf * toward, nf * np.abs(turn), nf * back], axis=1))
+    just_lost = ((lost != 0) & ~seen).astype(np.float64)
+    cols.append(np.stack([just_lost, just_lost * fwd, just_lost * toward, just_lost * sq], axis=1))
+    return np.concatenate(cols, axis=1)
+
+
+def wall_seen_utility(task: Task, ev: Evaluation, reward: float) -> float:
+    """The wall task's ``reward`` for ``ev`` (observed), with the band's pay for the forward motion
+    cut to the task's outside share where the frame after sees nothing (MemoryConfig.seen_pay)."""
+    after = free_space(ev.after)
+    if not task.inside or min(after[0], after[1], after[2]) < SIDE_SEEN_BELOW:
+        return reward
+    c = task.config
+    moved = forward_motion(ev.speeds) if c.pay_ahead else forward_straight(ev.speeds)
+    return reward - (1.0 - c.outside_share) * moved
 
 
 # ---------------------------------------------------------------------------
@@ -568,7 +696,7 @@ class Regression:
 
 #: How a model's output becomes its prediction: "none" as it is, "output" a + b * output
 #: (linear_scaling), "inputs" a linear model of the inputs and the output (regression).
-REGRESS = ("none", "output", "inputs", "interact")
+REGRESS = ("none", "output", "inputs", "interact", "follow")
 
 
 def model_fit(fns, cases, target: np.ndarray, error: str = "sse",
@@ -755,6 +883,9 @@ class MemoryLearner(RobotLoop):
         if cfg.regress == "interact":
             view, terms, state = self.view, cfg.action_terms, cfg.state_terms
             self.features = lambda X: interactions(view, X, terms, state)
+        elif cfg.regress == "follow":
+            view = self.view
+            self.features = lambda X: follow_terms(view, X)
         else:
             self.features = None
         self.gate = ((lambda X: nearness_gate(view, X))
@@ -786,7 +917,7 @@ class MemoryLearner(RobotLoop):
             X, y = self.memory.cases()
             self._mem_cases = (Cases(X) if len(y) else X, y)
             self._basis = (Regression(X if self.features is None else self.features(X), y)
-                           if len(y) and self.config.regress in ("inputs", "interact") else None)
+                           if len(y) and self.config.regress in ("inputs", "interact", "follow") else None)
             self._cases_at = self.memory.version
         return self._mem_cases
 
@@ -819,7 +950,10 @@ class MemoryLearner(RobotLoop):
         model = model or self.best_model()
         cases = self._cases
         k_s = self._k_s
-        cases[:, :k_s] = self.view.sensors(frame)
+        seen = self.view.sensors(frame)
+        cases[:, :k_s] = seen
+        if self.view.recall is not None:
+            cases[:, k_s - 1] = self.view.recall(seen, [x for x, _, _ in self._pending])
         cases[:, k_s] = approach(frame, self.candidates[:, 0], self.candidates[:, 1])
         return model.fn(cases)[:, 0].astype(np.int64)
 
@@ -950,7 +1084,11 @@ class MemoryLearner(RobotLoop):
             bumps += int(info.get("bumps", 0))
             dark += float(info.get("dark_time", 0.0))
             if self._utility_of is None:
+                if cfg.seen_pay and self.task.name == "wall":
+                    reward = wall_seen_utility(self.task, ev, reward)
                 utility = reward * UTILITY_SCALE.get(self.task.name, 1.0)
+                if cfg.contact_pain and info.get("in_contact", False):
+                    utility -= cfg.contact_pain
             else:
                 utility = float(self._utility_of.fitness(ev))
             utility = int(round(utility))
