@@ -119,7 +119,7 @@ def random_frames(rng, n):
                                                    ("go_ahead", "turn steer"), ("go_ahead", "touching steer"),
                                                    ("go_ahead", "turn inner"), ("go_ahead", "unsaid"),
                                                    ("avoid_obstacle", None), ("seek_obstacle", None),
-                                                   ("find_dark", None)])
+                                                   ("seek_obstacle", "unsaid"), ("find_dark", None)])
 def test_the_controllers_mapping_and_programs_agree_with_python(tmp_path, controller_state, population, stall_as):
     import copy
 
@@ -128,10 +128,10 @@ def test_the_controllers_mapping_and_programs_agree_with_python(tmp_path, contro
 
     state = controller_state
     prim = get_primitive(population)
-    if stall_as == "unsaid":  # a state that predates GO AHEAD's settings: the defaults, as on loading
+    if stall_as == "unsaid":  # a state that predates the primitive's settings: the defaults, as on loading
         state = copy.deepcopy(state)
-        for key in ("stall_as", "sides", "feel_stall"):
-            state["config"].get("go_ahead", {}).pop(key, None)
+        for key in ("stall_as", "sides", "feel_stall", "mode", "follow_shift", "follow_front"):
+            state["config"].get(population, {}).pop(key, None)
     elif stall_as is not None:  # GO AHEAD's two readings of a stall (behaviours.GoAheadConfig.stall_as)
         state = copy.deepcopy(state)
         stall_as, _, sides = stall_as.partition(" ")  # and its two side readings (GoAheadConfig.sides)

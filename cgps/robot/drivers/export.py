@@ -26,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ... import common
 from ...machine.export_c import c_identifier, module_c, program_c
 from ...machine.program import Program
 from ..behaviours import (AMB_DARK, FOLLOW_CLIP, FREE_HALF, LIGHT_SHIFT, FREE_SHIFT, MAX_SPEED, OUTPUT_SHIFT, PROX,
@@ -100,10 +101,9 @@ static int32_t cgps_follow(const int32_t frame[20], int32_t target, int32_t fron
 """
 
 
-def _seek_follow(cfg: dict[str, Any]) -> tuple[str, ...]:
+def _seek_follow(cfg: SeekObstacleConfig) -> tuple[str, ...]:
     """SEEK OBSTACLE's "follow" inputs in C, with the state's numbers (behaviours.SeekObstacle)."""
-    d = SeekObstacleConfig()
-    t, w, b, sh, fl = (int(cfg.get(k, getattr(d, k)))
+    t, w, b, sh, fl = (int(getattr(cfg, k))
                        for k in ("follow_target", "follow_front", "follow_base", "follow_shift", "follow_floor"))
     e = f"cgps_follow(frame, {t}, {w}, {sh}u, {fl})"
     return (f"{b} + {e}", f"{b} - {e}", _FREE["front"], _FREE["rear"])
@@ -231,13 +231,16 @@ def controller_c(state: dict[str, Any], population: str, source: str = "") -> st
         exprs = INPUTS_C.get(population)
         if population == "go_ahead":
             exprs = go_ahead_c(state["config"].get("go_ahead", {}))
-        seek_cfg = state["config"].get("seek_obstacle", {})
-        if population == "seek_obstacle" and seek_cfg.get("mode", "front") == "follow":
-            exprs = _seek_follow(seek_cfg)
-        elif population == "seek_obstacle" and seek_cfg.get("mode", "front") != "front":
-            exprs = None  # no C mapping of the "side" mode (behaviours.SeekObstacleConfig.mode)
-        prim = get_primitive(population, SeekObstacleConfig(**{"mode": "front", **seek_cfg})
-                             if population == "seek_obstacle" else None)
+        seek = None
+        if population == "seek_obstacle":
+            # a setting the state lacks is the default, as when the state is loaded (ControllerConfig.from_dict)
+            seek = common.from_dict(SeekObstacleConfig, state["config"].get("seek_obstacle", {}),
+                                    prefix="seek_obstacle.")
+            if seek.mode == "follow":
+                exprs = _seek_follow(seek)
+            elif seek.mode != "front":
+                exprs = None  # no C mapping of the "side" mode (behaviours.SeekObstacleConfig.mode)
+        prim = get_primitive(population, seek)
         if exprs is None or len(exprs) != prim.n_inputs:
             extra += f"\n/* {population}: no C input mapping is known; call {ident}_program yourself. */\n"
         else:
