@@ -94,6 +94,18 @@ def test_results_carry_honest_measures_classes_and_controls():
     assert "learning off" in md and "Chance level" in md and "Rule:" in md
 
 
+def test_wall_results_name_the_measures_as_the_contract_does():
+    # docs/design.md, "Results of an experiment": wall: exits, mm_in_band, contact_s, collisions
+    out = X.reproduce("wall", runs=3, cycles=5, seed=7, arena="default", jobs=1, config=TINY,
+                      show_progress=False, trace=False)
+    r, _ = out["wall"]
+    assert set(r["measures"]) >= {"exits", "mm_in_band", "contact_s", "collisions"}
+    assert "band_exits" not in r["measures"]
+    assert r["per_run"] == r["measures"]["exits"]["per_run"]  # the metric is the honest measure
+    assert set(r["controls"]["measures"]) >= {"exits", "mm_in_band"}
+    assert "exits (median)" in report.markdown_table(r)
+
+
 def test_median_ci_brackets_the_median():
     m, lo, hi = X.median_ci([1, 2, 3, 4, 100])
     assert m == 3 and lo <= 3 <= hi and hi <= 100

@@ -25,7 +25,7 @@ import numpy as np
 from . import paper
 from .controller import (TOURNAMENT_SIZE, WINDOW_CYCLES, ControllerConfig, OnlineController, env_eval_period,
                          make_env)
-from .measures import MEASURES, ClassRule, classify
+from .measures import MEASURES, RESULT_NAMES, ClassRule, classify
 from .tasks import TASKS, get_task
 
 #: Bootstrap resamples for the 95 % interval of a median (``median_ci``).
@@ -237,8 +237,8 @@ def _window_measures(runs: list[dict], n_win: int) -> dict[str, Any]:
     for k in MEASURES:
         per = [[float(w[k]) for w in r["window_measures"][:n_win]] for r in runs]
         arr = np.asarray(per, dtype=float)
-        out[k] = {"per_run": per, "average": arr.mean(axis=0).round(3).tolist(),
-                  "median": np.median(arr, axis=0).round(3).tolist()}
+        out[RESULT_NAMES.get(k, k)] = {"per_run": per, "average": arr.mean(axis=0).round(3).tolist(),
+                                       "median": np.median(arr, axis=0).round(3).tolist()}
     return out
 
 

@@ -37,6 +37,10 @@ import numpy as np
 MEASURES = ("collisions", "contact_s", "mm_travelled", "dark_s", "band_exits", "mm_in_band",
             "mm_along_band", "floor_cells")
 
+#: The names results.json's ``measures`` gives a window measure where the contract (docs/design.md,
+#: "Results of an experiment") names it otherwise than the simulator does: the wall's ``exits``.
+RESULT_NAMES = {"band_exits": "exits"}
+
 #: Evaluations per span of ``mm_along_band``: 10 (3 s, one SELECT ACTION individual's time in
 #: control, cgps.robot.controller.SLOW_FACTOR).  Long enough that a robot shuttling to and fro
 #: (about 15 mm a span, measured) or circling on one spot gets little; short enough that a

@@ -85,7 +85,7 @@ def markdown_table(results: dict[str, Any]) -> str:
 #: The honest measures shown per task in results.md (results.json has them all).
 TASK_MEASURES = {"avoid": ("collisions", "contact_s", "mm_travelled"),
                  "dark": ("dark_s", "mm_travelled", "collisions", "contact_s"),
-                 "wall": ("band_exits", "mm_in_band", "mm_along_band", "contact_s", "collisions")}
+                 "wall": ("exits", "mm_in_band", "mm_along_band", "contact_s", "collisions")}
 
 
 def _measures_section(results: dict[str, Any]) -> list[str]:
@@ -110,7 +110,7 @@ def _measures_section(results: dict[str, Any]) -> list[str]:
     if not meas:
         return lines
     ctl = results.get("controls", {})
-    names = TASK_MEASURES.get(results["task"], tuple(meas))
+    names = [n for n in TASK_MEASURES.get(results["task"], tuple(meas)) if n in meas]  # older files: fewer
     beside = [(g["measures"], label) for g, label in ((ctl, "learning off"), (healthy, "healthy"))
               if g.get("measures")]
     head = ["Tournament cycles"] + [f"{n} (median)" for n in names]
