@@ -148,6 +148,15 @@ def test_the_first_window_over_the_disrupted_runs():
                                   "fewer_than_frozen": 4, "more_than_frozen": 0}
 
 
+def test_fewer_and_more_than_the_other_robot_per_run_and_per_window():
+    lrn = np.array([[1, 5], [4, 4], [9, 0]], dtype=float)
+    oth = np.array([[2, 5], [3, 4], [9, 1]], dtype=float)
+    fewer, more = A._fewer_more(lrn, oth)  # ties count in neither
+    assert fewer.tolist() == [1, 1] and more.tolist() == [1, 0]
+    f, m = A._fewer_more(lrn[:, 0], oth[:, 0])
+    assert (int(f), int(m)) == (1, 1)
+
+
 def test_the_class_rule_sees_a_robot_that_stops_touching_nothing():
     L, P, N = "learned", "parked", "not_learned"
     arms = {"learning": {"classes": [[L, L], [P, L], [N, N], [P, P]]},

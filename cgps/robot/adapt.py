@@ -547,15 +547,21 @@ def _rec_summary(recs: list[dict | None]) -> dict[str, Any]:
             "median_cycles": float(np.median(ok)) if ok else None}
 
 
+def _fewer_more(learning: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How many runs (rows; per column where there are columns) the learning robot had fewer
+    collisions in than ``other``, and how many more (ties count in neither)."""
+    return (learning < other).sum(axis=0), (learning > other).sum(axis=0)
+
+
 def _first_window(arms: dict[str, dict], rows: list[int]) -> dict[str, Any] | None:
     """Over the runs ``rows``: each change robot's median collisions in the first window after the
     change, and how many of them the learning robot had fewer / more of than its frozen twin."""
     if not rows:
         return None
     first = {a: np.asarray(arms[a]["per_run"], dtype=float)[rows, 0] for a in CHANGE_ARMS}
+    fewer, more = _fewer_more(first["learning"], first["frozen"])
     return {"runs": len(rows), **{a: float(np.median(v)) for a, v in first.items()},
-            "fewer_than_frozen": int((first["learning"] < first["frozen"]).sum()),
-            "more_than_frozen": int((first["learning"] > first["frozen"]).sum())}
+            "fewer_than_frozen": int(fewer), "more_than_frozen": int(more)}
 
 
 def _whole_run(arms: dict[str, dict]) -> dict[str, Any]:
@@ -563,9 +569,9 @@ def _whole_run(arms: dict[str, dict]) -> dict[str, Any]:
     (a median hides the runs where one robot stays pressed for good), and how many runs the
     learning robot had fewer / more of than its frozen twin."""
     tot = {a: np.asarray(arms[a]["per_run"], dtype=float).sum(axis=1) for a in CHANGE_ARMS}
+    fewer, more = _fewer_more(tot["learning"], tot["frozen"])
     return {**{a: round(float(v.mean()), 2) for a, v in tot.items()},
-            "fewer_than_frozen": int((tot["learning"] < tot["frozen"]).sum()),
-            "more_than_frozen": int((tot["learning"] > tot["frozen"]).sum())}
+            "fewer_than_frozen": int(fewer), "more_than_frozen": int(more)}
 
 
 def _class_recovery(arms: dict[str, dict], learned: list[int], window: int) -> dict[str, Any] | None:
@@ -625,8 +631,8 @@ def summarize_adapt(raw: list[dict], config: dict) -> dict[str, Any]:
         lrn = np.asarray(arms["learning"]["per_run"], dtype=float)
         paired = {}
         for other in ("frozen", "fresh"):
-            o = np.asarray(arms[other]["per_run"], dtype=float)
-            paired[other] = {"fewer": (lrn < o).sum(axis=0).tolist(), "more": (lrn > o).sum(axis=0).tolist()}
+            fewer, more = _fewer_more(lrn, np.asarray(arms[other]["per_run"], dtype=float))
+            paired[other] = {"fewer": fewer.tolist(), "more": more.tolist()}
         beats = [bool(arms["learning"]["median"][j] < arms["frozen"]["median"][j]
                       and arms["learning"]["median"][j] < arms["fresh"]["median"][j]) for j in range(n_win)]
         gp = [r["events"][k]["gp"] for r in raw]
