@@ -256,6 +256,22 @@ def test_go_ahead_wants_full_speed_straight():
     assert f(ev(after=frame(speeds=(-20, -20)))) < 0
 
 
+def test_go_ahead_pays_for_getting_away_and_feels_coming_closer():
+    g = B.GoAhead()  # approach_pain 1/100, away_pays: the defaults
+    far, near = frame(prox=0, speeds=(7, 7)), frame(prox=500, speeds=(7, 7))
+    assert g.fitness(ev(before=far, after=far)) == 14  # nothing changed: the pleasure alone
+    closer, away = g.fitness(ev(before=far, after=near)), g.fitness(ev(before=near, after=far))
+    assert closer == pytest.approx(14 - 8 * 500 / 100) and away == pytest.approx(14 + 8 * 500 / 100)
+    # the level of nearness costs nothing (prox_pain 0): near and staying near is the pleasure alone
+    assert g.fitness(ev(before=near, after=near)) == 14
+    off = B.GoAhead(B.GoAheadConfig(approach_pain=0.0))
+    assert off.fitness(ev(before=far, after=near)) == off.fitness(ev(before=near, after=far)) == 14
+    no_pay = B.GoAhead(B.GoAheadConfig(away_pays=False))
+    assert no_pay.fitness(ev(before=near, after=far)) == 14 and no_pay.fitness(ev(before=far, after=near)) < 14
+    level = B.GoAhead(B.GoAheadConfig(approach_pain=0.0, prox_pain=1 / 400))
+    assert level.fitness(ev(before=near, after=near)) == pytest.approx(14 - 8 * 500 / 400)
+
+
 def test_select_action_inputs_and_choice():
     prims = tuple(B.get_primitive(n) for n in B.DEFAULT_PRIMITIVES)
     s = B.SelectAction(prims)

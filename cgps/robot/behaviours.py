@@ -279,6 +279,25 @@ class GoAheadConfig:
     cluttered room 5 -> 18 of 24; collisions at 800-1000 about equal (docs/results.md,
     "Avoidance, session 5")."""
 
+    approach_pain: float = 1.0 / 100.0
+    """Pain per unit by which the summed proximity grew during the evaluation, and with
+    ``away_pays`` pay per unit it fell (wall_pain; 0: GO AHEAD feels only its collisions).  Without
+    it a program that steers away from a crowded side (the identity program of the inputs) loses
+    to one that drives both wheels from one input: turning costs forward_straight at once, the
+    collision it avoids comes later or not at all; measured, avoid, cluttered seeds 1000-1011 and
+    default 1012-1023, the more-steering contestant of a GO AHEAD match won 40 % of the matches in which
+    the two differ (29-33 % of those without a bump), and the runs that failed ended with a GO
+    AHEAD population that steers from one side or none.  With 1/100: runs learned (by the class
+    rule) of 96 (8 blocks of 12), 82 -> 86, collisions over the last 3 windows, mean of the 8
+    blocks' means, 5.3 -> 3.2; 1/25 (AVOID OBSTACLE's) parked more robots in the cluttered room
+    (docs/results.md, "Avoidance, session 6")."""
+    away_pays: bool = True
+    """Whether the summed proximity falling pays at ``approach_pain`` per unit (turning away from a
+    crowded side is what earns it); False: coming closer costs, getting away earns nothing."""
+    prox_pain: float = 0.0
+    """Pain per unit of the summed proximity after the evaluation (wall_pain; AVOID OBSTACLE's is
+    1/400).  0: the level of nearness costs nothing (with 1/400 and 1/25 more runs parked)."""
+
     def __post_init__(self):
         if self.stall_as not in STALL_READINGS:
             raise ValueError(f"go_ahead.stall_as must be one of {', '.join(STALL_READINGS)}, "
@@ -331,7 +350,11 @@ class GoAhead(Primitive):
     cluttered room, shuttles at its entrance.
     Fitness: forward_straight(measured speeds), 0..40: the maximum needs
     both wheels at +MAX_SPEED; minus ``bump_pain`` per collision (every
-    primitive feels the pain of a collision, as the robot would).
+    primitive feels the pain of a collision, as the robot would); minus
+    the growth of the summed proximity * ``approach_pain`` (plus its fall,
+    ``away_pays``: turning away from a crowded side pays at once, where the
+    turn itself costs forward_straight and the collision it avoids comes
+    later; GoAheadConfig).
     """
 
     name = "go_ahead"
@@ -355,7 +378,10 @@ class GoAhead(Primitive):
         return _i32(right, left, front)
 
     def fitness(self, ev):
-        return forward_straight(ev.speeds) - self.bump_pain(ev)
+        c = self.config
+        near = wall_pain(ev, c.prox_pain, c.approach_pain, c.away_pays) \
+            if c.prox_pain or c.approach_pain else 0.0
+        return forward_straight(ev.speeds) - near - self.bump_pain(ev)
 
 
 #: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:
