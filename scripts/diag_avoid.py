@@ -5,7 +5,9 @@ Per run: primitive share and contact share in the last window, wheel speeds
 there, the max front proximity 1 and 2 evaluations before each new contact,
 the spread of the settled tournaments' fitness in the last window, and where
 the robot was pressed at the end (pose, the 8 proximity readings) with what
-each GO AHEAD individual commands there (12 alike: the population converged).
+each GO AHEAD individual commands there (12 alike: the population converged), and how many of
+GO AHEAD's individuals at the end steer away from a crowded side (see steering); over all runs,
+how GO AHEAD's matches between a contestant that steers and one that does not went (match_summary).
 """
 import argparse, json
 from multiprocessing import Pool
@@ -17,6 +19,62 @@ CYCLES = 1100
 LAST = 1000 * 4  # evaluations before the last window
 
 
+def steering(ga, pop):
+    """How many of GO AHEAD's individuals steer away from a crowded side, on both sides, on one or
+    on neither: fed the inputs of a clear front with the right (then the left) side crowded, a
+    program steers from that side if the wheel on the other side runs slower (the robot turns away,
+    as the identity program does).  Returns [both, one, neither]."""
+    counts = [0, 0, 0]
+    frames = []
+    for ind in pop.individuals:
+        counts[2 - steers(ga, ind, probe_inputs(ga))] += 1
+    return counts
+
+
+def probe_inputs(ga):
+    """GO AHEAD's inputs for a clear front with the right side crowded (sensors 4-5 at 900), then
+    the left (0-1), both wheels at 7."""
+    out = []
+    for crowded in ((4, 5), (0, 1)):
+        f = np.zeros(20, dtype=np.int32)
+        prox = f[PROX].copy()
+        prox[list(crowded)] = 900
+        f[PROX] = prox
+        f[16:18] = 7
+        out.append(ga.inputs(f))
+    return out
+
+
+def steers(ga, ind, probes):
+    """From how many sides (0-2) individual ``ind`` turns away: the wheel on the other side slower."""
+    right, left = ga.action(ind.fn(probes[0])), ga.action(ind.fn(probes[1]))
+    return int(right[0] < right[1]) + int(left[1] < left[0])
+
+
+def match_summary(res):
+    """GO AHEAD's matches between contestants that steer from a different number of sides: how
+    often the more-steering one won, with and without a bump (a mean fitness under -20) in
+    either contest."""
+    rows = []
+    for r in res:
+        for s, f in r["ga_matches"]:
+            for a, b in ((0, 1), (2, 3)):
+                if s[a] != s[b]:
+                    hi, lo = (a, b) if s[a] > s[b] else (b, a)
+                    rows.append((f[hi], f[lo]))
+    if not rows:
+        return "GO AHEAD matches between contestants that steer differently: none"
+    m = np.array(rows)
+    won, bump = m[:, 0] > m[:, 1], (m[:, 0] < -20) | (m[:, 1] < -20)
+    quiet = ~bump
+    return ("GO AHEAD matches between contestants that steer differently: %d, the more-steering won "
+            "%.2f; without a bump in either contest %d, won %.2f (mean fitness %.1f against %.1f); "
+            "with a bump %d, won %.2f" % (len(m), won.mean(), quiet.sum(), won[quiet].mean() if quiet.any() else -1,
+                                          m[quiet, 0].mean() if quiet.any() else 0,
+                                          m[quiet, 1].mean() if quiet.any() else 0, bump.sum(),
+                                          won[bump].mean() if bump.any() else -1))
+
+
 def one(args):
     arena, seed, sets = args
     c = OnlineController.on_arena(arena, "avoid", seed, sets)
@@ -24,10 +82,15 @@ def one(args):
     rec = []  # per evaluation: p, maxfront before, contact after, bumps, speeds(l,r) after
     tours = []  # (evaluation, primitive, fits)
     orig = c._settle
+    probes = probe_inputs(c.primitives[0])
+    ga_matches = []  # GO AHEAD's tournaments: (sides each contestant steers from, fitnesses)
 
     def settle(pop, pend):
         k = c.populations.index(pop) if pop in c.populations else -1
         tours.append((c.evaluations, k, list(pend.fits)))
+        if k == 0:
+            ga_matches.append(([steers(c.primitives[0], pop.individuals[i], probes) for i in pend.idx],
+                               list(pend.fits)))
         orig(pop, pend)
     c._settle = settle
     events = []  # last window: per evaluation, what was fed and done (for the contacts' story)
@@ -45,6 +108,7 @@ def one(args):
                     bool(s.info.get("in_contact", False)), float(s.info.get("bumps", 0)),
                     float(s.action[0]), float(s.action[1]), int(max(before[PROX][6:8].tolist()))))
     ga = c.primitives[0]
+    steer = steering(ga, c.populations[0])
     pressed_at = None
     if env.unwrapped.in_contact:
         x = ga.inputs(c.obs)
@@ -71,7 +135,8 @@ def one(args):
                 j += 1
             stories.append({"prev": events[i - 1], "at": events[i], "evals": j - i,
                             "after": events[j] if j < len(events) else None})
-    out = {"seed": seed, "prims": prims, "pressed_at_end": pressed_at, "stories": stories,
+    out = {"seed": seed, "prims": prims, "pressed_at_end": pressed_at, "stories": stories, "steer": steer,
+           "ga_matches": ga_matches,
            "last_cmds": [e["cmd"] for e in events],
            "last_bumps": float(last[:, 3].sum()),
            "last_contact": float(last[:, 2].mean()),
@@ -116,7 +181,8 @@ def main():
         print(r["seed"], "bumps", r["last_bumps"], "contact %.2f" % r["last_contact"],
               "share", [round(x, 2) for x in r["share"]],
               "contact|prim", [round(x, 2) for x in r["contact_share_by_prim"]],
-              "spd", [round(x, 1) for x in r["speed_last_mean"]])
+              "spd", [round(x, 1) for x in r["speed_last_mean"]],
+              "GO AHEAD steers both/one/no side", r["steer"])
         cmd = r["last_cmds"]
         print("   last window's commands: ahead %.2f back %.2f spin %.2f (both wheels > 0, < 0, opposite)"
               % tuple(sum(1 for l, rr in cmd if t(l, rr)) / max(1, len(cmd)) for t in (
@@ -132,6 +198,7 @@ def main():
             e = r["pressed_at_end"]
             print("   pressed at the end: pose", e["pose"], "prox", e["prox"],
                   "GO AHEAD inputs", e["inputs"], "commands", sorted(set(map(tuple, e["commands"]))))
+    print(match_summary(res))
 
 
 if __name__ == "__main__":

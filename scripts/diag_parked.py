@@ -1,6 +1,7 @@
 """Why a parked avoid run ranks its program well: what is in charge, and what else would score there.
 
 python scripts/diag_parked.py ARENA [--seeds 1000-1011] [--cycles 1100] [--jobs 2] [--set k=v ...]
+    [--every] [--evals N]
 
 Runs each seed (seeds 1000+ only), and for a run whose last window covers fewer than
 ``ClassRule.min_floor_cells`` floor cells (parked or spinning on one spot) replays, from the
@@ -9,6 +10,8 @@ behaviour of each primitive population and for hand-written programs, each from 
 (the env's state saved and restored). Printed per candidate: the primitive's fitness per
 evaluation (what its tournaments compare), SELECT ACTION's reward over the period (what its
 tournaments compare), the collisions and the mm the centre moved away from where it started.
+``--every`` replays in every run (a run that breaks down while moving), ``--evals N`` replays N
+evaluations instead of one period (the champion against the identity vehicle over a stretch).
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ HAND = {
         "front both": "r0 = r2 + 0\nr1 = r2 + 0\n",              # straight on while the front is clear
         "sides + front": "r0 = r0 + r2\nr1 = r1 + r2\n",        # the crossed vehicle pushed ahead
         "full ahead": "r0 = r0 | 4095\nr1 = r1 | 4095\n",
+        "identity": "r0 = r0 + 0\nr1 = r1 + 0\n",             # the vehicle GO AHEAD's inputs make
     },
 }
 
@@ -61,17 +65,17 @@ def replay(c, p, fn, n):
 
 
 def one(args):
-    arena, seed, cycles, sets = args
+    arena, seed, cycles, sets, every, evals = args
     c = OnlineController.on_arena(arena, "avoid", seed, sets)
     env = c.env
     c.run(cycles)
     last = c.windows[-1].measures
     out = {"seed": seed, "cells": last["floor_cells"], "collisions": last["collisions"],
            "share": c.windows[-1].primitive_share, "rows": []}
-    if last["floor_cells"] >= ClassRule().min_floor_cells:
+    if last["floor_cells"] >= ClassRule().min_floor_cells and not every:
         env.close()
         return out
-    n = c.config.slow_factor
+    n = evals or c.config.slow_factor
     for p, (prim, pop) in enumerate(zip(c.primitives, c.populations)):
         seen = {}
         for ind in pop.individuals:
@@ -96,6 +100,10 @@ def main():
     ap.add_argument("--cycles", type=int, default=1100)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--every", action="store_true",
+                    help="replay in every run, not only in those that end on few floor cells")
+    ap.add_argument("--evals", type=int, default=0,
+                    help="evaluations per replay (default: one SELECT ACTION period, slow_factor)")
     a = ap.parse_args()
     from sweep import seeds_of
 
@@ -103,7 +111,7 @@ def main():
     if min(seeds) < 12:
         ap.error("seeds 0-11 are the reported ones: diagnose on others")
     with Pool(a.jobs) as pool:
-        res = pool.map(one, [(a.arena, s, a.cycles, a.set) for s in seeds])
+        res = pool.map(one, [(a.arena, s, a.cycles, a.set, a.every, a.evals) for s in seeds])
     for r in res:
         print(r["seed"], "cells", r["cells"], "collisions", r["collisions"],
               "share", [round(s, 2) for s in r["share"]], "pose", r.get("pose"))
