@@ -36,7 +36,8 @@ def test_config_defaults_are_table_1():
                                  dict(max_length=257), dict(init_length=(0, 4)),
                                  dict(init_length=(10, 300)), dict(n_registers=9),
                                  dict(imm_max=8192), dict(backend="gpu"), dict(ops=(1, 1)),
-                                 dict(ops=(8,))])
+                                 dict(ops=(8,)), dict(replace_margin=-1.0),
+                                 dict(replace_margin=float("inf")), dict(replace_margin=True)])
 def test_config_rejects_bad_values(bad):
     with pytest.raises(ValueError, match="GPConfig"):
         GPConfig(**bad)
@@ -113,6 +114,32 @@ def test_replace_bookkeeping():
     # crossover conserves instructions (p_mutation may have changed one word)
     total = len(before[9].program) + len(before[20].program)
     assert len(c1.program) + len(c2.program) == total
+
+
+def test_replace_margin_makes_a_close_match_a_draw():
+    # the same tournament with and without the margin: match 1 won by 1.0 (a draw at margin 2),
+    # match 2 by 9.0 (replaced either way)
+    fits = [1.0, 2.0, 4.0, -5.0]
+    plain, rng_p = Population(2, 1, NP, np.random.default_rng(3)), np.random.default_rng(9)
+    marg = Population(2, 1, dataclasses.replace(NP, replace_margin=2.0), np.random.default_rng(3))
+    rng_m = np.random.default_rng(9)
+    before = list(marg.individuals)
+    rp = plain.replace((5, 9, 20, 3), fits, rng_p)
+    rm = marg.replace((5, 9, 20, 3), fits, rng_m)
+    assert rm.winners == rp.winners == (9, 20) and rm.losers == rp.losers == (5, 3)
+    assert rm.children == (-1, 36) and rp.children == (36, 37)
+    assert marg.individuals[5] is before[5] and marg.individuals[5].fitness == 1.0  # the draw's loser stays
+    assert marg.individuals[3] is not before[3] and marg.individuals[3].id == 36 and marg.next_id == 37
+    # the child born is the one the plain population put there (same draws)
+    assert np.array_equal(marg.individuals[3].program.words, plain.individuals[3].program.words)
+    assert marg.individuals[3].parents == (before[20].id, before[9].id)
+    assert marg.tournaments == 1
+    # a clear loss on both sides, and a NaN loser, are replaced
+    rm2 = marg.replace((0, 1, 2, 4), [10.0, 0.0, float("nan"), 0.0], rng_m)
+    assert rm2.children == (37, 38) and rm2.losers == (1, 2)
+    # an exact tie never clears a margin
+    rm3 = marg.replace((6, 7, 8, 10), [3.0, 3.0, 3.0, 3.0], rng_m)
+    assert rm3.children == (-1, -1) and marg.next_id == 39
 
 
 def test_replace_ties_use_the_rng_and_nan_loses():

@@ -67,6 +67,12 @@ class GPConfig:
     """Operators random code and mutation use (Table 1: all eight)."""
     effective_mutation: bool = False
     """Mutate only effective instructions (when there are some); the paper mutates any."""
+    replace_margin: float = 0.0
+    """A match's loser is replaced only if the winner scored more than this above it; a closer
+    match is a draw: the loser keeps its place (with the fitness it scored) and its child is not
+    born.  0: every loser is replaced (the paper).  Opt-in, for populations whose single
+    evaluations are noisy: a converged population stops churning on noise and selects again as
+    soon as its contestants differ by more (a collision), docs/results.md "Adaptation, session 6"."""
 
     def __post_init__(self) -> None:
         def bad(msg: str) -> None:
@@ -90,6 +96,9 @@ class GPConfig:
             bad(f"imm_max must be 0..{isa.IMM_MAX}, got {self.imm_max!r}")
         if self.backend not in BACKENDS + ("auto",):
             bad(f"backend must be one of {list(BACKENDS) + ['auto']}, got {self.backend!r}")
+        m = self.replace_margin
+        if not isinstance(m, (int, float)) or isinstance(m, bool) or not 0.0 <= m < math.inf:
+            bad(f"replace_margin must be a finite number >= 0, got {m!r}")
         if not self.ops or any(not 0 <= o < len(isa.OPS) for o in self.ops) or len(set(self.ops)) != len(self.ops):
             bad(f"ops must be distinct opcodes 0..{len(isa.OPS) - 1}, got {self.ops!r}")
 
@@ -294,7 +303,9 @@ class Population:
         a tie is settled by a coin from rng, and NaN always loses.  The winners
         keep their places and get their fitness; the two children (crossover
         with p_crossover, else copies; each then mutated with p_mutation)
-        replace the losers in place, with fitness None.
+        replace the losers in place, with fitness None.  With ``config.replace_margin``
+        a match won by that much or less is a draw: its loser stays (and gets its
+        fitness), its child is not born and its id in the result is -1.
         """
         (a, b, c, d), (fa, fb, fc, fd) = self._contestants(indices, fitnesses)
         u = self._replace_draws((a, b, c, d), rng)
@@ -303,8 +314,21 @@ class Population:
         p1.fitness, p2.fitness = f1, f2
         self.tournaments += 1
         k1, k2 = self._offspring(p1.program.words, p2.program.words, u, rng)
+        if self.config.replace_margin > 0:
+            return self._replace_clear((a, b, c, d), (fa, fb, fc, fd), (w1, w2), (l1, l2), (p1, p2), (k1, k2))
         nid = self._births((l1, l2), (p1, p2), (k1, k2))
         return TournamentResult((a, b, c, d), (fa, fb, fc, fd), (w1, w2), (l1, l2), (nid, nid + 1))
+
+    def _replace_clear(self, idx, fits, winners, losers, parents, children) -> TournamentResult:
+        """``replace``'s births with ``replace_margin``: only a clearly beaten loser is replaced."""
+        fit = dict(zip(idx, fits))
+        ids = [-1, -1]
+        for k, (w, l) in enumerate(zip(winners, losers)):
+            if _key(fit[w]) - _key(fit[l]) > self.config.replace_margin:  # NaN loser: inf, replaced
+                ids[k] = self._births((l,), (parents[k], parents[1 - k]), (children[k],))
+            else:
+                self.individuals[l].fitness = fit[l]
+        return TournamentResult(tuple(idx), tuple(fits), tuple(winners), tuple(losers), (ids[0], ids[1]))
 
     def _contestants(self, indices, fitnesses) -> tuple[tuple[int, ...], tuple[float, ...]]:
         """The four indices (distinct, in range) and fitnesses of a tournament, as ints and floats."""
@@ -372,7 +396,7 @@ class Population:
                 prog = Program._trusted(words)
                 fn = self.compile(prog)
             self.individuals[place] = Individual(prog, fn, nid + k, t, None, ids)
-        self.next_id = nid + 2
+        self.next_id = nid + len(places)
         return nid
 
     def score(self, indices: Sequence[int], fitnesses: Sequence[float]) -> None:
