@@ -1,6 +1,7 @@
 """What the learning robot does after a change that its frozen twin does not: the churn, measured.
 
 python scripts/diag_adapt.py [--change lift:black] [--seeds 1000-1011] [--jobs 2] [--after 200]
+    [--force go_ahead|avoid_obstacle] [--freeze POP[,POP]] [--set NAME=VALUE ...]
 
 Each seed learns avoidance for 1000 cycles on the default arena; the learned state then goes
 into the changed world twice, learning on and learning off (cgps.robot.adapt's learning and
@@ -10,7 +11,11 @@ finished a tournament yet (``untested``: fitness None), and the collisions in it
 honest counter).  Printed per robot, summed over the seeds: evaluations, the share by
 untested children, collisions per 100 evaluations while an untested child / any other
 individual drives, the share of GO AHEAD in control; and the same split by window of
-``--window`` cycles.
+``--window`` cycles; the collisions per 100 evaluations while each primitive drives, and the
+collisions of each run.  Counterfactuals: ``--force`` makes SELECT ACTION pick one primitive
+after the change (both robots: what the split costs); ``--freeze`` turns learning off in some
+populations of the learning robot alone (which population's learning costs or helps);
+``--set`` changes the controller's settings for the whole run (learning before the change too).
 """
 import argparse
 import json
@@ -20,6 +25,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from cgps import common  # noqa: E402
 from cgps.robot import adapt as A  # noqa: E402
 from cgps.robot.controller import ControllerConfig, OnlineController, make_env  # noqa: E402
 
@@ -39,7 +45,8 @@ def _record(ctrl, after_cycles: int, window: int) -> list[dict]:
     rows = []
     for k in range(after_cycles * 4):
         if k % (window * 4) == 0:
-            rows.append({"evals": 0, "untested": 0, "coll_untested": 0.0, "coll_other": 0.0, "go_ahead": 0})
+            rows.append({"evals": 0, "untested": 0, "coll_untested": 0.0, "coll_other": 0.0, "go_ahead": 0,
+                         "coll_go_ahead": 0.0})
         ctrl.step()
         c = tally.step()["collisions"]
         p, untested = seen[-1]
@@ -47,21 +54,49 @@ def _record(ctrl, after_cycles: int, window: int) -> list[dict]:
         r["evals"] += 1
         r["untested"] += untested
         r["coll_untested" if untested else "coll_other"] += c
-        r["go_ahead"] += ctrl.primitives[p].name == "go_ahead"
+        ga = ctrl.primitives[p].name == "go_ahead"
+        r["go_ahead"] += ga
+        r["coll_go_ahead"] += c * ga
     return rows
 
 
+def _forced(ctrl, name: str) -> None:
+    """SELECT ACTION's choice replaced by primitive ``name`` (a counterfactual split: all to it)."""
+    k = [p.name for p in ctrl.primitives].index(name)
+    ctrl.selector.choose = lambda outputs: k
+
+
+def _frozen_pops(ctrl, names: str) -> None:
+    """Learning off in the populations ``names`` (comma list; select_action too) alone: their
+    tournaments are scored, never settled, as in the frozen robot."""
+    pops = dict(zip(A._names(ctrl), A._pops(ctrl)))
+    off = {id(pops[n]) for n in names.split(",")}
+    orig = ctrl._settle
+
+    def settle(pop, pend):
+        if id(pop) in off:
+            pop.score(pend.idx, pend.fits)
+        else:
+            orig(pop, pend)
+
+    ctrl._settle = settle
+
+
 def one(args):
-    seed, change, after, window = args
+    seed, change, after, window, force, freeze, sets = args
     env = make_env("default")
     try:
-        ctrl = OnlineController(env, "avoid", ControllerConfig.for_task("avoid", None), seed=seed)
+        ctrl = OnlineController(env, "avoid", common.override(ControllerConfig(), sets), seed=seed)
         ctrl.run(1000)
         state = ctrl.state_dict()
         out = {}
         for arm, learn in (("learning", True), ("frozen", False)):
             c = A._restore(env, state, learn=learn)
             A.parse_change(change).apply(c)
+            if force:
+                _forced(c, force)
+            if freeze and learn:
+                _frozen_pops(c, freeze)
             out[arm] = _record(c, after, window)
         return seed, out
     finally:
@@ -75,6 +110,13 @@ def main(argv=None) -> int:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--after", type=int, default=200)
     ap.add_argument("--window", type=int, default=100)
+    ap.add_argument("--force", default=None, choices=("go_ahead", "avoid_obstacle"),
+                    help="after the change SELECT ACTION always picks this primitive (both robots)")
+    ap.add_argument("--freeze", default=None,
+                    help="comma list of populations (go_ahead, avoid_obstacle, select_action) whose learning "
+                         "is off in the learning robot too")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="a controller setting for the whole run (repeatable), as cgps run --set")
     ap.add_argument("--json", default=None, help="write the per-seed records here")
     a = ap.parse_args(argv)
     from sweep import seeds_of
@@ -82,12 +124,15 @@ def main(argv=None) -> int:
     seeds = seeds_of(a.seeds)
     if min(seeds) < 1000:
         ap.error("diagnose on seeds >= 1000 (0-11 are the reported ones)")
-    jobs = [(s, a.change, a.after, a.window) for s in seeds]
+    jobs = [(s, a.change, a.after, a.window, a.force, a.freeze, tuple(a.set)) for s in seeds]
     with get_context("spawn").Pool(max(1, min(a.jobs, 2))) as pool:
         res = dict(pool.map(one, jobs))
     if a.json:
         Path(a.json).write_text(json.dumps(res))
-    print(f"{a.change}, seeds {a.seeds}, {a.after} cycles after the change, summed over {len(seeds)} seeds")
+    print(f"{a.change}, seeds {a.seeds}, {a.after} cycles after the change, summed over {len(seeds)} seeds"
+          + (f", SELECT ACTION forced to {a.force}" if a.force else "")
+          + (f", learning off in {a.freeze} of the learning robot" if a.freeze else "")
+          + "".join(f", --set {x}" for x in a.set))
     for arm in ("learning", "frozen"):
         for w in range(len(next(iter(res.values()))[arm])):
             t = {k: sum(r[arm][w][k] for r in res.values()) for k in res[seeds[0]][arm][w]}
@@ -96,7 +141,12 @@ def main(argv=None) -> int:
                   f"children drive {100 * t['untested'] / t['evals']:.1f} %; collisions per 100 evaluations "
                   f"untested {100 * t['coll_untested'] / max(1, t['untested']):.2f}, others "
                   f"{100 * t['coll_other'] / max(1, other):.2f}; all {100 * (t['coll_untested'] + t['coll_other']) / t['evals']:.2f}; "
-                  f"GO AHEAD in control {100 * t['go_ahead'] / t['evals']:.1f} %")
+                  f"GO AHEAD in control {100 * t['go_ahead'] / t['evals']:.1f} %, collisions per 100 evaluations "
+                  f"GO AHEAD {100 * t['coll_go_ahead'] / max(1, t['go_ahead']):.2f}, AVOID "
+                  f"{100 * (t['coll_untested'] + t['coll_other'] - t['coll_go_ahead']) / max(1, t['evals'] - t['go_ahead']):.2f}")
+        per = sorted(sum(r[arm][w]["coll_untested"] + r[arm][w]["coll_other"] for w in range(len(r[arm])))
+                     for r in res.values())
+        print(f"{arm:9s} collisions per run over the {a.after} cycles, sorted: {per}")
     return 0
 
 
