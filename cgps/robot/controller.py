@@ -107,7 +107,8 @@ class ControllerConfig:
     gp: GPConfig = field(default_factory=lambda: GPConfig(size=POPULATION_SIZE))
     """The primitives' populations: size, variation rates, program lengths (Table 1)."""
     select_gp: GPConfig | None = None
-    """SELECT ACTION's own population settings (None: the same as ``gp``)."""
+    """SELECT ACTION's own population settings (None: the same as ``gp``, with the task's
+    ``select_margin`` as its replace_margin where the task's config has one: the dark task's)."""
     slow_factor: int = SLOW_FACTOR
     """Evaluations that one SELECT ACTION individual stays in control."""
     window_cycles: int = WINDOW_CYCLES
@@ -170,10 +171,14 @@ class ControllerConfig:
         """``config`` (default: the defaults) with every None filled in from ``task``'s defaults."""
         t = get_task(task)
         c = config or cls()
+        # a task's SELECT ACTION may settle close matches as draws (its config's select_margin)
+        margin = float(getattr(c.task_config(t.name), "select_margin", 0.0) or 0.0)
+        select_gp = c.select_gp if c.select_gp is not None else \
+            dataclasses.replace(c.gp, replace_margin=margin) if margin else c.gp
         return dataclasses.replace(
             c,
             primitives=tuple(t.primitives) if c.primitives is None else tuple(c.primitives),
-            select_gp=c.gp if c.select_gp is None else c.select_gp,
+            select_gp=select_gp,
             repick=bool(t.repick) if c.repick is None else bool(c.repick),
             carry_pain=float(t.carry_pain) if c.carry_pain is None else float(c.carry_pain),
             select_fitness=bool(t.select_fitness) if c.select_fitness is None else bool(c.select_fitness))
