@@ -44,21 +44,21 @@ def test_hide_in_dark_pays_standing_in_the_dark():
     assert t.observe(ev(0.0, 100, 100))[0] == pytest.approx(-3.0)  # standing in the light: nothing
 
 
-def test_hide_in_dark_can_charge_standing_in_the_light():
-    """light_still_cost: an evaluation that ends standing (or stalled) out of the dark costs it,
-    scaled by how still; in the dark, or moving at full speed, it costs nothing."""
-    assert T.DarkTaskConfig().light_still_cost == 0.0
-    t = T.HideInDark(T.DarkTaskConfig(still_pay=0.0, light_still_cost=2.0))
-    lit = {"dark_time": 0.0, "in_dark": False}
-    stood = t.observe(Evaluation(frame(100), frame(100), np.zeros(2, dtype=np.float32), lit))[0]
-    half = t.observe(Evaluation(frame(100), frame(100, speeds=(10, 10)), np.zeros(2, dtype=np.float32), lit))[0]
-    full = t.observe(Evaluation(frame(100), frame(100, speeds=(20, 20)), np.zeros(2, dtype=np.float32), lit))[0]
-    assert (stood, half, full) == (pytest.approx(-2.0), pytest.approx(-1.0), 0.0)
-    t.reset()
-    t.observe(ev(0.3, 450, 450))
-    dark = t.observe(Evaluation(frame(450), frame(450), np.zeros(2, dtype=np.float32),
-                                {"dark_time": 0.3, "in_dark": True}))[0]
-    assert dark == 0.0
+def test_the_dark_tasks_select_margin_becomes_select_actions_replace_margin():
+    """dark_task.select_margin is SELECT ACTION's replace_margin in the dark task (its close matches
+    are draws); the primitives' populations and the other tasks keep theirs; an explicit select_gp wins."""
+    from cgps import common
+    from cgps.gp.population import GPConfig
+    m = T.DarkTaskConfig().select_margin
+    assert m > 0
+    c = ControllerConfig.for_task("dark")
+    assert c.select_gp.replace_margin == m and c.gp.replace_margin == 0.0
+    assert c.select_gp.size == c.gp.size
+    set3 = common.override(ControllerConfig(), ["dark_task.select_margin=3"])
+    assert ControllerConfig.for_task("dark", set3).select_gp.replace_margin == 3.0
+    assert ControllerConfig.for_task("avoid", set3).select_gp.replace_margin == 0.0
+    own = ControllerConfig(select_gp=GPConfig(size=8))
+    assert ControllerConfig.for_task("dark", own).select_gp == GPConfig(size=8)
 
 
 def test_hide_in_dark_leaves_bumps_to_the_primitives_by_default():

@@ -791,7 +791,10 @@ class FindDarkConfig:
     """Whether the three free-space inputs are scaled by the light (r0 + r1, see light_inputs, over
     FREE_BY_LIGHT: 0 in the dark, about 1.2 in the room light): in the dark every input then reads
     about 0, so that a program whose outputs are made of its inputs alone stands there, whatever
-    the walls; in the light the free space steers as before."""
+    the walls; in the light the free space steers as before (random programs standing on a dark
+    frame and moving in the light: 22 % against 15 %).  Measured, seeds 1012-1023 on nine arenas
+    (docs/results.md, "Hiding in the dark, session 6"): 63.3 against 66.8 s at cycle 1000, the
+    default arena 24.0 against 74.6: not taken."""
 
     def __post_init__(self):
         if not 0.0 <= self.still_from < 1.0:

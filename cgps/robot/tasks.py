@@ -165,10 +165,18 @@ class DarkTaskConfig:
     With FIND DARK's pains off in the dark (FindDarkConfig.pain_in_dark 0), seeds 1000-1011 on
     gen:102, cluttered, grey, gen:rooms:110 and gen:open:111, 10 / 30 / 60: 60.4 / 57.0 / 50.0 s at
     cycle 1000, within the noise: kept (docs/results.md, "Hiding in the dark, session 5")."""
-    light_still_cost: float = 0.0
-    """Cost per evaluation that ends standing in the light (not in the dark; scaled by
-    1 - (|l| + |r|) / 40 of the measured wheels): a robot standing in the light does not find the
-    dark, whichever primitive stands it there."""
+    select_margin: float = 1.0
+    """SELECT ACTION's replace_margin in this task (cgps.gp.population.GPConfig; the controller's
+    ``select_gp`` takes it when that is None): a match won by this much reward or less is a draw,
+    its loser is kept (0: every loser replaced, the paper).  In the light both choices earn about
+    nothing (a 3 s stint gets the robot about 20 mm nearer or farther from the dark, whoever
+    drives): 75 % of SELECT ACTION's matches there were decided by less than 0.5, the contestant
+    with more FIND DARK won 49 % of them, and its population drifted, in some runs to AVOID before
+    the robot had found the dark once, never to come back.  Measured, 0 -> 1, seconds in the dark
+    at cycle 1000 (paper's protocol), seeds 1000-1011 and 1012-1023 on default, dark_rooms,
+    gen:111, gen:113, gen:115, gen:117, gen:118, gen:119 and open_round (216 runs): mean of the 18
+    figures 61.3 -> 71.6 s, runs at 60 s or more 99 -> 122 (docs/results.md, "Hiding in the dark,
+    session 6")."""
 
 
 class HideInDark(Task):
@@ -221,11 +229,8 @@ class HideInDark(Task):
         else:
             reward = c.dark_pay * dark + (_total(ev.after[AMB]) / 8.0) / AMB_BRIGHT
         self.was_dark = dark
-        if c.still_pay or c.light_still_cost:
-            still = stillness(ev.speeds)
-            reward += c.still_pay * dark * still
-            if not ev.info.get("in_dark", False):
-                reward -= c.light_still_cost * still
+        if c.still_pay:
+            reward += c.still_pay * dark * stillness(ev.speeds)
         reward -= c.bump_cost * ev.bumps
         return reward, dark, self.travelled_mm(ev)
 
