@@ -9,6 +9,12 @@ open: the share of pairs driven straight (l == r), as arcs (0 < |l - r| <= 10) a
 (|l - r| > 10) and backwards, the pair chosen most often and its predicted utility against
 straight full speed ahead's.  ``--dump``: every control step (pose, free space, chosen pair,
 predicted utility of all 81 candidates every 10th step) as JSON lines.
+
+``--summary``: instead, the figures of ``cgps reproduce avoid --learner memory`` for those runs
+without the learning-off controls (half the time): collisions per window from cycle 200 on, the
+classes of the last window (measures.classify), how many runs reach three windows running at <= 3
+and the median robot time to get there (cgps.bench.compare), and each run's floor cells and
+collisions in the last window.
 """
 from __future__ import annotations
 
@@ -37,16 +43,7 @@ def one(args):
 
     def choose(obs, u, positions):
         c, explored = orig(obs, u, positions)
-        # the planner's predictions, recomputed as _choose made them
-        w = lr.scales()[positions]
-        out = np.stack([lr.predict(obs, lr.population.individuals[i]) for i in positions])
-        if lr.gate is not None:
-            out = out * lr.gate(lr._cases)
-        cols = lr._cases if lr.features is None else lr.features(lr._cases)
-        pred = M.predict_with(w, cols, out).mean(axis=0)
-        pain = pred.copy()
-        if lr.config.predict == "pain":
-            pred = pred + lr._plan_pleasure
+        pred, pain = lr.last_plan     # what the planner ranked (credit and novelty included)
         fs = M.free_space(obs)
         steps.append({"pose": [float(v) for v in env.unwrapped.pose], "free": list(map(int, fs)),
                       "pair": lr.candidates[c].tolist(), "explored": bool(explored),
@@ -91,6 +88,32 @@ def one(args):
     return seed, rows, dump
 
 
+def summary(arena, seeds, cycles, sets, jobs):
+    """One line of reproduce's figures (no controls) for the runs of ``seeds``."""
+    from cgps.bench.compare import FROM_CYCLE, threshold, time_to_learn, _median_time
+    from cgps.robot.experiments import RunSpec, run_specs
+    from cgps.robot.measures import classify
+
+    cfg = M.MemoryConfig()
+    if sets:
+        cfg = common.override(cfg, sets)
+    specs = [RunSpec("avoid", s, cycles, arena, cfg.to_dict(), learner="memory") for s in seeds]
+    res = run_specs(specs, jobs=jobs, show_progress=False)
+    per = np.array([r["measures"] for r in res], dtype=float)
+    classes = [classify("avoid", r["window_measures"], r["window_s"]) for r in res]
+    times = [time_to_learn(p, r["window_s"], threshold("avoid", p)) for p, r in zip(per, res)]
+    cells = [int(r["window_measures"][-1].get("floor_cells", 0)) for r in res]
+    k = FROM_CYCLE // cfg.window_cycles
+    t = _median_time(times)
+    print(f"{arena} {' '.join(sets) or '(defaults)'}: from 200 {per[:, k:].mean():.2f}, "
+          f"final {per[:, -1].mean():.2f}, learned/parked/not {classes.count('learned')}/"
+          f"{classes.count('parked')}/{classes.count('not_learned')}, reached "
+          f"{sum(x is not None for x in times)}, time {'never' if t is None else f'{t:.0f} s'}, "
+          f"wall {np.median([r['wall_seconds'] for r in res]):.1f} s/run")
+    print("  cells " + " ".join(map(str, cells)) + " | last " + " ".join(f"{v:g}" for v in per[:, -1])
+          + " | " + " ".join(c[0] for c in classes))
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--arena", default="default")
@@ -99,6 +122,7 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--dump")
+    ap.add_argument("--summary", action="store_true")
     a = ap.parse_args()
     from sweep import seeds_of
 
@@ -106,6 +130,8 @@ def main():
     if any(s < 1000 for s in seeds):
         raise SystemExit("tune on seeds >= 1000 only")
     sets = a.set
+    if a.summary:
+        return summary(a.arena, seeds, a.cycles, sets, a.jobs)
     with Pool(a.jobs) as p:
         res = p.map(one, [(a.arena, s, a.cycles, sets) for s in seeds])
     for seed, rows, dump in res:

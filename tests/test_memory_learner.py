@@ -371,3 +371,46 @@ def test_state_terms_add_each_sides_nearness_squared():
     near = nearness(VIEWS["avoid"], cases)
     assert F[:, 5:9].tolist() == (near * near / 127).tolist() and F[0, 5:9].tolist() == [0, 63 * 63 / 127, 1.0 * 127, 0]
     assert np.ptp(F[:, 5:9], axis=0).max() == 0     # the same for every candidate: a term of the state
+
+
+def test_novelty_is_the_distance_to_the_nearest_event_and_prefers_untried_pairs():
+    m = Memory(8, 2)
+    assert m.novelty_of(np.array([[0, 0]]), 0.25).tolist() == [1.0]     # empty: all untried
+    for x in ([0, 0], [10, 0], [0, 10], [10, 10]):
+        m.add(np.array(x), 0, painful=False)
+    # spread 10 per input: (1, 0) is 0.05 from (0, 0), (5, 5) 0.5 from every event
+    assert m.novelty_of(np.array([[0, 0], [1, 0], [5, 5]]), 0.25).tolist() == pytest.approx([0, 0.2, 1])
+    # a model predicting every pair the same: the pair least like the memory's events is driven
+    prog = Program.from_text("r0 = r0 - r0")
+    picks = {}
+    for nov in (0.0, 500.0):
+        L = MemoryLearner(FakeKhepera(seed=1), "avoid",
+                          config(explore=0.0, regress="none", plan_pleasure="ahead", novelty=nov), seed=0)
+        for ind in L.population.individuals:
+            ind.program, ind.fn = prog, L.population.compile(prog)
+        L.predict(L.obs)        # the candidates' inputs at this frame
+        for _ in range(30):     # the memory: full speed ahead, here
+            L.memory.add(L._cases[80].copy(), 0, painful=False)
+        c, _ = L._choose(L.obs, [0.5, 0.0, 0.0], [0])
+        picks[nov] = L.candidates[c].tolist()
+        with pytest.raises(ValueError, match="novelty"):
+            MemoryConfig(novelty=-1.0)
+    assert picks[0.0] == [20, 20] and picks[500.0] != [20, 20]
+
+
+def test_value_pleasure_puts_the_later_steps_credited_pleasure_in_the_target():
+    from cgps.robot.learners.memory import BACK_CREDIT
+    cfg = dict(plan_pleasure="ahead", pleasure_steps=1.0, horizon=3, discount=0.5)
+    for vp in (0.0, 1.0):
+        L = MemoryLearner(FakeKhepera(seed=1), "avoid", config(value_pleasure=vp, **cfg), seed=0)
+        x_ahead, x_back = [0, 0, 0, 0, 0, 20, 20, 40], [0, 0, 0, 0, 0, -20, -20, 40]
+        L._remember(list(x_ahead), -10, False)
+        L._remember(list(x_back), -20, False)
+        L._remember(list(x_ahead), -40, False)
+        (x0, target, hurt), = L._ready
+        assert x0 == x_ahead and not hurt
+        # the pain of the three steps, plus (value) the credit of the pairs driven after the first
+        assert target == round(-10 + 0.5 * -20 + 0.25 * -40
+                               + vp * (0.5 * 40 * BACK_CREDIT + 0.25 * 40))
+    with pytest.raises(ValueError, match="value_pleasure"):
+        MemoryConfig(value_pleasure=1.0, predict="utility")

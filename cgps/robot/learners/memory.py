@@ -245,6 +245,23 @@ class MemoryConfig:
     action_terms: bool = False
     """With regress "interact", also the candidate's motion alone (forward, backward, turn,
     |turn|: terms that rank the candidates the same wherever the robot is)."""
+    value_pleasure: float = 0.0
+    """With predict "pain", the weight in an event's target of the pleasure the planner credits
+    (``plan_pleasure``, once per step) to the pairs driven in the later steps of its horizon:
+    1 makes the target a value, the pain that followed plus the pleasure that followed, so that
+    a pivot that opens a run is worth the run and a shuttle's backing (credited ``back_credit``)
+    is worth what it pays; the planner still adds the candidate's own pleasure times
+    ``pleasure_steps``.  0: the pain alone (the target held before)."""
+    novelty: float = 0.0
+    """Optimism for pairs untried where the robot is (count-based exploration, after the
+    exploration bonuses of reinforcement learning): the planner adds this much utility times
+    how far the candidate's model inputs are from the memory's nearest event (``novelty_of``:
+    0 at an event .. 1 at ``novelty_radius`` or farther), so that a pair the model can only
+    extrapolate to (standing or pivoting near a wall, never driven there) is tried rather than
+    ranked by extrapolation; 0: off.  Learning off has none (it reads the memory)."""
+    novelty_radius: float = 0.25
+    """With novelty, the distance (the mean over the model inputs of |difference| / the
+    memory's spread of that input) at and beyond which a candidate counts as untried."""
     loo: bool = True
     """With regress "inputs", a model's error is its leave-one-out error over the memory (each
     event predicted by the fit on the others; Regression.fit)."""
@@ -301,6 +318,11 @@ class MemoryConfig:
             bad(f"pleasure_steps must be >= 0, got {self.pleasure_steps}")
         if not 0.0 <= self.discount <= 1.0:
             bad(f"discount must be in [0, 1], got {self.discount}")
+        if self.value_pleasure < 0 or (self.value_pleasure and self.predict != "pain"):
+            bad(f"value_pleasure must be >= 0, and 0 unless predict is 'pain', got {self.value_pleasure}")
+        if self.novelty < 0 or self.novelty_radius <= 0:
+            bad(f"novelty must be >= 0 and novelty_radius > 0, got {self.novelty} and "
+                f"{self.novelty_radius}")
 
     @classmethod
     def for_task(cls, task: "str | Task", config: "MemoryConfig | None" = None) -> "MemoryConfig":
@@ -669,6 +691,17 @@ class Memory:
         dist[~pool] = np.inf
         return int(np.argmin(dist))
 
+    def novelty_of(self, Xc: np.ndarray, radius: float) -> np.ndarray:
+        """How untried each row of Xc (m, k) is: its distance to the nearest event held (the
+        mean over the inputs of |difference| / the memory's spread of that input, as
+        ``slot_for`` measures it) over ``radius``, clipped to 0..1; all 1 when the memory is empty."""
+        if self.n == 0:
+            return np.ones(len(Xc))
+        X = self.X[:self.n].astype(np.float64)
+        scale = np.maximum(X.max(axis=0) - X.min(axis=0), 1.0)
+        d = (np.abs(np.asarray(Xc, dtype=np.float64)[:, None, :] - X[None]) / scale).mean(axis=2)
+        return np.minimum(d.min(axis=1) / radius, 1.0)
+
     def add(self, x: np.ndarray, utility: int, painful: bool) -> int:
         """Remember an event; returns its slot."""
         i = self.slot_for(x, painful)
@@ -748,6 +781,9 @@ class MemoryLearner(RobotLoop):
                                                     **({"back_credit": cfg.back_credit}
                                                        if cfg.plan_pleasure == "ahead" else {})))
         self._plan_pleasure = cfg.pleasure_steps * credit
+        # each candidate's credited pleasure, by its speeds (value_pleasure's later steps)
+        self._credit_of = {(int(l), int(r)): float(v) for (l, r), v in zip(self.candidates.tolist(),
+                                                                          np.asarray(credit).tolist())}
         self._pending: list[tuple[list[int], int, bool]] = []  # events waiting for their horizon
         self._ready: list[tuple[list[int], int, bool]] = []    # matured, to the memory at the step's end
         self.primitives = MODES
@@ -774,6 +810,7 @@ class MemoryLearner(RobotLoop):
         self.tournaments_max = 0
         self.worst_step_s = 0.0
         self._hurt = False          # whether the last event was painful
+        self.last_plan: tuple[np.ndarray, np.ndarray] | None = None
         self._start_loop(env_seq, _reset)
 
     def _new_window_acc(self) -> dict[str, Any]:
@@ -871,8 +908,12 @@ class MemoryLearner(RobotLoop):
             out = out * self._plan_gate(self._cases)
         cols = self._cases if self.features is None else self.features(self._cases)
         pred = predict_with(w, cols, out).mean(axis=0)
+        pain = pred
         if cfg.predict == "pain":
             pred = pred + self._plan_pleasure
+        if cfg.novelty > 0 and cfg.learn:
+            pred = pred + cfg.novelty * self.memory.novelty_of(self._cases, cfg.novelty_radius)
+        self.last_plan = (pred, pain)   # what the planner ranked (scripts/diag_memory.py reads it)
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
         if self._hurt and u[0] < cfg.explore_in_pain:
@@ -888,8 +929,10 @@ class MemoryLearner(RobotLoop):
         if len(self._pending) < cfg.horizon:
             return
         target, w, hurt = 0.0, 1.0, False
-        for _, ui, pi in self._pending:
+        for i, (xi, ui, pi) in enumerate(self._pending):
             target += w * ui
+            if i and cfg.value_pleasure:
+                target += w * cfg.value_pleasure * self._credit_of[(xi[self._k_s + 1], xi[self._k_s + 2])]
             w *= cfg.discount
             hurt = hurt or pi
         x0 = self._pending.pop(0)[0]
