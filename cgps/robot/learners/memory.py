@@ -699,8 +699,13 @@ class Memory:
             return np.ones(len(Xc))
         X = self.X[:self.n].astype(np.float64)
         scale = np.maximum(X.max(axis=0) - X.min(axis=0), 1.0)
-        d = (np.abs(np.asarray(Xc, dtype=np.float64)[:, None, :] - X[None]) / scale).mean(axis=2)
-        return np.minimum(d.min(axis=1) / radius, 1.0)
+        Xs, Cs = X / scale, np.asarray(Xc, dtype=np.float64) / scale
+        # the columns every row of Xc shares (the frame's sensors) once, the others per row
+        same = np.all(Cs == Cs[:1], axis=0)
+        d = np.abs(Xs[:, same] - Cs[0, same]).sum(axis=1)[None, :]
+        if not same.all():
+            d = d + np.abs(Cs[:, None, ~same] - Xs[None, :, ~same]).sum(axis=2)
+        return np.minimum(d.min(axis=1) / (radius * X.shape[1]), 1.0)
 
     def add(self, x: np.ndarray, utility: int, painful: bool) -> int:
         """Remember an event; returns its slot."""
