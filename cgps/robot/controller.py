@@ -134,6 +134,11 @@ class ControllerConfig:
     learn: bool = True
     """False: the control of an experiment, tournaments are run and scored but
     never settled, so the random initial programs stay (learning off)."""
+    pain_gate: float = 0.0
+    """Opt-in (0: learning always on, the paper): tournaments are settled only while the robot
+    has felt more than this many bumps (ev.bumps) in the last ``window_cycles`` cycles, and are
+    scored only, as with learning off, while it has felt fewer (docs/results.md "Adaptation,
+    session 6"; 0.5: learn while any bump was felt)."""
     go_ahead: GoAheadConfig = field(default_factory=GoAheadConfig)
     """GO AHEAD's reward-shaping numbers (cgps.robot.behaviours)."""
     avoid_obstacle: AvoidObstacleConfig = field(default_factory=AvoidObstacleConfig)
@@ -162,6 +167,9 @@ class ControllerConfig:
             raise ValueError(f"slow_factor must be an int >= 1, got {self.slow_factor!r}")
         if not isinstance(self.evals_per_contestant, int) or self.evals_per_contestant < 1:
             raise ValueError(f"evals_per_contestant must be an int >= 1, got {self.evals_per_contestant!r}")
+        if not isinstance(self.pain_gate, (int, float)) or isinstance(self.pain_gate, bool) \
+                or not 0 <= self.pain_gate < float("inf"):
+            raise ValueError(f"pain_gate must be a finite number >= 0, got {self.pain_gate!r}")
         if not isinstance(self.window_cycles, int) or self.window_cycles < 1:
             raise ValueError(f"window_cycles must be an int >= 1, got {self.window_cycles!r}")
 
@@ -453,6 +461,7 @@ class OnlineController(RobotLoop):
         self._unsettled: tuple[int, _Pending] | None = None  # a full tournament awaiting the carry
         self._prev: tuple[int, int] | None = None  # (primitive, slot) of the last evaluation
         self.last_fitness: list[float | None] = [None] * k
+        self._bumps: list[int] = []  # with pain_gate: the bumps of the last window's evaluations
         self._start_loop(env_seq, _reset)
 
     def _new_window_acc(self) -> dict[str, Any]:
@@ -478,6 +487,8 @@ class OnlineController(RobotLoop):
         after = np.asarray(after, dtype=np.int32)
         ev = Evaluation(obs, after, action, info)
         fit = float(prim.fitness(ev))
+        if self.config.pain_gate > 0:
+            self._bumps = (self._bumps + [ev.bumps])[-self.config.window_cycles * TOURNAMENT_SIZE:]
         self._score_primitive(p, pend, ind, ev, fit)
         reward, measure, _ = self.task.observe(ev)
         self._score_selector(reward)
@@ -559,7 +570,8 @@ class OnlineController(RobotLoop):
 
     def _settle(self, pop: Population, pend: _Pending) -> None:
         """The tournament's winners breed over its losers (with learning off: only scored)."""
-        if self.config.learn:
+        gate = self.config.pain_gate
+        if self.config.learn and (gate <= 0 or sum(self._bumps) > gate):
             pop.replace(pend.idx, pend.fits, self.rng)
         else:
             pop.score(pend.idx, pend.fits)
@@ -616,6 +628,7 @@ class OnlineController(RobotLoop):
                                                               self._unsettled[1].to_dict()],
             "prev": None if self._prev is None else list(self._prev),
             "last_fitness": list(self.last_fitness),
+            **({"bumps": list(self._bumps)} if self.config.pain_gate > 0 else {}),  # with a gate only
             "evaluations": self.evaluations,
             **self._loop_state(),
         }
@@ -641,6 +654,7 @@ class OnlineController(RobotLoop):
         self._unsettled = None if u is None else (int(u[0]), _Pending.from_dict(u[1]))
         self._prev = None if d.get("prev") is None else (int(d["prev"][0]), int(d["prev"][1]))
         self.last_fitness = list(d["last_fitness"])
+        self._bumps = [int(b) for b in d.get("bumps", ())]
         self.evaluations = int(d["evaluations"])
         self._load_loop_state(d)
         return self
