@@ -99,6 +99,41 @@ def test_the_frozen_robot_never_breeds():
         env.close()
 
 
+def _run_words(cfg, cycles=30, seed=3):
+    env = make_env("default")
+    try:
+        c = OnlineController(env, "avoid", cfg, seed=seed)
+        c.run(cycles)
+        return c, [[ind.program.words.tobytes() for ind in p.individuals] for p in A._pops(c)]
+    finally:
+        env.close()
+
+
+def test_the_pain_gate_learns_only_while_the_robot_bumps():
+    import dataclasses
+
+    plain, w_plain = _run_words(TINY)
+    # gate 0 is the plain learner, step for step
+    assert TINY.pain_gate == 0.0
+    for bad in (-1.0, float("inf"), True):
+        with pytest.raises(ValueError, match="pain_gate"):
+            dataclasses.replace(TINY, pain_gate=bad)
+    # a gate no robot reaches: the tournaments are run and scored, nobody is born
+    high, w_high = _run_words(dataclasses.replace(TINY, pain_gate=1e9))
+    assert all(ind.born == 0 for p in A._pops(high) for ind in p.individuals)
+    assert sum(p.tournaments for p in A._pops(high)) == 0 and high.evaluations == plain.evaluations
+    assert w_high != w_plain  # (the plain learner did breed)
+    assert plain._bumps == []  # nothing kept without the gate
+    # the bumps it counts are the last window's, and they survive a checkpoint
+    assert len(high._bumps) == TINY.window_cycles * 4 and sum(high._bumps) >= 0
+    env = make_env("default")
+    try:
+        back = OnlineController.from_state_dict(env, high.state_dict())
+        assert back._bumps == high._bumps
+    finally:
+        env.close()
+
+
 def test_the_tally_counts_across_the_controllers_own_windows():
     env, state = _learned(cycles=12)  # 12 cycles: the change falls inside a 5-cycle window
     try:
