@@ -270,6 +270,22 @@ def test_a_sound_run_checkpoint_passes_the_schema(run_ckpt):
     C.validate(run_ckpt, RUN_STATE)
 
 
+def test_a_pain_gated_run_checkpoint_passes_the_schema(tmp_path):
+    # ControllerConfig.pain_gate adds the bump history to the state: `cgps run --checkpoint` must take it
+    from cgps.cli.run import RUN_STATE, _save
+    from cgps.robot.controller import ControllerConfig, OnlineController, make_env
+
+    ctrl = OnlineController(make_env("empty"), "avoid", ControllerConfig(pain_gate=10), seed=4)
+    for _ in range(4 * 3 + 1):
+        ctrl.step()
+    p = tmp_path / "gated.ckpt"
+    _save(str(p), ctrl, "empty")
+    ctrl.env.close()
+    state = C.load_checkpoint(p)
+    assert "bumps" in state["controller"]
+    C.validate(state, RUN_STATE)
+
+
 def _set(path, value):
     def f(d):
         *head, last = path

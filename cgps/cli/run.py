@@ -112,7 +112,8 @@ CONTROLLER_STATE = C.Dict({
     # the simulator checks its own state; its generator's name is checked here, as ours
     # (cgps_sim's set_state looks the name up on numpy.random)
     "env": C.Dict({"rng": C.RNG_STATE}, extra=True),
-}, then=_controller_rules)
+    "bumps": C.List(C.COUNT, 0, 1 << 20),  # with ControllerConfig.pain_gate only: the last window's bumps
+}, optional=("bumps",), then=_controller_rules)
 
 #: A ``cgps run`` checkpoint file's state.
 RUN_STATE = C.Dict({"kind": C.Const(CHECKPOINT_KIND), "arena": C.Str(max_len=4096),
