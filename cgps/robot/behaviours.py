@@ -288,8 +288,8 @@ class GoAheadConfig:
     default 1012-1023, the more-steering contestant of a GO AHEAD match won 40 % of the matches in which
     the two differ (29-33 % of those without a bump), and the runs that failed ended with a GO
     AHEAD population that steers from one side or none.  With 1/100: runs learned (by the class
-    rule) of 132 (11 blocks of 12), 114 -> 118, collisions over the last 3 windows, mean of the 11
-    blocks' means, 5.1 -> 3.5 (worse only in the open rooms gen:112 and gen:120); 1/25 (AVOID OBSTACLE's) parked more robots in the cluttered room
+    rule) of 144 (12 blocks of 12), 123 -> 128, collisions over the last 3 windows, mean of the 12
+    blocks' means, 5.1 -> 3.5 (worse in the open room gen:112, both blocks); 1/25 (AVOID OBSTACLE's) parked more robots in the cluttered room
     (docs/results.md, "Avoidance, session 6")."""
     away_pays: bool = True
     """Whether the summed proximity falling pays at ``approach_pain`` per unit (turning away from a
