@@ -148,15 +148,13 @@ def _felt(expr: str) -> str:
 _STALLED = f"(frame[{SPEED_L}] == 0 && frame[{SPEED_R}] == 0)"
 
 
-def go_ahead_c(ga: dict[str, Any]) -> tuple[str, ...]:
-    """GO AHEAD's inputs in C for the state's ``go_ahead`` settings (behaviours.GoAhead.inputs; a
-    setting the state lacks is GoAheadConfig's default, as when it is loaded): the free spaces as
+def go_ahead_c(ga: GoAheadConfig) -> tuple[str, ...]:
+    """GO AHEAD's inputs in C for its settings ``ga`` (behaviours.GoAhead.inputs): the free spaces as
     ``sides`` makes them ("crossed": right, left, front; "steer": front +- (right - left) / 2;
     "inner": front + min(0, right - left), front - max(0, right - left)), then, with
     ``feel_stall``, the stall's reading (``stall_as`` "turn": right clear, left and front touching;
     "touching": all three touching while the rear is clear)."""
-    d = GoAheadConfig()
-    sides = ga.get("sides", d.sides)
+    sides = ga.sides
     right, left, f = _FREE["right"], _FREE["left"], _FREE["front"]
     diff = f"({right} - {left})"
     if sides == "crossed":
@@ -168,16 +166,16 @@ def go_ahead_c(ga: dict[str, Any]) -> tuple[str, ...]:
         plain = (f"{f} + ({diff} < 0 ? {diff} : 0)", f"{f} - ({diff} > 0 ? {diff} : 0)", f)
     else:
         raise ValueError(f"no C mapping of go_ahead.sides={sides!r}")
-    if not ga.get("feel_stall", d.feel_stall):
+    if not ga.feel_stall:
         return plain
-    if ga.get("stall_as", d.stall_as) == "turn":
+    if ga.stall_as == "turn":
         return tuple(f"({_STALLED} ? {v} : {x})" for v, x in zip((FREE_HALF - 1, -FREE_HALF, -FREE_HALF), plain))
     return tuple(_felt(x) for x in plain)
 
 
 #: The input mapping of each built-in primitive, in C (one expression per input register).
 INPUTS_C: dict[str, tuple[str, ...]] = {
-    "go_ahead": go_ahead_c({}),  # the defaults' reading; controller_c uses the state's
+    "go_ahead": go_ahead_c(GoAheadConfig()),  # the defaults' reading; controller_c uses the state's
     "avoid_obstacle": (_FREE["right"], _FREE["left"], _FREE["front"], _FREE["rear"],
                        f"frame[{SPEED_L}] + frame[{SPEED_R}]"),
     "seek_obstacle": (_FREE["left"], _FREE["right"], _FREE["front"], _FREE["rear"]),
@@ -191,6 +189,12 @@ SELECT_ACTION = "select_action"
 def population_names(state: dict[str, Any]) -> list[str]:
     """The populations a controller state holds: its primitives, then select_action."""
     return list(state["config"]["primitives"]) + [SELECT_ACTION]
+
+
+def _settings(state: dict[str, Any], cls: type, population: str):
+    """A primitive's settings in a controller state, read as loading reads them
+    (ControllerConfig.from_dict): a setting the state lacks is the default."""
+    return common.from_dict(cls, state["config"].get(population, {}), prefix=f"{population}.")
 
 
 def controller_c(state: dict[str, Any], population: str, source: str = "") -> str:
@@ -229,13 +233,11 @@ def controller_c(state: dict[str, Any], population: str, source: str = "") -> st
         extra += "\n" + _choose_c(m)
     else:
         exprs = INPUTS_C.get(population)
-        if population == "go_ahead":
-            exprs = go_ahead_c(state["config"].get("go_ahead", {}))
         seek = None
+        if population == "go_ahead":
+            exprs = go_ahead_c(_settings(state, GoAheadConfig, population))
         if population == "seek_obstacle":
-            # a setting the state lacks is the default, as when the state is loaded (ControllerConfig.from_dict)
-            seek = common.from_dict(SeekObstacleConfig, state["config"].get("seek_obstacle", {}),
-                                    prefix="seek_obstacle.")
+            seek = _settings(state, SeekObstacleConfig, population)
             if seek.mode == "follow":
                 exprs = _seek_follow(seek)
             elif seek.mode != "front":
