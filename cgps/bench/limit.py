@@ -13,8 +13,6 @@ in inline assembly; benchmarks/bench_simd.py checks the two agree within
 
 from __future__ import annotations
 
-import statistics
-
 from ..machine import native
 
 #: The instruction sets with a limit kernel (csrc/cgps.h targets).
@@ -27,7 +25,14 @@ DEFAULT_ITERATIONS = {"scalar": 12_000, "avx2": 4_000, "avx512": 2_000}
 
 
 def measure(isa: str = "avx2", *, repeats: int = 21, iterations: int | None = None) -> float:
-    """The median over ``repeats`` runs of the limit, in G GP-ops/s (10^9 instructions x cases).
+    """The limit, in G GP-ops/s (10^9 instructions x cases): the fastest of ``repeats`` runs.
+
+    The fastest, not the median: an interruption or a lowered clock can only slow a run down,
+    and the limit is what the processor can do.  With the median of 21 runs of a quarter of a
+    millisecond, one `cgps bench --quick` on this VM measured the scalar limit at 7.8-10.4 G
+    GP-ops/s, below the scalar JIT's 11.2 in the same run (144 % of its "limit"); the median of
+    21 runs taken six times in a row ranged 12.2-15.4, the fastest run 13.0-15.9 (2026-12-15,
+    Xeon family 6 model 167).
 
     Raises BackendUnavailable when this machine cannot run ``isa``.
     """
@@ -41,7 +46,7 @@ def measure(isa: str = "avx2", *, repeats: int = 21, iterations: int | None = No
     for _ in range(repeats):
         secs, ops = native.limit_run(isa, iters, seed=1)
         rates.append(ops / secs / 1e9)
-    return statistics.median(rates)
+    return max(rates)
 
 
 def available() -> list[str]:
