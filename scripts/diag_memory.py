@@ -13,8 +13,11 @@ predicted utility of all 81 candidates every 10th step) as JSON lines.
 ``--summary``: instead, the figures of ``cgps reproduce avoid --learner memory`` for those runs
 without the learning-off controls (half the time): collisions per window from cycle 200 on, the
 classes of the last window (measures.classify), how many runs reach three windows running at <= 3
-and the median robot time to get there (cgps.bench.compare), and each run's floor cells and
-collisions in the last window.
+and the median robot time to get there (cgps.bench.compare), each run's floor cells and
+collisions in the last window, and the contact (s) and mm travelled beside them (a drive that
+pays for covering ground, MemoryConfig.roam, raises the floor cells the class rule counts: show
+it with the collisions and contact).  Per window (not --summary) ``cells_odo`` counts the floor
+cells of the robot's own dead-reckoned pose (``odo`` in the dump), ``cells_seen`` the true pose's.
 """
 from __future__ import annotations
 
@@ -45,7 +48,10 @@ def one(args):
         c, explored = orig(obs, u, positions)
         pred, pain = lr.last_plan     # what the planner ranked (credit and novelty included)
         fs = M.free_space(obs)
+        odo = lr.odometry
         steps.append({"pose": [float(v) for v in env.unwrapped.pose], "free": list(map(int, fs)),
+                      "odo": [odo.x, odo.y, odo.th],
+                      "roam": lr.roam_gain() if lr.config.roam > 0 else None,
                       "pair": lr.candidates[c].tolist(), "explored": bool(explored),
                       "pred": pred, "pain": pain, "cycle": lr.cycle})
         return c, explored
@@ -60,6 +66,7 @@ def one(args):
         if not ss:
             continue
         cells = {(int(s["pose"][0] // FLOOR_CELL_MM), int(s["pose"][1] // FLOOR_CELL_MM)) for s in ss}
+        odo_cells = {(int(s["odo"][0] // FLOOR_CELL_MM), int(s["odo"][1] // FLOOR_CELL_MM)) for s in ss}
         op = [s for s in ss if min(s["free"]) >= 61]
         pairs = np.array([s["pair"] for s in op]) if op else np.zeros((0, 2))
         d = np.abs(pairs[:, 0] - pairs[:, 1]) if len(op) else np.zeros(0)
@@ -73,6 +80,7 @@ def one(args):
             pred_top = pred_ahead = pain_spread = float("nan")
         m = win.measures or {}
         rows.append({"w": w, "coll": win.measure, "cells": m.get("floor_cells"), "cells_seen": len(cells),
+                     "cells_odo": len(odo_cells),
                      "mm": round(m.get("mm_travelled", 0)), "contact": round(m.get("contact_s", 0), 1),
                      "open": round(len(op) / len(ss), 2),
                      "straight": round(float((d == 0).mean()), 2) if len(op) else None,
@@ -82,8 +90,10 @@ def one(args):
                      "top": [(list(t), n) for t, n in top], "pred_top": round(float(pred_top), 1),
                      "pred_ahead": round(float(pred_ahead), 1), "pain_spread": round(float(pain_spread), 1)})
     dump = [{"cycle": s["cycle"], "pose": [round(v, 1) for v in s["pose"]], "free": s["free"],
-             "pair": s["pair"], "explored": s["explored"],
-             **({"pred": np.round(s["pred"], 1).tolist()} if i % 10 == 0 else {})}
+             "odo": [round(v, 2) for v in s["odo"]], "pair": s["pair"], "explored": s["explored"],
+             **({"pred": np.round(s["pred"], 1).tolist(), "pain": np.round(s["pain"], 1).tolist(),
+                 **({"roam": np.round(s["roam"], 1).tolist()} if s["roam"] is not None else {})}
+                if i % 10 == 0 else {})}
             for i, s in enumerate(steps)]
     return seed, rows, dump
 
@@ -103,6 +113,8 @@ def summary(arena, seeds, cycles, sets, jobs):
     classes = [classify("avoid", r["window_measures"], r["window_s"]) for r in res]
     times = [time_to_learn(p, r["window_s"], threshold("avoid", p)) for p, r in zip(per, res)]
     cells = [int(r["window_measures"][-1].get("floor_cells", 0)) for r in res]
+    contact = [float(r["window_measures"][-1].get("contact_s", 0)) for r in res]
+    mm = [float(r["window_measures"][-1].get("mm_travelled", 0)) for r in res]
     k = FROM_CYCLE // cfg.window_cycles
     t = _median_time(times)
     print(f"{arena} {' '.join(sets) or '(defaults)'}: from 200 {per[:, k:].mean():.2f}, "
@@ -112,6 +124,9 @@ def summary(arena, seeds, cycles, sets, jobs):
           f"wall {np.median([r['wall_seconds'] for r in res]):.1f} s/run")
     print("  cells " + " ".join(map(str, cells)) + " | last " + " ".join(f"{v:g}" for v in per[:, -1])
           + " | " + " ".join(c[0] for c in classes))
+    print(f"  last window: contact median {np.median(contact):.1f} s (max {max(contact):.1f}), "
+          f"mm median {np.median(mm):.0f}, cells median {np.median(cells):.0f}; contact from 200 "
+          f"{np.mean([[w.get('contact_s', 0) for w in r['window_measures'][k:]] for r in res]):.1f} s a window")
 
 
 def main():

@@ -86,6 +86,8 @@ import numpy as np
 from ...gp.population import GPConfig, Population
 from ...machine.backends import run_many
 from ...machine.cases import Cases
+from cgps_sim.frame import DISTANCE_LEFT as _DIST_L, DISTANCE_RIGHT as _DIST_R
+from cgps_sim.khepera import ENCODER_MM_PER_PULSE, WHEEL_BASE_MM, arc_chord
 from ..behaviours import (AMB, AMB_SHIFT, FREE_HALF, MAX_SPEED, Evaluation, PRIMITIVES, forward_motion,
                           forward_straight, free_space, get_primitive)
 from ..controller import WINDOW_CYCLES, RobotLoop
@@ -146,6 +148,9 @@ BACK_CREDIT = 0.5
 
 #: An event is painful below this utility (a whole evaluation of pleasure lost), or with a bump.
 PAIN_BELOW = -40.0
+#: MemoryConfig.roam_span's default: the control steps of dead-reckoned track (3 s at 3 substeps)
+#: whose centre the exploration drive pays for moving away from.
+ROAM_SPAN = 30
 
 
 #: The settings MemoryConfig leaves to the task (its None fields), by task (None: the others).
@@ -284,6 +289,21 @@ class MemoryConfig:
     novelty_radius: float = 0.25
     """With novelty, the distance (the mean over the model inputs of |difference| / the
     memory's spread of that input) at and beyond which a candidate counts as untried."""
+    roam: float = 0.0
+    """An exploration drive (0: off): the planner credits each candidate with this much utility
+    per mm its step would take the body away from the centre of the robot's own recent track
+    (the mean of its last ``roam_span`` dead-reckoned positions, ``Odometry``: the wheel encoders
+    of the frame, never the simulator's pose), less per mm it would bring it nearer.  Added
+    because the task's reward does not pay for covering ground: a shuttle at the edge of sensing
+    (full speed ahead one step, back the next) is paid as much as a run, and on that reward every
+    planner measured preferred it (docs/results.md, "The memory learner, session 6").  The class
+    rule's floor cells measure the same thing, so its figures are shown with the collisions and
+    contact too (docs/results.md, session 7).  The events' targets do not hold it (the planner
+    knows it, as it knows the pleasure); learning off has it too (the control is the drive with
+    random models)."""
+    roam_span: int = ROAM_SPAN
+    """With roam, how many of the last control steps' dead-reckoned positions the track's centre
+    is the mean of."""
     seen_pay: bool | None = None
     """Wall: the band pays its forward motion (the task's reward) only where the frame after the
     step sees the wall (a side or the front under SIDE_SEEN_BELOW); in the band's blind part it
@@ -354,6 +374,8 @@ class MemoryConfig:
             bad(f"discount must be in [0, 1], got {self.discount}")
         if self.value_pleasure < 0 or (self.value_pleasure and self.predict != "pain"):
             bad(f"value_pleasure must be >= 0, and 0 unless predict is 'pain', got {self.value_pleasure}")
+        if self.roam < 0 or self.roam_span < 1:
+            bad(f"roam must be >= 0 and roam_span >= 1, got {self.roam} and {self.roam_span}")
         if self.novelty < 0 or self.novelty_radius <= 0:
             bad(f"novelty must be >= 0 and novelty_radius > 0, got {self.novelty} and "
                 f"{self.novelty_radius}")
@@ -865,6 +887,70 @@ class Memory:
         return m
 
 
+class Odometry:
+    """The robot's own idea of where it is: its pose dead-reckoned from the wheel encoders of the
+    sensor frames (the frame's distance counts, ENCODER_MM_PER_PULSE each, and the Khepera's
+    WHEEL_BASE_MM), never the simulator's pose; and the track of its last ``span`` positions.
+
+    What MemoryConfig.roam pays for: moving away from the track's centre (``gain``).  Wheels
+    stalled against a wall count nothing, as on the real robot; the estimate drifts with wheel
+    slip, which a span of a few seconds does not mind.
+    """
+
+    def __init__(self, span: int):
+        self.span = int(span)
+        self.x = self.y = self.th = 0.0
+        self.track: list[tuple[float, float]] = []
+
+    def update(self, before: np.ndarray, after: np.ndarray) -> None:
+        """Advance the pose by the encoder counts from frame ``before`` to ``after``; add it to the track."""
+        dl = (int(after[_DIST_L]) - int(before[_DIST_L])) * ENCODER_MM_PER_PULSE
+        dr = (int(after[_DIST_R]) - int(before[_DIST_R])) * ENCODER_MM_PER_PULSE
+        dx, dy, dth = arc_chord(dl, dr, WHEEL_BASE_MM)
+        c, s = np.cos(self.th), np.sin(self.th)
+        self.x += float(c * dx - s * dy)
+        self.y += float(s * dx + c * dy)
+        self.th = float((self.th + dth + np.pi) % (2 * np.pi) - np.pi)
+        self.track.append((self.x, self.y))
+        if len(self.track) > self.span:
+            del self.track[0]
+
+    def forget(self) -> None:
+        """A new episode (the robot was put back): the track no longer leads here."""
+        self.track.clear()
+
+    def centre(self) -> tuple[float, float]:
+        """The mean of the track's positions (the pose itself while the track is empty)."""
+        if not self.track:
+            return self.x, self.y
+        t = np.asarray(self.track)
+        return float(t[:, 0].mean()), float(t[:, 1].mean())
+
+    def gain(self, moves: np.ndarray) -> np.ndarray:
+        """For displacements ``moves`` (n, 2) in the robot's own frame (x ahead, y left), how many
+        mm each takes the body farther from the track's centre than it is now (< 0: nearer)."""
+        cx, cy = self.centre()
+        c, s = np.cos(self.th), np.sin(self.th)
+        px = self.x + c * moves[:, 0] - s * moves[:, 1]
+        py = self.y + s * moves[:, 0] + c * moves[:, 1]
+        return np.hypot(px - cx, py - cy) - np.hypot(self.x - cx, self.y - cy)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"pose": [self.x, self.y, self.th], "track": [list(p) for p in self.track]}
+
+    def load_state_dict(self, d: dict[str, Any]) -> None:
+        self.x, self.y, self.th = (float(v) for v in d["pose"])
+        self.track = [(float(a), float(b)) for a, b in d["track"]]
+
+
+def candidate_moves(candidates: np.ndarray, ticks: int) -> np.ndarray:
+    """Each candidate pair's displacement (n, 2) in the robot's frame over a control step of
+    ``ticks`` ticks, if its wheels turn as commanded (a speed unit is a pulse per tick)."""
+    mm = ticks * ENCODER_MM_PER_PULSE
+    return np.array([arc_chord(float(l) * mm, float(r) * mm, WHEEL_BASE_MM)[:2]
+                     for l, r in np.asarray(candidates).tolist()])
+
+
 class _Mode(NamedTuple):
     """Stands in for a primitive in the results: how the step's action was chosen."""
 
@@ -947,6 +1033,8 @@ class MemoryLearner(RobotLoop):
         self.worst_step_s = 0.0
         self._hurt = False          # whether the last event was painful
         self.last_plan: tuple[np.ndarray, np.ndarray] | None = None
+        self.odometry = Odometry(cfg.roam_span)
+        self._moves: np.ndarray | None = None   # candidate_moves, made at the first plan
         self._start_loop(env_seq, _reset)
 
     def _new_window_acc(self) -> dict[str, Any]:
@@ -1052,6 +1140,8 @@ class MemoryLearner(RobotLoop):
             pred = pred + self._plan_pleasure
         if cfg.novelty > 0 and cfg.learn:
             pred = pred + cfg.novelty * self.memory.novelty_of(self._cases, cfg.novelty_radius)
+        if cfg.roam > 0:
+            pred = pred + cfg.roam * self.roam_gain()
         self.last_plan = (pred, pain)   # what the planner ranked (scripts/diag_memory.py reads it)
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
@@ -1059,6 +1149,16 @@ class MemoryLearner(RobotLoop):
             return int(u[1] * len(order)), True
         explored = u[0] < cfg.explore
         return int(order[int(u[1] * cfg.explore_top)] if explored else order[0]), explored
+
+    def roam_gain(self) -> np.ndarray:
+        """Per candidate, the mm its control step takes the body away from the centre of the
+        robot's dead-reckoned recent track (Odometry.gain; MemoryConfig.roam pays for it)."""
+        if self._moves is None:
+            full = getattr(self.env.unwrapped, "ticks_per_step", None)
+            if not isinstance(full, int):
+                raise ValueError("the memory learner's roam needs an env with ticks_per_step")
+            self._moves = candidate_moves(self.candidates, full // self.config.substeps)
+        return self.odometry.gain(self._moves)
 
     def _remember(self, x: list[int], utility: int, painful: bool) -> None:
         """Queue an event; the one ``horizon`` steps back goes to the memory with its target:
@@ -1126,6 +1226,7 @@ class MemoryLearner(RobotLoop):
                 if sub_ticks is not None:
                     unwrapped.ticks_per_step = full_ticks
             after = np.asarray(after, dtype=np.int32)
+            self.odometry.update(obs, after)
             ev = Evaluation(obs, after, action, info)
             reward, m, _ = self.task.observe(ev)
             measure += m
@@ -1158,6 +1259,7 @@ class MemoryLearner(RobotLoop):
         mode = int(explored_any)
         if terminated or truncated:
             self._pending.clear()   # the next events do not follow these
+            self.odometry.forget()
         self._finish_step(before, after, terminated, truncated, info, mode)
         self._win["counts"][mode] += 1
         self._count_measure(measure)
@@ -1198,6 +1300,7 @@ class MemoryLearner(RobotLoop):
             "pending": {"X": [list(map(int, x)) for x, _, _ in self._pending],
                         "y": [int(y) for _, y, _ in self._pending],
                         "painful": [bool(p) for _, _, p in self._pending]},
+            "odometry": self.odometry.state_dict(),
             **self._loop_state(),
         }
 
@@ -1216,6 +1319,8 @@ class MemoryLearner(RobotLoop):
         pend = d["pending"]
         self._pending = [(list(map(int, x)), int(y), bool(p))
                          for x, y, p in zip(pend["X"], pend["y"], pend["painful"])]
+        if "odometry" in d:
+            self.odometry.load_state_dict(d["odometry"])
         self._load_loop_state(d)
         return self
 
@@ -1272,6 +1377,7 @@ def state_schema():
         "hurt": C.Bool(),
         "pending": C.Dict({"X": C.List(C.List(i32, 1, 8)), "y": C.List(C.Int(-(2**62), 2**62)),
                            "painful": C.List(C.Bool())}),
+        "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3), "track": C.List(C.List(C.NUMBER, 2, 2))}),
         "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
                                   "secondary": C.NUMBER, "primitive_share": C.List(C.Float(0.0, 1.0), 0, 2),
                                   "measures": C.AnyDict()}, optional=("measures",))),
@@ -1282,4 +1388,4 @@ def state_schema():
         "obs": C.List(i32, 1, 256),
         "rng": C.RNG_STATE,
         "env": C.AnyDict(),
-    }, then=_state_rules)
+    }, optional=("odometry",), then=_state_rules)

@@ -1,0 +1,104 @@
+"""The memory learner's exploration drive (MemoryConfig.roam) and its dead reckoning (Odometry)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from cgps import available_backends
+from cgps.gp.population import GPConfig
+from cgps.machine.program import Program
+from cgps.robot.controller import make_env
+from cgps.robot.learners import learner_from_state_dict, make_learner
+from cgps.robot.learners.memory import (MODEL_GP, MemoryConfig, MemoryLearner, Odometry,
+                                        candidate_moves)
+from cgps_sim.frame import DISTANCE_LEFT, DISTANCE_RIGHT, FRAME_SIZE
+from cgps_sim.khepera import ENCODER_MM_PER_PULSE, WHEEL_BASE_MM
+
+from fake_env import FakeKhepera
+
+BACKEND = "auto" if "jit" in available_backends() else "python"
+
+
+def config(**kw):
+    kw.setdefault("gp", GPConfig(**dict(MODEL_GP.to_dict(), size=16, backend=BACKEND,
+                                        init_length=(2, 12))))
+    kw.setdefault("tournaments_per_step", 0)
+    return MemoryConfig(**kw)
+
+
+def frame(dl_pulses, dr_pulses):
+    f = np.zeros(FRAME_SIZE, dtype=np.int32)
+    f[DISTANCE_LEFT], f[DISTANCE_RIGHT] = dl_pulses, dr_pulses
+    return f
+
+
+def test_odometry_dead_reckons_from_the_encoders_alone():
+    o = Odometry(span=3)
+    o.update(frame(0, 0), frame(1000, 1000))            # 80 mm straight ahead
+    assert (o.x, o.y, o.th) == pytest.approx((80.0, 0.0, 0.0))
+    quarter = round(math.pi / 4 * WHEEL_BASE_MM / ENCODER_MM_PER_PULSE)  # a pivot of 90 degrees
+    o.update(frame(1000, 1000), frame(1000 - quarter, 1000 + quarter))
+    assert (o.x, o.y) == pytest.approx((80.0, 0.0)) and o.th == pytest.approx(math.pi / 2, abs=1e-3)
+    o.update(frame(0, 0), frame(500, 500))              # 40 mm ahead, now along +y
+    assert (o.x, o.y) == pytest.approx((80.0, 40.0), abs=0.1)
+    o.update(frame(0, 0), frame(500, 500))
+    assert len(o.track) == 3 and o.track[-1] == pytest.approx((80.0, 80.0), abs=0.1)
+    assert o.centre() == pytest.approx((80.0, 40.0), abs=0.1)   # the span's last three positions
+
+
+def test_roam_gain_pays_for_leaving_the_tracks_centre():
+    moves = candidate_moves(np.array([[20, 20], [-20, -20], [20, -20]]), ticks=10)
+    assert moves.ravel().tolist() == pytest.approx([16.0, 0.0, -16.0, 0.0, 0.0, 0.0])
+    o = Odometry(span=10)
+    for k in range(1, 6):                                # came along +x to (80, 0)
+        o.update(frame(0, 0), frame(200, 200))
+    g = o.gain(moves)                                    # the centre (48, 0) is behind
+    assert g.tolist() == pytest.approx([16.0, -16.0, 0.0])
+    # the same robot turned round: ahead now leads back towards the centre
+    o.th = math.pi
+    assert o.gain(moves).tolist() == pytest.approx([-16.0, 16.0, 0.0])
+    assert Odometry(span=4).gain(moves).tolist() == pytest.approx([16.0, 16.0, 0.0])  # no track
+
+
+def test_the_planner_credits_roam_and_learning_records_the_odometry():
+    prog = Program.from_text("r0 = r0 - r0")          # every pair predicted alike
+    picks = {}
+    for roam in (0.0, 20.0):
+        L = MemoryLearner(FakeKhepera(seed=1), "avoid",
+                          config(explore=0.0, regress="none", plan_pleasure="ahead", roam=roam), seed=0)
+        for ind in L.population.individuals:
+            ind.program, ind.fn = prog, L.population.compile(prog)
+        L.odometry.track = [(100.0, 0.0)] * 5          # where it has been lies straight ahead
+        L.odometry.x = L.odometry.y = L.odometry.th = 0.0
+        c, _ = L._choose(L.obs, [0.5, 0.0, 0.0], [0])
+        picks[roam] = L.candidates[c].tolist()
+    assert picks[0.0] == [20, 20] and picks[20.0] == [-20, -20]
+    L = MemoryLearner(FakeKhepera(seed=1), "avoid", config(roam=2.0, roam_span=7), seed=0)
+    L.run(3)
+    assert len(L.odometry.track) == 7 and (L.odometry.x, L.odometry.y) != (0.0, 0.0)
+    for bad in (dict(roam=-1.0), dict(roam_span=0)):
+        with pytest.raises(ValueError, match="roam"):
+            MemoryConfig(**bad)
+
+
+def test_roam_checkpoint_resumes_exactly_odometry_included():
+    cfg = config(roam=5.0, window_cycles=10)
+
+    def fresh():
+        return make_learner("memory", make_env("default"), "avoid", cfg, seed=7)
+
+    full = fresh()
+    full.run(30)
+    first = fresh()
+    first.run(13)
+    state = json.loads(json.dumps(first.state_dict()))
+    first.env.close()
+    resumed = learner_from_state_dict(make_env("default"), state)
+    resumed.run(17)
+    assert resumed.measures() == full.measures()
+    assert resumed.odometry.state_dict() == full.odometry.state_dict()
+    assert resumed.env.unwrapped.pose == full.env.unwrapped.pose
+    full.env.close()
+    resumed.env.close()
