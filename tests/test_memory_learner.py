@@ -145,7 +145,7 @@ def test_bad_config():
         MemoryConfig(memory_size=1)
     with pytest.raises(ValueError, match="error"):
         MemoryConfig(error="l7")
-    with pytest.raises(ValueError, match="unknown fields"):
+    with pytest.raises(ValueError, match="unknown setting nope; valid: memory_size, gp.size"):
         MemoryConfig.from_dict({"nope": 1})
     assert MemoryConfig.from_dict(MemoryConfig().to_dict()) == MemoryConfig()
 

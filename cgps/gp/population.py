@@ -20,6 +20,7 @@ from typing import Any, Callable, Iterator, NamedTuple, Sequence
 
 import numpy as np
 
+from .. import common
 from ..machine import isa
 from ..machine.backends import BACKENDS, CompiledProgram, compile
 from ..machine.program import Program, random_words
@@ -104,23 +105,12 @@ class GPConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-able dict (tuples become lists); ``GPConfig.from_dict`` reverses it."""
-        d = dataclasses.asdict(self)
-        d["init_length"] = list(self.init_length)
-        d["ops"] = list(self.ops)
-        return d
+        return common.to_dict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "GPConfig":
-        d = dict(d)
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"GPConfig: unknown fields {sorted(unknown)}")
-        if "init_length" in d:
-            d["init_length"] = tuple(d["init_length"])
-        if "ops" in d:
-            d["ops"] = tuple(d["ops"])
-        return cls(**d)
+        """The config ``to_dict`` wrote; missing fields take their defaults, unknown names are refused."""
+        return common.from_dict(cls, d)
 
 
 @dataclass(eq=False)

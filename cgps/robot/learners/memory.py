@@ -83,6 +83,7 @@ from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
+from ... import common
 from ...gp.population import GPConfig, Population
 from ...machine.backends import run_many
 from ...machine.cases import Cases
@@ -376,20 +377,13 @@ class MemoryConfig:
                             self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain)
 
     def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["gp"] = self.gp.to_dict()
-        return d
+        """The whole config, its GP's too, as nested JSON-able dicts (cgps.common.to_dict)."""
+        return common.to_dict(self)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> "MemoryConfig":
-        d = dict(d)
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"MemoryConfig: unknown fields {sorted(unknown)}")
-        if "gp" in d:
-            d["gp"] = GPConfig.from_dict(d["gp"])
-        return cls(**d)
+        """The config ``to_dict`` wrote; missing fields take their defaults, unknown names are refused."""
+        return common.from_dict(cls, d)
 
 
 # ---------------------------------------------------------------------------
