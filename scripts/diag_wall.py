@@ -51,7 +51,9 @@ every front sensor read 0); per run, each population's settled tournaments.
 per run and window, the measures (exits, mm in and along the band, contact, floor cells), the
 share of control steps ending in the band, and of the pairs driven: ahead (l + r > 0, |l - r| <=
 10), arcs and pivots (|l - r| > 10), backing, standing; the nearer side's free space (the model's
-free_left / free_right) at the control step before each exit; and how the planner's prediction
+free_left / free_right) at the control step before each exit, the wall view's recalled ``lost``
+(steps since a side saw the wall, 0 past ``recall_steps``) at the step that exited and how many
+steps in a row before it the sides saw nothing; and how the planner's prediction
 of the chosen pair compares with the target that followed (corr, bias) and with straight ahead.
 
 ``--set k=v`` overrides ControllerConfig fields as the CLI's ``--set`` does.
@@ -283,7 +285,7 @@ def run_memory(args):
             if lr.config.predict == "pain":
                 pred = pred + lr._plan_pleasure
         steps.append({"cycle": lr.cycle, "pair": cand[c].tolist(), "explored": explored,
-                      "free": list(M.free_space(obs)),
+                      "free": list(M.free_space(obs)), "lost": int(lr._cases[c][M.LOST_COLUMN]),
                       "pred": None if pred is None else (float(pred[c]), float(pred[ahead]))})
         return c, explored
 
@@ -330,6 +332,10 @@ def run_memory(args):
                 "<= 0" if v <= 0 else "1-40" if v <= 40 else "41-58" if v <= 58 else "59-61" if v <= 61 else "62-63"
                 for v in pre).most_common(),
             "blind_in_band": _blind(steps, idx),
+            "lost_before_exit": collections.Counter(
+                _age(abs(steps[i]["lost"])) for i in idx if steps[i].get("exit")).most_common(),
+            "blind_steps_before_exit": collections.Counter(
+                _age(_blind_run(steps, i)) for i in idx if steps[i].get("exit")).most_common(),
             "pred_chosen": round(float(pp[:, 0].mean()), 1) if len(pp) else None,
             "real_chosen": round(float(pp[:, 1].mean()), 1) if len(pp) else None,
             "corr": round(float(np.corrcoef(pp[:, 0], pp[:, 1])[0, 1]), 2) if len(pp) > 2 and pp[:, 0].std() > 0 else None,
@@ -347,6 +353,23 @@ def _blind(steps, idx):
         if fr:
             out[f"{lo}-{hi}"] = round(float(np.mean(fr)), 2)
     return out
+
+
+def _blind_run(steps, i) -> int:
+    """How many control steps in a row up to step i (its own frame, the one before its move) the
+    sides saw nothing (free space >= 62)."""
+    n = 0
+    while i - n >= 0 and min(steps[i - n]["free"][:2]) >= 62:
+        n += 1
+    return n
+
+
+def _age(j: int) -> str:
+    """A count of control steps as a range (the ``memory`` listing's lost / blind columns)."""
+    for lo, hi in ((0, 0), (1, 2), (3, 5), (6, 10), (11, 30)):
+        if lo <= j <= hi:
+            return str(lo) if lo == hi else f"{lo}-{hi}"
+    return "> 30"
 
 
 def _bucket(reading: int) -> str:

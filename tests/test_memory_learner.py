@@ -437,10 +437,16 @@ def test_follow_terms_turn_toward_the_nearer_wall_and_see_nothing_in_the_open():
 
 def test_the_wall_view_recalls_the_side_the_wall_was_last_seen_on():
     from cgps.robot.learners.memory import _lost
-    assert _lost((40, 63, 63, 63), [[63, 63]]) == 0           # seen now
-    assert _lost((63, 63, 63, 63), [[50, 63], [63, 63]]) == 2  # left, two steps back
-    assert _lost((63, 63, 63, 63), [[63, 50]]) == -1           # right, one step back
-    assert _lost((63, 63, 63, 63), [[63, 63]]) == 0            # not in the recalled steps
+    # rows: free left, right, front, lost (the last step's recalled value)
+    assert _lost((40, 63, 63, 63), [[63, 63, 63, 3]], 5) == 0      # seen now
+    assert _lost((63, 63, 63, 63), [[50, 63, 63, 0]], 5) == 1      # left, one step back
+    assert _lost((63, 63, 63, 63), [[63, 50, 63, 0]], 5) == -1     # right, one step back
+    assert _lost((63, 63, 63, 63), [[63, 63, 63, 1]], 5) == 2      # left, two steps back
+    assert _lost((63, 63, 63, 63), [[63, 63, 63, -4]], 5) == -5    # right, five steps back
+    assert _lost((63, 63, 63, 63), [[63, 63, 63, 5]], 5) == 0      # past the recall
+    assert _lost((63, 63, 63, 63), [[63, 63, 63, 5]], 30) == 6     # a longer recall goes on
+    assert _lost((63, 63, 63, 63), [[63, 63, 63, 0]], 30) == 0     # not seen within it
+    assert _lost((63, 63, 63, 63), [], 30) == 0                    # nothing recalled
 
 
 def test_wall_utility_pays_the_band_only_where_the_wall_is_seen():

@@ -144,6 +144,10 @@ UTILITY_SCALE = {"avoid": 40.0, "dark": 1.0, "wall": 1.0}
 BACK_CREDIT = 0.5
 
 
+#: Control steps the wall view recalls the side the wall was lost on (MemoryConfig.recall_steps's
+#: default: the events waiting for their horizon, what it recalled before).
+RECALL_STEPS = HORIZON - 1
+
 #: An event is painful below this utility (a whole evaluation of pleasure lost), or with a bump.
 PAIN_BELOW = -40.0
 
@@ -176,7 +180,7 @@ TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
     None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP,
            "plan_pleasure": "task", "program_term": True,
            "explore_top": EXPLORE_TOP, "explore_in_pain": EXPLORE_IN_PAIN, "pain_below": PAIN_BELOW,
-           "seen_pay": False, "contact_pain": 0.0},
+           "seen_pay": False, "contact_pain": 0.0, "recall_steps": RECALL_STEPS},
     "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", program_term=True),
     "wall": WALL_DEFAULTS,
 }
@@ -295,6 +299,10 @@ class MemoryConfig:
     contact only by its collisions, one per second of unbroken contact (-200 per 10 control
     steps), less than the band's pay for sliding along a wall at full speed (40 a step): the
     robots learned to grind along walls (docs/results.md, session 6).  None: the task's."""
+    recall_steps: int | None = None
+    """Wall: how many control steps the wall view's ``lost`` recalls the side the wall was last
+    seen on (``_lost``; HORIZON - 1, 0.5 s, before: the events waiting for their horizon); None:
+    the task's."""
     loo: bool = True
     """With regress "inputs", a model's error is its leave-one-out error over the memory (each
     event predicted by the fit on the others; Regression.fit)."""
@@ -354,6 +362,8 @@ class MemoryConfig:
             bad(f"discount must be in [0, 1], got {self.discount}")
         if self.value_pleasure < 0 or (self.value_pleasure and self.predict != "pain"):
             bad(f"value_pleasure must be >= 0, and 0 unless predict is 'pain', got {self.value_pleasure}")
+        if self.recall_steps is not None and self.recall_steps < 1:
+            bad(f"recall_steps must be >= 1, got {self.recall_steps}")
         if self.novelty < 0 or self.novelty_radius <= 0:
             bad(f"novelty must be >= 0 and novelty_radius > 0, got {self.novelty} and "
                 f"{self.novelty_radius}")
@@ -373,7 +383,8 @@ class MemoryConfig:
         """Whether no field is left to the task (see ``for_task``)."""
         return None not in (self.tournaments_per_step, self.regress, self.pleasure_steps,
                             self.plan_pleasure, self.program_term, self.explore_top,
-                            self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain)
+                            self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain,
+                            self.recall_steps)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -463,9 +474,10 @@ class ModelView(NamedTuple):
     pleasure: Callable[[np.ndarray, np.ndarray], np.ndarray]
     free_columns: tuple[int, ...] = (0, 1, 2, 3)
     #: If set, the last sensor aggregate is recalled rather than seen: recall(the sensor
-    #: aggregates now, those of the learner's last control steps, oldest first) -> its value
-    #: (the steps are the events waiting for their horizon, so a checkpoint holds them).
-    recall: Callable[[tuple[int, ...], list], int] | None = None
+    #: aggregates now, the model inputs of the learner's last control steps, oldest first (the
+    #: events waiting for their horizon, so a checkpoint holds them), MemoryConfig.recall_steps)
+    #: -> its value.
+    recall: Callable[[tuple[int, ...], list, int], int] | None = None
 
     @property
     def input_names(self) -> tuple[str, ...]:
@@ -479,17 +491,25 @@ class ModelView(NamedTuple):
 SIDE_SEEN_BELOW = 62
 
 
-def _lost(now, past) -> int:
+#: Where the wall view keeps its recalled aggregate in a model-input row (its fourth: ``lost``).
+LOST_COLUMN = 3
+
+
+def _lost(now, past, limit: int) -> int:
     """The wall view's recalled aggregate: 0 while a side sees something (free space under
-    SIDE_SEEN_BELOW on the left or the right) or when no recalled step did; else +j (-j) when the
-    newest recalled step that saw something, j steps back, saw it nearer on the left (right).  The
-    frame cannot tell a robot that has just left a wall on its left from one in the open."""
-    if min(now[0], now[1]) < SIDE_SEEN_BELOW:
+    SIDE_SEEN_BELOW on the left or the right); else +j (-j) when the wall was last seen, nearer on
+    the left (right), j control steps back, j <= ``limit`` (MemoryConfig.recall_steps); 0 when
+    it was not seen within them.  ``past``: the model inputs of the learner's last control steps,
+    oldest first; only the newest is read (its own ``lost`` counts on), so the recall reaches
+    beyond the events waiting for their horizon and a checkpoint still holds it.  The frame
+    cannot tell a robot that has just left a wall on its left from one in the open."""
+    if min(now[0], now[1]) < SIDE_SEEN_BELOW or not past:
         return 0
-    for j, x in enumerate(reversed(past), 1):
-        if min(x[0], x[1]) < SIDE_SEEN_BELOW:
-            return j if x[0] <= x[1] else -j
-    return 0
+    x = past[-1]
+    if min(x[0], x[1]) < SIDE_SEEN_BELOW:
+        return 1 if x[0] <= x[1] else -1
+    j = int(x[LOST_COLUMN])
+    return j + (1 if j > 0 else -1) if j and abs(j) < limit else 0
 
 
 #: A task's model inputs: r0..r3 sensor aggregates, r4 approach (the candidate's
@@ -995,7 +1015,8 @@ class MemoryLearner(RobotLoop):
         seen = self.view.sensors(frame)
         cases[:, :k_s] = seen
         if self.view.recall is not None:
-            cases[:, k_s - 1] = self.view.recall(seen, [x for x, _, _ in self._pending])
+            cases[:, k_s - 1] = self.view.recall(seen, [x for x, _, _ in self._pending[-1:]],
+                                                 self.config.recall_steps)
         cases[:, k_s] = approach(frame, self.candidates[:, 0], self.candidates[:, 1])
         return model.fn(cases)[:, 0].astype(np.int64)
 
