@@ -333,3 +333,26 @@ def test_replace_without_select_draws_for_itself():
     assert res.winners == (2, 0) and pop.tournaments == 1
     res = pop.replace((4, 5, 6, 7), [1.0, 0.0, 1.0, 0.0], rng)  # no select at all
     assert res.winners == (4, 6) and pop.tournaments == 2
+
+
+def test_reseed_puts_new_random_programs_in_place():
+    pop = Population(2, 1, NP, np.random.default_rng(4))
+    before = list(pop.individuals)
+    pop.replace(pop.select(np.random.default_rng(1)), [1.0, 2.0, 3.0, 4.0], np.random.default_rng(2))
+    born = pop.tournaments
+    ids = pop.reseed([3, 7], np.random.default_rng(5))
+    assert ids == [38, 39] and pop.next_id == 40
+    for i in (3, 7):
+        ind = pop.individuals[i]
+        assert ind.parents == () and ind.fitness is None and ind.born == born
+        assert NP.init_length[0] <= len(ind.program) <= NP.init_length[1]
+        assert not np.array_equal(ind.program.words, before[i].program.words)
+        x = np.arange(10, dtype=np.int32).reshape(5, 2)
+        assert np.array_equal(ind.fn(x), cgps.compile(ind.program, 2, 1, backend="python")(x))
+    # the draw is the initial one's: the same generator gives the programs a new population starts with
+    fresh = Population(2, 1, NP, np.random.default_rng(5))
+    assert np.array_equal(pop.individuals[3].program.words, fresh.individuals[0].program.words)
+    assert np.array_equal(pop.individuals[7].program.words, fresh.individuals[1].program.words)
+    for bad in ([36], [-1], [2, 2]):
+        with pytest.raises(ValueError, match="reseed"):
+            pop.reseed(bad, np.random.default_rng(0))

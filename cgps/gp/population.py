@@ -211,13 +211,7 @@ class Population:
             if not isinstance(rng, np.random.Generator):
                 raise TypeError(f"Population needs rng, a np.random.Generator, for its random programs; "
                                 f"got {type(rng).__name__}")
-            lo, hi = cfg.init_length
-            programs = []
-            for _ in range(cfg.size):
-                n = int(rng.integers(lo, hi + 1))
-                programs.append(Program._trusted(random_words(
-                    rng, n, n_registers=cfg.n_registers, p_immediate=cfg.p_immediate,
-                    imm_max=cfg.imm_max, ops=cfg.ops)))
+            programs = [self._random_program(rng) for _ in range(cfg.size)]
         else:
             programs = list(programs)
             if len(programs) != cfg.size:
@@ -231,6 +225,28 @@ class Population:
             self.individuals.append(self._birth(p, ()))
 
     # ---- births -------------------------------------------------------
+    def _random_program(self, rng: np.random.Generator) -> Program:
+        """One random initial program (its length drawn from ``config.init_length``)."""
+        cfg = self.config
+        lo, hi = cfg.init_length
+        n = int(rng.integers(lo, hi + 1))
+        return Program._trusted(random_words(rng, n, n_registers=cfg.n_registers, p_immediate=cfg.p_immediate,
+                                             imm_max=cfg.imm_max, ops=cfg.ops))
+
+    def reseed(self, positions: Sequence[int], rng: np.random.Generator) -> list[int]:
+        """Put new random programs (drawn as the initial ones are) at ``positions``: individuals
+        with no parents and no fitness, born now; their ids.  Diversity back in a converged
+        population (docs/results.md, "Adaptation, session 7")."""
+        n = len(self.individuals)
+        places = [int(i) for i in positions]
+        if any(not 0 <= i < n for i in places) or len(set(places)) != len(places):
+            raise ValueError(f"reseed: positions must be distinct indices 0..{n - 1}, got {list(positions)!r}")
+        ids = []
+        for i in places:
+            self.individuals[i] = self._birth(self._random_program(rng), ())
+            ids.append(self.individuals[i].id)
+        return ids
+
     def compile(self, program: Program) -> CompiledProgram:
         """``program`` compiled the way this population compiles its individuals."""
         return compile(program, self.n_inputs, self.n_outputs, backend=self.config.backend,
