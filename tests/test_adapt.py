@@ -134,6 +134,32 @@ def test_the_pain_gate_learns_only_while_the_robot_bumps():
         env.close()
 
 
+def test_the_pain_gate_holds_from_its_cycle_on():
+    import dataclasses
+
+    for bad in (-1, 2.5, True):
+        with pytest.raises(ValueError, match="pain_gate_from"):
+            dataclasses.replace(TINY, pain_gate_from=bad)
+    plain, w_plain = _run_words(TINY, cycles=20)
+    # before its cycle the gated robot learns as the plain one, program for program
+    late, w_late = _run_words(dataclasses.replace(TINY, pain_gate=1e9, pain_gate_from=20), cycles=20)
+    assert w_late == w_plain and [p.tournaments for p in A._pops(late)] == [p.tournaments for p in A._pops(plain)]
+    # from it on nothing is born (a gate no robot reaches), where the plain robot goes on breeding
+    env = make_env("default")
+    try:
+        g = OnlineController.from_state_dict(env, late.state_dict())
+        n, t = [p.next_id for p in A._pops(g)], [p.tournaments for p in A._pops(g)]
+        g.run(10)
+        assert [p.next_id for p in A._pops(g)] == n and [p.tournaments for p in A._pops(g)] == t
+        assert g.evaluations == late.evaluations + 40
+        p = OnlineController.from_state_dict(env, plain.state_dict())
+        n = [q.next_id for q in A._pops(p)]
+        p.run(10)
+        assert [q.next_id for q in A._pops(p)] != n
+    finally:
+        env.close()
+
+
 def test_the_tally_counts_across_the_controllers_own_windows():
     env, state = _learned(cycles=12)  # 12 cycles: the change falls inside a 5-cycle window
     try:

@@ -140,6 +140,11 @@ class ControllerConfig:
     has felt more than this many bumps (ev.bumps) in the last ``window_cycles`` cycles, and are
     scored only, as with learning off, while it has felt fewer (docs/results.md "Adaptation,
     session 6"; 0.5: learn while any bump was felt)."""
+    pain_gate_from: int = 0
+    """With ``pain_gate``: the tournament cycle from which the gate holds (0: from the start).  Before
+    it the robot learns as without a gate, so a learned robot (``cgps reproduce adapt``: 1000
+    cycles) keeps its programs afterwards until a change hurts it; a fresh robot (cycle 0) learns
+    ungated (docs/results.md "Adaptation, session 7")."""
     go_ahead: GoAheadConfig = field(default_factory=GoAheadConfig)
     """GO AHEAD's reward-shaping numbers (cgps.robot.behaviours)."""
     avoid_obstacle: AvoidObstacleConfig = field(default_factory=AvoidObstacleConfig)
@@ -171,6 +176,9 @@ class ControllerConfig:
         if not isinstance(self.pain_gate, (int, float)) or isinstance(self.pain_gate, bool) \
                 or not 0 <= self.pain_gate < float("inf"):
             raise ValueError(f"pain_gate must be a finite number >= 0, got {self.pain_gate!r}")
+        if not isinstance(self.pain_gate_from, int) or isinstance(self.pain_gate_from, bool) \
+                or self.pain_gate_from < 0:
+            raise ValueError(f"pain_gate_from must be an int >= 0, got {self.pain_gate_from!r}")
         if not isinstance(self.window_cycles, int) or self.window_cycles < 1:
             raise ValueError(f"window_cycles must be an int >= 1, got {self.window_cycles!r}")
 
@@ -576,7 +584,8 @@ class OnlineController(RobotLoop):
     def _settle(self, pop: Population, pend: _Pending) -> None:
         """The tournament's winners breed over its losers (with learning off: only scored)."""
         gate = self.config.pain_gate
-        if self.config.learn and (gate <= 0 or sum(self._bumps) > gate):
+        if self.config.learn and (gate <= 0 or self.cycle < self.config.pain_gate_from
+                                  or sum(self._bumps) > gate):
             pop.replace(pend.idx, pend.fits, self.rng)
         else:
             pop.score(pend.idx, pend.fits)
