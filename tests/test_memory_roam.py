@@ -102,3 +102,45 @@ def test_roam_checkpoint_resumes_exactly_odometry_included():
     assert resumed.env.unwrapped.pose == full.env.unwrapped.pose
     full.env.close()
     resumed.env.close()
+
+
+def test_the_dead_reckoned_map_pays_a_cell_not_visited_lately():
+    o = Odometry(span=3, cell_mm=100.0, fresh_steps=20)
+    o.y = 50.0                                          # mid-cell across
+    fresh = []
+    for _ in range(8):                                  # 16 mm a step along +x: cells 0 then 1
+        o.update(frame(0, 0), frame(200, 200))
+        fresh.append(o.fresh)
+    assert fresh == [True, False, False, False, False, False, True, False]   # x 16 .. 128
+    half = round(math.pi / 2 * WHEEL_BASE_MM / ENCODER_MM_PER_PULSE)        # turn round
+    o.update(frame(0, 0), frame(-half, half))
+    back = []
+    for _ in range(3):                                  # back into cell 0, visited 3 steps ago
+        o.update(frame(0, 0), frame(200, 200))
+        back.append(o.fresh)
+    assert o.cell == (0, 0) and back == [False, False, False]
+    assert abs(o.th) == pytest.approx(math.pi, abs=0.01)
+    o.steps += 21                                       # ... and long ago
+    o.update(frame(0, 0), frame(2000, 2000))            # to cell -1, never visited
+    assert o.cell == (-1, 0) and o.fresh
+    state = json.loads(json.dumps(o.state_dict()))
+    p = Odometry(span=3, cell_mm=100.0, fresh_steps=20)
+    p.load_state_dict(state)
+    assert p.state_dict() == o.state_dict()
+
+
+def test_cell_pay_enters_the_events_targets():
+    def memory_targets(pay):
+        L = MemoryLearner(FakeKhepera(seed=3), "avoid",
+                          config(learn=False, memory_size=400, cell_pay=pay, window_cycles=5), seed=2)
+        L.run(10)
+        X, y = L.memory.cases()
+        return X.copy(), y.astype(float), L.odometry.steps
+
+    X0, y0, n0 = memory_targets(0.0)
+    X1, y1, n1 = memory_targets(1000.0)
+    assert n0 == n1 == 120 and (X0 == X1).all()         # learning off: the same drive either way
+    d = y1 - y0
+    assert (d >= 0).all() and d.max() >= 1000 * 0.8 ** 5 - 1
+    with pytest.raises(ValueError, match="cell_pay"):
+        MemoryConfig(cell_pay=-1.0)

@@ -92,6 +92,7 @@ from cgps_sim.khepera import ENCODER_MM_PER_PULSE, WHEEL_BASE_MM, arc_chord
 from ..behaviours import (AMB, AMB_SHIFT, FREE_HALF, MAX_SPEED, Evaluation, PRIMITIVES, forward_motion,
                           forward_straight, free_space, get_primitive)
 from ..controller import WINDOW_CYCLES, RobotLoop
+from ..measures import FLOOR_CELL_MM
 from ..tasks import Task, get_task
 
 #: Checkpoint format of the learner's state.
@@ -156,6 +157,10 @@ PAIN_BELOW = -40.0
 #: MemoryConfig.roam_span's default: the control steps of dead-reckoned track (3 s at 3 substeps)
 #: whose centre the exploration drive pays for moving away from.
 ROAM_SPAN = 30
+#: MemoryConfig.cell_fresh_steps's default: a floor cell of the robot's own dead-reckoned map pays
+#: ``cell_pay`` when entered if it was not visited in this many control steps (60 s at 3 substeps,
+#: half of a measurement window).
+CELL_FRESH_STEPS = 600
 
 
 #: The settings MemoryConfig leaves to the task (its None fields), by task (None: the others).
@@ -309,6 +314,21 @@ class MemoryConfig:
     roam_span: int = ROAM_SPAN
     """With roam, how many of the last control steps' dead-reckoned positions the track's centre
     is the mean of."""
+    cell_pay: float = 0.0
+    """An exploration drive in the utility (0: off): a control step that brings the robot into a
+    floor cell of its own dead-reckoned map (``Odometry``: the frame's wheel encoders, never the
+    simulator's pose; ``cell_mm`` a side) that it was not in for ``cell_fresh_steps`` is paid this
+    much (40: a step of full speed ahead), in the events' targets, so that the world model learns
+    which pairs lead to new ground where (a pivot at a wall that opens a run, against a shuttle's
+    backing that never does) and the planner drives it.  Added because the task's reward does not
+    pay for covering ground: on it every planner measured preferred a shuttle at the edge of
+    sensing (docs/results.md, "The memory learner, session 6").  The class rule's floor cells
+    (measures.FLOOR_CELL_MM) count the same thing, so its figures are shown with the collisions
+    and contact, and on arenas not tuned on (docs/results.md, session 7)."""
+    cell_mm: float = FLOOR_CELL_MM
+    """With cell_pay, the side of the dead-reckoned map's cells (mm; the class rule's)."""
+    cell_fresh_steps: int = CELL_FRESH_STEPS
+    """With cell_pay, the control steps after which a cell visited pays again."""
     seen_pay: bool | None = None
     """Wall: the band pays its forward motion (the task's reward) only where the frame after the
     step sees the wall (a side or the front under SIDE_SEEN_BELOW); in the band's blind part it
@@ -383,6 +403,9 @@ class MemoryConfig:
             bad(f"discount must be in [0, 1], got {self.discount}")
         if self.value_pleasure < 0 or (self.value_pleasure and self.predict != "pain"):
             bad(f"value_pleasure must be >= 0, and 0 unless predict is 'pain', got {self.value_pleasure}")
+        if self.cell_pay < 0 or self.cell_mm <= 0 or self.cell_fresh_steps < 1:
+            bad(f"cell_pay must be >= 0, cell_mm > 0 and cell_fresh_steps >= 1, got {self.cell_pay}, "
+                f"{self.cell_mm} and {self.cell_fresh_steps}")
         if self.roam < 0 or self.roam_span < 1:
             bad(f"roam must be >= 0 and roam_span >= 1, got {self.roam} and {self.roam_span}")
         if self.recall_steps is not None and self.recall_steps < 1:
@@ -911,10 +934,15 @@ class Odometry:
     slip, which a span of a few seconds does not mind.
     """
 
-    def __init__(self, span: int):
+    def __init__(self, span: int, cell_mm: float = FLOOR_CELL_MM, fresh_steps: int = CELL_FRESH_STEPS):
         self.span = int(span)
+        self.cell_mm, self.fresh_steps = float(cell_mm), int(fresh_steps)
         self.x = self.y = self.th = 0.0
         self.track: list[tuple[float, float]] = []
+        self.steps = 0                                   # updates so far
+        self.cell: tuple[int, int] | None = None         # the map cell the pose is in
+        self.visits: dict[tuple[int, int], int] = {}     # cell -> the last update it was in
+        self.fresh = False                               # whether the last update entered a fresh cell
 
     def update(self, before: np.ndarray, after: np.ndarray) -> None:
         """Advance the pose by the encoder counts from frame ``before`` to ``after``; add it to the track."""
@@ -928,10 +956,20 @@ class Odometry:
         self.track.append((self.x, self.y))
         if len(self.track) > self.span:
             del self.track[0]
+        self.steps += 1
+        cell = (int(np.floor(self.x / self.cell_mm)), int(np.floor(self.y / self.cell_mm)))
+        last = self.visits.get(cell)
+        self.fresh = cell != self.cell and (last is None or self.steps - last > self.fresh_steps)
+        if cell != self.cell and len(self.visits) > 64:  # forget the cells that pay again anyway
+            self.visits = {c: t for c, t in self.visits.items() if self.steps - t <= self.fresh_steps}
+        self.cell = cell
+        self.visits[cell] = self.steps
 
     def forget(self) -> None:
-        """A new episode (the robot was put back): the track no longer leads here."""
+        """A new episode (the robot was put back): the track and the map no longer lead here."""
         self.track.clear()
+        self.visits.clear()
+        self.cell = None
 
     def centre(self) -> tuple[float, float]:
         """The mean of the track's positions (the pose itself while the track is empty)."""
@@ -950,11 +988,16 @@ class Odometry:
         return np.hypot(px - cx, py - cy) - np.hypot(self.x - cx, self.y - cy)
 
     def state_dict(self) -> dict[str, Any]:
-        return {"pose": [self.x, self.y, self.th], "track": [list(p) for p in self.track]}
+        return {"pose": [self.x, self.y, self.th], "track": [list(p) for p in self.track],
+                "steps": self.steps, "cell": list(self.cell) if self.cell is not None else [],
+                "visits": [[a, b, t] for (a, b), t in self.visits.items()]}
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
         self.x, self.y, self.th = (float(v) for v in d["pose"])
         self.track = [(float(a), float(b)) for a, b in d["track"]]
+        self.steps = int(d.get("steps", 0))
+        self.cell = tuple(int(v) for v in d["cell"]) if d.get("cell") else None
+        self.visits = {(int(a), int(b)): int(t) for a, b, t in d.get("visits", ())}
 
 
 def candidate_moves(candidates: np.ndarray, ticks: int) -> np.ndarray:
@@ -1047,7 +1090,7 @@ class MemoryLearner(RobotLoop):
         self.worst_step_s = 0.0
         self._hurt = False          # whether the last event was painful
         self.last_plan: tuple[np.ndarray, np.ndarray] | None = None
-        self.odometry = Odometry(cfg.roam_span)
+        self.odometry = Odometry(cfg.roam_span, cfg.cell_mm, cfg.cell_fresh_steps)
         self._moves: np.ndarray | None = None   # candidate_moves, made at the first plan
         self._start_loop(env_seq, _reset)
 
@@ -1253,6 +1296,8 @@ class MemoryLearner(RobotLoop):
                 utility = reward * UTILITY_SCALE.get(self.task.name, 1.0)
                 if cfg.contact_pain and info.get("in_contact", False):
                     utility -= cfg.contact_pain
+                if cfg.cell_pay and self.odometry.fresh:
+                    utility += cfg.cell_pay
             else:
                 utility = float(self._utility_of.fitness(ev))
             utility = int(round(utility))
@@ -1392,7 +1437,9 @@ def state_schema():
         "hurt": C.Bool(),
         "pending": C.Dict({"X": C.List(C.List(i32, 1, 8)), "y": C.List(C.Int(-(2**62), 2**62)),
                            "painful": C.List(C.Bool())}),
-        "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3), "track": C.List(C.List(C.NUMBER, 2, 2))}),
+        "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3), "track": C.List(C.List(C.NUMBER, 2, 2)),
+                            "steps": C.COUNT, "cell": C.List(i32, 0, 2),
+                            "visits": C.List(C.List(C.Int(-(2**62), 2**62), 3, 3))}),
         "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
                                   "secondary": C.NUMBER, "primitive_share": C.List(C.Float(0.0, 1.0), 0, 2),
                                   "measures": C.AnyDict()}, optional=("measures",))),
