@@ -50,7 +50,8 @@ def test_odometry_dead_reckons_from_the_encoders_alone():
 
 def test_roam_gain_pays_for_leaving_the_tracks_centre():
     moves = candidate_moves(np.array([[20, 20], [-20, -20], [20, -20]]), ticks=10)
-    assert moves.ravel().tolist() == pytest.approx([16.0, 0.0, -16.0, 0.0, 0.0, 0.0])
+    assert moves[:, :2].ravel().tolist() == pytest.approx([16.0, 0.0, -16.0, 0.0, 0.0, 0.0])
+    assert moves[:, 2].tolist() == pytest.approx([0.0, 0.0, -32 / WHEEL_BASE_MM])
     o = Odometry(span=10)
     for k in range(1, 6):                                # came along +x to (80, 0)
         o.update(frame(0, 0), frame(200, 200))
@@ -144,3 +145,24 @@ def test_cell_pay_enters_the_events_targets():
     assert (d >= 0).all() and d.max() >= 1000 * 0.8 ** 5 - 1
     with pytest.raises(ValueError, match="cell_pay"):
         MemoryConfig(cell_pay=-1.0)
+
+
+def test_turn_pay_credits_a_new_heading_only_to_a_robot_that_got_nowhere():
+    moves = candidate_moves(np.array([[20, 20], [-20, -20], [20, -20]]), ticks=10)
+    o = Odometry(span=4)
+    for k in range(4):                                  # a shuttle: ahead, back, ahead, back
+        o.update(frame(0, 0), frame(200, 200) if k % 2 == 0 else frame(-200, -200))
+    g = o.turn_gain(moves, bored_mm=100.0)
+    assert g.tolist() == pytest.approx([0.0, 0.0, 32 / WHEEL_BASE_MM])      # the pivot turns away
+    assert o.turn_gain(moves, bored_mm=0.0).tolist() == [0.0, 0.0, 0.0]     # not bored
+    run = Odometry(span=4)
+    for _ in range(4):                                  # a run: 48 mm over its track is somewhere at 40
+        run.update(frame(0, 0), frame(200, 200))
+    assert run.turn_gain(moves, bored_mm=40.0).tolist() == [0.0, 0.0, 0.0]
+    spin = Odometry(span=4)
+    quarter = round(math.pi / 4 * WHEEL_BASE_MM / ENCODER_MM_PER_PULSE)
+    for _ in range(4):                                  # pivoting: has faced every way
+        spin.update(frame(0, 0), frame(-quarter, quarter))
+    assert np.abs(spin.turn_gain(moves, bored_mm=100.0)).max() < 0.01
+    with pytest.raises(ValueError, match="turn_pay"):
+        MemoryConfig(turn_pay=-1.0)

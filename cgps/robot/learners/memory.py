@@ -325,6 +325,18 @@ class MemoryConfig:
     sensing (docs/results.md, "The memory learner, session 6").  The class rule's floor cells
     (measures.FLOOR_CELL_MM) count the same thing, so its figures are shown with the collisions
     and contact, and on arenas not tuned on (docs/results.md, session 7)."""
+    turn_pay: float = 0.0
+    """An exploration drive for a robot that has got nowhere (0: off): while its dead-reckoned
+    position moved less than ``bored_mm`` over the last ``roam_span`` control steps, the planner
+    credits each candidate this much utility per radian its step turns the robot's heading away
+    from the mean heading of those steps (less per radian back toward it), times how steady
+    that heading was (the mean resultant length of the headings, 1 for a shuttle, which never
+    turns, about 0 for a robot pivoting on the spot, which has faced every way).  The task's
+    reward pays a shuttle at the edge of sensing (ahead one step, back the next) as much as a
+    run, and a pivot at the wall nothing (docs/results.md, "The memory learner, session 6")."""
+    bored_mm: float = 100.0
+    """With turn_pay, the net displacement over roam_span control steps under which the robot
+    counts as having got nowhere (a floor cell; a run at full speed covers 480 mm in 30 steps)."""
     cell_mm: float = FLOOR_CELL_MM
     """With cell_pay, the side of the dead-reckoned map's cells (mm; the class rule's)."""
     cell_fresh_steps: int = CELL_FRESH_STEPS
@@ -406,6 +418,8 @@ class MemoryConfig:
         if self.cell_pay < 0 or self.cell_mm <= 0 or self.cell_fresh_steps < 1:
             bad(f"cell_pay must be >= 0, cell_mm > 0 and cell_fresh_steps >= 1, got {self.cell_pay}, "
                 f"{self.cell_mm} and {self.cell_fresh_steps}")
+        if self.turn_pay < 0 or self.bored_mm < 0:
+            bad(f"turn_pay and bored_mm must be >= 0, got {self.turn_pay} and {self.bored_mm}")
         if self.roam < 0 or self.roam_span < 1:
             bad(f"roam must be >= 0 and roam_span >= 1, got {self.roam} and {self.roam_span}")
         if self.recall_steps is not None and self.recall_steps < 1:
@@ -939,6 +953,7 @@ class Odometry:
         self.cell_mm, self.fresh_steps = float(cell_mm), int(fresh_steps)
         self.x = self.y = self.th = 0.0
         self.track: list[tuple[float, float]] = []
+        self.headings: list[float] = []                  # the track's headings
         self.steps = 0                                   # updates so far
         self.cell: tuple[int, int] | None = None         # the map cell the pose is in
         self.visits: dict[tuple[int, int], int] = {}     # cell -> the last update it was in
@@ -954,8 +969,10 @@ class Odometry:
         self.y += float(s * dx + c * dy)
         self.th = float((self.th + dth + np.pi) % (2 * np.pi) - np.pi)
         self.track.append((self.x, self.y))
+        self.headings.append(self.th)
         if len(self.track) > self.span:
             del self.track[0]
+            del self.headings[0]
         self.steps += 1
         cell = (int(np.floor(self.x / self.cell_mm)), int(np.floor(self.y / self.cell_mm)))
         last = self.visits.get(cell)
@@ -968,6 +985,7 @@ class Odometry:
     def forget(self) -> None:
         """A new episode (the robot was put back): the track and the map no longer lead here."""
         self.track.clear()
+        self.headings.clear()
         self.visits.clear()
         self.cell = None
 
@@ -987,24 +1005,42 @@ class Odometry:
         py = self.y + s * moves[:, 0] + c * moves[:, 1]
         return np.hypot(px - cx, py - cy) - np.hypot(self.x - cx, self.y - cy)
 
+    def turn_gain(self, moves: np.ndarray, bored_mm: float) -> np.ndarray:
+        """For displacements ``moves`` (n, 3: x, y, heading change), how many radians each turns the
+        heading farther from the track's mean heading than it is now, times the headings' mean
+        resultant length; all 0 unless the track is full and its net displacement under ``bored_mm``."""
+        if len(self.track) < self.span or np.hypot(self.x - self.track[0][0],
+                                                   self.y - self.track[0][1]) >= bored_mm:
+            return np.zeros(len(moves))
+        h = np.asarray(self.headings)
+        cx, sx = np.cos(h).mean(), np.sin(h).mean()
+        steady, mean = float(np.hypot(cx, sx)), float(np.arctan2(sx, cx))
+
+        def off(th):
+            return np.abs((th - mean + np.pi) % (2 * np.pi) - np.pi)
+        return steady * (off(self.th + moves[:, 2]) - off(self.th))
+
     def state_dict(self) -> dict[str, Any]:
         return {"pose": [self.x, self.y, self.th], "track": [list(p) for p in self.track],
+                "headings": list(self.headings),
                 "steps": self.steps, "cell": list(self.cell) if self.cell is not None else [],
                 "visits": [[a, b, t] for (a, b), t in self.visits.items()]}
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
         self.x, self.y, self.th = (float(v) for v in d["pose"])
         self.track = [(float(a), float(b)) for a, b in d["track"]]
+        self.headings = [float(v) for v in d.get("headings", [0.0] * len(self.track))]
         self.steps = int(d.get("steps", 0))
         self.cell = tuple(int(v) for v in d["cell"]) if d.get("cell") else None
         self.visits = {(int(a), int(b)): int(t) for a, b, t in d.get("visits", ())}
 
 
 def candidate_moves(candidates: np.ndarray, ticks: int) -> np.ndarray:
-    """Each candidate pair's displacement (n, 2) in the robot's frame over a control step of
-    ``ticks`` ticks, if its wheels turn as commanded (a speed unit is a pulse per tick)."""
+    """Each candidate pair's displacement (n, 3: x ahead, y left, heading change) in the robot's
+    frame over a control step of ``ticks`` ticks, if its wheels turn as commanded (a speed unit
+    is a pulse per tick)."""
     mm = ticks * ENCODER_MM_PER_PULSE
-    return np.array([arc_chord(float(l) * mm, float(r) * mm, WHEEL_BASE_MM)[:2]
+    return np.array([arc_chord(float(l) * mm, float(r) * mm, WHEEL_BASE_MM)
                      for l, r in np.asarray(candidates).tolist()])
 
 
@@ -1200,6 +1236,9 @@ class MemoryLearner(RobotLoop):
             pred = pred + cfg.novelty * self.memory.novelty_of(self._cases, cfg.novelty_radius)
         if cfg.roam > 0:
             pred = pred + cfg.roam * self.roam_gain()
+        if cfg.turn_pay > 0:
+            self.roam_gain()    # (makes the candidates' moves)
+            pred = pred + cfg.turn_pay * self.odometry.turn_gain(self._moves, cfg.bored_mm)
         self.last_plan = (pred, pain)   # what the planner ranked (scripts/diag_memory.py reads it)
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
@@ -1438,6 +1477,7 @@ def state_schema():
         "pending": C.Dict({"X": C.List(C.List(i32, 1, 8)), "y": C.List(C.Int(-(2**62), 2**62)),
                            "painful": C.List(C.Bool())}),
         "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3), "track": C.List(C.List(C.NUMBER, 2, 2)),
+                            "headings": C.List(C.NUMBER),
                             "steps": C.COUNT, "cell": C.List(i32, 0, 2),
                             "visits": C.List(C.List(C.Int(-(2**62), 2**62), 3, 3))}),
         "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
