@@ -76,7 +76,7 @@ def test_planning_drives_the_pair_the_model_predicts_best():
 
 
 def test_learning_runs_tournaments_and_fills_the_memory():
-    L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(memory_size=30, window_cycles=10), seed=1)
+    L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(memory_size=30, window_cycles=10, program_term=True), seed=1)
     L.run(20)
     assert L.cycle == 20 and L.evaluations == 80 and len(L.windows) == 2
     # one event per control step (substeps per evaluation), each once its horizon has passed
@@ -273,7 +273,7 @@ def test_interactions_rank_every_candidate_alike_where_nothing_is_near():
 
 def test_interact_learner_fits_and_plans_with_its_columns():
     L = MemoryLearner(FakeKhepera(seed=2), "avoid", config(regress="interact", memory_size=30,
-                                                          window_cycles=10), seed=1)
+                                                          window_cycles=10, program_term=True), seed=1)
     L.run(10)
     X_, y = L.memory.cases()
     best = L.best_model()

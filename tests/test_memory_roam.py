@@ -133,7 +133,8 @@ def test_the_dead_reckoned_map_pays_a_cell_not_visited_lately():
 def test_cell_pay_enters_the_events_targets():
     def memory_targets(pay):
         L = MemoryLearner(FakeKhepera(seed=3), "avoid",
-                          config(learn=False, memory_size=400, cell_pay=pay, window_cycles=5), seed=2)
+                          config(learn=False, memory_size=400, cell_pay=pay, window_cycles=5,
+                                 explore_in_pain=0.0), seed=2)
         L.run(10)
         X, y = L.memory.cases()
         return X.copy(), y.astype(float), L.odometry.steps

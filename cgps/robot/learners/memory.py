@@ -187,12 +187,19 @@ WALL_DEFAULTS = {"regress": "follow", "tournaments_per_step": 0, "program_term":
                  "pleasure_steps": (1 - DISCOUNT ** HORIZON) / (1 - DISCOUNT), "plan_pleasure": "task",
                  "explore_top": SPEEDS_PER_WHEEL ** 2, "explore_in_pain": 0.5, "pain_below": -150.0,
                  "seen_pay": True, "contact_pain": 40.0}
+#: Avoid's exploration (docs/results.md, "The memory learner, session 7"): ``turn_pay`` credits a
+#: robot that got nowhere for turning from the heading it kept (the shuttle at the edge of
+#: sensing), the designed columns alone rank the pairs (no random program's term, which spun robots
+#: on the spot in the open), and a pair drawn from all 81 three times in ten right after pain frees
+#: the robots pressed against walls that the columns alone leave.  Seeds 1000-1011, 600 cycles:
+#: grey 10 / 12 learned against 2, cluttered 0 against 1 (on 2-15 floor cells, none shuttling).
+AVOID_ROAM = {"turn_pay": 500.0, "program_term": False, "explore_in_pain": 0.3}
 TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
     None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP,
            "plan_pleasure": "task", "program_term": True,
            "explore_top": EXPLORE_TOP, "explore_in_pain": EXPLORE_IN_PAIN, "pain_below": PAIN_BELOW,
-           "seen_pay": False, "contact_pain": 0.0, "recall_steps": RECALL_STEPS},
-    "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", program_term=True),
+           "seen_pay": False, "contact_pain": 0.0, "turn_pay": 0.0, "recall_steps": RECALL_STEPS},
+    "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", **AVOID_ROAM),
     "wall": WALL_DEFAULTS,
 }
 
@@ -310,7 +317,10 @@ class MemoryConfig:
     rule's floor cells measure the same thing, so its figures are shown with the collisions and
     contact too (docs/results.md, session 7).  The events' targets do not hold it (the planner
     knows it, as it knows the pleasure); learning off has it too (the control is the drive with
-    random models)."""
+    random models).  Measured, cluttered, seeds 1000-1011, 600 cycles: 10 made 14.1 collisions a
+    window from cycle 200 on against the default's 1.05 (2 / 12 learned against 1): in a shuttle
+    the track's centre is the middle of its 16 mm, so backing and going ahead both cross it (gain
+    0, as a pivot's), and the drive credits only translation, into walls as much as anywhere."""
     roam_span: int = ROAM_SPAN
     """With roam, how many of the last control steps' dead-reckoned positions the track's centre
     is the mean of."""
@@ -324,8 +334,11 @@ class MemoryConfig:
     pay for covering ground: on it every planner measured preferred a shuttle at the edge of
     sensing (docs/results.md, "The memory learner, session 6").  The class rule's floor cells
     (measures.FLOOR_CELL_MM) count the same thing, so its figures are shown with the collisions
-    and contact, and on arenas not tuned on (docs/results.md, session 7)."""
-    turn_pay: float = 0.0
+    and contact, and on arenas not tuned on (docs/results.md, session 7).  Measured, cluttered,
+    seeds 1000-1011, 600 cycles: 200 gave 1 / 12 learned as the default, 3.27 collisions a window
+    from cycle 200 on against 1.05 (the model's columns cannot tell a fresh cell, and pivots near
+    walls are never driven there)."""
+    turn_pay: float | None = None
     """An exploration drive for a robot that has got nowhere (0: off): while its dead-reckoned
     position moved less than ``bored_mm`` over the last ``roam_span`` control steps, the planner
     credits each candidate this much utility per radian its step turns the robot's heading away
@@ -333,7 +346,11 @@ class MemoryConfig:
     that heading was (the mean resultant length of the headings, 1 for a shuttle, which never
     turns, about 0 for a robot pivoting on the spot, which has faced every way).  The task's
     reward pays a shuttle at the edge of sensing (ahead one step, back the next) as much as a
-    run, and a pivot at the wall nothing (docs/results.md, "The memory learner, session 6")."""
+    run, and a pivot at the wall nothing (docs/results.md, "The memory learner, session 6").
+    Measured, seeds 1000-1011, 600 cycles, 500: grey 4 / 12 learned against 2, collisions a window
+    from cycle 200 on 4.42 against 1.83; cluttered 0 against 1, 1.30 against 1.05 (the shuttles
+    broken, the random program's term spinning robots in the open instead; docs/results.md,
+    session 7).  None: the task's (avoid AVOID_ROAM's, the others 0)."""
     bored_mm: float = 100.0
     """With turn_pay, the net displacement over roam_span control steps under which the robot
     counts as having got nowhere (a floor cell; a run at full speed covers 480 mm in 30 steps)."""
@@ -418,7 +435,7 @@ class MemoryConfig:
         if self.cell_pay < 0 or self.cell_mm <= 0 or self.cell_fresh_steps < 1:
             bad(f"cell_pay must be >= 0, cell_mm > 0 and cell_fresh_steps >= 1, got {self.cell_pay}, "
                 f"{self.cell_mm} and {self.cell_fresh_steps}")
-        if self.turn_pay < 0 or self.bored_mm < 0:
+        if (self.turn_pay is not None and self.turn_pay < 0) or self.bored_mm < 0:
             bad(f"turn_pay and bored_mm must be >= 0, got {self.turn_pay} and {self.bored_mm}")
         if self.roam < 0 or self.roam_span < 1:
             bad(f"roam must be >= 0 and roam_span >= 1, got {self.roam} and {self.roam_span}")
@@ -444,7 +461,7 @@ class MemoryConfig:
         return None not in (self.tournaments_per_step, self.regress, self.pleasure_steps,
                             self.plan_pleasure, self.program_term, self.explore_top,
                             self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain,
-                            self.recall_steps)
+                            self.recall_steps, self.turn_pay)
 
     def to_dict(self) -> dict[str, Any]:
         """The whole config, its GP's too, as nested JSON-able dicts (cgps.common.to_dict)."""
