@@ -42,6 +42,16 @@ Other measurements (``--mode``; each over seeds, the second half of CYCLES cycle
 - ``history``: per window, the seconds in the dark, FIND DARK's programs standing on a canonical
   dark and a canonical light frame, and SELECT ACTION's choosing FIND DARK: when the populations
   settle, and on what.
+- ``cover``: finding the dark where the light has no gradient.  From the arena's geometry: the
+  reachable floor (GEO_GRID_MM cells, cgps_sim.arena.reachable_floor), each cell's distance along
+  the floor to the nearest dark area (a flood fill), the start's (``geo_start_mm``) against the
+  straight line (``line_start_mm``), and the noise-free mean ambient reading at the floor's cells
+  binned by that distance (``amb_by_geo``: whether the light says anything on the way there).  From
+  the run: the first entry into the dark (s) and, in the light before it (the whole run if never),
+  the FLOOR_CELL_MM floor cells covered of those reachable, the nearest the robot got (along the
+  floor), and per primitive in control the evaluations, the measured speed (|l| + |r|), the
+  share in contact, the new cells entered per minute and the mm gained along the floor per
+  evaluation.
 - ``plain``: the runs alone (the seconds in the dark per window; the last line gives
   the paper's protocol at cycle 1000 with ``--cycles 1100``, as ``cgps reproduce dark``
   without its controls).
@@ -448,8 +458,135 @@ def mode_history(args):
             "dark_fdstop_dark_fdstop_light_selfd": rows}
 
 
+#: Grid step (mm) of ``--mode cover``'s floor: the distance along the floor to the dark is a flood
+#: fill over these cells (8-neighbour steps, 1 or sqrt 2 cells long).
+GEO_GRID_MM = 20.0
+#: Upper edges (mm along the floor to the dark) of ``amb_by_geo``'s bins.
+GEO_BINS_MM = (0.0, 40.0, 80.0, 160.0, 320.0, 640.0, 1280.0, float("inf"))
+
+
+def _geo_map(env):
+    """{(i, j): mm along the floor to the nearest dark area} over the reachable floor (cells of
+    GEO_GRID_MM, centres (i + 0.5, j + 0.5) x the grid), and the reachable centres (n, 2)."""
+    import heapq
+    import math
+
+    from cgps_sim.arena import reachable_floor
+
+    u = env.unwrapped
+    arena = u.arena
+    radius = float(getattr(getattr(u, "spec_robot", None), "body_radius_mm", 27.5))
+    g = GEO_GRID_MM
+    pts = reachable_floor(arena, radius, g, start=(u.pose[0], u.pose[1]))
+    cells = {(int(x // g), int(y // g)) for x, y in pts}
+    dark = arena.in_dark_points(pts) if len(pts) else np.zeros(0, dtype=bool)
+    dist = {}
+    heap = [(0.0, c) for c, d in zip(((int(x // g), int(y // g)) for x, y in pts), dark) if d]
+    heapq.heapify(heap)
+    steps = [(di, dj, g * math.hypot(di, dj)) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
+    while heap:
+        d, c = heapq.heappop(heap)
+        if c in dist:
+            continue
+        dist[c] = d
+        for di, dj, w in steps:
+            n = (c[0] + di, c[1] + dj)
+            if n in cells and n not in dist:
+                heapq.heappush(heap, (d + w, n))
+    return dist, pts
+
+
+def _geo_at(dist, x, y):
+    """The distance along the floor at (x, y): its cell's, else the nearest reachable cell's within 2."""
+    g = GEO_GRID_MM
+    i, j = int(x // g), int(y // g)
+    for r in range(3):
+        best = [dist[(i + di, j + dj)] for di in range(-r, r + 1) for dj in range(-r, r + 1)
+                if (i + di, j + dj) in dist]
+        if best:
+            return min(best)
+    return None
+
+
+def _amb_by_geo(env, dist, pts):
+    """The noise-free mean ambient reading (8 sensors, the room light dimmed by the dark areas, the
+    lamps; heading 0) at the reachable floor's cells, median per GEO_BINS_MM bin of the distance
+    along the floor: {bin's upper edge: [median reading, cells]}."""
+    u = env.unwrapped
+    g = GEO_GRID_MM
+    rng = np.random.default_rng(0)
+    pick = pts[rng.permutation(len(pts))[:1500]]
+    rows = []
+    for x, y in pick:
+        d = dist.get((int(x // g), int(y // g)))
+        if d is None:
+            continue
+        amb, _ = u._clean_sensor_values(float(x), float(y), 0.0)
+        rows.append((d, float(np.mean(amb))))
+    out, lo = {}, -1.0
+    for hi in GEO_BINS_MM:
+        v = [a for d, a in rows if lo < d <= hi]
+        if v:
+            out[str(hi)] = [round(float(np.median(v)), 1), len(v)]
+        lo = hi
+    return out
+
+
+def mode_cover(args):
+    """Finding the dark on a floor without a light gradient: see the docstring (``--mode cover``)."""
+    from cgps.robot.measures import FLOOR_CELL_MM
+
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets)
+    u = env.unwrapped
+    dist, pts = _geo_map(env)
+    x0, y0 = u.pose[0], u.pose[1]
+    out = {"seed": seed, "geo_start_mm": round(_geo_at(dist, x0, y0) or -1.0),
+           "line_start_mm": round(min(a.signed_distance(np.array([[x0, y0]]))[0] for a in u.arena.dark_areas))}
+    out["amb_by_geo"] = _amb_by_geo(env, dist, pts)
+    reach_cells = {(int(x // FLOOR_CELL_MM), int(y // FLOOR_CELL_MM)) for x, y in pts}
+    names = [p.name for p in c.primitives]
+    per = {n: [0, 0.0, 0, 0, 0.0] for n in names}  # evaluations, speed, contact, new cells, mm gained
+    seen, first, nearest, g0 = set(), None, out["geo_start_mm"], out["geo_start_mm"]
+    for _ in range(cycles * 4):
+        s = c.step()
+        if s.info.get("in_dark", False) and first is None:
+            first = round(c.evaluations * c.eval_period)
+        if first is not None:
+            continue
+        pose = s.info.get("pose")
+        cell = (int(pose[0] // FLOOR_CELL_MM), int(pose[1] // FLOOR_CELL_MM))
+        g1 = _geo_at(dist, pose[0], pose[1])
+        sp = c.obs[16:18].tolist()
+        q = per[names[s.primitive]]
+        q[0] += 1
+        q[1] += abs(sp[0]) + abs(sp[1])
+        q[2] += bool(s.info.get("in_contact", False))
+        q[3] += cell not in seen
+        if g1 is not None and g0 is not None:
+            q[4] += g0 - g1
+            nearest = min(nearest, g1)
+        seen.add(cell)
+        g0 = g1
+    env.close()
+    out["first_dark_s"] = first
+    out["light_s"] = round(sum(q[0] for q in per.values()) * c.eval_period)
+    out["cells_covered"] = [len(seen & reach_cells), len(reach_cells)]
+    out["nearest_mm"] = round(nearest)
+    minutes = c.eval_period / 60.0
+    for n, (k, spd, con, new, gain) in per.items():
+        out[f"{n}_evals"] = k
+        if k:
+            out[f"{n}_speed"] = round(spd / k, 1)
+            out[f"{n}_contact"] = round(con / k, 2)
+            out[f"{n}_new_cells_per_min"] = round(new / (k * minutes), 2)
+            out[f"{n}_mm_gained_per_eval"] = round(gain / k, 2)
+    out["dark_s"] = [round(w.measure, 1) for w in c.windows]
+    return out
+
+
 MODES = {"plain": mode_plain, "hand": mode_hand, "forget": mode_forget, "exits": mode_exits, "matches": mode_matches, "compete": mode_compete,
-         "light": mode_light, "seek": mode_seek, "history": mode_history}
+         "light": mode_light, "seek": mode_seek, "history": mode_history, "cover": mode_cover}
 
 
 def run_mode(a, seeds):
@@ -461,7 +598,8 @@ def run_mode(a, seeds):
             print(json.dumps(o), flush=True)
             last.append(o["dark_s"][-1])
             for key, v in o.items():
-                if key in ("seed", "dark_s", "copies", "light_spells_s", "spell_s", "dark_fdstop_dark_fdstop_light_selfd") or isinstance(v, str):
+                if key in ("seed", "dark_s", "copies", "light_spells_s", "spell_s", "dark_fdstop_dark_fdstop_light_selfd",
+                       "amb_by_geo", "first_dark_s") or isinstance(v, str):
                     continue
                 if isinstance(v, list):
                     t = total.setdefault(key, [0, 0])
