@@ -796,9 +796,23 @@ class FindDarkConfig:
     (docs/results.md, "Hiding in the dark, session 6"): 63.3 against 66.8 s at cycle 1000, the
     default arena 24.0 against 74.6: not taken."""
 
+    follow_in_light: bool = False
+    """Whether the light inputs carry SEEK OBSTACLE's wall-follow error, scaled by the light: r0 =
+    left + e', r1 = right - e' (e' = follow_error (SeekObstacleConfig's "follow" numbers) times the
+    summed light inputs >> FREE_BY_LIGHT, about 1.2 e in the room light, 0 in the dark), so that
+    the identity program drives straight on in the open, follows the first wall it meets round
+    the combs of a serpentine, and still stands in the dark.  Where the light is flat (all the
+    floor but the 80-120 mm ramp at a dark area's edge: ``diag_dark.py --mode cover``) the light
+    inputs say nothing, and a robot that wanders off walls goes over 3-9 new floor cells a
+    minute (corridors family, seeds 1000-1005) against the 30 or so a follower would."""
+
     def __post_init__(self):
         if not 0.0 <= self.still_from < 1.0:
             raise ValueError(f"find_dark.still_from must be in [0, 1), got {self.still_from!r}")
+
+
+#: SEEK OBSTACLE's "follow" numbers (its defaults), for FindDarkConfig.follow_in_light.
+_FOLLOW = SeekObstacleConfig()
 
 
 @register_primitive
@@ -841,10 +855,16 @@ class FindDark(Primitive):
     def inputs(self, frame):
         left, right = light_inputs(frame)
         fl, fr, ff, _ = free_space(frame)
+        diff = left - right
+        if self.config.follow_in_light:
+            f = _FOLLOW
+            e = (follow_error(frame, f.follow_target, f.follow_front, f.follow_shift, f.follow_floor)
+                 * (left + right)) >> FREE_BY_LIGHT
+            left, right = left + e, right - e
         if self.config.free_by_light:
             g = left + right
             fl, fr, ff = (fl * g) >> FREE_BY_LIGHT, (fr * g) >> FREE_BY_LIGHT, (ff * g) >> FREE_BY_LIGHT
-        return _i32(left, right, left - right, fr, fl, ff)
+        return _i32(left, right, diff, fr, fl, ff)
 
     def fitness(self, ev):
         c = self.config

@@ -1,0 +1,43 @@
+"""FindDarkConfig.follow_in_light: FIND DARK's light inputs carry the wall-follow error, scaled by the light."""
+import numpy as np
+
+from cgps.gp.population import Population
+from cgps.machine.program import Program
+from cgps.robot import behaviours as B
+
+
+def frame(amb, prox=(0,) * 8):
+    f = np.zeros(B.FRAME_SIZE, dtype=np.int32)
+    f[B.AMB] = amb
+    f[B.PROX] = prox
+    return f
+
+
+def identity(follow):
+    fd = B.FindDark(B.FindDarkConfig(follow_in_light=follow))
+    fn = Population(fd.n_inputs, fd.n_outputs, programs=[Program.from_text("r0 = r0 + 0")] * 36)[0].fn
+    return lambda fr: fd.action(fn(fd.inputs(fr))).tolist()
+
+
+def test_off_the_inputs_are_the_light_alone():
+    on, off = B.FindDark(B.FindDarkConfig(follow_in_light=True)), B.FindDark()
+    assert not B.FindDarkConfig().follow_in_light
+    wall_left = frame(95, prox=(900, 900, 0, 0, 0, 0, 0, 0))
+    a, b = on.inputs(wall_left).tolist(), off.inputs(wall_left).tolist()
+    assert a[2:] == b[2:]            # the light difference and the free space are untouched
+    assert a[0] > b[0] and a[1] < b[1] and a[0] - b[0] == b[1] - a[1]
+    assert on.inputs(frame(95)).tolist() == off.inputs(frame(95)).tolist()  # nothing seen: no error
+
+
+def test_the_identity_program_follows_walls_in_the_light_and_stands_in_the_dark():
+    drive, coward = identity(True), identity(False)
+    left, right = drive(frame(95))
+    assert left == right > 0                                     # open floor: straight on
+    left, right = drive(frame(95, prox=(1000, 1000, 0, 0, 0, 0, 0, 0)))  # a wall too near on the left
+    assert left > right                                          # it turns right, away from it
+    left, right = drive(frame(95, prox=(60, 60, 0, 0, 0, 0, 0, 0)))      # a wall far on the left
+    assert left < right                                          # it turns left, toward it
+    left, right = drive(frame(95, prox=(0, 0, 900, 900, 0, 0, 0, 0)))    # a wall ahead
+    assert left != right                                         # it turns, where the coward drives on
+    assert coward(frame(95, prox=(0, 0, 900, 900, 0, 0, 0, 0)))[0] == coward(frame(95))[0]
+    assert drive(frame(500, prox=(1000, 1000, 0, 0, 0, 0, 0, 0))) == [0, 0]  # dark: it stands
