@@ -52,6 +52,13 @@ Other measurements (``--mode``; each over seeds, the second half of CYCLES cycle
   floor), and per primitive in control the evaluations, the measured speed (|l| + |r|), the
   share in contact, the new cells entered per minute and the mm gained along the floor per
   evaluation.
+- ``stand``: where the robot stands in the dark in the last window (the parked runs: in the
+  dark but more than 20 % of the time against a wall).  Per run: the seconds in the dark and in
+  contact while dark; per evaluation in the dark the clearance (mm from the body's edge to the
+  nearest solid, from the arena's geometry) and the commanded |l| + |r| while in contact (a
+  program pushing into the wall, or one that stood); the primitive in control while pressed;
+  and from the geometry the reachable dark floor's share at least STAND_FREE_MM clear of every
+  solid (whether the dark place has room to stand free at all).
 - ``plain``: the runs alone (the seconds in the dark per window; the last line gives
   the paper's protocol at cycle 1000 with ``--cycles 1100``, as ``cgps reproduce dark``
   without its controls).
@@ -585,8 +592,51 @@ def mode_cover(args):
     return out
 
 
+#: ``--mode stand``: a pose this clear (mm from the body's edge to the nearest solid) stands free.
+STAND_FREE_MM = 10.0
+
+
+def mode_stand(args):
+    """Where the robot stands in the dark, last window: see the docstring (``--mode stand``)."""
+    from cgps_sim.arena import clearances_2d
+
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets)
+    u = env.unwrapped
+    radius = float(getattr(getattr(u, "spec_robot", None), "body_radius_mm", 27.5))
+    _, pts = _geo_map(env)
+    dark_pts = pts[u.arena.in_dark_points(pts)] if len(pts) else pts
+    free = clearances_2d(u.arena, dark_pts) - radius >= STAND_FREE_MM if len(dark_pts) else np.zeros(0, bool)
+    names = [p.name for p in c.primitives]
+    last = (cycles - c.config.window_cycles) * 4
+    rows = []  # in the dark: clearance, in contact, commanded |l| + |r|, primitive
+    for i in range(cycles * 4):
+        s = c.step()
+        if i < last or not s.info.get("in_dark", False):
+            continue
+        x, y = s.info["pose"][0], s.info["pose"][1]
+        cl = float(clearances_2d(u.arena, np.array([[x, y]]))[0]) - radius
+        rows.append((cl, bool(s.info.get("in_contact", False)), abs(int(s.action[0])) + abs(int(s.action[1])),
+                     s.primitive))
+    env.close()
+    out = {"seed": seed, "dark_s": [round(w.measure, 1) for w in c.windows],
+           "dark_room_free_share": round(float(free.mean()), 2) if len(free) else -1}
+    r = rows
+    out["dark_evals"] = len(r)
+    if r:
+        pressed = [q for q in r if q[1]]
+        out["contact_share_in_dark"] = round(len(pressed) / len(r), 2)
+        out["clearance_mm_median"] = round(float(np.median([q[0] for q in r])), 1)
+        out["free_share_in_dark"] = round(float(np.mean([q[0] >= STAND_FREE_MM for q in r])), 2)
+        if pressed:
+            out["pressed_commanded_median"] = float(np.median([q[2] for q in pressed]))
+            out["pressed_by"] = {n: sum(q[3] == k for q in pressed) for k, n in enumerate(names)}
+    return out
+
+
 MODES = {"plain": mode_plain, "hand": mode_hand, "forget": mode_forget, "exits": mode_exits, "matches": mode_matches, "compete": mode_compete,
-         "light": mode_light, "seek": mode_seek, "history": mode_history, "cover": mode_cover}
+         "light": mode_light, "seek": mode_seek, "history": mode_history, "cover": mode_cover,
+         "stand": mode_stand}
 
 
 def run_mode(a, seeds):
@@ -599,7 +649,7 @@ def run_mode(a, seeds):
             last.append(o["dark_s"][-1])
             for key, v in o.items():
                 if key in ("seed", "dark_s", "copies", "light_spells_s", "spell_s", "dark_fdstop_dark_fdstop_light_selfd",
-                       "amb_by_geo", "first_dark_s") or isinstance(v, str):
+                       "amb_by_geo", "first_dark_s", "pressed_by") or isinstance(v, str):
                     continue
                 if isinstance(v, list):
                     t = total.setdefault(key, [0, 0])

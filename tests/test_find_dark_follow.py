@@ -41,3 +41,21 @@ def test_the_identity_program_follows_walls_in_the_light_and_stands_in_the_dark(
     assert left != right                                         # it turns, where the coward drives on
     assert coward(frame(95, prox=(0, 0, 900, 900, 0, 0, 0, 0)))[0] == coward(frame(95))[0]
     assert drive(frame(500, prox=(1000, 1000, 0, 0, 0, 0, 0, 0))) == [0, 0]  # dark: it stands
+
+
+def ev(amb, prox, speeds):
+    before = frame(amb, prox)
+    after = frame(amb, prox)
+    after[B.SPEED_L], after[B.SPEED_R] = speeds
+    return B.Evaluation(before, after, np.array(speeds, dtype=np.float32), {"bumps": 0, "in_contact": False})
+
+
+def test_follow_gain_pays_driving_along_a_wall_in_the_light_only():
+    paid, plain = B.FindDark(B.FindDarkConfig(follow_gain=1.0)), B.FindDark()
+    on_line = (0, 700, 0, 0, 0, 0, 0, 0)  # the follower's target reading on the left
+    light_along = paid.fitness(ev(95, on_line, (6, 6))) - plain.fitness(ev(95, on_line, (6, 6)))
+    light_stand = paid.fitness(ev(95, on_line, (0, 0))) - plain.fitness(ev(95, on_line, (0, 0)))
+    dark_along = paid.fitness(ev(500, on_line, (6, 6))) - plain.fitness(ev(500, on_line, (6, 6)))
+    assert light_along > 5.0 and light_stand == 0.0 and dark_along == 0.0
+    open_fast = paid.fitness(ev(95, (0,) * 8, (20, 20))) - plain.fitness(ev(95, (0,) * 8, (20, 20)))
+    assert 0.0 < open_fast < light_along  # straight on in the open pays a share of it

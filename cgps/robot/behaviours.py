@@ -806,6 +806,14 @@ class FindDarkConfig:
     inputs say nothing, and a robot that wanders off walls goes over 3-9 new floor cells a
     minute (corridors family, seeds 1000-1005) against the 30 or so a follower would."""
 
+    follow_gain: float = 0.0
+    """Weight of SEEK OBSTACLE's "follow" pay where it is light (scaled by how light): the forward
+    motion along a wall, times how near the follower's line (SeekObstacleConfig's numbers, capped
+    at the follower's own speed), or its ``follow_outside`` share of the straight motion where no
+    wall is seen.  0: none.  Where the light is flat only covering the floor finds the dark, and
+    following walls covers a serpentine's combs; the explore pay (speed_straight) pays a robot
+    shuttling up and down one corridor as much."""
+
     def __post_init__(self):
         if not 0.0 <= self.still_from < 1.0:
             raise ValueError(f"find_dark.still_from must be in [0, 1), got {self.still_from!r}")
@@ -813,6 +821,16 @@ class FindDarkConfig:
 
 #: SEEK OBSTACLE's "follow" numbers (its defaults), for FindDarkConfig.follow_in_light.
 _FOLLOW = SeekObstacleConfig()
+
+
+def _follow_pay(ev) -> float:
+    """SEEK OBSTACLE's "follow" pay (its default numbers), without its pains."""
+    f = _FOLLOW
+    moved = min(forward_motion(ev.speeds), 2.0 * (f.follow_base >> OUTPUT_SHIFT))
+    near = follow_closeness(ev.after, f.follow_target, f.follow_front, f.follow_tolerance, f.follow_floor)
+    if near is None:
+        return f.follow_outside * forward_straight(ev.speeds)
+    return moved * near
 
 
 @register_primitive
@@ -876,7 +894,8 @@ class FindDark(Primitive):
         pains = self.bump_pain(ev) + c.wall_pain * wall_pain(ev, c.prox_pain, c.approach_pain)
         full = contact if c.contact_in_dark else 0.0  # charged wherever it is
         pains += contact - full                         # charged by how light it is
-        return (-full + c.level_gain * now + c.gradient_gain * (now - was)
+        follow = c.follow_gain * light * _follow_pay(ev) if c.follow_gain else 0.0
+        return (-full + follow + c.level_gain * now + c.gradient_gain * (now - was)
                 + c.still_gain * max(0.0, (1.0 - light - c.still_from) / (1.0 - c.still_from))
                 * stillness(ev.speeds)
                 + light * c.explore_gain * speed_straight(ev.speeds)
