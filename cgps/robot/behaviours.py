@@ -820,12 +820,12 @@ class FindDarkConfig:
 
 
 #: SEEK OBSTACLE's "follow" numbers (its defaults), for FindDarkConfig.follow_in_light.
-_FOLLOW = SeekObstacleConfig()
+FIND_DARK_FOLLOW = SeekObstacleConfig()
 
 
 def _follow_pay(ev) -> float:
     """SEEK OBSTACLE's "follow" pay (its default numbers), without its pains."""
-    f = _FOLLOW
+    f = FIND_DARK_FOLLOW
     moved = min(forward_motion(ev.speeds), 2.0 * (f.follow_base >> OUTPUT_SHIFT))
     near = follow_closeness(ev.after, f.follow_target, f.follow_front, f.follow_tolerance, f.follow_floor)
     if near is None:
@@ -875,7 +875,7 @@ class FindDark(Primitive):
         fl, fr, ff, _ = free_space(frame)
         diff = left - right
         if self.config.follow_in_light:
-            f = _FOLLOW
+            f = FIND_DARK_FOLLOW
             e = (follow_error(frame, f.follow_target, f.follow_front, f.follow_shift, f.follow_floor)
                  * (left + right)) >> FREE_BY_LIGHT
             left, right = left + e, right - e
