@@ -119,7 +119,8 @@ def random_frames(rng, n):
                                                    ("go_ahead", "turn steer"), ("go_ahead", "touching steer"),
                                                    ("go_ahead", "turn inner"), ("go_ahead", "unsaid"),
                                                    ("avoid_obstacle", None), ("seek_obstacle", None),
-                                                   ("seek_obstacle", "unsaid"), ("find_dark", None)])
+                                                   ("seek_obstacle", "unsaid"), ("find_dark", None),
+                                                   ("find_dark", "follow"), ("find_dark", "plain")])
 def test_the_controllers_mapping_and_programs_agree_with_python(tmp_path, controller_state, population, stall_as):
     import copy
 
@@ -132,6 +133,12 @@ def test_the_controllers_mapping_and_programs_agree_with_python(tmp_path, contro
         state = copy.deepcopy(state)
         for key in ("stall_as", "sides", "feel_stall", "mode", "follow_shift", "follow_front"):
             state["config"].get(population, {}).pop(key, None)
+    elif population == "find_dark" and stall_as is not None:  # FindDarkConfig.follow_in_light on and off
+        from cgps.robot.behaviours import FindDarkConfig
+
+        state = copy.deepcopy(state)
+        state["config"].setdefault("find_dark", {})["follow_in_light"] = stall_as == "follow"
+        prim = get_primitive(population, FindDarkConfig(follow_in_light=stall_as == "follow"))
     elif stall_as is not None:  # GO AHEAD's two readings of a stall (behaviours.GoAheadConfig.stall_as)
         state = copy.deepcopy(state)
         stall_as, _, sides = stall_as.partition(" ")  # and its two side readings (GoAheadConfig.sides)

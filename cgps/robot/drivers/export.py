@@ -29,8 +29,9 @@ import numpy as np
 from ... import common
 from ...machine.export_c import c_identifier, module_c, program_c
 from ...machine.program import Program
-from ..behaviours import (AMB_DARK, FOLLOW_CLIP, FREE_HALF, LIGHT_SHIFT, FREE_SHIFT, MAX_SPEED, OUTPUT_SHIFT, PROX,
-                          PROX_MAX, SPEED_L, SPEED_R, GoAheadConfig, SeekObstacleConfig, get_primitive)
+from ..behaviours import (AMB_DARK, FIND_DARK_FOLLOW, FOLLOW_CLIP, FREE_BY_LIGHT, FREE_HALF, LIGHT_SHIFT, FREE_SHIFT,
+                          MAX_SPEED, OUTPUT_SHIFT, PROX, PROX_MAX, SPEED_L, SPEED_R, FindDarkConfig, GoAheadConfig,
+                          SeekObstacleConfig, get_primitive)
 
 _P = PROX.start
 
@@ -173,14 +174,30 @@ def go_ahead_c(ga: GoAheadConfig) -> tuple[str, ...]:
     return tuple(_felt(x) for x in plain)
 
 
+def find_dark_c(fd: FindDarkConfig) -> tuple[str, ...] | None:
+    """FIND DARK's inputs in C for its settings ``fd`` (behaviours.FindDark.inputs): the light on
+    each side, with ``follow_in_light`` plus and minus the wall-follow error (SEEK's default
+    numbers, behaviours.FIND_DARK_FOLLOW) times the summed light >> FREE_BY_LIGHT; their plain
+    difference; the crossed free space.  None with ``free_by_light`` (no C mapping of it)."""
+    if fd.free_by_light:
+        return None
+    left, right = _LIGHT["left"], _LIGHT["right"]
+    diff = f"{left} - {right}"
+    if fd.follow_in_light:
+        f = FIND_DARK_FOLLOW
+        e = (f"cgps_asr(cgps_follow(frame, {int(f.follow_target)}, {int(f.follow_front)}, {int(f.follow_shift)}u, "
+             f"{int(f.follow_floor)}) * ({left} + {right}), {FREE_BY_LIGHT}u)")
+        left, right = f"{left} + {e}", f"{right} - {e}"
+    return (left, right, diff, _FREE["right"], _FREE["left"], _FREE["front"])
+
+
 #: The input mapping of each built-in primitive, in C (one expression per input register).
 INPUTS_C: dict[str, tuple[str, ...]] = {
     "go_ahead": go_ahead_c(GoAheadConfig()),  # the defaults' reading; controller_c uses the state's
     "avoid_obstacle": (_FREE["right"], _FREE["left"], _FREE["front"], _FREE["rear"],
                        f"frame[{SPEED_L}] + frame[{SPEED_R}]"),
     "seek_obstacle": (_FREE["left"], _FREE["right"], _FREE["front"], _FREE["rear"]),
-    "find_dark": (_LIGHT["left"], _LIGHT["right"], f"{_LIGHT['left']} - {_LIGHT['right']}",
-                  _FREE["right"], _FREE["left"], _FREE["front"]),
+    "find_dark": find_dark_c(FindDarkConfig()),  # the defaults' reading; controller_c uses the state's
 }
 
 SELECT_ACTION = "select_action"
@@ -236,6 +253,8 @@ def controller_c(state: dict[str, Any], population: str, source: str = "") -> st
         seek = None
         if population == "go_ahead":
             exprs = go_ahead_c(_settings(state, GoAheadConfig, population))
+        if population == "find_dark":
+            exprs = find_dark_c(_settings(state, FindDarkConfig, population))
         if population == "seek_obstacle":
             seek = _settings(state, SeekObstacleConfig, population)
             if seek.mode == "follow":
