@@ -15,7 +15,8 @@ Other measurements (``--mode``; each over seeds, the second half of CYCLES cycle
 
 - ``hand``: FIND DARK's population all the hand-made program
   (cgps.robot.behaviours.HAND_FIND_DARK), SELECT ACTION's all "choose FIND DARK",
-  learning off: what the inputs and outputs allow (seconds in the dark per window).
+  learning off: what the inputs and outputs allow (seconds in the dark per window; the plain
+  light inputs, ``find_dark.follow_in_light=false``, which the program is written for).
 - ``exits``: per contestant stint (its evaluations in a row) that starts in the
   dark, whether the robot leaves the dark during it, for untried individuals
   (never won a match: fresh offspring) and tried ones, per primitive.
@@ -194,9 +195,13 @@ def _fix_select_on_find_dark(c):
     _fill(c, None, [Program.from_text(text)] * c.select_population.config.size)
 
 
+#: The hand-made program is written for the plain light inputs.
+HAND_SETS = ["find_dark.follow_in_light=false"]
+
+
 def mode_hand(args):
     arena, seed, sets, cycles = args
-    env, c = _controller(arena, seed, sets + ["learn=false"])
+    env, c = _controller(arena, seed, HAND_SETS + sets + ["learn=false"])
     k = _fd_index(c)
     _fill(c, k, [Program.from_text(HAND_FIND_DARK)] * c.populations[k].config.size)
     _fix_select_on_find_dark(c)
@@ -279,7 +284,7 @@ def mode_matches(args):
 
 def mode_compete(args):
     arena, seed, sets, cycles = args
-    env, c = _controller(arena, seed, sets)
+    env, c = _controller(arena, seed, HAND_SETS + sets)
     k = _fd_index(c)
     hand = Program.from_text(HAND_FIND_DARK)
     _fill(c, k, [hand if i % 2 == 0 else ind.program for i, ind in enumerate(c.populations[k].individuals)])

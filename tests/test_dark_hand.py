@@ -16,7 +16,7 @@ def frame(amb, prox=(0,) * 8):
 
 
 def drive(fr):
-    fd = B.FindDark()
+    fd = B.FindDark(B.FindDarkConfig(follow_in_light=False))  # written for the plain light inputs
     fn = Population(fd.n_inputs, fd.n_outputs, programs=[Program.from_text(B.HAND_FIND_DARK)] * 36)[0].fn
     return fd.action(fn(fd.inputs(fr))).tolist()
 
@@ -36,7 +36,8 @@ def test_hand_find_dark_hides_on_the_default_arena():
     """Learning off, FIND DARK's population all the hand-made program, SELECT ACTION's all choosing
     it: the robot finds a dark place and stays (measured 120 s in the second window, seed 1000)."""
     env = make_env("default")
-    c = OnlineController(env, "dark", ControllerConfig(learn=False), seed=1000)
+    c = OnlineController(env, "dark", ControllerConfig(learn=False, find_dark=B.FindDarkConfig(follow_in_light=False)),
+                         seed=1000)
     k = [p.name for p in c.primitives].index("find_dark")
     pop = c.populations[k]
     c.populations[k] = Population(pop.n_inputs, pop.n_outputs, pop.config,

@@ -20,8 +20,8 @@ def identity(follow):
 
 
 def test_off_the_inputs_are_the_light_alone():
-    on, off = B.FindDark(B.FindDarkConfig(follow_in_light=True)), B.FindDark()
-    assert not B.FindDarkConfig().follow_in_light
+    on, off = B.FindDark(B.FindDarkConfig(follow_in_light=True)), B.FindDark(B.FindDarkConfig(follow_in_light=False))
+    assert B.FindDarkConfig().follow_in_light
     wall_left = frame(95, prox=(900, 900, 0, 0, 0, 0, 0, 0))
     a, b = on.inputs(wall_left).tolist(), off.inputs(wall_left).tolist()
     assert a[2:] == b[2:]            # the light difference and the free space are untouched
@@ -51,7 +51,7 @@ def ev(amb, prox, speeds):
 
 
 def test_follow_gain_pays_driving_along_a_wall_in_the_light_only():
-    paid, plain = B.FindDark(B.FindDarkConfig(follow_gain=1.0)), B.FindDark()
+    paid, plain = B.FindDark(B.FindDarkConfig(follow_gain=1.0)), B.FindDark(B.FindDarkConfig(follow_gain=0.0))
     on_line = (0, 700, 0, 0, 0, 0, 0, 0)  # the follower's target reading on the left
     light_along = paid.fitness(ev(95, on_line, (6, 6))) - plain.fitness(ev(95, on_line, (6, 6)))
     light_stand = paid.fitness(ev(95, on_line, (0, 0))) - plain.fitness(ev(95, on_line, (0, 0)))

@@ -796,7 +796,7 @@ class FindDarkConfig:
     (docs/results.md, "Hiding in the dark, session 6"): 63.3 against 66.8 s at cycle 1000, the
     default arena 24.0 against 74.6: not taken."""
 
-    follow_in_light: bool = False
+    follow_in_light: bool = True
     """Whether the light inputs carry SEEK OBSTACLE's wall-follow error, scaled by the light: r0 =
     left + e', r1 = right - e' (e' = follow_error (SeekObstacleConfig's "follow" numbers) times the
     summed light inputs >> FREE_BY_LIGHT, about 1.2 e in the room light, 0 in the dark), so that
@@ -804,15 +804,24 @@ class FindDarkConfig:
     the combs of a serpentine, and still stands in the dark.  Where the light is flat (all the
     floor but the 80-120 mm ramp at a dark area's edge: ``diag_dark.py --mode cover``) the light
     inputs say nothing, and a robot that wanders off walls goes over 3-9 new floor cells a
-    minute (corridors family, seeds 1000-1005) against the 30 or so a follower would."""
+    minute (corridors family, seeds 1000-1005) against the 30 or so a follower would.  The
+    identity program so made (learning off, SELECT ACTION fixed on FIND DARK) found the dark on
+    four corridors-family arenas in 7 of 8 runs (23-260 s), the plain coward in none (pressed
+    against the first wall).  Taken with ``follow_gain`` 1: see there."""
 
-    follow_gain: float = 0.0
+    follow_gain: float = 1.0
     """Weight of SEEK OBSTACLE's "follow" pay where it is light (scaled by how light): the forward
     motion along a wall, times how near the follower's line (SeekObstacleConfig's numbers, capped
     at the follower's own speed), or its ``follow_outside`` share of the straight motion where no
     wall is seen.  0: none.  Where the light is flat only covering the floor finds the dark, and
     following walls covers a serpentine's combs; the explore pay (speed_straight) pays a robot
-    shuttling up and down one corridor as much."""
+    shuttling up and down one corridor as much.  Without it the follower of ``follow_in_light``
+    is not kept by the tournaments (55.1 -> 59.5 s, within the noise).  Measured with
+    ``follow_in_light``, seconds in the dark at cycle 1000 (paper's protocol, seeds 1000-1011),
+    mean of eight arenas: 55.1 -> 87.4 s (default, gen:102, gen:110, gen:119, gen:103, gen:113,
+    gen:115, gen:128; runs >= 60 s 44 -> 67 of 96) and, on eight arenas not looked at before,
+    79.6 -> 96.6 s (dark_rooms, grey, cluttered, gen:118, gen:121, gen:111, gen:120, gen:137;
+    59 -> 71 of 96; cluttered 12.7 -> 71.9) (docs/results.md, "Hiding in the dark, session 7")."""
 
     def __post_init__(self):
         if not 0.0 <= self.still_from < 1.0:
@@ -840,7 +849,10 @@ class FindDark(Primitive):
     Inputs (6): r0 the light on the left (ambient sensors 0-2), r1 on the
     right (3-5), both as light_inputs (about 76 in the room light, 0 in the
     dark; uncrossed, so that the identity program turns toward the darker
-    side and stands in the dark), r2 the left minus the right, r3 the free
+    side and stands in the dark; with ``follow_in_light``, the default, plus
+    and minus SEEK OBSTACLE's wall-follow error scaled by the light, so that
+    it follows walls where the light is flat), r2 the left minus the right
+    (the light alone), r3 the free
     space on the right and r4 on the left (crossed as AVOID's, so that
     ``r0 = r0 + r3`` slows the left motor when the right side is crowded and
     turns away from the wall), r5 the free space in front.  Without the free
@@ -851,7 +863,9 @@ class FindDark(Primitive):
     still_gain times how dark and how still (standing in the dark pays),
     plus explore_gain * speed_straight of the measured speeds scaled by how
     light it is (0 in the dark, 1 at 50: exploring pays where there is no
-    gradient yet), minus contact_pain if it ends pressed against a wall,
+    gradient yet), plus follow_gain times SEEK OBSTACLE's follow pay scaled
+    the same way (driving along walls covers the floor where the light has
+    no gradient), minus contact_pain if it ends pressed against a wall,
     minus wall_pain times the pain of nearness, minus bump_pain per
     collision; these three pains scaled by how light it is (pain_in_dark 0:
     in the dark the pay is the light sensors' and the wheels' alone, the
@@ -909,7 +923,8 @@ class FindDark(Primitive):
 #: blocked.  It shows what these inputs and outputs allow (an upper bound for what evolution can
 #: find): with SELECT ACTION always choosing it and learning off, it holds 120 s in the dark in
 #: the last of two windows on the default arena, seeds 1000-1003 (docs/results.md,
-#: "Hiding in the dark, session 4"; ``scripts/diag_dark.py --hand``).
+#: "Hiding in the dark, session 4"; ``scripts/diag_dark.py --hand``).  It is written for the plain
+#: light inputs (FindDarkConfig.follow_in_light False).
 HAND_FIND_DARK = """
 r3 = r3 + 64   # free space on the right, 0 (touching) .. 127 (clear)
 r4 = r4 + 64   # on the left
