@@ -61,8 +61,8 @@ def _record(ctrl, after_cycles: int, window: int, frames: list | None = None) ->
     for k in range(after_cycles * 4):
         if k % (window * 4) == 0:
             rows.append({"evals": 0, "untested": 0, "coll_untested": 0.0, "coll_other": 0.0, "go_ahead": 0,
-                         "coll_go_ahead": 0.0})
-        ctrl.step()
+                         "coll_go_ahead": 0.0, "reward": 0.0})
+        rows[-1]["reward"] += ctrl.step().reward
         d = tally.step()
         c = d["collisions"]
         for m in MEASURES:
@@ -119,6 +119,9 @@ def _reseeded(ctrl, spec: str, seed: int) -> None:
 def _after_config(ctrl, sets) -> None:
     """The learning robot's settings from the change on: ``sets`` applied to its config."""
     ctrl.config = common.override(ctrl.config, sets)
+    for pop in ctrl.populations:  # a population keeps its own GPConfig: gp.* reaches it here
+        pop.config = ctrl.config.gp
+    ctrl.select_population.config = ctrl.config.select_gp
 
 
 def one(args):
@@ -226,6 +229,9 @@ def main(argv=None) -> int:
         wins = len(res[seeds[0]][arm])
         per_w = [[r[arm][w]["coll_untested"] + r[arm][w]["coll_other"] for r in res.values()] for w in range(wins)]
         print(f"{arm:9s} per window: median collisions " + " / ".join(f"{np.median(x):g}" for x in per_w)
+              + "; median task reward per evaluation " + " / ".join(
+                  f"{np.median([r[arm][w]['reward'] / r[arm][w]['evals'] for r in res.values()]):.3f}"
+                  for w in range(wins))
               + "; runs learned (class rule) " + " / ".join(
                   str(sum(r[arm][w].get("class") == "learned" for r in res.values())) for w in range(wins))
               + "; first window learned at " + ", ".join(

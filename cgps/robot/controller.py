@@ -144,7 +144,10 @@ class ControllerConfig:
     """With ``pain_gate``: the tournament cycle from which the gate holds (0: from the start).  Before
     it the robot learns as without a gate, so a learned robot (``cgps reproduce adapt``: 1000
     cycles) keeps its programs afterwards until a change hurts it; a fresh robot (cycle 0) learns
-    ungated (docs/results.md "Adaptation, session 7")."""
+    ungated.  Measured with ``cgps reproduce adapt`` on seeds 1000-1023: where nothing hurts the
+    gated robot is its frozen twin (learning costs nothing), but where a change hurts it learns
+    later, and the first-window wins of the plain learner become ties (docs/results.md
+    "Adaptation, session 7"): not a default."""
     go_ahead: GoAheadConfig = field(default_factory=GoAheadConfig)
     """GO AHEAD's reward-shaping numbers (cgps.robot.behaviours)."""
     avoid_obstacle: AvoidObstacleConfig = field(default_factory=AvoidObstacleConfig)
