@@ -1,6 +1,7 @@
 """Why avoid fails on some arenas: hook the controller on seeds 1000+ and measure.
 
-python scripts/diag_avoid.py ARENA [--seeds 1000-1011] [--jobs 2] [--set k=v ...]
+python scripts/diag_avoid.py ARENA [--seeds 1000-1011] [--jobs 2] [--set k=v ...] [--cycles N]
+    [--windows]
 Per run: primitive share and contact share in the last window, wheel speeds
 there, the max front proximity 1 and 2 evaluations before each new contact,
 the spread of the settled tournaments' fitness in the last window, and where
@@ -8,15 +9,52 @@ the robot was pressed at the end (pose, the 8 proximity readings) with what
 each GO AHEAD individual commands there (12 alike: the population converged), and how many of
 GO AHEAD's individuals at the end steer away from a crowded side (see steering); over all runs,
 how GO AHEAD's matches between a contestant that steers and one that does not went (match_summary).
+``--cycles N`` runs N cycles (the last window is the last 100); ``--windows`` prints a line per
+window (floor cells, collisions, who is in control, how the commands in control curve, what each
+population commands in the open, see open_kinds) and, over all runs, the windows that circle on a
+spot (fewer than ClassRule.min_floor_cells cells, moving) against the others (circling_summary).
 """
 import argparse, json
 from multiprocessing import Pool
 import numpy as np
 from cgps.robot.controller import OnlineController
 from cgps.robot.behaviours import FRONT_PROX, PROX
+from cgps.robot.measures import ClassRule
 
 CYCLES = 1100
-LAST = 1000 * 4  # evaluations before the last window
+#: Command kinds (left, right) as open_kinds and the window lines count them.
+KINDS = ("straight", "curve", "spin", "back", "stop")
+
+
+def kind(l, r):
+    """What a command (l, r) does: "straight" (both ahead, within 1 of each other), "curve" (both
+    ahead or one stopped, further apart), "spin" (opposite signs), "back" or "stop"."""
+    if l == 0 and r == 0:
+        return "stop"
+    if l * r < 0:
+        return "spin"
+    if l <= 0 and r <= 0:
+        return "back"
+    return "straight" if abs(l - r) <= 1 and l > 0 and r > 0 else "curve"
+
+
+def open_frame(speed=7):
+    """A frame in the open: no proximity reading, both wheels at ``speed``."""
+    f = np.zeros(20, dtype=np.int32)
+    f[16:18] = speed
+    return f
+
+
+def open_kinds(prim, pop):
+    """How many of ``pop``'s individuals command each of KINDS in the open (open_frame), and the
+    distinct commands with their counts."""
+    x = prim.inputs(open_frame())
+    cmds = [tuple(int(v) for v in prim.action(ind.fn(x))) for ind in pop.individuals]
+    counts = [sum(1 for c in cmds if kind(*c) == k) for k in KINDS]
+    distinct = {}
+    for c in cmds:
+        distinct[c] = distinct.get(c, 0) + 1
+    return counts, sorted(distinct.items(), key=lambda kv: -kv[1])
 
 
 def steering(ga, pop):
@@ -75,8 +113,66 @@ def match_summary(res):
                                           won[bump].mean() if bump.any() else -1))
 
 
+def circling(w, rule=ClassRule()):
+    """Whether window ``w`` circles on a spot: moving, over fewer than the rule's floor cells."""
+    return w["mm"] >= rule.min_mm and 0 < w["cells"] < rule.min_floor_cells
+
+
+def window_line(w, prims):
+    """One window: cycle, cells, collisions, share, the kinds of the commands in control per
+    primitive (KINDS), the mean fitness per primitive, SELECT's mean reward, the open commands."""
+    cm = " ".join("%s %s" % (p[:5], "/".join(str(v) for v in k)) for p, k in zip(prims, w["cmds"]))
+    op = " ".join("%s %s %s" % (p[:5], "/".join(str(v) for v in k), d[:2]) for p, (k, d) in zip(prims, w["open"]))
+    fit = " ".join("%.1f" % f if f is not None else "-" for f in w["fit"])
+    return ("%5d%s cells %3d coll %3d share %s | in control %s | fit %s reward %.2f | open %s"
+            % (w["cycle"], "*" if circling(w) else " ", w["cells"], w["collisions"],
+               "/".join("%.2f" % x for x in w["share"]), cm, fit, w["reward"], op))
+
+
+def circling_summary(res):
+    """Over all runs' windows from cycle 1000 on: circling windows against the others: who is in
+    control, the kinds of its commands, the open commands of GO AHEAD's population, and how its
+    matches between a curving and a straight contestant went (in the open, KINDS)."""
+    groups = {True: [], False: []}
+    for r in res:
+        for w in r["windows"]:
+            if w["cycle"] >= 1000:
+                groups[circling(w)].append(w)
+    lines = []
+    for circ, ws in ((True, groups[True]), (False, groups[False])):
+        if not ws:
+            lines.append(("circling" if circ else "other") + " windows: none")
+            continue
+        k = len(ws[0]["share"])
+        share = [np.mean([w["share"][i] for w in ws]) for i in range(k)]
+        cmds = [np.sum([w["cmds"][i] for w in ws], axis=0) for i in range(k)]
+        opn = [np.sum([w["open"][i][0] for w in ws], axis=0) for i in range(k)]
+        fit = [np.mean([w["fit"][i] for w in ws if w["fit"][i] is not None] or [np.nan]) for i in range(k)]
+        m = [0, 0, 0.0, 0.0]  # matches curve vs straight: n, curve won, mean fits
+        for w in ws:
+            for p, kinds, f in w["tours"]:
+                if p != 0:
+                    continue
+                for a, b in ((0, 1), (2, 3)):
+                    if {kinds[a], kinds[b]} == {"curve", "straight"}:
+                        cu, st = (a, b) if kinds[a] == "curve" else (b, a)
+                        m[0] += 1
+                        m[1] += f[cu] > f[st]
+                        m[2] += f[cu]
+                        m[3] += f[st]
+        lines.append("%s windows %d: share %s; commands in control %s (%s); mean fitness %s; "
+                     "GO AHEAD's population in the open %s; its matches curve vs straight %d, curve won "
+                     "%.2f (mean fitness %.1f against %.1f)"
+                     % ("circling" if circ else "other", len(ws), [round(x, 2) for x in share],
+                        [c.tolist() for c in cmds], "/".join(KINDS), [round(x, 1) for x in fit],
+                        [o.tolist() for o in opn], m[0], m[1] / max(1, m[0]),
+                        m[2] / max(1, m[0]), m[3] / max(1, m[0])))
+    return "\n".join(lines)
+
+
 def one(args):
-    arena, seed, sets = args
+    arena, seed, sets, cycles = args
+    LAST = (cycles - 100) * 4  # evaluations before the last window
     c = OnlineController.on_arena(arena, "avoid", seed, sets)
     env = c.env
     rec = []  # per evaluation: p, maxfront before, contact after, bumps, speeds(l,r) after
@@ -85,18 +181,47 @@ def one(args):
     probes = probe_inputs(c.primitives[0])
     ga_matches = []  # GO AHEAD's tournaments: (sides each contestant steers from, fitnesses)
 
+    open_x = [p.inputs(open_frame()) for p in c.primitives]
+    win_tours = []  # this window's tournaments: (primitive, open kinds of the 4, their fitness)
+
     def settle(pop, pend):
         k = c.populations.index(pop) if pop in c.populations else -1
         tours.append((c.evaluations, k, list(pend.fits)))
         if k == 0:
             ga_matches.append(([steers(c.primitives[0], pop.individuals[i], probes) for i in pend.idx],
                                list(pend.fits)))
+        if k >= 0:
+            win_tours.append((k, [kind(*(int(v) for v in c.primitives[k].action(
+                pop.individuals[i].fn(open_x[k])))) for i in pend.idx], list(pend.fits)))
         orig(pop, pend)
     c._settle = settle
     events = []  # last window: per evaluation, what was fed and done (for the contacts' story)
-    for _ in range(CYCLES * 4):
+    windows = []  # per window: its measures, who was in control, the kinds of the commands in
+    # control per primitive, what each population commands in the open, its tournaments
+    win_cmds = [[0] * len(KINDS) for _ in c.primitives]
+    win_fit = [[0.0, 0] for _ in c.primitives]
+    win_reward = 0.0
+    for _ in range(cycles * 4):
         before = c.obs
+        nwin = len(c.windows)
         s = c.step()
+        win_cmds[s.primitive][KINDS.index(kind(int(s.action[0]), int(s.action[1])))] += 1
+        win_fit[s.primitive][0] += s.fitness
+        win_fit[s.primitive][1] += 1
+        win_reward += s.reward
+        if len(c.windows) > nwin:
+            w = c.windows[-1]
+            windows.append({"cycle": w.start_cycle, "cells": w.measures["floor_cells"],
+                            "mm": w.measures["mm_travelled"], "collisions": w.measures["collisions"],
+                            "share": w.primitive_share, "cmds": win_cmds,
+                            "fit": [f / n if n else None for f, n in win_fit],
+                            "reward": win_reward / (c.config.window_cycles * 4),
+                            "open": [open_kinds(p, pop) for p, pop in zip(c.primitives, c.populations)],
+                            "tours": win_tours})
+            win_cmds = [[0] * len(KINDS) for _ in c.primitives]
+            win_fit = [[0.0, 0] for _ in c.primitives]
+            win_reward = 0.0
+            win_tours = []
         if c.evaluations > LAST:
             prim = c.primitives[s.primitive]
             events.append({"p": s.primitive, "in": prim.inputs(before).tolist(),
@@ -136,6 +261,7 @@ def one(args):
             stories.append({"prev": events[i - 1], "at": events[i], "evals": j - i,
                             "after": events[j] if j < len(events) else None})
     out = {"seed": seed, "prims": prims, "pressed_at_end": pressed_at, "stories": stories, "steer": steer,
+           "windows": windows,
            "ga_matches": ga_matches,
            "last_cmds": [e["cmd"] for e in events],
            "last_bumps": float(last[:, 3].sum()),
@@ -169,15 +295,21 @@ def main():
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out")
+    ap.add_argument("--cycles", type=int, default=CYCLES)
+    ap.add_argument("--windows", action="store_true", help="a line per window, and circling_summary")
     a = ap.parse_args()
     from sweep import seeds_of
 
     seeds = seeds_of(a.seeds)
     with Pool(a.jobs) as pool:
-        res = pool.map(one, [(a.arena, s, a.set) for s in seeds])
+        res = pool.map(one, [(a.arena, s, a.set, a.cycles) for s in seeds])
     if a.out:
         json.dump(res, open(a.out, "w"))
     for r in res:
+        if a.windows:
+            print(r["seed"], "windows (* circling on a spot):")
+            for w in r["windows"]:
+                print("  ", window_line(w, r["prims"]))
         print(r["seed"], "bumps", r["last_bumps"], "contact %.2f" % r["last_contact"],
               "share", [round(x, 2) for x in r["share"]],
               "contact|prim", [round(x, 2) for x in r["contact_share_by_prim"]],
@@ -199,6 +331,8 @@ def main():
             print("   pressed at the end: pose", e["pose"], "prox", e["prox"],
                   "GO AHEAD inputs", e["inputs"], "commands", sorted(set(map(tuple, e["commands"]))))
     print(match_summary(res))
+    if a.windows:
+        print(circling_summary(res))
 
 
 if __name__ == "__main__":

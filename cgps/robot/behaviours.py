@@ -294,11 +294,20 @@ class GoAheadConfig:
     away_pays: bool = True
     """Whether the summed proximity falling pays at ``approach_pain`` per unit (turning away from a
     crowded side is what earns it); False: coming closer costs, getting away earns nothing."""
+    backing_pays: bool = True
+    """With ``away_pays``, whether the fall pays also while the robot backs (measured l + r < 0);
+    False: only a turn or a spin away earns it, backing straight off is paid nothing for it."""
     prox_pain: float = 0.0
     """Pain per unit of the summed proximity after the evaluation (wall_pain; AVOID OBSTACLE's is
     1/400).  0: the level of nearness costs nothing (with 1/400 and 1/25 more runs parked)."""
+    evals_per_contestant: int = 0
+    """Evaluations in a row per contestant of GO AHEAD's tournaments (0: the controller's,
+    ControllerConfig.evals_per_contestant)."""
 
     def __post_init__(self):
+        if not isinstance(self.evals_per_contestant, int) or isinstance(self.evals_per_contestant, bool) \
+                or self.evals_per_contestant < 0:
+            raise ValueError(f"go_ahead.evals_per_contestant must be an int >= 0, got {self.evals_per_contestant!r}")
         if self.stall_as not in STALL_READINGS:
             raise ValueError(f"go_ahead.stall_as must be one of {', '.join(STALL_READINGS)}, "
                              f"got {self.stall_as!r}")
@@ -379,9 +388,10 @@ class GoAhead(Primitive):
 
     def fitness(self, ev):
         c = self.config
-        near = wall_pain(ev, c.prox_pain, c.approach_pain, c.away_pays) \
-            if c.prox_pain or c.approach_pain else 0.0
-        return forward_straight(ev.speeds) - near - self.bump_pain(ev)
+        speeds = ev.speeds
+        away = c.away_pays and (c.backing_pays or speeds[0] + speeds[1] >= 0)
+        near = wall_pain(ev, c.prox_pain, c.approach_pain, away) if c.prox_pain or c.approach_pain else 0.0
+        return forward_straight(speeds) - near - self.bump_pain(ev)
 
 
 #: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:

@@ -524,6 +524,11 @@ class OnlineController(RobotLoop):
             pend = self._pending[p] = _Pending(self.populations[p].select(self.rng))
         return pend
 
+    def _contest_evals(self, p: int) -> int:
+        """Evaluations per contestant of primitive ``p``'s tournaments: its own config's
+        ``evals_per_contestant`` where it sets one (GoAheadConfig), else the controller's."""
+        return getattr(self.primitives[p].config, "evals_per_contestant", 0) or self.config.evals_per_contestant
+
     def _score_primitive(self, p: int, pend: _Pending, ind, ev: Evaluation, fit: float) -> None:
         """Record primitive ``p``'s contestant's fitness; settle tournaments that are complete.
 
@@ -532,7 +537,7 @@ class OnlineController(RobotLoop):
         (``_unsettled``) before it is settled.
         """
         carry = self.config.carry_pain
-        k = self.config.evals_per_contestant
+        k = self._contest_evals(p)
         if carry:
             if self._prev is not None:  # the one before handed this one the bump
                 q, slot = self._prev
@@ -540,7 +545,7 @@ class OnlineController(RobotLoop):
                     else self._pending[q]
                 pain = carry * self.primitives[q].bump_pain(ev)
                 if slot < len(qp.fits):
-                    qp.fits[slot] -= pain / k
+                    qp.fits[slot] -= pain / self._contest_evals(q)
                 else:  # still in control of its evaluations
                     qp.acc -= pain
             if self._unsettled is not None:

@@ -103,6 +103,9 @@ class AvoidTaskConfig:
     """Pleasure (out of 40) below which the robot counts as standing."""
     proximity_cost: float = 1.0 / 8000.0
     """Cost per unit of the summed proximity after the evaluation (0..8184)."""
+    backing_pay: float = 1.0
+    """Share of its straight motion (speed_straight) that backing (measured l + r < 0) is paid:
+    1: as much as driving ahead; 0: nothing; -1: it costs what driving ahead pays."""
 
 
 class CollisionAvoidance(Task):
@@ -130,6 +133,8 @@ class CollisionAvoidance(Task):
         c = self.config
         pleasure = speed_straight(ev.speeds)  # 0..40; / 40: straight motion, ahead or back, 0..1
         idle = pleasure < c.idle_below
+        if ev.speeds[0] + ev.speeds[1] < 0:
+            pleasure *= c.backing_pay
         reward = pleasure / 40.0 - c.bump_cost * ev.bumps - c.idle_cost * idle \
             - c.contact_cost * bool(ev.info.get("in_contact", False)) \
             - _total(ev.after[PROX]) * c.proximity_cost
