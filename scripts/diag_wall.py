@@ -53,7 +53,10 @@ share of control steps ending in the band, and of the pairs driven: ahead (l + r
 10), arcs and pivots (|l - r| > 10), backing, standing; the nearer side's free space (the model's
 free_left / free_right) at the control step before each exit, the wall view's recalled ``lost``
 (steps since a side saw the wall, 0 past ``recall_steps``) at the step that exited and how many
-steps in a row before it the sides saw nothing; and how the planner's prediction
+steps in a row before it the sides saw nothing; at the steps with a recalled lost side
+(``just_lost``), per kind of pair (toward the lost side, ahead, away, pivot/back/stand) its share
+of the pairs driven, the realised reward that followed and the planner's best predicted value of
+that kind; and how the planner's prediction
 of the chosen pair compares with the target that followed (corr, bias) and with straight ahead.
 
 ``--set k=v`` overrides ControllerConfig fields as the CLI's ``--set`` does.
@@ -286,7 +289,10 @@ def run_memory(args):
                 pred = pred + lr._plan_pleasure
         steps.append({"cycle": lr.cycle, "pair": cand[c].tolist(), "explored": explored,
                       "free": list(M.free_space(obs)), "lost": int(lr._cases[c][M.LOST_COLUMN]),
-                      "pred": None if pred is None else (float(pred[c]), float(pred[ahead]))})
+                      "pred": None if pred is None else (float(pred[c]), float(pred[ahead])),
+                      "cat": _lost_cat(cand[c], steps_lost := int(lr._cases[c][M.LOST_COLUMN])),
+                      "cat_best": None if pred is None or not steps_lost else {
+                          k: float(pred[[_lost_cat(p, steps_lost) == k for p in cand]].max()) for k in LOST_CATS}})
         return c, explored
 
     def observe(ev):
@@ -336,6 +342,7 @@ def run_memory(args):
                 _age(abs(steps[i]["lost"])) for i in idx if steps[i].get("exit")).most_common(),
             "blind_steps_before_exit": collections.Counter(
                 _age(_blind_run(steps, i)) for i in idx if steps[i].get("exit")).most_common(),
+            "just_lost": _just_lost(steps, idx, real),
             "pred_chosen": round(float(pp[:, 0].mean()), 1) if len(pp) else None,
             "real_chosen": round(float(pp[:, 1].mean()), 1) if len(pp) else None,
             "corr": round(float(np.corrcoef(pp[:, 0], pp[:, 1])[0, 1]), 2) if len(pp) > 2 and pp[:, 0].std() > 0 else None,
@@ -352,6 +359,36 @@ def _blind(steps, idx):
               and lo <= steps[i - 1]["d"] < hi]
         if fr:
             out[f"{lo}-{hi}"] = round(float(np.mean(fr)), 2)
+    return out
+
+
+#: What a pair does relative to the side the wall was lost on (``_lost_cat``).
+LOST_CATS = ("toward", "ahead", "away", "pivot/back/stand")
+
+
+def _lost_cat(pair, lost: int) -> str | None:
+    """Forward and turning toward the side the wall was last seen on (|l - r| > 5), ahead, away;
+    or not forward; None while no wall is recalled."""
+    if not lost:
+        return None
+    l, r = int(pair[0]), int(pair[1])
+    if l + r <= 0 or abs(l - r) >= 30:
+        return "pivot/back/stand"
+    toward = (r - l) if lost > 0 else (l - r)
+    return "toward" if toward > 5 else "away" if toward < -5 else "ahead"
+
+
+def _just_lost(steps, idx, real):
+    """At the control steps with a recalled lost side: per kind of pair (LOST_CATS) its share of
+    the pairs driven, the realised discounted reward that followed, and the planner's best
+    predicted value of that kind (the mean over the steps)."""
+    js = [i for i in idx if steps[i]["cat"] is not None]
+    out = {"n": len(js)}
+    for k in LOST_CATS:
+        ch = [i for i in js if steps[i]["cat"] == k]
+        best = [steps[i]["cat_best"][k] for i in js if steps[i]["cat_best"]]
+        out[k] = (round(len(ch) / max(1, len(js)), 2), round(float(np.mean(real[ch])), 1) if ch else None,
+                  round(float(np.mean(best)), 1) if best else None)
     return out
 
 

@@ -435,6 +435,21 @@ def test_follow_terms_turn_toward_the_nearer_wall_and_see_nothing_in_the_open():
     assert F[3, 29:33].tolist() == [0, 0, 0, 0] and F[3, 33:].tolist() == [1, 30, 10, 2.5]
 
 
+def test_follow_terms_can_put_a_wall_just_lost_at_the_edge_of_sight():
+    from cgps.robot.learners.memory import FOLLOW_KNOTS, VIEWS, follow_terms
+    view = VIEWS["wall"]
+    edge = [62 - 1, 63, 63, 0, 0, 10, 20, 30]   # seen on the left at nearness 2 (the edge hat)
+    lost = [63, 63, 63, 2, 0, 10, 20, 30]       # lost on the left two steps ago
+    open_ = [63, 63, 63, 0, 0, 10, 20, 30]
+    F0 = follow_terms(view, np.array([edge, lost, open_]))
+    F = follow_terms(view, np.array([edge, lost, open_]), FOLLOW_KNOTS[1])
+    hats = F[:, 5:29].reshape(3, 6, 4)
+    # the wall just lost reads as the one at the edge of sight, the open floor as before
+    assert hats[1].tolist() == hats[0].tolist() and np.array_equal(F[2], F0[2])
+    assert F[1, 33:].tolist() == [1, 0, 0, 0]  # the just-lost block keeps its constant alone
+    assert F0[1, 5:9].tolist() == [30, 10, 2.5, 0]  # by default the clear hat's
+
+
 def test_the_wall_view_recalls_the_side_the_wall_was_last_seen_on():
     from cgps.robot.learners.memory import _lost
     # rows: free left, right, front, lost (the last step's recalled value)
@@ -447,6 +462,10 @@ def test_the_wall_view_recalls_the_side_the_wall_was_last_seen_on():
     assert _lost((63, 63, 63, 63), [[63, 63, 63, 5]], 30) == 6     # a longer recall goes on
     assert _lost((63, 63, 63, 63), [[63, 63, 63, 0]], 30) == 0     # not seen within it
     assert _lost((63, 63, 63, 63), [], 30) == 0                    # nothing recalled
+    # the learner's pending steps are (model inputs, utility, painful): a painful step ends it
+    assert _lost((63, 63, 63, 63), [([63, 63, 63, 3], -200, True)], 30) == 4
+    assert _lost((63, 63, 63, 63), [([63, 63, 63, 3], -200, True)], 30, pain_ends=True) == 0
+    assert _lost((63, 63, 63, 63), [([50, 63, 63, 0], -200, True)], 30, pain_ends=True) == 1
 
 
 def test_wall_utility_pays_the_band_only_where_the_wall_is_seen():

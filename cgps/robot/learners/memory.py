@@ -181,7 +181,8 @@ TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
     None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP,
            "plan_pleasure": "task", "program_term": True,
            "explore_top": EXPLORE_TOP, "explore_in_pain": EXPLORE_IN_PAIN, "pain_below": PAIN_BELOW,
-           "seen_pay": False, "contact_pain": 0.0, "recall_steps": RECALL_STEPS},
+           "seen_pay": False, "contact_pain": 0.0, "recall_steps": RECALL_STEPS,
+           "lost_nearness": 0.0},
     "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", program_term=True),
     "wall": WALL_DEFAULTS,
 }
@@ -304,6 +305,15 @@ class MemoryConfig:
     """Wall: how many control steps the wall view's ``lost`` recalls the side the wall was last
     seen on (``_lost``; HORIZON - 1, 0.5 s, before: the events waiting for their horizon); None:
     the task's."""
+    lost_nearness: float | None = None
+    """Wall, regress "follow": the nearness (0 clear .. 127 touching) at which ``follow_terms``
+    puts a wall just lost (recalled by ``lost``, not seen): 0 the clear hat's, shared with the open
+    floor; FOLLOW_KNOTS[1] (2, a white wall at 40 mm) the edge of sight's, whose weights the
+    many events with the wall in sight fit.  None: the task's."""
+    recall_pain_ends: bool = False
+    """Wall: a painful control step (an exit from the band, a bump) ends the recall of the lost
+    side (``_lost``): the robot felt it leave the band and is in the open, where the frame looks
+    as it does in the band's blind part."""
     loo: bool = True
     """With regress "inputs", a model's error is its leave-one-out error over the memory (each
     event predicted by the fit on the others; Regression.fit)."""
@@ -385,7 +395,7 @@ class MemoryConfig:
         return None not in (self.tournaments_per_step, self.regress, self.pleasure_steps,
                             self.plan_pleasure, self.program_term, self.explore_top,
                             self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain,
-                            self.recall_steps)
+                            self.recall_steps, self.lost_nearness)
 
     def to_dict(self) -> dict[str, Any]:
         """The whole config, its GP's too, as nested JSON-able dicts (cgps.common.to_dict)."""
@@ -468,10 +478,10 @@ class ModelView(NamedTuple):
     pleasure: Callable[[np.ndarray, np.ndarray], np.ndarray]
     free_columns: tuple[int, ...] = (0, 1, 2, 3)
     #: If set, the last sensor aggregate is recalled rather than seen: recall(the sensor
-    #: aggregates now, the model inputs of the learner's last control steps, oldest first (the
-    #: events waiting for their horizon, so a checkpoint holds them), MemoryConfig.recall_steps)
+    #: aggregates now, the learner's last control steps, oldest first (the events waiting for
+    #: their horizon, so a checkpoint holds them), MemoryConfig.recall_steps, .recall_pain_ends)
     #: -> its value.
-    recall: Callable[[tuple[int, ...], list, int], int] | None = None
+    recall: Callable[[tuple[int, ...], list, int, bool], int] | None = None
 
     @property
     def input_names(self) -> tuple[str, ...]:
@@ -489,19 +499,24 @@ SIDE_SEEN_BELOW = 62
 LOST_COLUMN = 3
 
 
-def _lost(now, past, limit: int) -> int:
+def _lost(now, past, limit: int, pain_ends: bool = False) -> int:
     """The wall view's recalled aggregate: 0 while a side sees something (free space under
     SIDE_SEEN_BELOW on the left or the right); else +j (-j) when the wall was last seen, nearer on
     the left (right), j control steps back, j <= ``limit`` (MemoryConfig.recall_steps); 0 when
-    it was not seen within them.  ``past``: the model inputs of the learner's last control steps,
-    oldest first; only the newest is read (its own ``lost`` counts on), so the recall reaches
-    beyond the events waiting for their horizon and a checkpoint still holds it.  The frame
-    cannot tell a robot that has just left a wall on its left from one in the open."""
+    it was not seen within them, and with ``pain_ends`` (MemoryConfig.recall_pain_ends) once a
+    painful step came after it (in the wall task an exit from the band: the robot is outside).
+    ``past``: the learner's last control steps, oldest first, each (model inputs, utility,
+    painful) or its model inputs alone; only the newest is read (its own ``lost`` counts on), so
+    the recall reaches beyond the events waiting for their horizon and a checkpoint still holds
+    it.  The frame cannot tell a robot that has just left a wall on its left from one in the open."""
     if min(now[0], now[1]) < SIDE_SEEN_BELOW or not past:
         return 0
-    x = past[-1]
+    last = past[-1]
+    x, hurt = (last[0], bool(last[2])) if isinstance(last, tuple) else (last, False)
     if min(x[0], x[1]) < SIDE_SEEN_BELOW:
         return 1 if x[0] <= x[1] else -1
+    if pain_ends and hurt:
+        return 0
     j = int(x[LOST_COLUMN])
     return j + (1 if j > 0 else -1) if j and abs(j) < limit else 0
 
@@ -576,7 +591,7 @@ def interactions(view: ModelView, X: np.ndarray, action_terms: bool = False,
 FOLLOW_KNOTS = (0.0, 2.0, 12.0, 37.0, 87.0, 127.0)
 
 
-def follow_terms(view: ModelView, X: np.ndarray) -> np.ndarray:
+def follow_terms(view: ModelView, X: np.ndarray, lost_nearness: float = 0.0) -> np.ndarray:
     """The regression's columns for ``regress="follow"`` (wall following) from model inputs X (n, k):
     the sensor aggregates and the approach, then, for each hat function of the nearer side's
     nearness (FOLLOW_KNOTS: piecewise linear between them), that hat times the candidate's forward
@@ -592,16 +607,22 @@ def follow_terms(view: ModelView, X: np.ndarray) -> np.ndarray:
     followed on the left from one on the right.  The hats let each distance have its own weights;
     the square lets the best turn at a distance be a graded one, not a pivot (a prediction linear
     in the speeds is best at a corner of the candidates' diamond: straight on or a pivot).
+
+    ``lost_nearness`` (MemoryConfig.lost_nearness): where the wall was just lost, the hats read
+    at least this nearness (0: the clear hat's, as in the open), and the just-lost block keeps
+    its constant alone (its motion columns read 0: the hats' weights are the motion's).
     """
     X = np.asarray(X, dtype=np.float64)
     k_s = len(view.sensor_names)
     near = nearness(view, X)                         # left, right, front (the wall view's)
     nl, nr, nf = near[:, 0], near[:, 1], near[:, 2]
-    n = np.maximum(nl, nr)
-    l, r = X[:, k_s + 1], X[:, k_s + 2]
-    turn = r - l
     lost = X[:, k_s - 1] if view.recall is not None else np.zeros(len(X))
     seen = np.minimum(X[:, 0], X[:, 1]) < SIDE_SEEN_BELOW
+    n = np.maximum(nl, nr)
+    if lost_nearness:   # a wall just lost as one at the edge of sight (its hats' weights)
+        n = np.where((lost != 0) & ~seen, np.maximum(n, lost_nearness), n)
+    l, r = X[:, k_s + 1], X[:, k_s + 2]
+    turn = r - l
     # toward the nearer side's wall while one is seen, toward the side it was last seen on after
     toward = np.where(seen, np.where(nl >= nr, turn, -turn), np.sign(lost) * turn)
     toward = np.where(seen | (lost != 0), toward, 0.0)
@@ -614,7 +635,8 @@ def follow_terms(view: ModelView, X: np.ndarray) -> np.ndarray:
         cols.append(np.stack([h * fwd, h * toward, h * sq, h * back], axis=1))
     cols.append(np.stack([nf * fwd, nf * toward, nf * np.abs(turn), nf * back], axis=1))
     just_lost = ((lost != 0) & ~seen).astype(np.float64)
-    cols.append(np.stack([just_lost, just_lost * fwd, just_lost * toward, just_lost * sq], axis=1))
+    jl_motion = 0.0 if lost_nearness else just_lost   # with lost_nearness the hats hold its motion
+    cols.append(np.stack([just_lost, jl_motion * fwd, jl_motion * toward, jl_motion * sq], axis=1))
     return np.concatenate(cols, axis=1)
 
 
@@ -940,7 +962,8 @@ class MemoryLearner(RobotLoop):
             self.features = lambda X: interactions(view, X, terms, state)
         elif cfg.regress == "follow":
             view = self.view
-            self.features = lambda X: follow_terms(view, X)
+            ln = cfg.lost_nearness
+            self.features = lambda X: follow_terms(view, X, ln)
         else:
             self.features = None
         self.gate = ((lambda X: nearness_gate(view, X))
@@ -1009,8 +1032,8 @@ class MemoryLearner(RobotLoop):
         seen = self.view.sensors(frame)
         cases[:, :k_s] = seen
         if self.view.recall is not None:
-            cases[:, k_s - 1] = self.view.recall(seen, [x for x, _, _ in self._pending[-1:]],
-                                                 self.config.recall_steps)
+            cases[:, k_s - 1] = self.view.recall(seen, self._pending[-1:], self.config.recall_steps,
+                                                 self.config.recall_pain_ends)
         cases[:, k_s] = approach(frame, self.candidates[:, 0], self.candidates[:, 1])
         return model.fn(cases)[:, 0].astype(np.int64)
 
