@@ -182,7 +182,7 @@ TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
            "plan_pleasure": "task", "program_term": True,
            "explore_top": EXPLORE_TOP, "explore_in_pain": EXPLORE_IN_PAIN, "pain_below": PAIN_BELOW,
            "seen_pay": False, "contact_pain": 0.0, "recall_steps": RECALL_STEPS,
-           "lost_nearness": 0.0},
+           "lost_nearness": 0.0, "recall_pain_ends": False},
     "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", program_term=True),
     "wall": WALL_DEFAULTS,
 }
@@ -310,10 +310,10 @@ class MemoryConfig:
     puts a wall just lost (recalled by ``lost``, not seen): 0 the clear hat's, shared with the open
     floor; FOLLOW_KNOTS[1] (2, a white wall at 40 mm) the edge of sight's, whose weights the
     many events with the wall in sight fit.  None: the task's."""
-    recall_pain_ends: bool = False
+    recall_pain_ends: bool | None = None
     """Wall: a painful control step (an exit from the band, a bump) ends the recall of the lost
     side (``_lost``): the robot felt it leave the band and is in the open, where the frame looks
-    as it does in the band's blind part."""
+    as it does in the band's blind part.  None: the task's."""
     loo: bool = True
     """With regress "inputs", a model's error is its leave-one-out error over the memory (each
     event predicted by the fit on the others; Regression.fit)."""
@@ -395,7 +395,7 @@ class MemoryConfig:
         return None not in (self.tournaments_per_step, self.regress, self.pleasure_steps,
                             self.plan_pleasure, self.program_term, self.explore_top,
                             self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain,
-                            self.recall_steps, self.lost_nearness)
+                            self.recall_steps, self.lost_nearness, self.recall_pain_ends)
 
     def to_dict(self) -> dict[str, Any]:
         """The whole config, its GP's too, as nested JSON-able dicts (cgps.common.to_dict)."""
