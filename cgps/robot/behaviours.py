@@ -294,11 +294,20 @@ class GoAheadConfig:
     away_pays: bool = True
     """Whether the summed proximity falling pays at ``approach_pain`` per unit (turning away from a
     crowded side is what earns it); False: coming closer costs, getting away earns nothing."""
+    backing_pays: bool = True
+    """With ``away_pays``, whether the fall pays also while the robot backs (measured l + r < 0);
+    False: only a turn or a spin away earns it, backing straight off is paid nothing for it."""
     prox_pain: float = 0.0
     """Pain per unit of the summed proximity after the evaluation (wall_pain; AVOID OBSTACLE's is
     1/400).  0: the level of nearness costs nothing (with 1/400 and 1/25 more runs parked)."""
+    evals_per_contestant: int = 0
+    """Evaluations in a row per contestant of GO AHEAD's tournaments (0: the controller's,
+    ControllerConfig.evals_per_contestant)."""
 
     def __post_init__(self):
+        if not isinstance(self.evals_per_contestant, int) or isinstance(self.evals_per_contestant, bool) \
+                or self.evals_per_contestant < 0:
+            raise ValueError(f"go_ahead.evals_per_contestant must be an int >= 0, got {self.evals_per_contestant!r}")
         if self.stall_as not in STALL_READINGS:
             raise ValueError(f"go_ahead.stall_as must be one of {', '.join(STALL_READINGS)}, "
                              f"got {self.stall_as!r}")
@@ -379,9 +388,10 @@ class GoAhead(Primitive):
 
     def fitness(self, ev):
         c = self.config
-        near = wall_pain(ev, c.prox_pain, c.approach_pain, c.away_pays) \
-            if c.prox_pain or c.approach_pain else 0.0
-        return forward_straight(ev.speeds) - near - self.bump_pain(ev)
+        speeds = ev.speeds
+        away = c.away_pays and (c.backing_pays or speeds[0] + speeds[1] >= 0)
+        near = wall_pain(ev, c.prox_pain, c.approach_pain, away) if c.prox_pain or c.approach_pain else 0.0
+        return forward_straight(speeds) - near - self.bump_pain(ev)
 
 
 #: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:
@@ -796,9 +806,50 @@ class FindDarkConfig:
     (docs/results.md, "Hiding in the dark, session 6"): 63.3 against 66.8 s at cycle 1000, the
     default arena 24.0 against 74.6: not taken."""
 
+    follow_in_light: bool = True
+    """Whether the light inputs carry SEEK OBSTACLE's wall-follow error, scaled by the light: r0 =
+    left + e', r1 = right - e' (e' = follow_error (SeekObstacleConfig's "follow" numbers) times the
+    summed light inputs >> FREE_BY_LIGHT, about 1.2 e in the room light, 0 in the dark), so that
+    the identity program drives straight on in the open, follows the first wall it meets round
+    the combs of a serpentine, and still stands in the dark.  Where the light is flat (all the
+    floor but the 80-120 mm ramp at a dark area's edge: ``diag_dark.py --mode cover``) the light
+    inputs say nothing, and a robot that wanders off walls goes over 3-9 new floor cells a
+    minute (corridors family, seeds 1000-1005) against the 30 or so a follower would.  The
+    identity program so made (learning off, SELECT ACTION fixed on FIND DARK) found the dark on
+    four corridors-family arenas in 7 of 8 runs (23-260 s), the plain coward in none (pressed
+    against the first wall).  Taken with ``follow_gain`` 1: see there."""
+
+    follow_gain: float = 1.0
+    """Weight of SEEK OBSTACLE's "follow" pay where it is light (scaled by how light): the forward
+    motion along a wall, times how near the follower's line (SeekObstacleConfig's numbers, capped
+    at the follower's own speed), or its ``follow_outside`` share of the straight motion where no
+    wall is seen.  0: none.  Where the light is flat only covering the floor finds the dark, and
+    following walls covers a serpentine's combs; the explore pay (speed_straight) pays a robot
+    shuttling up and down one corridor as much.  Without it the follower of ``follow_in_light``
+    is not kept by the tournaments (55.1 -> 59.5 s, within the noise).  Measured with
+    ``follow_in_light``, seconds in the dark at cycle 1000 (paper's protocol, seeds 1000-1011),
+    mean of eight arenas: 55.1 -> 87.4 s (default, gen:102, gen:110, gen:119, gen:103, gen:113,
+    gen:115, gen:128; runs >= 60 s 44 -> 67 of 96) and, on eight arenas not looked at before,
+    79.6 -> 96.6 s (dark_rooms, grey, cluttered, gen:118, gen:121, gen:111, gen:120, gen:137;
+    59 -> 71 of 96; cluttered 12.7 -> 71.9) (docs/results.md, "Hiding in the dark, session 7")."""
+
     def __post_init__(self):
         if not 0.0 <= self.still_from < 1.0:
             raise ValueError(f"find_dark.still_from must be in [0, 1), got {self.still_from!r}")
+
+
+#: SEEK OBSTACLE's "follow" numbers (its defaults), for FindDarkConfig.follow_in_light.
+FIND_DARK_FOLLOW = SeekObstacleConfig()
+
+
+def _follow_pay(ev) -> float:
+    """SEEK OBSTACLE's "follow" pay (its default numbers), without its pains."""
+    f = FIND_DARK_FOLLOW
+    moved = min(forward_motion(ev.speeds), 2.0 * (f.follow_base >> OUTPUT_SHIFT))
+    near = follow_closeness(ev.after, f.follow_target, f.follow_front, f.follow_tolerance, f.follow_floor)
+    if near is None:
+        return f.follow_outside * forward_straight(ev.speeds)
+    return moved * near
 
 
 @register_primitive
@@ -808,7 +859,10 @@ class FindDark(Primitive):
     Inputs (6): r0 the light on the left (ambient sensors 0-2), r1 on the
     right (3-5), both as light_inputs (about 76 in the room light, 0 in the
     dark; uncrossed, so that the identity program turns toward the darker
-    side and stands in the dark), r2 the left minus the right, r3 the free
+    side and stands in the dark; with ``follow_in_light``, the default, plus
+    and minus SEEK OBSTACLE's wall-follow error scaled by the light, so that
+    it follows walls where the light is flat), r2 the left minus the right
+    (the light alone), r3 the free
     space on the right and r4 on the left (crossed as AVOID's, so that
     ``r0 = r0 + r3`` slows the left motor when the right side is crowded and
     turns away from the wall), r5 the free space in front.  Without the free
@@ -819,7 +873,9 @@ class FindDark(Primitive):
     still_gain times how dark and how still (standing in the dark pays),
     plus explore_gain * speed_straight of the measured speeds scaled by how
     light it is (0 in the dark, 1 at 50: exploring pays where there is no
-    gradient yet), minus contact_pain if it ends pressed against a wall,
+    gradient yet), plus follow_gain times SEEK OBSTACLE's follow pay scaled
+    the same way (driving along walls covers the floor where the light has
+    no gradient), minus contact_pain if it ends pressed against a wall,
     minus wall_pain times the pain of nearness, minus bump_pain per
     collision; these three pains scaled by how light it is (pain_in_dark 0:
     in the dark the pay is the light sensors' and the wheels' alone, the
@@ -841,10 +897,16 @@ class FindDark(Primitive):
     def inputs(self, frame):
         left, right = light_inputs(frame)
         fl, fr, ff, _ = free_space(frame)
+        diff = left - right
+        if self.config.follow_in_light:
+            f = FIND_DARK_FOLLOW
+            e = (follow_error(frame, f.follow_target, f.follow_front, f.follow_shift, f.follow_floor)
+                 * (left + right)) >> FREE_BY_LIGHT
+            left, right = left + e, right - e
         if self.config.free_by_light:
             g = left + right
             fl, fr, ff = (fl * g) >> FREE_BY_LIGHT, (fr * g) >> FREE_BY_LIGHT, (ff * g) >> FREE_BY_LIGHT
-        return _i32(left, right, left - right, fr, fl, ff)
+        return _i32(left, right, diff, fr, fl, ff)
 
     def fitness(self, ev):
         c = self.config
@@ -856,7 +918,8 @@ class FindDark(Primitive):
         pains = self.bump_pain(ev) + c.wall_pain * wall_pain(ev, c.prox_pain, c.approach_pain)
         full = contact if c.contact_in_dark else 0.0  # charged wherever it is
         pains += contact - full                         # charged by how light it is
-        return (-full + c.level_gain * now + c.gradient_gain * (now - was)
+        follow = c.follow_gain * light * _follow_pay(ev) if c.follow_gain else 0.0
+        return (-full + follow + c.level_gain * now + c.gradient_gain * (now - was)
                 + c.still_gain * max(0.0, (1.0 - light - c.still_from) / (1.0 - c.still_from))
                 * stillness(ev.speeds)
                 + light * c.explore_gain * speed_straight(ev.speeds)
@@ -870,7 +933,8 @@ class FindDark(Primitive):
 #: blocked.  It shows what these inputs and outputs allow (an upper bound for what evolution can
 #: find): with SELECT ACTION always choosing it and learning off, it holds 120 s in the dark in
 #: the last of two windows on the default arena, seeds 1000-1003 (docs/results.md,
-#: "Hiding in the dark, session 4"; ``scripts/diag_dark.py --hand``).
+#: "Hiding in the dark, session 4"; ``scripts/diag_dark.py --hand``).  It is written for the plain
+#: light inputs (FindDarkConfig.follow_in_light False).
 HAND_FIND_DARK = """
 r3 = r3 + 64   # free space on the right, 0 (touching) .. 127 (clear)
 r4 = r4 + 64   # on the left

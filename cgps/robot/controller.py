@@ -140,6 +140,14 @@ class ControllerConfig:
     has felt more than this many bumps (ev.bumps) in the last ``window_cycles`` cycles, and are
     scored only, as with learning off, while it has felt fewer (docs/results.md "Adaptation,
     session 6"; 0.5: learn while any bump was felt)."""
+    pain_gate_from: int = 0
+    """With ``pain_gate``: the tournament cycle from which the gate holds (0: from the start).  Before
+    it the robot learns as without a gate, so a learned robot (``cgps reproduce adapt``: 1000
+    cycles) keeps its programs afterwards until a change hurts it; a fresh robot (cycle 0) learns
+    ungated.  Measured with ``cgps reproduce adapt`` on seeds 1000-1023: where nothing hurts the
+    gated robot is its frozen twin (learning costs nothing), but where a change hurts it learns
+    later, and the first-window wins of the plain learner become ties (docs/results.md
+    "Adaptation, session 7"): not a default."""
     go_ahead: GoAheadConfig = field(default_factory=GoAheadConfig)
     """GO AHEAD's reward-shaping numbers (cgps.robot.behaviours)."""
     avoid_obstacle: AvoidObstacleConfig = field(default_factory=AvoidObstacleConfig)
@@ -171,6 +179,9 @@ class ControllerConfig:
         if not isinstance(self.pain_gate, (int, float)) or isinstance(self.pain_gate, bool) \
                 or not 0 <= self.pain_gate < float("inf"):
             raise ValueError(f"pain_gate must be a finite number >= 0, got {self.pain_gate!r}")
+        if not isinstance(self.pain_gate_from, int) or isinstance(self.pain_gate_from, bool) \
+                or self.pain_gate_from < 0:
+            raise ValueError(f"pain_gate_from must be an int >= 0, got {self.pain_gate_from!r}")
         if not isinstance(self.window_cycles, int) or self.window_cycles < 1:
             raise ValueError(f"window_cycles must be an int >= 1, got {self.window_cycles!r}")
 
@@ -524,6 +535,11 @@ class OnlineController(RobotLoop):
             pend = self._pending[p] = _Pending(self.populations[p].select(self.rng))
         return pend
 
+    def _contest_evals(self, p: int) -> int:
+        """Evaluations per contestant of primitive ``p``'s tournaments: its own config's
+        ``evals_per_contestant`` where it sets one (GoAheadConfig), else the controller's."""
+        return getattr(self.primitives[p].config, "evals_per_contestant", 0) or self.config.evals_per_contestant
+
     def _score_primitive(self, p: int, pend: _Pending, ind, ev: Evaluation, fit: float) -> None:
         """Record primitive ``p``'s contestant's fitness; settle tournaments that are complete.
 
@@ -532,7 +548,7 @@ class OnlineController(RobotLoop):
         (``_unsettled``) before it is settled.
         """
         carry = self.config.carry_pain
-        k = self.config.evals_per_contestant
+        k = self._contest_evals(p)
         if carry:
             if self._prev is not None:  # the one before handed this one the bump
                 q, slot = self._prev
@@ -540,7 +556,7 @@ class OnlineController(RobotLoop):
                     else self._pending[q]
                 pain = carry * self.primitives[q].bump_pain(ev)
                 if slot < len(qp.fits):
-                    qp.fits[slot] -= pain / k
+                    qp.fits[slot] -= pain / self._contest_evals(q)
                 else:  # still in control of its evaluations
                     qp.acc -= pain
             if self._unsettled is not None:
@@ -576,7 +592,8 @@ class OnlineController(RobotLoop):
     def _settle(self, pop: Population, pend: _Pending) -> None:
         """The tournament's winners breed over its losers (with learning off: only scored)."""
         gate = self.config.pain_gate
-        if self.config.learn and (gate <= 0 or sum(self._bumps) > gate):
+        if self.config.learn and (gate <= 0 or self.cycle < self.config.pain_gate_from
+                                  or sum(self._bumps) > gate):
             pop.replace(pend.idx, pend.fits, self.rng)
         else:
             pop.score(pend.idx, pend.fits)
