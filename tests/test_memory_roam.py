@@ -50,7 +50,8 @@ def test_odometry_dead_reckons_from_the_encoders_alone():
 
 def test_roam_gain_pays_for_leaving_the_tracks_centre():
     moves = candidate_moves(np.array([[20, 20], [-20, -20], [20, -20]]), ticks=10)
-    assert moves.ravel().tolist() == pytest.approx([16.0, 0.0, -16.0, 0.0, 0.0, 0.0])
+    assert moves[:, :2].ravel().tolist() == pytest.approx([16.0, 0.0, -16.0, 0.0, 0.0, 0.0])
+    assert moves[:, 2].tolist() == pytest.approx([0.0, 0.0, -32 / WHEEL_BASE_MM])
     o = Odometry(span=10)
     for k in range(1, 6):                                # came along +x to (80, 0)
         o.update(frame(0, 0), frame(200, 200))
@@ -102,3 +103,67 @@ def test_roam_checkpoint_resumes_exactly_odometry_included():
     assert resumed.env.unwrapped.pose == full.env.unwrapped.pose
     full.env.close()
     resumed.env.close()
+
+
+def test_the_dead_reckoned_map_pays_a_cell_not_visited_lately():
+    o = Odometry(span=3, cell_mm=100.0, fresh_steps=20)
+    o.y = 50.0                                          # mid-cell across
+    fresh = []
+    for _ in range(8):                                  # 16 mm a step along +x: cells 0 then 1
+        o.update(frame(0, 0), frame(200, 200))
+        fresh.append(o.fresh)
+    assert fresh == [True, False, False, False, False, False, True, False]   # x 16 .. 128
+    half = round(math.pi / 2 * WHEEL_BASE_MM / ENCODER_MM_PER_PULSE)        # turn round
+    o.update(frame(0, 0), frame(-half, half))
+    back = []
+    for _ in range(3):                                  # back into cell 0, visited 3 steps ago
+        o.update(frame(0, 0), frame(200, 200))
+        back.append(o.fresh)
+    assert o.cell == (0, 0) and back == [False, False, False]
+    assert abs(o.th) == pytest.approx(math.pi, abs=0.01)
+    o.steps += 21                                       # ... and long ago
+    o.update(frame(0, 0), frame(2000, 2000))            # to cell -1, never visited
+    assert o.cell == (-1, 0) and o.fresh
+    state = json.loads(json.dumps(o.state_dict()))
+    p = Odometry(span=3, cell_mm=100.0, fresh_steps=20)
+    p.load_state_dict(state)
+    assert p.state_dict() == o.state_dict()
+
+
+def test_cell_pay_enters_the_events_targets():
+    def memory_targets(pay):
+        L = MemoryLearner(FakeKhepera(seed=3), "avoid",
+                          config(learn=False, memory_size=400, cell_pay=pay, window_cycles=5,
+                                 explore_in_pain=0.0), seed=2)
+        L.run(10)
+        X, y = L.memory.cases()
+        return X.copy(), y.astype(float), L.odometry.steps
+
+    X0, y0, n0 = memory_targets(0.0)
+    X1, y1, n1 = memory_targets(1000.0)
+    assert n0 == n1 == 120 and (X0 == X1).all()         # learning off: the same drive either way
+    d = y1 - y0
+    assert (d >= 0).all() and d.max() >= 1000 * 0.8 ** 5 - 1
+    with pytest.raises(ValueError, match="cell_pay"):
+        MemoryConfig(cell_pay=-1.0)
+
+
+def test_turn_pay_credits_a_new_heading_only_to_a_robot_that_got_nowhere():
+    moves = candidate_moves(np.array([[20, 20], [-20, -20], [20, -20]]), ticks=10)
+    o = Odometry(span=4)
+    for k in range(4):                                  # a shuttle: ahead, back, ahead, back
+        o.update(frame(0, 0), frame(200, 200) if k % 2 == 0 else frame(-200, -200))
+    g = o.turn_gain(moves, bored_mm=100.0)
+    assert g.tolist() == pytest.approx([0.0, 0.0, 32 / WHEEL_BASE_MM])      # the pivot turns away
+    assert o.turn_gain(moves, bored_mm=0.0).tolist() == [0.0, 0.0, 0.0]     # not bored
+    run = Odometry(span=4)
+    for _ in range(4):                                  # a run: 48 mm over its track is somewhere at 40
+        run.update(frame(0, 0), frame(200, 200))
+    assert run.turn_gain(moves, bored_mm=40.0).tolist() == [0.0, 0.0, 0.0]
+    spin = Odometry(span=4)
+    quarter = round(math.pi / 4 * WHEEL_BASE_MM / ENCODER_MM_PER_PULSE)
+    for _ in range(4):                                  # pivoting: has faced every way
+        spin.update(frame(0, 0), frame(-quarter, quarter))
+    assert np.abs(spin.turn_gain(moves, bored_mm=100.0)).max() < 0.01
+    with pytest.raises(ValueError, match="turn_pay"):
+        MemoryConfig(turn_pay=-1.0)

@@ -92,6 +92,7 @@ from cgps_sim.khepera import ENCODER_MM_PER_PULSE, WHEEL_BASE_MM, arc_chord
 from ..behaviours import (AMB, AMB_SHIFT, FREE_HALF, MAX_SPEED, Evaluation, PRIMITIVES, forward_motion,
                           forward_straight, free_space, get_primitive)
 from ..controller import WINDOW_CYCLES, RobotLoop
+from ..measures import FLOOR_CELL_MM
 from ..tasks import Task, get_task
 
 #: Checkpoint format of the learner's state.
@@ -156,6 +157,10 @@ PAIN_BELOW = -40.0
 #: MemoryConfig.roam_span's default: the control steps of dead-reckoned track (3 s at 3 substeps)
 #: whose centre the exploration drive pays for moving away from.
 ROAM_SPAN = 30
+#: MemoryConfig.cell_fresh_steps's default: a floor cell of the robot's own dead-reckoned map pays
+#: ``cell_pay`` when entered if it was not visited in this many control steps (60 s at 3 substeps,
+#: half of a measurement window).
+CELL_FRESH_STEPS = 600
 
 
 #: The settings MemoryConfig leaves to the task (its None fields), by task (None: the others).
@@ -182,13 +187,20 @@ WALL_DEFAULTS = {"regress": "follow", "tournaments_per_step": 0, "program_term":
                  "pleasure_steps": (1 - DISCOUNT ** HORIZON) / (1 - DISCOUNT), "plan_pleasure": "task",
                  "explore_top": SPEEDS_PER_WHEEL ** 2, "explore_in_pain": 0.5, "pain_below": -150.0,
                  "seen_pay": True, "contact_pain": 40.0}
+#: Avoid's exploration (docs/results.md, "The memory learner, session 7"): ``turn_pay`` credits a
+#: robot that got nowhere for turning from the heading it kept (the shuttle at the edge of
+#: sensing), the designed columns alone rank the pairs (no random program's term, which spun robots
+#: on the spot in the open), and a pair drawn from all 81 three times in ten right after pain frees
+#: the robots pressed against walls that the columns alone leave.  Seeds 1000-1011, 600 cycles:
+#: grey 10 / 12 learned against 2, cluttered 0 against 1 (on 2-15 floor cells, none shuttling).
+AVOID_ROAM = {"turn_pay": 500.0, "program_term": False, "explore_in_pain": 0.3}
 TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
     None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP,
            "plan_pleasure": "task", "program_term": True,
            "explore_top": EXPLORE_TOP, "explore_in_pain": EXPLORE_IN_PAIN, "pain_below": PAIN_BELOW,
-           "seen_pay": False, "contact_pain": 0.0, "recall_steps": RECALL_STEPS,
+           "seen_pay": False, "contact_pain": 0.0, "turn_pay": 0.0, "recall_steps": RECALL_STEPS,
            "lost_nearness": 0.0, "recall_pain_ends": False},
-    "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", program_term=True),
+    "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", **AVOID_ROAM),
     "wall": WALL_DEFAULTS,
 }
 
@@ -306,10 +318,47 @@ class MemoryConfig:
     rule's floor cells measure the same thing, so its figures are shown with the collisions and
     contact too (docs/results.md, session 7).  The events' targets do not hold it (the planner
     knows it, as it knows the pleasure); learning off has it too (the control is the drive with
-    random models)."""
+    random models).  Measured, cluttered, seeds 1000-1011, 600 cycles: 10 made 14.1 collisions a
+    window from cycle 200 on against the default's 1.05 (2 / 12 learned against 1): in a shuttle
+    the track's centre is the middle of its 16 mm, so backing and going ahead both cross it (gain
+    0, as a pivot's), and the drive credits only translation, into walls as much as anywhere."""
     roam_span: int = ROAM_SPAN
     """With roam, how many of the last control steps' dead-reckoned positions the track's centre
     is the mean of."""
+    cell_pay: float = 0.0
+    """An exploration drive in the utility (0: off): a control step that brings the robot into a
+    floor cell of its own dead-reckoned map (``Odometry``: the frame's wheel encoders, never the
+    simulator's pose; ``cell_mm`` a side) that it was not in for ``cell_fresh_steps`` is paid this
+    much (40: a step of full speed ahead), in the events' targets, so that the world model learns
+    which pairs lead to new ground where (a pivot at a wall that opens a run, against a shuttle's
+    backing that never does) and the planner drives it.  Added because the task's reward does not
+    pay for covering ground: on it every planner measured preferred a shuttle at the edge of
+    sensing (docs/results.md, "The memory learner, session 6").  The class rule's floor cells
+    (measures.FLOOR_CELL_MM) count the same thing, so its figures are shown with the collisions
+    and contact, and on arenas not tuned on (docs/results.md, session 7).  Measured, cluttered,
+    seeds 1000-1011, 600 cycles: 200 gave 1 / 12 learned as the default, 3.27 collisions a window
+    from cycle 200 on against 1.05 (the model's columns cannot tell a fresh cell, and pivots near
+    walls are never driven there)."""
+    turn_pay: float | None = None
+    """An exploration drive for a robot that has got nowhere (0: off): while its dead-reckoned
+    position moved less than ``bored_mm`` over the last ``roam_span`` control steps, the planner
+    credits each candidate this much utility per radian its step turns the robot's heading away
+    from the mean heading of those steps (less per radian back toward it), times how steady
+    that heading was (the mean resultant length of the headings, 1 for a shuttle, which never
+    turns, about 0 for a robot pivoting on the spot, which has faced every way).  The task's
+    reward pays a shuttle at the edge of sensing (ahead one step, back the next) as much as a
+    run, and a pivot at the wall nothing (docs/results.md, "The memory learner, session 6").
+    Measured, seeds 1000-1011, 600 cycles, 500: grey 4 / 12 learned against 2, collisions a window
+    from cycle 200 on 4.42 against 1.83; cluttered 0 against 1, 1.30 against 1.05 (the shuttles
+    broken, the random program's term spinning robots in the open instead; docs/results.md,
+    session 7).  None: the task's (avoid AVOID_ROAM's, the others 0)."""
+    bored_mm: float = 100.0
+    """With turn_pay, the net displacement over roam_span control steps under which the robot
+    counts as having got nowhere (a floor cell; a run at full speed covers 480 mm in 30 steps)."""
+    cell_mm: float = FLOOR_CELL_MM
+    """With cell_pay, the side of the dead-reckoned map's cells (mm; the class rule's)."""
+    cell_fresh_steps: int = CELL_FRESH_STEPS
+    """With cell_pay, the control steps after which a cell visited pays again."""
     seen_pay: bool | None = None
     """Wall: the band pays its forward motion (the task's reward) only where the frame after the
     step sees the wall (a side or the front under SIDE_SEEN_BELOW); in the band's blind part it
@@ -393,6 +442,11 @@ class MemoryConfig:
             bad(f"discount must be in [0, 1], got {self.discount}")
         if self.value_pleasure < 0 or (self.value_pleasure and self.predict != "pain"):
             bad(f"value_pleasure must be >= 0, and 0 unless predict is 'pain', got {self.value_pleasure}")
+        if self.cell_pay < 0 or self.cell_mm <= 0 or self.cell_fresh_steps < 1:
+            bad(f"cell_pay must be >= 0, cell_mm > 0 and cell_fresh_steps >= 1, got {self.cell_pay}, "
+                f"{self.cell_mm} and {self.cell_fresh_steps}")
+        if (self.turn_pay is not None and self.turn_pay < 0) or self.bored_mm < 0:
+            bad(f"turn_pay and bored_mm must be >= 0, got {self.turn_pay} and {self.bored_mm}")
         if self.roam < 0 or self.roam_span < 1:
             bad(f"roam must be >= 0 and roam_span >= 1, got {self.roam} and {self.roam_span}")
         if self.recall_steps is not None and self.recall_steps < 1:
@@ -417,7 +471,8 @@ class MemoryConfig:
         return None not in (self.tournaments_per_step, self.regress, self.pleasure_steps,
                             self.plan_pleasure, self.program_term, self.explore_top,
                             self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain,
-                            self.recall_steps, self.lost_nearness, self.recall_pain_ends)
+                            self.recall_steps, self.lost_nearness, self.recall_pain_ends,
+                            self.turn_pay)
 
     def to_dict(self) -> dict[str, Any]:
         """The whole config, its GP's too, as nested JSON-able dicts (cgps.common.to_dict)."""
@@ -933,10 +988,16 @@ class Odometry:
     slip, which a span of a few seconds does not mind.
     """
 
-    def __init__(self, span: int):
+    def __init__(self, span: int, cell_mm: float = FLOOR_CELL_MM, fresh_steps: int = CELL_FRESH_STEPS):
         self.span = int(span)
+        self.cell_mm, self.fresh_steps = float(cell_mm), int(fresh_steps)
         self.x = self.y = self.th = 0.0
         self.track: list[tuple[float, float]] = []
+        self.headings: list[float] = []                  # the track's headings
+        self.steps = 0                                   # updates so far
+        self.cell: tuple[int, int] | None = None         # the map cell the pose is in
+        self.visits: dict[tuple[int, int], int] = {}     # cell -> the last update it was in
+        self.fresh = False                               # whether the last update entered a fresh cell
 
     def update(self, before: np.ndarray, after: np.ndarray) -> None:
         """Advance the pose by the encoder counts from frame ``before`` to ``after``; add it to the track."""
@@ -948,12 +1009,25 @@ class Odometry:
         self.y += float(s * dx + c * dy)
         self.th = float((self.th + dth + np.pi) % (2 * np.pi) - np.pi)
         self.track.append((self.x, self.y))
+        self.headings.append(self.th)
         if len(self.track) > self.span:
             del self.track[0]
+            del self.headings[0]
+        self.steps += 1
+        cell = (int(np.floor(self.x / self.cell_mm)), int(np.floor(self.y / self.cell_mm)))
+        last = self.visits.get(cell)
+        self.fresh = cell != self.cell and (last is None or self.steps - last > self.fresh_steps)
+        if cell != self.cell and len(self.visits) > 64:  # forget the cells that pay again anyway
+            self.visits = {c: t for c, t in self.visits.items() if self.steps - t <= self.fresh_steps}
+        self.cell = cell
+        self.visits[cell] = self.steps
 
     def forget(self) -> None:
-        """A new episode (the robot was put back): the track no longer leads here."""
+        """A new episode (the robot was put back): the track and the map no longer lead here."""
         self.track.clear()
+        self.headings.clear()
+        self.visits.clear()
+        self.cell = None
 
     def centre(self) -> tuple[float, float]:
         """The mean of the track's positions (the pose itself while the track is empty)."""
@@ -971,19 +1045,42 @@ class Odometry:
         py = self.y + s * moves[:, 0] + c * moves[:, 1]
         return np.hypot(px - cx, py - cy) - np.hypot(self.x - cx, self.y - cy)
 
+    def turn_gain(self, moves: np.ndarray, bored_mm: float) -> np.ndarray:
+        """For displacements ``moves`` (n, 3: x, y, heading change), how many radians each turns the
+        heading farther from the track's mean heading than it is now, times the headings' mean
+        resultant length; all 0 unless the track is full and its net displacement under ``bored_mm``."""
+        if len(self.track) < self.span or np.hypot(self.x - self.track[0][0],
+                                                   self.y - self.track[0][1]) >= bored_mm:
+            return np.zeros(len(moves))
+        h = np.asarray(self.headings)
+        cx, sx = np.cos(h).mean(), np.sin(h).mean()
+        steady, mean = float(np.hypot(cx, sx)), float(np.arctan2(sx, cx))
+
+        def off(th):
+            return np.abs((th - mean + np.pi) % (2 * np.pi) - np.pi)
+        return steady * (off(self.th + moves[:, 2]) - off(self.th))
+
     def state_dict(self) -> dict[str, Any]:
-        return {"pose": [self.x, self.y, self.th], "track": [list(p) for p in self.track]}
+        return {"pose": [self.x, self.y, self.th], "track": [list(p) for p in self.track],
+                "headings": list(self.headings),
+                "steps": self.steps, "cell": list(self.cell) if self.cell is not None else [],
+                "visits": [[a, b, t] for (a, b), t in self.visits.items()]}
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
         self.x, self.y, self.th = (float(v) for v in d["pose"])
         self.track = [(float(a), float(b)) for a, b in d["track"]]
+        self.headings = [float(v) for v in d.get("headings", [0.0] * len(self.track))]
+        self.steps = int(d.get("steps", 0))
+        self.cell = tuple(int(v) for v in d["cell"]) if d.get("cell") else None
+        self.visits = {(int(a), int(b)): int(t) for a, b, t in d.get("visits", ())}
 
 
 def candidate_moves(candidates: np.ndarray, ticks: int) -> np.ndarray:
-    """Each candidate pair's displacement (n, 2) in the robot's frame over a control step of
-    ``ticks`` ticks, if its wheels turn as commanded (a speed unit is a pulse per tick)."""
+    """Each candidate pair's displacement (n, 3: x ahead, y left, heading change) in the robot's
+    frame over a control step of ``ticks`` ticks, if its wheels turn as commanded (a speed unit
+    is a pulse per tick)."""
     mm = ticks * ENCODER_MM_PER_PULSE
-    return np.array([arc_chord(float(l) * mm, float(r) * mm, WHEEL_BASE_MM)[:2]
+    return np.array([arc_chord(float(l) * mm, float(r) * mm, WHEEL_BASE_MM)
                      for l, r in np.asarray(candidates).tolist()])
 
 
@@ -1070,7 +1167,7 @@ class MemoryLearner(RobotLoop):
         self.worst_step_s = 0.0
         self._hurt = False          # whether the last event was painful
         self.last_plan: tuple[np.ndarray, np.ndarray] | None = None
-        self.odometry = Odometry(cfg.roam_span)
+        self.odometry = Odometry(cfg.roam_span, cfg.cell_mm, cfg.cell_fresh_steps)
         self._moves: np.ndarray | None = None   # candidate_moves, made at the first plan
         self._start_loop(env_seq, _reset)
 
@@ -1180,6 +1277,9 @@ class MemoryLearner(RobotLoop):
             pred = pred + cfg.novelty * self.memory.novelty_of(self._cases, cfg.novelty_radius)
         if cfg.roam > 0:
             pred = pred + cfg.roam * self.roam_gain()
+        if cfg.turn_pay > 0:
+            self.roam_gain()    # (makes the candidates' moves)
+            pred = pred + cfg.turn_pay * self.odometry.turn_gain(self._moves, cfg.bored_mm)
         self.last_plan = (pred, pain)   # what the planner ranked (scripts/diag_memory.py reads it)
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
@@ -1276,6 +1376,8 @@ class MemoryLearner(RobotLoop):
                 utility = reward * UTILITY_SCALE.get(self.task.name, 1.0)
                 if cfg.contact_pain and info.get("in_contact", False):
                     utility -= cfg.contact_pain
+                if cfg.cell_pay and self.odometry.fresh:
+                    utility += cfg.cell_pay
             else:
                 utility = float(self._utility_of.fitness(ev))
             utility = int(round(utility))
@@ -1415,7 +1517,10 @@ def state_schema():
         "hurt": C.Bool(),
         "pending": C.Dict({"X": C.List(C.List(i32, 1, 8)), "y": C.List(C.Int(-(2**62), 2**62)),
                            "painful": C.List(C.Bool())}),
-        "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3), "track": C.List(C.List(C.NUMBER, 2, 2))}),
+        "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3), "track": C.List(C.List(C.NUMBER, 2, 2)),
+                            "headings": C.List(C.NUMBER),
+                            "steps": C.COUNT, "cell": C.List(i32, 0, 2),
+                            "visits": C.List(C.List(C.Int(-(2**62), 2**62), 3, 3))}),
         "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
                                   "secondary": C.NUMBER, "primitive_share": C.List(C.Float(0.0, 1.0), 0, 2),
                                   "measures": C.AnyDict()}, optional=("measures",))),
