@@ -285,3 +285,19 @@ def test_tree_shape_counts_the_expansion_without_building_it():
     if peer_deap.available():
         with pytest.raises(peer_deap.TreeTooLarge, match="cap"):
             peer_deap.to_tree(p, 1, peer_deap.primitive_set(1), max_nodes=1000)
+
+
+def test_limit_again_keeps_the_faster_of_two_sittings_per_isa():
+    from cgps.bench.sections import limit_again
+    first = {"status": "ok", "gops": {"scalar": 15.0, "avx512": 64.8},
+             "details": {"scalar": 15.0, "avx512": 64.8}, "isa": "avx512", "machine_gops": 64.8}
+    again = {"status": "ok", "gops": {"scalar": 13.0, "avx512": 86.0},
+             "details": {"scalar": 13.0, "avx512": 86.0}, "isa": "avx512", "machine_gops": 86.0}
+    got = limit_again(first, again)
+    assert got["gops"] == {"scalar": 15.0, "avx512": 86.0}
+    assert got["machine_gops"] == 86.0 and got["isa"] == "avx512"
+    assert got["sittings"] == {"avx512": [64.8, 86.0], "scalar": [15.0, 13.0]}
+    assert first["gops"]["avx512"] == 64.8            # the first row is not changed in place
+    skipped = {"status": "skipped", "reason": "not asked for"}
+    assert limit_again(skipped, skipped) is skipped
+    assert limit_again(first, {"status": "unavailable", "reason": "x"}) is first

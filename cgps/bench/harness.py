@@ -27,7 +27,7 @@ from ..machine.program import Program
 from .report import format_report, write_chart, write_json
 from .sections import (FULL, QUICK, SCHEMA, BenchConfig, Runner, Truth, add_ratios, batch, call_overhead,
                        compile_times, control_decision, deap_cells, deap_compile_times, default_runners,
-                       effective_code, limit_row, make_cases, make_frames, online, prepared, probe,
+                       effective_code, limit_again, limit_row, make_cases, make_frames, online, prepared, probe,
                        simulation, speeds_from_output, throughput_block)
 from .sections import _mismatch  # noqa: F401 (the tests check it)
 from .timing import machine_info, time_interleaved
@@ -94,6 +94,8 @@ def run(cfg: BenchConfig = FULL, *, extra_runners: Sequence[Runner] = (),
                           "max_nodes": cfg.deap_max_nodes}
     say("effective code")
     result["effective"] = effective_code(runners, progs, x_all[:max(cfg.cases)], truth, cfg)
+    say("ceiling again")
+    result["ceiling"] = limit_again(result["ceiling"], limit_row(cfg))
     add_ratios(cells, result["ceiling"])
     result["numpy_checked_against_reference"] = all(truth.numpy_agrees.values())
     result["throughput"] = cells

@@ -72,6 +72,10 @@ def _header(res: dict[str, Any]) -> list[str]:
           + " G GP-ops/s (the GP mix, measured here by cgps.bench.limit); each backend below is")
         w("          a share of its own ISA's: jit, python and deap of scalar, simd of its width, "
           "interp of its variant, numpy of the widest")
+        if ce.get("sittings"):
+            w("          the faster of two measurements, before and after the throughput runs: "
+              + ", ".join(f"{t} {a:.1f} / {b:.1f}" for t, (a, b) in ce["sittings"].items()
+                          if a is not None and b is not None))
     else:
         w(f"limit   : n/a ({ce['reason']})")
     w("")

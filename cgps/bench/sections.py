@@ -289,6 +289,28 @@ def limit_row(cfg: BenchConfig) -> dict[str, Any]:
     return out
 
 
+def limit_again(first: dict[str, Any], again: dict[str, Any]) -> dict[str, Any]:
+    """The limit from two measurements taken apart in time (before and after the throughput runs):
+    per instruction set the faster, as ``limit.measure`` takes the fastest of its runs, since a
+    busy neighbour or a lowered clock only slows a measurement down; ``sittings`` keeps both.
+    On this VM one ``cgps bench --quick`` measured the AVX-512 limit at 64.8 G GP-ops/s, under
+    the AVX-512 code's 67.6 in the same run (104 %), where the runs before and after gave 72.1
+    and 86.0 (2026-12-15)."""
+    if first.get("status") != "ok":
+        return again if again.get("status") == "ok" else first
+    if again.get("status") != "ok":
+        return first
+    out = dict(first, gops=dict(first["gops"]), details=dict(first["details"]))
+    out["sittings"] = {t: [first["gops"].get(t), again["gops"].get(t)]
+                       for t in sorted(set(first["gops"]) | set(again["gops"]))}
+    for t, g in again["gops"].items():
+        out["gops"][t] = max(g, out["gops"].get(t, g))
+        out["details"][t] = out["gops"][t]
+    out["isa"] = max(out["gops"], key=out["gops"].get)
+    out["machine_gops"] = out["gops"][out["isa"]]
+    return out
+
+
 def limit_isa(backend: str, limit: dict[str, Any]) -> str | None:
     """The instruction set whose limit a backend is a share of: scalar for jit (and the per-case
     Python peers), its width for simd, the interpreter's own variant for interp, the widest
