@@ -1278,8 +1278,7 @@ class MemoryLearner(RobotLoop):
         if cfg.roam > 0:
             pred = pred + cfg.roam * self.roam_gain()
         if cfg.turn_pay > 0:
-            self.roam_gain()    # (makes the candidates' moves)
-            pred = pred + cfg.turn_pay * self.odometry.turn_gain(self._moves, cfg.bored_mm)
+            pred = pred + cfg.turn_pay * self.odometry.turn_gain(self.candidate_moves(), cfg.bored_mm)
         self.last_plan = (pred, pain)   # what the planner ranked (scripts/diag_memory.py reads it)
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
@@ -1288,15 +1287,19 @@ class MemoryLearner(RobotLoop):
         explored = u[0] < cfg.explore
         return int(order[int(u[1] * cfg.explore_top)] if explored else order[0]), explored
 
-    def roam_gain(self) -> np.ndarray:
-        """Per candidate, the mm its control step takes the body away from the centre of the
-        robot's dead-reckoned recent track (Odometry.gain; MemoryConfig.roam pays for it)."""
+    def candidate_moves(self) -> np.ndarray:
+        """The candidates' displacements over one control step (``candidate_moves``), made once."""
         if self._moves is None:
             full = getattr(self.env.unwrapped, "ticks_per_step", None)
             if not isinstance(full, int):
-                raise ValueError("the memory learner's roam needs an env with ticks_per_step")
+                raise ValueError("the memory learner's roam and turn_pay need an env with ticks_per_step")
             self._moves = candidate_moves(self.candidates, full // self.config.substeps)
-        return self.odometry.gain(self._moves)
+        return self._moves
+
+    def roam_gain(self) -> np.ndarray:
+        """Per candidate, the mm its control step takes the body away from the centre of the
+        robot's dead-reckoned recent track (Odometry.gain; MemoryConfig.roam pays for it)."""
+        return self.odometry.gain(self.candidate_moves())
 
     def _remember(self, x: list[int], utility: int, painful: bool) -> None:
         """Queue an event; the one ``horizon`` steps back goes to the memory with its target:
