@@ -11,7 +11,8 @@ from cgps.gp.population import GPConfig
 from cgps.machine.program import Program
 from cgps.robot.controller import make_env
 from cgps.robot.learners import learner_from_state_dict, make_learner
-from cgps.robot.learners.memory import (MODEL_GP, MemoryConfig, MemoryLearner, Odometry,
+from cgps.robot.odometry import Odometry
+from cgps.robot.learners.memory import (MODEL_GP, MemoryConfig, MemoryLearner,
                                         candidate_moves)
 from cgps_sim.frame import DISTANCE_LEFT, DISTANCE_RIGHT, FRAME_SIZE
 from cgps_sim.khepera import ENCODER_MM_PER_PULSE, WHEEL_BASE_MM
