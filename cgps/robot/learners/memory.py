@@ -1089,10 +1089,15 @@ class MemoryLearner(RobotLoop):
         """Every model's prediction error over the whole memory (cached per memory version)."""
         if self._errors is None or self._errors_at != self.memory.version:
             X, y = self.memory_cases()
-            self._errors, self._scales = model_fit([ind.fn for ind in self.population.individuals],
-                                                   X, y, self.config.error, self.config.regress,
-                                                   self._basis, self.config.loo, self.features,
-                                                   self.gate)
+            fns = [ind.fn for ind in self.population.individuals]
+            # without the program term every model's fit is the same one (its output weighs 0):
+            # fit the first and give all the same errors and weights (4/5 of a wall run's time)
+            one = not self.config.program_term and len(fns) > 1
+            e, w = model_fit(fns[:1] if one else fns, X, y, self.config.error, self.config.regress,
+                             self._basis, self.config.loo, self.features, self.gate)
+            if one:
+                e, w = np.repeat(e, len(fns)), np.repeat(w, len(fns), axis=0)
+            self._errors, self._scales = e, w
             self._errors_at = self.memory.version
             for ind, e in zip(self.population.individuals, self._errors.tolist()):
                 ind.fitness = -e
