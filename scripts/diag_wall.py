@@ -273,7 +273,8 @@ def run_memory(args):
     steps = []  # per control step: cycle, pair, predicted (chosen, ahead), free (l, r, f, b), in band, exited
     orig_choose, orig_observe = lr._choose, lr.task.observe
     cand = lr.candidates
-    ahead = int(np.flatnonzero((cand[:, 0] == cand[:, 1]) & (cand[:, 0] == cand.max()))[0])
+    straight = cand[:, 0] == cand[:, 1]   # the fastest straight pair (drive "turn": its one)
+    ahead = int(np.flatnonzero(straight & (cand[:, 0] == cand[straight, 0].max()))[0])
 
     def choose(obs, u, positions):
         c, explored = orig_choose(obs, u, positions)
@@ -292,7 +293,9 @@ def run_memory(args):
                       "pred": None if pred is None else (float(pred[c]), float(pred[ahead])),
                       "cat": _lost_cat(cand[c], steps_lost := int(lr._cases[c][M.LOST_COLUMN])),
                       "cat_best": None if pred is None or not steps_lost else {
-                          k: float(pred[[_lost_cat(p, steps_lost) == k for p in cand]].max()) for k in LOST_CATS}})
+                          k: float(pred[sel].max()) if (sel := np.array([_lost_cat(p, steps_lost) == k
+                                                                         for p in cand])).any() else None
+                          for k in LOST_CATS}})
         return c, explored
 
     def observe(ev):
@@ -386,7 +389,7 @@ def _just_lost(steps, idx, real):
     out = {"n": len(js)}
     for k in LOST_CATS:
         ch = [i for i in js if steps[i]["cat"] == k]
-        best = [steps[i]["cat_best"][k] for i in js if steps[i]["cat_best"]]
+        best = [steps[i]["cat_best"][k] for i in js if steps[i]["cat_best"] and steps[i]["cat_best"][k] is not None]
         out[k] = (round(len(ch) / max(1, len(js)), 2), round(float(np.mean(real[ch])), 1) if ch else None,
                   round(float(np.mean(best)), 1) if best else None)
     return out

@@ -95,6 +95,7 @@ from ..controller import WINDOW_CYCLES, RobotLoop
 from ..measures import FLOOR_CELL_MM
 from ..odometry import CELL_FRESH_STEPS, Odometry  # noqa: F401  (Odometry: re-exported)
 from ..tasks import Task, get_task
+from .memory_wall import DRIVE_SPEED, MAX_TURN, TURNS, turn_candidates
 
 #: Checkpoint format of the learner's state.
 STATE_VERSION = 2
@@ -180,10 +181,18 @@ AVOID_CANDIDATE = {"regress": "interact", "pleasure_steps": 2.0, "tournaments_pe
 #: painful = an exit or a bump (a step out of the band at full speed loses 36, and at -40 nine in
 #: ten events were "painful", so the memory kept what came first); the band paid only where the
 #: frame sees the wall (``seen_pay``), and a step pressed against a wall costs a step of pleasure.
+#: Session 8 (memwall3): the turn planned under a fixed forward drive (``drive="turn"``,
+#: memory_wall: with the 81 pairs the robots that lost the wall pivoted or stood in the band's blind
+#: part), the lost side recalled for 30 control steps (3 s) or until an exit (``recall_steps``,
+#: ``recall_pain_ends``: 6-10 steps went by in the blind part before most exits, past the 5 recalled
+#: before), and a wall just lost put on the hats of one at the edge of sight (``lost_nearness``,
+#: FOLLOW_KNOTS[1]).  Default arena, seeds 1000-1011: exits 7.2 -> 1.0, learned 4 / 12
+#: (docs/results.md, "Wall following with the memory learner, session 8").
 WALL_DEFAULTS = {"regress": "follow", "tournaments_per_step": 0, "program_term": False,
                  "pleasure_steps": (1 - DISCOUNT ** HORIZON) / (1 - DISCOUNT), "plan_pleasure": "task",
                  "explore_top": SPEEDS_PER_WHEEL ** 2, "explore_in_pain": 0.5, "pain_below": -150.0,
-                 "seen_pay": True, "contact_pain": 40.0}
+                 "seen_pay": True, "contact_pain": 40.0,
+                 "drive": "turn", "recall_steps": 30, "recall_pain_ends": True, "lost_nearness": 2.0}
 #: Avoid's exploration (docs/results.md, "The memory learner, session 7"): ``turn_pay`` credits a
 #: robot that got nowhere for turning from the heading it kept (the shuttle at the edge of
 #: sensing), the designed columns alone rank the pairs (no random program's term, which spun robots
@@ -196,7 +205,7 @@ TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
            "plan_pleasure": "task", "program_term": True,
            "explore_top": EXPLORE_TOP, "explore_in_pain": EXPLORE_IN_PAIN, "pain_below": PAIN_BELOW,
            "seen_pay": False, "contact_pain": 0.0, "turn_pay": 0.0, "recall_steps": RECALL_STEPS,
-           "lost_nearness": 0.0, "recall_pain_ends": False},
+           "lost_nearness": 0.0, "recall_pain_ends": False, "drive": "pairs"},
     "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", **AVOID_ROAM),
     "wall": WALL_DEFAULTS,
 }
@@ -376,6 +385,23 @@ class MemoryConfig:
     puts a wall just lost (recalled by ``lost``, not seen): 0 the clear hat's, shared with the open
     floor; FOLLOW_KNOTS[1] (2, a white wall at 40 mm) the edge of sight's, whose weights the
     many events with the wall in sight fit.  None: the task's."""
+    drive: str | None = None
+    """The candidates the planner ranks: "pairs" the speeds_per_wheel x speeds_per_wheel wheel
+    speed pairs; "turn" a fixed forward drive, the turn planned (memory_wall: ``turns`` arcs
+    (drive_speed - t, drive_speed + t), |t| <= ``max_turn``; the learner then replaces the wall
+    primitives' steering and SELECT ACTION's choice between them, not the forward drive).  None:
+    the task's (wall "turn", the others "pairs")."""
+    drive_speed: int = DRIVE_SPEED
+    """With drive "turn", the per-wheel forward speed of every candidate."""
+    turns: int = TURNS
+    """With drive "turn", how many candidate turns."""
+    max_turn: int = MAX_TURN
+    """With drive "turn", the largest turn (speed units taken from one wheel, given to the other)."""
+    turn_escape: bool = True
+    """With drive "turn", the candidates also hold the pivots on the spot and backing, at
+    drive_speed (memory_wall.turn_candidates): a robot pressed against a wall by every forward
+    arc can get free (without them, grey, seeds 1000-1001, 300 cycles: one robot pressed 120 s
+    of a window)."""
     recall_pain_ends: bool | None = None
     """Wall: a painful control step (an exit from the band, a bump) ends the recall of the lost
     side (``_lost``): the robot felt it leave the band and is in the open, where the frame looks
@@ -446,6 +472,12 @@ class MemoryConfig:
             bad(f"turn_pay and bored_mm must be >= 0, got {self.turn_pay} and {self.bored_mm}")
         if self.roam < 0 or self.roam_span < 1:
             bad(f"roam must be >= 0 and roam_span >= 1, got {self.roam} and {self.roam_span}")
+        if self.drive is not None and self.drive not in ("pairs", "turn"):
+            bad(f"drive must be 'pairs' or 'turn', got {self.drive!r}")
+        if (self.turns < 2 or self.max_turn < 1 or self.drive_speed < 1
+                or self.drive_speed + self.max_turn > MAX_SPEED):
+            bad(f"turns must be >= 2, max_turn and drive_speed >= 1 and drive_speed + max_turn <= "
+                f"{MAX_SPEED}, got {self.turns}, {self.max_turn} and {self.drive_speed}")
         if self.recall_steps is not None and self.recall_steps < 1:
             bad(f"recall_steps must be >= 1, got {self.recall_steps}")
         if self.novelty < 0 or self.novelty_radius <= 0:
@@ -469,7 +501,7 @@ class MemoryConfig:
                             self.plan_pleasure, self.program_term, self.explore_top,
                             self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain,
                             self.recall_steps, self.lost_nearness, self.recall_pain_ends,
-                            self.turn_pay)
+                            self.turn_pay, self.drive)
 
     def to_dict(self) -> dict[str, Any]:
         """The whole config, its GP's too, as nested JSON-able dicts (cgps.common.to_dict)."""
@@ -1019,8 +1051,11 @@ class MemoryLearner(RobotLoop):
         self.population = Population(self.n_inputs, 1, cfg.gp, rng=self.rng)
         self.memory = Memory(cfg.memory_size, self.n_inputs, cfg.pain_share)
         self._utility_of = None if cfg.utility == "task" else get_primitive(cfg.utility)
-        speeds = np.rint(np.linspace(-MAX_SPEED, MAX_SPEED, cfg.speeds_per_wheel)).astype(np.int32)
-        self.candidates = np.array([(l, r) for l in speeds for r in speeds], dtype=np.int32)
+        if cfg.drive == "turn":
+            self.candidates = turn_candidates(cfg.drive_speed, cfg.turns, cfg.max_turn, cfg.turn_escape)
+        else:
+            speeds = np.rint(np.linspace(-MAX_SPEED, MAX_SPEED, cfg.speeds_per_wheel)).astype(np.int32)
+            self.candidates = np.array([(l, r) for l in speeds for r in speeds], dtype=np.int32)
         self._cand_pleasure = self.view.pleasure(self.candidates[:, 0].astype(np.int64),
                                                  self.candidates[:, 1].astype(np.int64))
         k_s = self._k_s = len(self.view.sensor_names)
@@ -1190,7 +1225,8 @@ class MemoryLearner(RobotLoop):
         if self._hurt and u[0] < cfg.explore_in_pain:
             return int(u[1] * len(order)), True
         explored = u[0] < cfg.explore
-        return int(order[int(u[1] * cfg.explore_top)] if explored else order[0]), explored
+        top = min(cfg.explore_top, len(order))     # (drive "turn" has fewer candidates)
+        return int(order[int(u[1] * top)] if explored else order[0]), explored
 
     def candidate_moves(self) -> np.ndarray:
         """The candidates' displacements over one control step (``candidate_moves``), made once."""
