@@ -168,3 +168,45 @@ def test_turn_pay_credits_a_new_heading_only_to_a_robot_that_got_nowhere():
     assert np.abs(spin.turn_gain(moves, bored_mm=100.0)).max() < 0.01
     with pytest.raises(ValueError, match="turn_pay"):
         MemoryConfig(turn_pay=-1.0)
+
+
+def test_turn_novel_credits_turning_across_a_corridor_crossed_back_and_forth():
+    moves = candidate_moves(np.array([[20, 20], [-20, -20], [20, -20]]), ticks=10)
+    half = round(math.pi / 2 * WHEEL_BASE_MM / ENCODER_MM_PER_PULSE)    # a pivot of 180 degrees
+    bounce = Odometry(span=8)
+    for k in range(8):             # across a corridor and back: ahead, turn round, ahead, turn round
+        bounce.update(frame(0, 0), frame(200, 200) if k % 2 == 0 else frame(half, -half))
+    bounce.update(frame(0, 0), frame(200, 200))
+    assert abs(np.cos(bounce.th)) == pytest.approx(1.0, abs=1e-3)      # facing one of the walls
+    # the mean-heading rule pays it nothing (its headings h and h + pi cancel) ...
+    assert np.abs(bounce.turn_gain(moves, bored_mm=100.0)).max() < 0.05
+    # ... the heading-novelty rule pays the pivot toward the headings along the corridor
+    g = bounce.novel_turn_gain(moves, bored_mm=100.0, sharpness=4)
+    assert g[0] == g[1] == 0.0 and g[2] > 0.3
+    assert bounce.novel_turn_gain(moves, bored_mm=0.0, sharpness=4).tolist() == [0.0, 0.0, 0.0]
+    # and a robot that has faced every way (pivoting on the spot) is paid about nothing, as before
+    spin = Odometry(span=8)
+    eighth = round(math.pi / 8 * WHEEL_BASE_MM / ENCODER_MM_PER_PULSE)
+    for _ in range(8):
+        spin.update(frame(0, 0), frame(-eighth, eighth))
+    assert np.abs(spin.novel_turn_gain(moves, bored_mm=100.0, sharpness=4)).max() < 0.05
+    with pytest.raises(ValueError, match="turn_novel"):
+        MemoryConfig(turn_novel=-1)
+
+
+def test_the_planner_uses_the_heading_novelty_rule_when_asked():
+    prog = Program.from_text("r0 = r0 - r0")          # every pair predicted alike
+    picks = {}
+    for novel in (0, 4):
+        L = MemoryLearner(FakeKhepera(seed=1), "avoid",
+                          config(explore=0.0, regress="none", plan_pleasure="ahead", turn_pay=500.0,
+                                 turn_novel=novel, roam_span=8), seed=0)
+        for ind in L.population.individuals:
+            ind.program, ind.fn = prog, L.population.compile(prog)
+        o = L.odometry
+        o.track, o.headings = [(0.0, 0.0)] * 8, [0.0, math.pi] * 4   # crossed a corridor 8 times
+        o.x = o.y = o.th = 0.0
+        c, _ = L._choose(L.obs, [0.5, 0.0, 0.0], [0])
+        picks[novel] = L.candidates[c].tolist()
+    assert picks[0] == [20, 20]                         # the mean-heading rule: straight at the wall
+    assert picks[4][0] == -picks[4][1] != 0             # the novelty rule: a pivot

@@ -102,6 +102,27 @@ class Odometry:
             return np.abs((th - mean + np.pi) % (2 * np.pi) - np.pi)
         return steady * (off(self.th + moves[:, 2]) - off(self.th))
 
+    def novel_turn_gain(self, moves: np.ndarray, bored_mm: float, sharpness: int) -> np.ndarray:
+        """For displacements ``moves`` (n, 3: x, y, heading change), how much each turns the heading
+        toward one the track has not held (``novelty``: 0 for a heading held all along .. 1 for one
+        never near), times pi so that a shuttle's full escape counts about as ``turn_gain``'s
+        radians; all 0 unless the track is full and its net displacement under ``bored_mm``.
+
+        Unlike ``turn_gain`` (away from the track's mean heading, times its steadiness) it also acts
+        on a robot bouncing between two facing walls (headings h and h + pi, whose mean is about
+        nothing): there the headings not held are the two across, along the corridor."""
+        if len(self.track) < self.span or np.hypot(self.x - self.track[0][0],
+                                                   self.y - self.track[0][1]) >= bored_mm:
+            return np.zeros(len(moves))
+        return np.pi * (self.novelty(self.th + moves[:, 2], sharpness) - self.novelty(self.th, sharpness))
+
+    def novelty(self, th, sharpness: int) -> np.ndarray:
+        """How far heading(s) ``th`` are from the track's headings: 1 - the mean over them of
+        ((1 + cos(th - h)) / 2) ** sharpness (0: every heading held was th; at sharpness 4 a
+        heading 90 degrees off one held counts 1/16 of it)."""
+        d = np.subtract.outer(np.atleast_1d(np.asarray(th, dtype=np.float64)), np.asarray(self.headings))
+        return 1.0 - (((1.0 + np.cos(d)) / 2.0) ** sharpness).mean(axis=1)
+
     def state_dict(self) -> dict[str, Any]:
         return {"pose": [self.x, self.y, self.th], "track": [list(p) for p in self.track],
                 "headings": list(self.headings),

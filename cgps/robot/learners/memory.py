@@ -195,7 +195,7 @@ TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
     None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP,
            "plan_pleasure": "task", "program_term": True,
            "explore_top": EXPLORE_TOP, "explore_in_pain": EXPLORE_IN_PAIN, "pain_below": PAIN_BELOW,
-           "seen_pay": False, "contact_pain": 0.0, "turn_pay": 0.0, "recall_steps": RECALL_STEPS,
+           "seen_pay": False, "contact_pain": 0.0, "turn_pay": 0.0, "turn_novel": 0, "recall_steps": RECALL_STEPS,
            "lost_nearness": 0.0, "recall_pain_ends": False},
     "avoid": dict(AVOID_CANDIDATE, plan_pleasure="ahead", **AVOID_ROAM),
     "wall": WALL_DEFAULTS,
@@ -349,6 +349,13 @@ class MemoryConfig:
     from cycle 200 on 4.42 against 1.83; cluttered 0 against 1, 1.30 against 1.05 (the shuttles
     broken, the random program's term spinning robots in the open instead; docs/results.md,
     session 7).  None: the task's (avoid AVOID_ROAM's, the others 0)."""
+    turn_novel: int | None = None
+    """With turn_pay, which heading the drive turns away from: 0 the track's mean heading, times
+    how steady it was (``Odometry.turn_gain``); k > 0 every heading the track held
+    (``Odometry.novel_turn_gain``, sharpness k): a robot bouncing between two facing walls (a
+    corridor crossed, headings h and h + pi) has a mean heading of about nothing, so the first
+    rule pays it nothing, while the headings it has not held are the two along the corridor.
+    None: the task's."""
     bored_mm: float = 100.0
     """With turn_pay, the net displacement over roam_span control steps under which the robot
     counts as having got nowhere (a floor cell; a run at full speed covers 480 mm in 30 steps)."""
@@ -444,6 +451,8 @@ class MemoryConfig:
                 f"{self.cell_mm} and {self.cell_fresh_steps}")
         if (self.turn_pay is not None and self.turn_pay < 0) or self.bored_mm < 0:
             bad(f"turn_pay and bored_mm must be >= 0, got {self.turn_pay} and {self.bored_mm}")
+        if self.turn_novel is not None and self.turn_novel < 0:
+            bad(f"turn_novel must be >= 0, got {self.turn_novel}")
         if self.roam < 0 or self.roam_span < 1:
             bad(f"roam must be >= 0 and roam_span >= 1, got {self.roam} and {self.roam_span}")
         if self.recall_steps is not None and self.recall_steps < 1:
@@ -469,7 +478,7 @@ class MemoryConfig:
                             self.plan_pleasure, self.program_term, self.explore_top,
                             self.explore_in_pain, self.pain_below, self.seen_pay, self.contact_pain,
                             self.recall_steps, self.lost_nearness, self.recall_pain_ends,
-                            self.turn_pay)
+                            self.turn_pay, self.turn_novel)
 
     def to_dict(self) -> dict[str, Any]:
         """The whole config, its GP's too, as nested JSON-able dicts (cgps.common.to_dict)."""
@@ -1178,7 +1187,10 @@ class MemoryLearner(RobotLoop):
         if cfg.roam > 0:
             pred = pred + cfg.roam * self.roam_gain()
         if cfg.turn_pay > 0:
-            pred = pred + cfg.turn_pay * self.odometry.turn_gain(self.candidate_moves(), cfg.bored_mm)
+            moves = self.candidate_moves()
+            pred = pred + cfg.turn_pay * (
+                self.odometry.novel_turn_gain(moves, cfg.bored_mm, cfg.turn_novel) if cfg.turn_novel
+                else self.odometry.turn_gain(moves, cfg.bored_mm))
         self.last_plan = (pred, pain)   # what the planner ranked (scripts/diag_memory.py reads it)
         # best first; among equal predictions the more pleasant, then the first
         order = np.lexsort((np.arange(len(pred)), -self._cand_pleasure, -pred))
