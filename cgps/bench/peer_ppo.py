@@ -4,9 +4,11 @@ PPO learns on the same simulated Khepera, the same task reward and the same
 0.3 s control step as the GP learners, and is measured as they are: the
 honest window measures (cgps.robot.measures.MeasureCounter) of the robot's
 own life while it learns, one window per 400 steps (100 tournament cycles of
-robot time, 120 s).  Its runs come out in the shape of
-cgps.robot.experiments.run_one's, so that ``summarize`` makes the same
-results.json (measures, classes) of them.
+robot time, 120 s), and the same measure per tournament cycle (4 steps, 1.2 s;
+``cycle_measures``, what the comparison's finer time to learn is counted on).
+Its runs come out in the shape of cgps.robot.experiments.run_one's, so that
+``summarize`` makes the same results.json (measures, classes) of them.
+Its settings are a ``PPOConfig`` (``cgps compare --ppo-set NAME=VALUE``).
 
 stable-baselines3 and torch are an optional extra (``pip install 'cgps[ppo]'``,
 with the CPU build of torch); ``available()`` says whether they are there.
@@ -15,6 +17,7 @@ with the CPU build of torch); ``available()`` says whether they are there.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -23,13 +26,56 @@ from ..robot.behaviours import AMB, MAX_SPEED, PROX, PROX_MAX, SPEED_L, SPEED_R,
 from ..robot.controller import TOURNAMENT_SIZE, WINDOW_CYCLES, Window, env_eval_period, make_env
 from ..robot.measures import MeasureCounter
 from ..robot.tasks import get_task
+from .. import common
 
-#: PPO's settings (stable-baselines3's defaults but for a rollout short enough
-#: that a few windows of robot time see several updates).
-PPO_N_STEPS = 512
-PPO_BATCH = 64
 #: Largest ambient reading (10 bits, Khepera manual), to scale the ambient inputs.
 AMB_MAX = 1023
+
+
+@dataclass(frozen=True)
+class PPOConfig:
+    """PPO's settings (stable-baselines3's names; its defaults but where a field says)."""
+
+    n_steps: int = 512
+    """Steps per rollout (stable-baselines3: 2048; 512 so that a few windows of robot time see
+    several updates: 4,400 steps are 8 updates)."""
+    batch_size: int = 64
+    """Minibatch size of the updates."""
+    learning_rate: float = 3e-4
+    n_epochs: int = 10
+    """Passes over each rollout."""
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    log_std_init: float = 0.0
+    """Log of the initial standard deviation of the actions (0: 1, half the action range)."""
+    net_arch: tuple[int, ...] = (64, 64)
+    """Hidden layers of the policy's and the value function's networks."""
+    normalize_reward: bool = False
+    """Scale the rewards by a running estimate of the returns' deviation (VecNormalize) for
+    learning; the measures and the reward the task pays are unchanged."""
+
+    def __post_init__(self):
+        for name in ("n_steps", "batch_size", "n_epochs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.batch_size > self.n_steps:
+            raise ValueError(f"batch_size ({self.batch_size}) must be at most n_steps ({self.n_steps})")
+        if not self.learning_rate > 0:
+            raise ValueError(f"learning_rate must be > 0, got {self.learning_rate}")
+        if not 0 < self.gamma <= 1 or not 0 <= self.gae_lambda <= 1:
+            raise ValueError(f"gamma must be in (0, 1] and gae_lambda in [0, 1], got {self.gamma}, "
+                             f"{self.gae_lambda}")
+        if not self.net_arch or min(self.net_arch) < 1:
+            raise ValueError(f"net_arch must be one or more layer sizes >= 1, got {self.net_arch}")
+
+    def to_dict(self) -> dict[str, Any]:
+        return common.to_dict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> "PPOConfig":
+        return common.from_dict(cls, d)
 
 
 def available() -> bool:
@@ -63,6 +109,8 @@ def _make_wrapper_class():
             self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
             self.counter = MeasureCounter()
             self.windows: list[Window] = []
+            self.cycle_measures: list[float] = []  # the measure per tournament cycle (4 steps)
+            self._cum_at_cycle = 0.0
             self.steps = 0
             self._frame = None
 
@@ -93,6 +141,11 @@ def _make_wrapper_class():
                 start = (self.steps - self.window_steps) // TOURNAMENT_SIZE
                 self.windows.append(Window(start, m[self.task.measure_key], m[self.task.secondary_key],
                                            [1.0], m))
+            if self.steps % TOURNAMENT_SIZE == 0:
+                cum = sum(w.measure for w in self.windows) + \
+                    float(self.counter.state_dict()["acc"][self.task.measure_key])
+                self.cycle_measures.append(round(cum - self._cum_at_cycle, 6))
+                self._cum_at_cycle = cum
             return self.scale(frame), float(reward), terminated, truncated, info
 
     return TaskEnv
@@ -104,21 +157,32 @@ def task_env(task: str = "avoid", arena: str = "default", window_cycles: int = W
 
 
 def run_ppo(task: str = "avoid", seed: int = 0, cycles: int = 1000, arena: str = "default",
-            window_cycles: int = WINDOW_CYCLES, threads: int = 1) -> dict[str, Any]:
+            window_cycles: int = WINDOW_CYCLES, threads: int = 1,
+            config: PPOConfig | None = None) -> dict[str, Any]:
     """One PPO run for ``cycles`` + one window of robot time; a run record as experiments.run_one's."""
+    config = config or PPOConfig()
     if not available():
         raise RuntimeError("the PPO peer needs the 'ppo' extra: pip install 'cgps[ppo]' "
                            "(stable-baselines3 and the CPU build of torch)")
     import torch
     from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     torch.set_num_threads(threads)
     t0 = time.perf_counter()
     env = task_env(task, arena, window_cycles)
     try:
         env.reset(seed=seed)
-        model = PPO("MlpPolicy", env, n_steps=PPO_N_STEPS, batch_size=PPO_BATCH, seed=seed, verbose=0,
-                    device="cpu")
+        c = config
+        learn_env = env
+        if c.normalize_reward:
+            learn_env = VecNormalize(DummyVecEnv([lambda: env]), norm_obs=False, norm_reward=True,
+                                     gamma=c.gamma)
+        model = PPO("MlpPolicy", learn_env, n_steps=c.n_steps, batch_size=c.batch_size,
+                    learning_rate=c.learning_rate, n_epochs=c.n_epochs, gamma=c.gamma,
+                    gae_lambda=c.gae_lambda, clip_range=c.clip_range, ent_coef=c.ent_coef,
+                    policy_kwargs={"net_arch": list(c.net_arch), "log_std_init": c.log_std_init},
+                    seed=seed, verbose=0, device="cpu")
         steps = (cycles + window_cycles) * TOURNAMENT_SIZE
         model.learn(total_timesteps=steps)
         # PPO stops at a multiple of its rollout: windows past the budget are not counted
@@ -128,6 +192,7 @@ def run_ppo(task: str = "avoid", seed: int = 0, cycles: int = 1000, arena: str =
             "seed": seed,
             "measures": [w.measure for w in wins],
             "window_measures": [w.measures for w in wins],
+            "cycle_measures": env.cycle_measures[:n_win * window_cycles],
             "window_s": window_cycles * TOURNAMENT_SIZE * env_eval_period(env.env),
             "secondary": [w.secondary for w in wins],
             "primitive_share": [[1.0] for _ in wins],

@@ -29,10 +29,17 @@ def run(args: argparse.Namespace) -> int:
     bad = [name for name in learners if name not in K.LEARNERS]
     if bad or not learners:
         raise UsageError(f"--learners: choose from {', '.join(K.LEARNERS)} (comma-separated), got {args.learners!r}")
+    from .. import common
+    from ..bench.peer_ppo import PPOConfig
+
+    try:
+        ppo_config = common.override(PPOConfig(), args.ppo_set or [])
+    except ValueError as e:
+        raise UsageError(f"--ppo-set: {checks._one_line(e)}") from None
     try:
         cmp = K.compare(args.task, runs=args.runs, cycles=args.cycles, seed=args.seed, arena=args.arena,
                         jobs=args.jobs, learners=learners, ppo_runs=args.ppo_runs,
-                        show_progress=args.progress)
+                        show_progress=args.progress, ppo_config=ppo_config)
     except (ValueError, RuntimeError, OSError) as e:
         raise UsageError(checks._one_line(e)) from None
     command = "cgps " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:2] == ["compare"] \
@@ -59,4 +66,8 @@ def register(sub) -> None:
     d.add_argument("--jobs", type=int, default=os.cpu_count() or 2, help="local worker processes")
     d.add_argument("--learners", default="online,memory,ppo",
                    help="which learners, comma-separated (online, memory, ppo)")
+    d.add_argument("--ppo-set", action="append", metavar="NAME=VALUE",
+                   help="a setting of the PPO peer (cgps.bench.peer_ppo.PPOConfig: n_steps, batch_size, "
+                        "learning_rate, n_epochs, gamma, gae_lambda, clip_range, ent_coef, log_std_init, "
+                        "net_arch, normalize_reward); repeatable")
     d.set_defaults(func=run)
