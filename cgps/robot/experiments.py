@@ -81,6 +81,23 @@ def _progress_hook(queue, every: int = 20):
     return hook
 
 
+def _cycle_recorder(hook):
+    """(the list it fills, a run callback): the task's window measure per tournament cycle,
+    counted by the same MeasureCounter as the windows (so a window's cycles sum to its measure),
+    then ``hook``."""
+    per_cycle: list[float] = []
+    done = [0.0]  # the measure counted up to the last cycle recorded
+
+    def record(ctrl):
+        key = ctrl.task.measure_key
+        cum = sum(w.measure for w in ctrl.windows) + float(ctrl.counter.state_dict()["acc"][key])
+        per_cycle.append(round(cum - done[0], 6))
+        done[0] = cum
+        if hook is not None:
+            hook(ctrl)
+    return per_cycle, record
+
+
 def run_one(spec: RunSpec, queue=None) -> dict[str, Any]:
     """Run one robot as ``spec`` says; returns its per-window figures (JSON-able)."""
     t0 = time.perf_counter()
@@ -95,7 +112,8 @@ def run_one(spec: RunSpec, queue=None) -> dict[str, Any]:
         if spec.trace:
             ctrl.trace = []
         hook = _progress_hook(queue)
-        ctrl.run(spec.cycles + config.window_cycles, callback=hook)
+        per_cycle, record = _cycle_recorder(hook)
+        ctrl.run(spec.cycles + config.window_cycles, callback=record)
         out = {}
         out.update({
             "seed": spec.seed,
@@ -108,7 +126,14 @@ def run_one(spec: RunSpec, queue=None) -> dict[str, Any]:
             "sim_seconds": ctrl.sim_seconds,
             "wall_seconds": time.perf_counter() - t0,
             "trace": ctrl.trace,
+            "cycle_measures": per_cycle,
         })
+        if hasattr(ctrl, "tournaments_per_step"):  # the memory learner's learning per 0.3 s step
+            out["learner_stats"] = {"tournaments": ctrl.tournaments,
+                                    "tournaments_per_step": ctrl.tournaments_per_step(),
+                                    "tournaments_min": ctrl.tournaments_min,
+                                    "tournaments_max": ctrl.tournaments_max,
+                                    "worst_step_s": ctrl.worst_step_s}
         if queue is not None:
             queue.put(None)
         return out
