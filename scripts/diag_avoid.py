@@ -13,6 +13,9 @@ how GO AHEAD's matches between a contestant that steers and one that does not we
 window (floor cells, collisions, who is in control, how the commands in control curve, what each
 population commands in the open, see open_kinds) and, over all runs, the windows that circle on a
 spot (fewer than ClassRule.min_floor_cells cells, moving) against the others (circling_summary).
+``--cover [--try "k=v ..."]...`` runs plain runs per configuration instead (no hooks) and prints
+the protocol's average of the last three windows, the classes of the last window and the windows
+from cycle 1000 on that cover no ground (see cover).
 """
 import argparse, json
 from multiprocessing import Pool
@@ -288,6 +291,47 @@ def one(args):
     return out
 
 
+def cover(arena, seeds, cycles, tries, jobs, start=1000):
+    """``--cover``: per configuration of ``tries`` (sweep.py's --try form), plain runs (no hooks):
+    the protocol's average of the last three windows (best and worst run left out), the mean of
+    the runs' last three windows, learned / parked / not_learned of the last window, and the
+    windows from cycle ``start`` on that cover no ground (fewer than ClassRule.min_floor_cells
+    floor cells: shuttling, circling or parked on a spot), in all and per run."""
+    import concurrent.futures as cf, multiprocessing as mp
+    from sweep import _work, build_config, parse_try
+    from cgps.robot.controller import ControllerConfig
+    from cgps.robot.experiments import RunSpec
+    from cgps.robot.measures import classify
+    rule = ClassRule()
+    jobs_ = []
+    for t in tries:
+        over, consts = parse_try(t)
+        cfg = ControllerConfig.for_task("avoid", build_config(over)).to_dict()
+        jobs_ += [(RunSpec("avoid", s, cycles, arena, cfg), consts) for s in seeds]
+    n = len(seeds)
+    print(f"avoid on {arena}, seeds {seeds[0]}-{seeds[-1]}, {cycles} cycles; windows covering < "
+          f"{rule.min_floor_cells:g} cells from cycle {start} on", flush=True)
+    with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+        done = pool.map(_work, jobs_)  # in order: each configuration's line as soon as its runs are in
+        for t in tries:
+            _cover_line(t, [next(done) for _ in seeds], rule, start)
+
+
+def _cover_line(t, runs, rule, start):
+    """One --cover line: configuration ``t``'s runs."""
+    from cgps.robot.measures import classify
+    n = len(runs)
+    if True:
+        m = np.array([r["measures"][-3:] for r in runs])
+        prot = np.sort(m, axis=0)[1:-1].mean(axis=0) if n > 2 else m.mean(axis=0)
+        cls = [classify("avoid", r["window_measures"], r["window_s"]) for r in runs]
+        stuck = [sum(1 for k, w in enumerate(r["window_measures"]) if k * 100 >= start
+                     and w["floor_cells"] < rule.min_floor_cells) for r in runs]
+        print(f"{t or '(defaults)':50s} protocol {'/'.join('%.1f' % v for v in prot)}  mean last3 "
+              f"{m.mean():5.2f}  learned/parked/not {cls.count('learned')}/{cls.count('parked')}/"
+              f"{cls.count('not_learned')}  not covering {sum(stuck)} {stuck}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("arena")
@@ -297,10 +341,16 @@ def main():
     ap.add_argument("--out")
     ap.add_argument("--cycles", type=int, default=CYCLES)
     ap.add_argument("--windows", action="store_true", help="a line per window, and circling_summary")
+    ap.add_argument("--cover", action="store_true", help="plain runs per --try: classes, windows not covering ground")
+    ap.add_argument("--try", dest="tries", action="append", default=[])
     a = ap.parse_args()
     from sweep import seeds_of
 
     seeds = seeds_of(a.seeds)
+    if any(s in range(12) for s in seeds):
+        ap.error("seeds 0-11 are the reported ones: tune on others")
+    if a.cover:
+        return cover(a.arena, seeds, a.cycles, a.tries or [""], a.jobs)
     with Pool(a.jobs) as pool:
         res = pool.map(one, [(a.arena, s, a.set, a.cycles) for s in seeds])
     if a.out:

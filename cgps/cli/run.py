@@ -113,7 +113,11 @@ CONTROLLER_STATE = C.Dict({
     # (cgps_sim's set_state looks the name up on numpy.random)
     "env": C.Dict({"rng": C.RNG_STATE}, extra=True),
     "bumps": C.List(C.COUNT, 0, 1 << 20),  # with ControllerConfig.pain_gate only: the last window's bumps
-}, optional=("bumps",), then=_controller_rules)
+    # the wheel-encoder pose and where the contests and SELECT ACTION's period began (older states: none)
+    "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3),
+                        "contest_from": C.List(C.List(C.NUMBER, 2, 2), 1, MAX_PRIMITIVES),
+                        "period_from": C.List(C.NUMBER, 2, 2)}),
+}, optional=("bumps", "odometry"), then=_controller_rules)
 
 #: A ``cgps run`` checkpoint file's state.
 RUN_STATE = C.Dict({"kind": C.Const(CHECKPOINT_KIND), "arena": C.Str(max_len=4096),

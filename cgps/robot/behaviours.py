@@ -83,6 +83,15 @@ class Evaluation:
     after: np.ndarray
     action: np.ndarray
     info: Mapping[str, Any]
+    away_mm: float = 0.0
+    """How many mm this evaluation took the robot farther from where the contestant in control
+    began its contest (its ``evals_per_contestant`` evaluations), by the robot's own wheel
+    encoders (cgps.robot.odometry.Odometry, never the simulator's pose; < 0: nearer).  Summed
+    over a contest it is the net displacement the contestant made: a shuttle or a circle on the
+    spot makes about none.  0 where the learner does not keep odometry."""
+    period_away_mm: float = 0.0
+    """The same from where SELECT ACTION's individual in control took over (its slow_factor
+    evaluations): summed over its period, the net displacement the robot made in it."""
 
     @property
     def speeds(self) -> tuple[int, int]:
@@ -303,6 +312,14 @@ class GoAheadConfig:
     evals_per_contestant: int = 0
     """Evaluations in a row per contestant of GO AHEAD's tournaments (0: the controller's,
     ControllerConfig.evals_per_contestant)."""
+    net_pay: float = 0.0
+    """Pay per mm of the net displacement a contestant makes over its contest, by the robot's own
+    wheel encoders (Evaluation.away_mm: each evaluation is paid for how much farther it took the
+    robot from where the contest began; the contest's fitness is the mean, so a contest of k
+    evaluations earns net_pay x net mm / k).  forward_straight pays a shuttle straight at a wall
+    and back, or a circle, for its wheel speeds; net displacement pays them about nothing.
+    40 / 48 (0.83) pays a straight run at full speed (48 mm an evaluation) as much again as
+    forward_straight does.  0: off (the old fitness)."""
 
     def __post_init__(self):
         if not isinstance(self.evals_per_contestant, int) or isinstance(self.evals_per_contestant, bool) \
@@ -391,7 +408,7 @@ class GoAhead(Primitive):
         speeds = ev.speeds
         away = c.away_pays and (c.backing_pays or speeds[0] + speeds[1] >= 0)
         near = wall_pain(ev, c.prox_pain, c.approach_pain, away) if c.prox_pain or c.approach_pain else 0.0
-        return forward_straight(speeds) - near - self.bump_pain(ev)
+        return forward_straight(speeds) + c.net_pay * ev.away_mm - near - self.bump_pain(ev)
 
 
 #: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:

@@ -44,6 +44,7 @@ from .behaviours import (AvoidObstacleConfig, Evaluation, FindDarkConfig, GoAhea
 from ..common import to_jsonable
 from ..gp.population import GPConfig, Population
 from .measures import MeasureCounter
+from .odometry import Odometry
 from .tasks import AvoidTaskConfig, DarkTaskConfig, Task, WallTaskConfig, get_task
 
 #: "the GP system randomly takes four individuals of the same population"
@@ -478,6 +479,12 @@ class OnlineController(RobotLoop):
         self._prev: tuple[int, int] | None = None  # (primitive, slot) of the last evaluation
         self.last_fitness: list[float | None] = [None] * k
         self._bumps: list[int] = []  # with pain_gate: the bumps of the last window's evaluations
+        # the robot's own idea of where it is (wheel encoders), and where each primitive's
+        # contestant in control began its contest and SELECT ACTION's individual its period:
+        # what Evaluation.away_mm and period_away_mm are measured from
+        self.odometry = Odometry(span=1)
+        self._contest_from: list[tuple[float, float]] = [(0.0, 0.0)] * k
+        self._period_from = (0.0, 0.0)
         self._start_loop(env_seq, _reset)
 
     def _new_window_acc(self) -> dict[str, Any]:
@@ -498,10 +505,16 @@ class OnlineController(RobotLoop):
         prim, pend = self.primitives[p], self._pending_of(p)
         ind = self.populations[p].individuals[pend.next_index]
         action = prim.action(ind.fn(prim.inputs(obs)))
+        odo = self.odometry
+        if pend.n == 0:  # a contestant begins its evaluations here
+            self._contest_from[p] = (odo.x, odo.y)
 
         after, _, terminated, truncated, info = self.env.step(action)
         after = np.asarray(after, dtype=np.int32)
-        ev = Evaluation(obs, after, action, info)
+        was = (odo.x, odo.y)
+        odo.update(obs, after)
+        ev = Evaluation(obs, after, action, info, _farther(self._contest_from[p], was, odo),
+                        _farther(self._period_from, was, odo))
         fit = float(prim.fitness(ev))
         if self.config.pain_gate > 0:
             self._bumps = (self._bumps + [ev.bumps])[-self.config.window_cycles * TOURNAMENT_SIZE:]
@@ -522,6 +535,7 @@ class OnlineController(RobotLoop):
                 self._sel_pending = _Pending(self.select_population.select(self.rng))
             self._sel_left = self.config.slow_factor
             self._sel_reward = 0.0
+            self._period_from = (self.odometry.x, self.odometry.y)
         if fresh or self.config.repick:
             chooser = self.select_population.individuals[self._sel_pending.next_index]
             seen = self.last_fitness if self.config.select_fitness else None
@@ -651,6 +665,9 @@ class OnlineController(RobotLoop):
             "prev": None if self._prev is None else list(self._prev),
             "last_fitness": list(self.last_fitness),
             **({"bumps": list(self._bumps)} if self.config.pain_gate > 0 else {}),  # with a gate only
+            "odometry": {"pose": [self.odometry.x, self.odometry.y, self.odometry.th],
+                         "contest_from": [list(a) for a in self._contest_from],
+                         "period_from": list(self._period_from)},
             "evaluations": self.evaluations,
             **self._loop_state(),
         }
@@ -677,9 +694,19 @@ class OnlineController(RobotLoop):
         self._prev = None if d.get("prev") is None else (int(d["prev"][0]), int(d["prev"][1]))
         self.last_fitness = list(d["last_fitness"])
         self._bumps = [int(b) for b in d.get("bumps", ())]
+        if "odometry" in d:  # states written before it had none: the pose starts at 0
+            o = d["odometry"]
+            self.odometry.x, self.odometry.y, self.odometry.th = (float(v) for v in o["pose"])
+            self._contest_from = [(float(a), float(b)) for a, b in o["contest_from"]]
+            self._period_from = (float(o["period_from"][0]), float(o["period_from"][1]))
         self.evaluations = int(d["evaluations"])
         self._load_loop_state(d)
         return self
+
+
+def _farther(anchor: tuple[float, float], was: tuple[float, float], odo: Odometry) -> float:
+    """How many mm the last update took the odometry's pose (from ``was``) farther from ``anchor``."""
+    return float(np.hypot(odo.x - anchor[0], odo.y - anchor[1]) - np.hypot(was[0] - anchor[0], was[1] - anchor[1]))
 
 
 def env_eval_period(env) -> float:

@@ -106,6 +106,16 @@ class AvoidTaskConfig:
     backing_pay: float = 1.0
     """Share of its straight motion (speed_straight) that backing (measured l + r < 0) is paid:
     1: as much as driving ahead; 0: nothing; -1: it costs what driving ahead pays."""
+    straight_pay: float = 1.0
+    """Weight of the straight motion (speed_straight / 40, 0..1 an evaluation) in the reward
+    (1: the old reward; 0: with ``net_pay``, net displacement rather than wheel speed)."""
+    net_pay: float = 0.0
+    """Pay per mm of the net displacement the robot makes over the period of SELECT ACTION's
+    individual in control (Evaluation.period_away_mm, by the robot's own wheel encoders: each
+    evaluation is paid for how much farther it took the robot from where the period began).
+    The straight motion pays a shuttle straight at a wall and back as much as a run across the
+    room; net displacement pays it about nothing.  1/48 pays a straight run at full speed (48 mm
+    an evaluation) as much again as the straight motion does.  0: off (the old reward)."""
 
 
 class CollisionAvoidance(Task):
@@ -135,7 +145,8 @@ class CollisionAvoidance(Task):
         idle = pleasure < c.idle_below
         if ev.speeds[0] + ev.speeds[1] < 0:
             pleasure *= c.backing_pay
-        reward = pleasure / 40.0 - c.bump_cost * ev.bumps - c.idle_cost * idle \
+        reward = c.straight_pay * pleasure / 40.0 + c.net_pay * ev.period_away_mm \
+            - c.bump_cost * ev.bumps - c.idle_cost * idle \
             - c.contact_cost * bool(ev.info.get("in_contact", False)) \
             - _total(ev.after[PROX]) * c.proximity_cost
         return reward, float(ev.bumps), self.travelled_mm(ev)
