@@ -330,6 +330,9 @@ def _cover_line(t, runs, rule, start):
         print(f"{t or '(defaults)':50s} protocol {'/'.join('%.1f' % v for v in prot)}  mean last3 "
               f"{m.mean():5.2f}  learned/parked/not {cls.count('learned')}/{cls.count('parked')}/"
               f"{cls.count('not_learned')}  not covering {sum(stuck)} {stuck}", flush=True)
+        bad = [f"{r['seed']} {k}" for r, k in zip(runs, cls) if k != "learned"]
+        if bad:
+            print(f"{'':50s} not learned at the end: {', '.join(bad)}", flush=True)
 
 
 def main():

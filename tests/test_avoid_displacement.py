@@ -27,8 +27,8 @@ def frame(speeds=(0, 0), dist=(0, 0)):
     return f
 
 
-def ev(after, away=0.0, period_away=0.0):
-    return Evaluation(frame(), after, np.zeros(2, dtype=np.float32), {}, away, period_away)
+def ev(after, away=0.0, period_away=0.0, new_cell=False):
+    return Evaluation(frame(), after, np.zeros(2, dtype=np.float32), {}, away, period_away, new_cell)
 
 
 def test_go_ahead_net_pay_adds_the_contest_displacement():
@@ -37,6 +37,8 @@ def test_go_ahead_net_pay_adds_the_contest_displacement():
     assert plain.fitness(ev(run, away=30.0)) == plain.fitness(ev(run)) == pytest.approx(14.0)
     assert paid.fitness(ev(run, away=30.0)) == pytest.approx(14.0 + 15.0)
     assert paid.fitness(ev(run, away=-30.0)) == pytest.approx(14.0 - 15.0)  # coming back costs
+    net = B.GoAhead(B.GoAheadConfig(net_pay=0.5, straight_pay=0.0))
+    assert net.fitness(ev(run, away=30.0)) == pytest.approx(15.0)
 
 
 def test_avoid_task_net_pay_and_straight_pay():
@@ -110,8 +112,8 @@ def test_controller_gains_are_the_encoders_net_displacement_per_contest_and_peri
 
 
 def test_checkpoint_with_net_pay_resumes_exactly():
-    cfg = _config(window_cycles=20, go_ahead=B.GoAheadConfig(net_pay=0.8),
-                  avoid_task=AvoidTaskConfig(net_pay=0.02))
+    cfg = _config(window_cycles=20, cell_fresh_evals=50, go_ahead=B.GoAheadConfig(net_pay=0.8, cell_pay=40.0),
+                  avoid_task=AvoidTaskConfig(net_pay=0.02, cell_pay=1.0))
     full = OnlineController(make_env("default"), "avoid", cfg, seed=4)
     full.run(60)
     first = OnlineController(make_env("default"), "avoid", cfg, seed=4)
@@ -142,3 +144,35 @@ def test_checkpoint_odometry_passes_the_cli_schema_and_a_bad_one_is_refused(tmp_
     state["controller"]["odometry"]["pose"] = [0.0, 1.0]
     with pytest.raises(Exception, match="odometry"):
         C.validate(state, RUN_STATE)
+
+
+def test_cell_pays_go_ahead_and_the_avoid_task():
+    run = frame(speeds=(7, 7))
+    assert B.GoAhead(B.GoAheadConfig(cell_pay=40.0)).fitness(ev(run, new_cell=True)) == pytest.approx(54.0)
+    assert B.GoAhead(B.GoAheadConfig(cell_pay=40.0)).fitness(ev(run)) == pytest.approx(14.0)
+    task = CollisionAvoidance(AvoidTaskConfig(cell_pay=1.0, proximity_cost=0.0))
+    assert task.observe(ev(run, new_cell=True))[0] == pytest.approx(14 / 40 + 1.0)
+
+
+def test_new_cells_stop_on_a_spot_and_come_back_when_fresh():
+    """A robot driving on enters new cells; one shuttling on a spot (the simulator's signed
+    encoders: FakeKhepera's count up either way) enters none after its first pass, until the
+    cells are fresh again (cell_fresh_evals)."""
+    def cells(commands, fresh):
+        c = OnlineController(make_env("empty"), "avoid", _config(cell_fresh_evals=fresh), seed=3)
+        got = []
+        for cmd in commands:
+            before = c.obs
+            after = np.asarray(c.env.step(np.array(cmd, dtype=np.float32))[0], dtype=np.int32)
+            c.odometry.update(before, after)
+            c.obs = after
+            got.append(c.odometry.fresh)
+        c.env.close()
+        return got
+    shuttle = [(10, 10)] * 6 + [(-10, -10)] * 6  # 144 mm ahead and back: across a cell's edge
+    many = cells(shuttle * 5, 1000)
+    assert sum(many[:12]) >= 2 and sum(many[12:]) == 0
+    assert sum(cells([(10, 10)] * 12, 1000)) >= 3  # 12 x 24 mm straight on: three or more cells
+    assert sum(cells(shuttle * 5, 5)[12:]) > 0  # fresh again after 5 evaluations away
+    with pytest.raises(ValueError, match="cell_fresh_evals"):
+        ControllerConfig(cell_fresh_evals=0)

@@ -116,7 +116,10 @@ CONTROLLER_STATE = C.Dict({
     # the wheel-encoder pose and where the contests and SELECT ACTION's period began (older states: none)
     "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3),
                         "contest_from": C.List(C.List(C.NUMBER, 2, 2), 1, MAX_PRIMITIVES),
-                        "period_from": C.List(C.NUMBER, 2, 2)}),
+                        "period_from": C.List(C.NUMBER, 2, 2), "steps": C.COUNT,
+                        "cell": C.List(C.Int(-(2**62), 2**62), 0, 2),
+                        "visits": C.List(C.List(C.Int(-(2**62), 2**62), 3, 3), 0, 1 << 20)},
+                       optional=("steps", "cell", "visits")),
 }, optional=("bumps", "odometry"), then=_controller_rules)
 
 #: A ``cgps run`` checkpoint file's state.

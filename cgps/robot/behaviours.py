@@ -92,6 +92,11 @@ class Evaluation:
     period_away_mm: float = 0.0
     """The same from where SELECT ACTION's individual in control took over (its slow_factor
     evaluations): summed over its period, the net displacement the robot made in it."""
+    new_cell: bool = False
+    """Whether this evaluation took the robot into a floor cell of its own dead-reckoned map
+    (Odometry's, FLOOR_CELL_MM a side) that it had not been in for ControllerConfig.cell_fresh_evals
+    evaluations: a robot covering ground enters one every few evaluations, one shuttling or
+    circling on a spot none after its first pass."""
 
     @property
     def speeds(self) -> tuple[int, int]:
@@ -320,6 +325,14 @@ class GoAheadConfig:
     and back, or a circle, for its wheel speeds; net displacement pays them about nothing.
     40 / 48 (0.83) pays a straight run at full speed (48 mm an evaluation) as much again as
     forward_straight does.  0: off (the old fitness)."""
+    straight_pay: float = 1.0
+    """Weight of forward_straight in the fitness (1: the old fitness; 0: with ``net_pay``, the net
+    displacement rather than the wheel speeds pays)."""
+    cell_pay: float = 0.0
+    """Pay for an evaluation that enters a fresh floor cell (Evaluation.new_cell): covering ground
+    pays, a shuttle or a circle on a spot earns it once.  At full speed the robot enters about
+    one cell every two evaluations, so 40 pays about half again what forward_straight does there.
+    0: off."""
 
     def __post_init__(self):
         if not isinstance(self.evals_per_contestant, int) or isinstance(self.evals_per_contestant, bool) \
@@ -408,7 +421,8 @@ class GoAhead(Primitive):
         speeds = ev.speeds
         away = c.away_pays and (c.backing_pays or speeds[0] + speeds[1] >= 0)
         near = wall_pain(ev, c.prox_pain, c.approach_pain, away) if c.prox_pain or c.approach_pain else 0.0
-        return forward_straight(speeds) + c.net_pay * ev.away_mm - near - self.bump_pain(ev)
+        return (c.straight_pay * forward_straight(speeds) + c.net_pay * ev.away_mm + c.cell_pay * ev.new_cell
+                - near - self.bump_pain(ev))
 
 
 #: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:

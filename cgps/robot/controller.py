@@ -44,6 +44,7 @@ from .behaviours import (AvoidObstacleConfig, Evaluation, FindDarkConfig, GoAhea
 from ..common import to_jsonable
 from ..gp.population import GPConfig, Population
 from .measures import MeasureCounter
+from .measures import FLOOR_CELL_MM
 from .odometry import Odometry
 from .tasks import AvoidTaskConfig, DarkTaskConfig, Task, WallTaskConfig, get_task
 
@@ -89,6 +90,9 @@ FITNESS_MEMORY = 0.0
 #: for this.  The default of a task that uses it (cgps.robot.tasks, Task.carry_pain:
 #: the avoid task); 0: each evaluation alone.
 CARRY_PAIN = 1.0
+#: ControllerConfig.cell_fresh_evals's default: a floor cell of the robot's own map is fresh
+#: (Evaluation.new_cell) when it was not entered in this many evaluations (60 s, half a window).
+CELL_FRESH_EVALS = 200
 #: Checkpoint format of the controller's state.
 STATE_VERSION = 3
 
@@ -149,6 +153,9 @@ class ControllerConfig:
     gated robot is its frozen twin (learning costs nothing), but where a change hurts it learns
     later, and the first-window wins of the plain learner become ties (docs/results.md
     "Adaptation, session 7"): not a default."""
+    cell_fresh_evals: int = CELL_FRESH_EVALS
+    """Evaluations after which a floor cell of the robot's own dead-reckoned map counts as fresh
+    again (Evaluation.new_cell, what GoAheadConfig.cell_pay and AvoidTaskConfig.cell_pay pay)."""
     go_ahead: GoAheadConfig = field(default_factory=GoAheadConfig)
     """GO AHEAD's reward-shaping numbers (cgps.robot.behaviours)."""
     avoid_obstacle: AvoidObstacleConfig = field(default_factory=AvoidObstacleConfig)
@@ -185,6 +192,9 @@ class ControllerConfig:
             raise ValueError(f"pain_gate_from must be an int >= 0, got {self.pain_gate_from!r}")
         if not isinstance(self.window_cycles, int) or self.window_cycles < 1:
             raise ValueError(f"window_cycles must be an int >= 1, got {self.window_cycles!r}")
+        if not isinstance(self.cell_fresh_evals, int) or isinstance(self.cell_fresh_evals, bool) \
+                or self.cell_fresh_evals < 1:
+            raise ValueError(f"cell_fresh_evals must be an int >= 1, got {self.cell_fresh_evals!r}")
 
     @classmethod
     def for_task(cls, task: "str | Task", config: "ControllerConfig | None" = None) -> "ControllerConfig":
@@ -482,7 +492,7 @@ class OnlineController(RobotLoop):
         # the robot's own idea of where it is (wheel encoders), and where each primitive's
         # contestant in control began its contest and SELECT ACTION's individual its period:
         # what Evaluation.away_mm and period_away_mm are measured from
-        self.odometry = Odometry(span=1)
+        self.odometry = Odometry(span=1, cell_mm=FLOOR_CELL_MM, fresh_steps=self.config.cell_fresh_evals)
         self._contest_from: list[tuple[float, float]] = [(0.0, 0.0)] * k
         self._period_from = (0.0, 0.0)
         self._start_loop(env_seq, _reset)
@@ -514,7 +524,7 @@ class OnlineController(RobotLoop):
         was = (odo.x, odo.y)
         odo.update(obs, after)
         ev = Evaluation(obs, after, action, info, _farther(self._contest_from[p], was, odo),
-                        _farther(self._period_from, was, odo))
+                        _farther(self._period_from, was, odo), odo.fresh)
         fit = float(prim.fitness(ev))
         if self.config.pain_gate > 0:
             self._bumps = (self._bumps + [ev.bumps])[-self.config.window_cycles * TOURNAMENT_SIZE:]
@@ -667,7 +677,9 @@ class OnlineController(RobotLoop):
             **({"bumps": list(self._bumps)} if self.config.pain_gate > 0 else {}),  # with a gate only
             "odometry": {"pose": [self.odometry.x, self.odometry.y, self.odometry.th],
                          "contest_from": [list(a) for a in self._contest_from],
-                         "period_from": list(self._period_from)},
+                         "period_from": list(self._period_from),
+                         "steps": self.odometry.steps, "cell": list(self.odometry.cell or ()),
+                         "visits": [[a, b, t] for (a, b), t in self.odometry.visits.items()]},
             "evaluations": self.evaluations,
             **self._loop_state(),
         }
@@ -699,6 +711,9 @@ class OnlineController(RobotLoop):
             self.odometry.x, self.odometry.y, self.odometry.th = (float(v) for v in o["pose"])
             self._contest_from = [(float(a), float(b)) for a, b in o["contest_from"]]
             self._period_from = (float(o["period_from"][0]), float(o["period_from"][1]))
+            self.odometry.steps = int(o.get("steps", 0))
+            self.odometry.cell = tuple(int(v) for v in o["cell"]) if o.get("cell") else None
+            self.odometry.visits = {(int(a), int(b)): int(t) for a, b, t in o.get("visits", ())}
         self.evaluations = int(d["evaluations"])
         self._load_loop_state(d)
         return self

@@ -116,6 +116,11 @@ class AvoidTaskConfig:
     The straight motion pays a shuttle straight at a wall and back as much as a run across the
     room; net displacement pays it about nothing.  1/48 pays a straight run at full speed (48 mm
     an evaluation) as much again as the straight motion does.  0: off (the old reward)."""
+    cell_pay: float = 0.0
+    """Pay for an evaluation that enters a fresh floor cell of the robot's own map
+    (Evaluation.new_cell): covering ground pays, shuttling or circling on a spot does not after its
+    first pass.  At full speed about one cell every two evaluations: 1 pays half again what the
+    straight motion does there.  0: off."""
 
 
 class CollisionAvoidance(Task):
@@ -145,7 +150,7 @@ class CollisionAvoidance(Task):
         idle = pleasure < c.idle_below
         if ev.speeds[0] + ev.speeds[1] < 0:
             pleasure *= c.backing_pay
-        reward = c.straight_pay * pleasure / 40.0 + c.net_pay * ev.period_away_mm \
+        reward = c.straight_pay * pleasure / 40.0 + c.net_pay * ev.period_away_mm + c.cell_pay * ev.new_cell \
             - c.bump_cost * ev.bumps - c.idle_cost * idle \
             - c.contact_cost * bool(ev.info.get("in_contact", False)) \
             - _total(ev.after[PROX]) * c.proximity_cost
