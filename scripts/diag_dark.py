@@ -51,8 +51,13 @@ Other measurements (``--mode``; each over seeds, the second half of CYCLES cycle
   the run: the first entry into the dark (s) and, in the light before it (the whole run if never),
   the FLOOR_CELL_MM floor cells covered of those reachable, the nearest the robot got (along the
   floor), and per primitive in control the evaluations, the measured speed (|l| + |r|), the
-  share in contact, the new cells entered per minute and the mm gained along the floor per
-  evaluation.
+  share in contact, the new cells entered per minute, the mm gained along the floor per
+  evaluation and the share ``following`` (ending near the wall follower's line, FOLLOWING_NEAR,
+  and driving ahead, FOLLOWING_SPEED); per window before the first entry, the nearest the robot
+  got (mm along the floor) and the new cells entered (``nearest_new_by_window``).
+- ``follower``: ``cover`` for the wall follower alone: FIND DARK's population all the identity
+  program (IDENTITY: with ``find_dark.follow_in_light`` its light inputs are a wall follower's
+  motors), SELECT ACTION fixed on FIND DARK, learning off.
 - ``stand``: where the robot stands in the dark in the last window (the parked runs: in the
   dark but more than 20 % of the time against a wall).  Per run: the seconds in the dark and in
   contact while dark; per evaluation in the dark the clearance (mm from the body's edge to the
@@ -73,7 +78,7 @@ import numpy as np
 
 from cgps.gp.population import Population
 from cgps.machine.program import Program
-from cgps.robot.behaviours import AMB, HAND_FIND_DARK
+from cgps.robot.behaviours import AMB, FIND_DARK_FOLLOW, HAND_FIND_DARK, follow_closeness
 from cgps.robot.controller import OnlineController
 
 CYCLES = 1100
@@ -546,10 +551,38 @@ def _amb_by_geo(env, dist, pts):
 
 def mode_cover(args):
     """Finding the dark on a floor without a light gradient: see the docstring (``--mode cover``)."""
-    from cgps.robot.measures import FLOOR_CELL_MM
-
     arena, seed, sets, cycles = args
     env, c = _controller(arena, seed, sets)
+    return _cover(env, c, seed, cycles)
+
+
+#: ``--mode cover``'s "following" share: evaluations ending near the wall follower's line (SEEK
+#: OBSTACLE's follow_closeness at least this) and driving ahead (measured l + r at least
+#: FOLLOWING_SPEED units).
+FOLLOWING_NEAR = 0.5
+FOLLOWING_SPEED = 6
+
+
+#: ``--mode follower``: FIND DARK's population all this program (the identity: its inputs are its
+#: motors, so that with ``find_dark.follow_in_light`` it is the wall follower of the light).
+IDENTITY = "r0 = r0 + 0\n"
+
+
+def mode_follower(args):
+    """``--mode cover`` for the identity FIND DARK, SELECT ACTION fixed on it, learning off: how far
+    the wall follower alone gets along the floor (``--mode follower``)."""
+    arena, seed, sets, cycles = args
+    env, c = _controller(arena, seed, sets + ["learn=false"])
+    k = _fd_index(c)
+    _fill(c, k, [Program.from_text(IDENTITY)] * c.populations[k].config.size)
+    _fix_select_on_find_dark(c)
+    return _cover(env, c, seed, cycles)
+
+
+def _cover(env, c, seed, cycles):
+    from cgps.robot.measures import FLOOR_CELL_MM
+
+    f = FIND_DARK_FOLLOW
     u = env.unwrapped
     dist, pts = _geo_map(env)
     x0, y0 = u.pose[0], u.pose[1]
@@ -558,14 +591,18 @@ def mode_cover(args):
     out["amb_by_geo"] = _amb_by_geo(env, dist, pts)
     reach_cells = {(int(x // FLOOR_CELL_MM), int(y // FLOOR_CELL_MM)) for x, y in pts}
     names = [p.name for p in c.primitives]
-    per = {n: [0, 0.0, 0, 0, 0.0] for n in names}  # evaluations, speed, contact, new cells, mm gained
+    per = {n: [0, 0.0, 0, 0, 0.0, 0] for n in names}  # evaluations, speed, contact, new cells, mm gained, following
     seen, first, nearest, g0 = set(), None, out["geo_start_mm"], out["geo_start_mm"]
-    for _ in range(cycles * 4):
+    per_window = []  # before the first entry: per window, the nearest (mm along the floor) and new cells
+    w_evals = c.config.window_cycles * 4
+    for i in range(cycles * 4):
         s = c.step()
         if s.info.get("in_dark", False) and first is None:
             first = round(c.evaluations * c.eval_period)
         if first is not None:
             continue
+        if i % w_evals == 0:
+            per_window.append([10 ** 9, 0])
         pose = s.info.get("pose")
         cell = (int(pose[0] // FLOOR_CELL_MM), int(pose[1] // FLOOR_CELL_MM))
         g1 = _geo_at(dist, pose[0], pose[1])
@@ -575,9 +612,13 @@ def mode_cover(args):
         q[1] += abs(sp[0]) + abs(sp[1])
         q[2] += bool(s.info.get("in_contact", False))
         q[3] += cell not in seen
+        near = follow_closeness(c.obs, f.follow_target, f.follow_front, f.follow_tolerance, f.follow_floor)
+        q[5] += near is not None and near >= FOLLOWING_NEAR and sp[0] + sp[1] >= FOLLOWING_SPEED
         if g1 is not None and g0 is not None:
             q[4] += g0 - g1
             nearest = min(nearest, g1)
+            per_window[-1][0] = min(per_window[-1][0], round(g1))
+        per_window[-1][1] += cell not in seen
         seen.add(cell)
         g0 = g1
     env.close()
@@ -585,14 +626,16 @@ def mode_cover(args):
     out["light_s"] = round(sum(q[0] for q in per.values()) * c.eval_period)
     out["cells_covered"] = [len(seen & reach_cells), len(reach_cells)]
     out["nearest_mm"] = round(nearest)
+    out["nearest_new_by_window"] = per_window
     minutes = c.eval_period / 60.0
-    for n, (k, spd, con, new, gain) in per.items():
+    for n, (k, spd, con, new, gain, fol) in per.items():
         out[f"{n}_evals"] = k
         if k:
             out[f"{n}_speed"] = round(spd / k, 1)
             out[f"{n}_contact"] = round(con / k, 2)
             out[f"{n}_new_cells_per_min"] = round(new / (k * minutes), 2)
             out[f"{n}_mm_gained_per_eval"] = round(gain / k, 2)
+            out[f"{n}_following"] = round(fol / k, 2)
     out["dark_s"] = [round(w.measure, 1) for w in c.windows]
     return out
 
@@ -641,6 +684,7 @@ def mode_stand(args):
 
 MODES = {"plain": mode_plain, "hand": mode_hand, "forget": mode_forget, "exits": mode_exits, "matches": mode_matches, "compete": mode_compete,
          "light": mode_light, "seek": mode_seek, "history": mode_history, "cover": mode_cover,
+         "follower": mode_follower,
          "stand": mode_stand}
 
 
@@ -654,7 +698,7 @@ def run_mode(a, seeds):
             last.append(o["dark_s"][-1])
             for key, v in o.items():
                 if key in ("seed", "dark_s", "copies", "light_spells_s", "spell_s", "dark_fdstop_dark_fdstop_light_selfd",
-                       "amb_by_geo", "first_dark_s", "pressed_by") or isinstance(v, str):
+                       "amb_by_geo", "first_dark_s", "pressed_by", "nearest_new_by_window") or isinstance(v, str):
                     continue
                 if isinstance(v, list):
                     t = total.setdefault(key, [0, 0])

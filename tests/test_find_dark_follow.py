@@ -59,3 +59,14 @@ def test_follow_gain_pays_driving_along_a_wall_in_the_light_only():
     assert light_along > 5.0 and light_stand == 0.0 and dark_along == 0.0
     open_fast = paid.fitness(ev(95, (0,) * 8, (20, 20))) - plain.fitness(ev(95, (0,) * 8, (20, 20)))
     assert 0.0 < open_fast < light_along  # straight on in the open pays a share of it
+
+
+def test_follow_even_turns_as_the_follower_where_one_side_is_darker():
+    # a wall near on the left whose side reads dark (its sensors shaded), the right side in the light
+    shaded = frame((900, 1000, 85, 0, 0, 0, 0, 0), prox=(360, 480, 340, 270, 95, 95, 0, 0))
+    own, even = B.FindDark(B.FindDarkConfig()), B.FindDark(B.FindDarkConfig(follow_even=True))
+    a, b = own.inputs(shaded).tolist(), even.inputs(shaded).tolist()
+    assert a[2:] == b[2:] and abs(a[0] + a[1] - b[0] - b[1]) <= 1  # the same light in all, the difference kept
+    assert b[0] - b[1] > a[0] - a[1] + 40                  # it turns away from the wall; its own hardly
+    assert own.inputs(frame(95)).tolist() == even.inputs(frame(95)).tolist()  # an even light: the same
+    assert even.inputs(frame(500, prox=(1000, 1000, 0, 0, 0, 0, 0, 0))).tolist()[:2] == [0, 0]  # dark

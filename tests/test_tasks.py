@@ -44,6 +44,22 @@ def test_hide_in_dark_pays_standing_in_the_dark():
     assert t.observe(ev(0.0, 100, 100))[0] == pytest.approx(-3.0)  # standing in the light: nothing
 
 
+def test_hide_in_dark_follow_pay_pays_driving_along_a_wall_in_the_light():
+    def along(amb, speeds):
+        before, after = frame(amb), frame(amb, speeds)
+        before[8], after[8] = 700, 700  # the wall follower's target reading on the left
+        return Evaluation(before, after, np.array(speeds, dtype=np.float32), {"dark_time": 0.0})
+
+    assert T.DarkTaskConfig().follow_pay == 0.0
+    paid, plain = T.HideInDark(T.DarkTaskConfig(follow_pay=0.5)), T.HideInDark()
+    from cgps.robot.behaviours import AMB_BRIGHT
+
+    gain = paid.observe(along(AMB_BRIGHT, (6, 6)))[0] - plain.observe(along(AMB_BRIGHT, (6, 6)))[0]
+    assert gain == pytest.approx(0.5 * 12)                       # all of the follower's own speed
+    assert paid.observe(along(95, (0, 0)))[0] == plain.observe(along(95, (0, 0)))[0]  # standing: none
+    assert paid.observe(along(500, (6, 6)))[0] == plain.observe(along(500, (6, 6)))[0]  # dark: none
+
+
 def test_the_dark_tasks_select_margin_becomes_select_actions_replace_margin():
     """dark_task.select_margin is SELECT ACTION's replace_margin in the dark task (its close matches
     are draws); the primitives' populations and the other tasks keep theirs; an explicit select_gp wins."""

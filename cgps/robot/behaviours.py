@@ -819,6 +819,11 @@ class FindDarkConfig:
     four corridors-family arenas in 7 of 8 runs (23-260 s), the plain coward in none (pressed
     against the first wall).  Taken with ``follow_gain`` 1: see there."""
 
+    follow_even: bool = False
+    """With ``follow_in_light``: the follow error is added to the mean of the two sides' light
+    (r0 = m + e', r1 = m - e') rather than to each side's own, so that the identity program's
+    turn is the follower's alone (r2, the left minus the right, still carries the light's)."""
+
     follow_gain: float = 1.0
     """Weight of SEEK OBSTACLE's "follow" pay where it is light (scaled by how light): the forward
     motion along a wall, times how near the follower's line (SeekObstacleConfig's numbers, capped
@@ -842,7 +847,14 @@ class FindDarkConfig:
 FIND_DARK_FOLLOW = SeekObstacleConfig()
 
 
-def _follow_pay(ev) -> float:
+def lightness(frame: np.ndarray) -> float:
+    """How light it is at ``frame``: 0 (the mean ambient reading at AMB_DARK or darker) .. 1 (at
+    AMB_BRIGHT or brighter).  FIND DARK's pays and pains in the light are scaled by it."""
+    amb = _total(frame[AMB]) / 8.0
+    return min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
+
+
+def follow_pay(ev) -> float:
     """SEEK OBSTACLE's "follow" pay (its default numbers), without its pains."""
     f = FIND_DARK_FOLLOW
     moved = min(forward_motion(ev.speeds), 2.0 * (f.follow_base >> OUTPUT_SHIFT))
@@ -902,6 +914,8 @@ class FindDark(Primitive):
             f = FIND_DARK_FOLLOW
             e = (follow_error(frame, f.follow_target, f.follow_front, f.follow_shift, f.follow_floor)
                  * (left + right)) >> FREE_BY_LIGHT
+            if self.config.follow_even:
+                left = right = (left + right) >> 1
             left, right = left + e, right - e
         if self.config.free_by_light:
             g = left + right
@@ -913,12 +927,12 @@ class FindDark(Primitive):
         amb = (_total(ev.after[AMB]) / 8.0)
         now = amb / AMB_BRIGHT
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
-        light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
+        light = lightness(ev.after)
         contact = c.contact_pain * bool(ev.info.get("in_contact", False))
         pains = self.bump_pain(ev) + c.wall_pain * wall_pain(ev, c.prox_pain, c.approach_pain)
         full = contact if c.contact_in_dark else 0.0  # charged wherever it is
         pains += contact - full                         # charged by how light it is
-        follow = c.follow_gain * light * _follow_pay(ev) if c.follow_gain else 0.0
+        follow = c.follow_gain * light * follow_pay(ev) if c.follow_gain else 0.0
         return (-full + follow + c.level_gain * now + c.gradient_gain * (now - was)
                 + c.still_gain * max(0.0, (1.0 - light - c.still_from) / (1.0 - c.still_from))
                 * stillness(ev.speeds)

@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
-                         forward_motion, forward_straight, own_config, speed_straight, stillness)
+                         follow_pay, forward_motion, forward_straight, lightness, own_config, speed_straight,
+                         stillness)
 from .measures import MM_PER_PULSE
 
 #: Width of the wall-following band: "the number of times when the robot exits
@@ -184,6 +185,13 @@ class DarkTaskConfig:
     session 6")."""
 
 
+    follow_pay: float = 0.0
+    """Pay per evaluation of SEEK OBSTACLE's "follow" pay (the forward motion along a wall near the
+    follower's line, behaviours.follow_pay) times how light it is (behaviours.lightness): in the
+    light, where nothing else tells SELECT ACTION's choices apart, the one that covers the floor
+    along the walls is paid.  0: none."""
+
+
 class HideInDark(Task):
     """Hiding in the dark (Table 3): seconds spent in a dark area in the window.
 
@@ -236,6 +244,8 @@ class HideInDark(Task):
         self.was_dark = dark
         if c.still_pay:
             reward += c.still_pay * dark * stillness(ev.speeds)
+        if c.follow_pay:
+            reward += c.follow_pay * lightness(ev.after) * follow_pay(ev)
         reward -= c.bump_cost * ev.bumps
         return reward, dark, self.travelled_mm(ev)
 

@@ -177,7 +177,8 @@ def go_ahead_c(ga: GoAheadConfig) -> tuple[str, ...]:
 def find_dark_c(fd: FindDarkConfig) -> tuple[str, ...] | None:
     """FIND DARK's inputs in C for its settings ``fd`` (behaviours.FindDark.inputs): the light on
     each side, with ``follow_in_light`` plus and minus the wall-follow error (SEEK's default
-    numbers, behaviours.FIND_DARK_FOLLOW) times the summed light >> FREE_BY_LIGHT; their plain
+    numbers, behaviours.FIND_DARK_FOLLOW) times the summed light >> FREE_BY_LIGHT (with
+    ``follow_even`` added to both sides' mean light); their plain
     difference; the crossed free space.  None with ``free_by_light`` (no C mapping of it)."""
     if fd.free_by_light:
         return None
@@ -187,6 +188,8 @@ def find_dark_c(fd: FindDarkConfig) -> tuple[str, ...] | None:
         f = FIND_DARK_FOLLOW
         e = (f"cgps_asr(cgps_follow(frame, {int(f.follow_target)}, {int(f.follow_front)}, {int(f.follow_shift)}u, "
              f"{int(f.follow_floor)}) * ({left} + {right}), {FREE_BY_LIGHT}u)")
+        if fd.follow_even:
+            left = right = f"cgps_asr({left} + {right}, 1u)"
         left, right = f"{left} + {e}", f"{right} - {e}"
     return (left, right, diff, _FREE["right"], _FREE["left"], _FREE["front"])
 
