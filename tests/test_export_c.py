@@ -120,7 +120,8 @@ def random_frames(rng, n):
                                                    ("go_ahead", "turn inner"), ("go_ahead", "unsaid"),
                                                    ("avoid_obstacle", None), ("seek_obstacle", None),
                                                    ("seek_obstacle", "unsaid"), ("find_dark", None),
-                                                   ("find_dark", "follow"), ("find_dark", "plain")])
+                                                   ("find_dark", "follow"), ("find_dark", "plain"),
+                                                   ("find_dark", "follow even")])
 def test_the_controllers_mapping_and_programs_agree_with_python(tmp_path, controller_state, population, stall_as):
     import copy
 
@@ -137,8 +138,9 @@ def test_the_controllers_mapping_and_programs_agree_with_python(tmp_path, contro
         from cgps.robot.behaviours import FindDarkConfig
 
         state = copy.deepcopy(state)
-        state["config"].setdefault("find_dark", {})["follow_in_light"] = stall_as == "follow"
-        prim = get_primitive(population, FindDarkConfig(follow_in_light=stall_as == "follow"))
+        follow, even = stall_as.startswith("follow"), stall_as.endswith("even")  # and follow_even
+        state["config"].setdefault("find_dark", {}).update(follow_in_light=follow, follow_even=even)
+        prim = get_primitive(population, FindDarkConfig(follow_in_light=follow, follow_even=even))
     elif stall_as is not None:  # GO AHEAD's two readings of a stall (behaviours.GoAheadConfig.stall_as)
         state = copy.deepcopy(state)
         stall_as, _, sides = stall_as.partition(" ")  # and its two side readings (GoAheadConfig.sides)
