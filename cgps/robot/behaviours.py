@@ -824,7 +824,7 @@ class FindDarkConfig:
     (r0 = m + e', r1 = m - e') rather than to each side's own, so that the identity program's
     turn is the follower's alone (r2, the left minus the right, still carries the light's)."""
 
-    follow_gain: float = 1.0
+    follow_gain: float = 3.0
     """Weight of SEEK OBSTACLE's "follow" pay where it is light (scaled by how light): the forward
     motion along a wall, times how near the follower's line (SeekObstacleConfig's numbers, capped
     at the follower's own speed), or its ``follow_outside`` share of the straight motion where no
@@ -836,7 +836,15 @@ class FindDarkConfig:
     mean of eight arenas: 55.1 -> 87.4 s (default, gen:102, gen:110, gen:119, gen:103, gen:113,
     gen:115, gen:128; runs >= 60 s 44 -> 67 of 96) and, on eight arenas not looked at before,
     79.6 -> 96.6 s (dark_rooms, grey, cluttered, gen:118, gen:121, gen:111, gen:120, gen:137;
-    59 -> 71 of 96; cluttered 12.7 -> 71.9) (docs/results.md, "Hiding in the dark, session 7")."""
+    59 -> 71 of 96; cluttered 12.7 -> 71.9) (docs/results.md, "Hiding in the dark, session 7").
+    3 (1 before): with 1 the follow pay (up to 12 an evaluation) is about what a straight driver
+    earns from the level and explore pays, and the tournaments in the light did not keep the
+    followers: FIND DARK was near a wall and driving along it in 3-45 % of its evaluations in the
+    light (``diag_dark.py --mode cover``), the identity program alone in 60-75 %.  Measured,
+    seconds in the dark at cycle 1000 (paper's protocol, seeds 1000-1011), 1 -> 3: nine
+    corridors-family arenas whose start is 1.2-3.2 m of floor from the dark (gen:corridors:105,
+    109, 112, 113, 121, 133, 136, 137, 139) 50.2 -> 68.7 s; default, dark_rooms, cluttered, grey,
+    gen:113, gen:128 94.7 -> 97.5 (docs/results.md, "Hiding in the dark, session 8")."""
 
     def __post_init__(self):
         if not 0.0 <= self.still_from < 1.0:
