@@ -850,7 +850,12 @@ class FindDarkConfig:
     four corridors-family arenas in 7 of 8 runs (23-260 s), the plain coward in none (pressed
     against the first wall).  Taken with ``follow_gain`` 1: see there."""
 
-    follow_gain: float = 1.0
+    follow_even: bool = False
+    """With ``follow_in_light``: the follow error is added to the mean of the two sides' light
+    (r0 = m + e', r1 = m - e') rather than to each side's own, so that the identity program's
+    turn is the follower's alone (r2, the left minus the right, still carries the light's)."""
+
+    follow_gain: float = 3.0
     """Weight of SEEK OBSTACLE's "follow" pay where it is light (scaled by how light): the forward
     motion along a wall, times how near the follower's line (SeekObstacleConfig's numbers, capped
     at the follower's own speed), or its ``follow_outside`` share of the straight motion where no
@@ -862,7 +867,15 @@ class FindDarkConfig:
     mean of eight arenas: 55.1 -> 87.4 s (default, gen:102, gen:110, gen:119, gen:103, gen:113,
     gen:115, gen:128; runs >= 60 s 44 -> 67 of 96) and, on eight arenas not looked at before,
     79.6 -> 96.6 s (dark_rooms, grey, cluttered, gen:118, gen:121, gen:111, gen:120, gen:137;
-    59 -> 71 of 96; cluttered 12.7 -> 71.9) (docs/results.md, "Hiding in the dark, session 7")."""
+    59 -> 71 of 96; cluttered 12.7 -> 71.9) (docs/results.md, "Hiding in the dark, session 7").
+    3 (1 before): with 1 the follow pay (up to 12 an evaluation) is about what a straight driver
+    earns from the level and explore pays, and the tournaments in the light did not keep the
+    followers: FIND DARK was near a wall and driving along it in 3-45 % of its evaluations in the
+    light (``diag_dark.py --mode cover``), the identity program alone in 60-75 %.  Measured,
+    seconds in the dark at cycle 1000 (paper's protocol, seeds 1000-1011), 1 -> 3: nine
+    corridors-family arenas whose start is 1.2-3.2 m of floor from the dark (gen:corridors:105,
+    109, 112, 113, 121, 133, 136, 137, 139) 50.2 -> 68.7 s; default, dark_rooms, cluttered, grey,
+    gen:113, gen:128 94.7 -> 97.5 (docs/results.md, "Hiding in the dark, session 8")."""
 
     def __post_init__(self):
         if not 0.0 <= self.still_from < 1.0:
@@ -873,7 +886,14 @@ class FindDarkConfig:
 FIND_DARK_FOLLOW = SeekObstacleConfig()
 
 
-def _follow_pay(ev) -> float:
+def lightness(frame: np.ndarray) -> float:
+    """How light it is at ``frame``: 0 (the mean ambient reading at AMB_DARK or darker) .. 1 (at
+    AMB_BRIGHT or brighter).  FIND DARK's pays and pains in the light are scaled by it."""
+    amb = _total(frame[AMB]) / 8.0
+    return min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
+
+
+def follow_pay(ev) -> float:
     """SEEK OBSTACLE's "follow" pay (its default numbers), without its pains."""
     f = FIND_DARK_FOLLOW
     moved = min(forward_motion(ev.speeds), 2.0 * (f.follow_base >> OUTPUT_SHIFT))
@@ -933,6 +953,8 @@ class FindDark(Primitive):
             f = FIND_DARK_FOLLOW
             e = (follow_error(frame, f.follow_target, f.follow_front, f.follow_shift, f.follow_floor)
                  * (left + right)) >> FREE_BY_LIGHT
+            if self.config.follow_even:
+                left = right = (left + right) >> 1
             left, right = left + e, right - e
         if self.config.free_by_light:
             g = left + right
@@ -944,12 +966,12 @@ class FindDark(Primitive):
         amb = (_total(ev.after[AMB]) / 8.0)
         now = amb / AMB_BRIGHT
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
-        light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
+        light = lightness(ev.after)
         contact = c.contact_pain * bool(ev.info.get("in_contact", False))
         pains = self.bump_pain(ev) + c.wall_pain * wall_pain(ev, c.prox_pain, c.approach_pain)
         full = contact if c.contact_in_dark else 0.0  # charged wherever it is
         pains += contact - full                         # charged by how light it is
-        follow = c.follow_gain * light * _follow_pay(ev) if c.follow_gain else 0.0
+        follow = c.follow_gain * light * follow_pay(ev) if c.follow_gain else 0.0
         return (-full + follow + c.level_gain * now + c.gradient_gain * (now - was)
                 + c.still_gain * max(0.0, (1.0 - light - c.still_from) / (1.0 - c.still_from))
                 * stillness(ev.speeds)
