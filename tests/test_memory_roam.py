@@ -190,6 +190,13 @@ def test_turn_novel_credits_turning_across_a_corridor_crossed_back_and_forth():
     for _ in range(8):
         spin.update(frame(0, 0), frame(-eighth, eighth))
     assert np.abs(spin.novel_turn_gain(moves, bored_mm=100.0, sharpness=4)).max() < 0.05
+    # nor a robot looping in the open (ahead, turn, ahead ...: it has not kept to one line)
+    loop = Odometry(span=12)
+    twelfth = round(math.pi / 12 * WHEEL_BASE_MM / ENCODER_MM_PER_PULSE)
+    for k in range(12):
+        loop.update(frame(0, 0), frame(100, 100) if k % 2 == 0 else frame(2 * twelfth, -2 * twelfth))
+    assert np.hypot(loop.x - loop.track[0][0], loop.y - loop.track[0][1]) < 100.0
+    assert np.abs(loop.novel_turn_gain(moves, bored_mm=100.0, sharpness=4)).max() < 0.05
     with pytest.raises(ValueError, match="turn_novel"):
         MemoryConfig(turn_novel=-1)
 

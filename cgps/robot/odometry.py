@@ -106,7 +106,11 @@ class Odometry:
         """For displacements ``moves`` (n, 3: x, y, heading change), how much each turns the heading
         toward one the track has not held (``novelty``: 0 for a heading held all along .. 1 for one
         never near), times pi so that a shuttle's full escape counts about as ``turn_gain``'s
-        radians; all 0 unless the track is full and its net displacement under ``bored_mm``.
+        radians, times how much the headings kept to one line (the larger of the mean resultant
+        lengths of the headings and of the doubled headings: 1 for a shuttle and for a bounce
+        between two facing walls, about 0.14 for a robot looping in the open, which the novelty
+        alone would pay to keep looping); all 0 unless the track is full and its net displacement
+        under ``bored_mm``.
 
         Unlike ``turn_gain`` (away from the track's mean heading, times its steadiness) it also acts
         on a robot bouncing between two facing walls (headings h and h + pi, whose mean is about
@@ -114,7 +118,10 @@ class Odometry:
         if len(self.track) < self.span or np.hypot(self.x - self.track[0][0],
                                                    self.y - self.track[0][1]) >= bored_mm:
             return np.zeros(len(moves))
-        return np.pi * (self.novelty(self.th + moves[:, 2], sharpness) - self.novelty(self.th, sharpness))
+        h = np.asarray(self.headings)
+        line = max(abs(np.exp(1j * h).mean()), abs(np.exp(2j * h).mean()))
+        return np.pi * line * (self.novelty(self.th + moves[:, 2], sharpness)
+                               - self.novelty(self.th, sharpness))
 
     def novelty(self, th, sharpness: int) -> np.ndarray:
         """How far heading(s) ``th`` are from the track's headings: 1 - the mean over them of
