@@ -199,7 +199,12 @@ WALL_DEFAULTS = {"regress": "follow", "tournaments_per_step": 0, "program_term":
 #: on the spot in the open), and a pair drawn from all 81 three times in ten right after pain frees
 #: the robots pressed against walls that the columns alone leave.  Seeds 1000-1011, 600 cycles:
 #: grey 10 / 12 learned against 2, cluttered 0 against 1 (on 2-15 floor cells, none shuttling).
-AVOID_ROAM = {"turn_pay": 500.0, "program_term": False, "explore_in_pain": 0.3}
+#: Session 8 (memavoid2): the turn paid toward the headings the track has not held (``turn_novel``
+#: 2): the robots left parked bounced between two facing walls (across a corridor, in a pocket of
+#: the cluttered room), headings h and h + pi whose mean the old rule cancels.  Seeds 1000-1011,
+#: 600 cycles, learned: cluttered 8 / 12 against 0, gen:corridors:100 10 against 8, default 12
+#: against 12 (docs/results.md, "The memory learner, session 8").
+AVOID_ROAM = {"turn_pay": 500.0, "program_term": False, "explore_in_pain": 0.3, "turn_novel": 2}
 TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
     None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP,
            "plan_pleasure": "task", "program_term": True,
