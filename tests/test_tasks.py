@@ -35,7 +35,7 @@ def test_hide_in_dark_pays_the_change_of_the_time_in_the_dark():
 def test_hide_in_dark_pays_standing_in_the_dark():
     still = T.DarkTaskConfig().still_pay
     assert still > 0
-    t = T.HideInDark()
+    t = T.HideInDark(T.DarkTaskConfig(follow_pay=0.0))  # (the follow pay: its own test)
     t.observe(ev(0.3, 450, 450))
     stood = t.observe(ev(0.3, 450, 450))[0]
     drove = t.observe(Evaluation(frame(450), frame(450, speeds=(10, 10)), np.zeros(2, dtype=np.float32),
@@ -50,8 +50,8 @@ def test_hide_in_dark_follow_pay_pays_driving_along_a_wall_in_the_light():
         before[8], after[8] = 700, 700  # the wall follower's target reading on the left
         return Evaluation(before, after, np.array(speeds, dtype=np.float32), {"dark_time": 0.0})
 
-    assert T.DarkTaskConfig().follow_pay == 0.0
-    paid, plain = T.HideInDark(T.DarkTaskConfig(follow_pay=0.5)), T.HideInDark()
+    assert T.DarkTaskConfig().follow_pay > 0.0
+    paid, plain = T.HideInDark(T.DarkTaskConfig(follow_pay=0.5)), T.HideInDark(T.DarkTaskConfig(follow_pay=0.0))
     from cgps.robot.behaviours import AMB_BRIGHT
 
     gain = paid.observe(along(AMB_BRIGHT, (6, 6)))[0] - plain.observe(along(AMB_BRIGHT, (6, 6)))[0]

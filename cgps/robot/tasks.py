@@ -185,11 +185,17 @@ class DarkTaskConfig:
     session 6")."""
 
 
-    follow_pay: float = 0.0
+    follow_pay: float = 0.2
     """Pay per evaluation of SEEK OBSTACLE's "follow" pay (the forward motion along a wall near the
-    follower's line, behaviours.follow_pay) times how light it is (behaviours.lightness): in the
-    light, where nothing else tells SELECT ACTION's choices apart, the one that covers the floor
-    along the walls is paid.  0: none."""
+    follower's line, behaviours.follow_pay, up to 12) times how light it is (behaviours.lightness):
+    in the light, where nothing else tells SELECT ACTION's choices apart (its matches there are
+    draws under ``select_margin``), the one that covers the floor along the walls is paid (up to
+    24 a 3 s stint, against about 90 for standing in the dark).  0: none.  Measured with
+    FindDarkConfig.follow_gain 3, seconds in the dark at cycle 1000 (paper's protocol), 0 -> 0.2:
+    seeds 1000-1011, nine far-start corridors-family arenas 68.7 -> 71.5 s, default, dark_rooms,
+    cluttered, grey, gen:113, gen:128 97.5 -> 103.8; seeds 1012-1023, gen:corridors:105, 133,
+    137, 139 52.8 -> 73.4, default 108.0 -> 87.6, cluttered 85.8 -> 100.5 (docs/results.md,
+    "Hiding in the dark, session 8")."""
 
 
 class HideInDark(Task):
@@ -199,7 +205,9 @@ class HideInDark(Task):
     so 120 is the maximum.  SELECT ACTION's reward (DarkTaskConfig): 10 per
     second of the change of the time in the dark plus the darkness's increase
     / 50 (or the time and the darkness themselves, ``pay_change`` False),
-    plus ``still_pay`` per second stood still in the dark, minus ``bump_cost``
+    plus ``still_pay`` per second stood still in the dark, plus ``follow_pay``
+    times SEEK OBSTACLE's follow pay where it is light (driving along walls
+    covers the floor where the light has no gradient), minus ``bump_cost``
     per collision (0 by default).
     """
 
