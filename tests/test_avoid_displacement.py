@@ -39,6 +39,11 @@ def test_go_ahead_net_pay_adds_the_contest_displacement():
     assert paid.fitness(ev(run, away=-30.0)) == pytest.approx(14.0 - 15.0)  # coming back costs
     net = B.GoAhead(B.GoAheadConfig(net_pay=0.5, straight_pay=0.0))
     assert net.fitness(ev(run, away=30.0)) == pytest.approx(15.0)
+    ahead = B.GoAhead(B.GoAheadConfig(net_pay=0.5, straight_pay=0.0, net_backing_pays=False))
+    back = frame(speeds=(-7, -7))
+    assert ahead.fitness(ev(run, away=30.0)) == pytest.approx(15.0)
+    assert ahead.fitness(ev(back, away=30.0)) == 0.0 and net.fitness(ev(back, away=30.0)) == pytest.approx(15.0)
+    assert ahead.fitness(ev(back, away=-30.0)) == pytest.approx(-15.0)  # coming back costs
 
 
 def test_avoid_task_net_pay_and_straight_pay():

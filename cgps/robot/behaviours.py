@@ -328,6 +328,10 @@ class GoAheadConfig:
     straight_pay: float = 1.0
     """Weight of forward_straight in the fitness (1: the old fitness; 0: with ``net_pay``, the net
     displacement rather than the wheel speeds pays)."""
+    net_backing_pays: bool = True
+    """With ``net_pay``, whether getting farther while backing (measured l + r < 0) is paid too;
+    False: only driving ahead earns net displacement, while coming nearer the contest's start
+    costs however the wheels turn (a shuttle still nets nothing, backing off earns nothing)."""
     cell_pay: float = 0.0
     """Pay for an evaluation that enters a fresh floor cell (Evaluation.new_cell): covering ground
     pays, a shuttle or a circle on a spot earns it once.  At full speed the robot enters about
@@ -421,7 +425,8 @@ class GoAhead(Primitive):
         speeds = ev.speeds
         away = c.away_pays and (c.backing_pays or speeds[0] + speeds[1] >= 0)
         near = wall_pain(ev, c.prox_pain, c.approach_pain, away) if c.prox_pain or c.approach_pain else 0.0
-        return (c.straight_pay * forward_straight(speeds) + c.net_pay * ev.away_mm + c.cell_pay * ev.new_cell
+        net = ev.away_mm if c.net_backing_pays or ev.away_mm < 0 or speeds[0] + speeds[1] >= 0 else 0.0
+        return (c.straight_pay * forward_straight(speeds) + c.net_pay * net + c.cell_pay * ev.new_cell
                 - near - self.bump_pain(ev))
 
 
