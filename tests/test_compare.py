@@ -102,6 +102,10 @@ def test_ppo_records_per_cycle_and_takes_its_settings():
                                  normalize_reward=True))
     assert len(r["cycle_measures"]) == 30
     assert np.asarray(r["cycle_measures"]).reshape(3, 10).sum(axis=1).tolist() == r["measures"]
+    off = run_ppo("avoid", seed=0, cycles=20, window_cycles=10, arena="cluttered",
+                  config=PPOConfig(n_steps=32, batch_size=16, learn=False))
+    assert len(off["measures"]) == 3 and len(off["cycle_measures"]) == 30
+    assert np.asarray(off["cycle_measures"]).reshape(3, 10).sum(axis=1).tolist() == off["measures"]
     for bad in ({"batch_size": 600}, {"n_steps": 0}, {"net_arch": ()}, {"learning_rate": 0.0}):
         with pytest.raises(ValueError):
             PPOConfig(**bad)

@@ -32,6 +32,7 @@ measures, classes and controls as ``cgps reproduce``).  The figures:
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import multiprocessing as mp
 import time
 from pathlib import Path
@@ -215,13 +216,15 @@ def compare(task: str = "avoid", *, runs: int = 12, cycles: int = 1000, seed: in
         if name == "ppo":
             seeds = X.run_seeds(seed, runs if ppo_runs is None else ppo_runs)
             raw = run_ppo_runs(task, seeds, cycles, arena, jobs, config=ppo_config)
+            ctl = run_ppo_runs(task, seeds, cycles, arena, jobs,
+                               config=dataclasses.replace(ppo_config, learn=False))
             meta = {"arena": arena, "seed": seed, "cycles_learned": cycles, "learner": "ppo",
                     "jobs": jobs, "wall_seconds": round(time.perf_counter() - t0, 2),
                     "run_wall_seconds": [round(r["wall_seconds"], 2) for r in raw],
                     "controller": dict(ppo_config.to_dict(), window_cycles=WINDOW_CYCLES,
                                        policy="MlpPolicy"),
                     "eval_period_s": raw[0]["window_s"] / (WINDOW_CYCLES * TOURNAMENT_SIZE)}
-            res = X.summarize(task, raw, cycles, meta)
+            res = X.summarize(task, raw, cycles, meta, controls=ctl)
         else:
             res, raw = X.reproduce(task, runs=runs, cycles=cycles, seed=seed, arena=arena, jobs=jobs,
                                    learner=name, show_progress=show_progress, trace=False)[task]

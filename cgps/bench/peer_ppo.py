@@ -55,6 +55,9 @@ class PPOConfig:
     normalize_reward: bool = False
     """Scale the rewards by a running estimate of the returns' deviation (VecNormalize) for
     learning; the measures and the reward the task pays are unchanged."""
+    learn: bool = True
+    """False: the control, learning off: the initial policy drives (its actions drawn as while
+    learning) for the same robot time, never updated."""
 
     def __post_init__(self):
         for name in ("n_steps", "batch_size", "n_epochs"):
@@ -184,7 +187,15 @@ def run_ppo(task: str = "avoid", seed: int = 0, cycles: int = 1000, arena: str =
                     policy_kwargs={"net_arch": list(c.net_arch), "log_std_init": c.log_std_init},
                     seed=seed, verbose=0, device="cpu")
         steps = (cycles + window_cycles) * TOURNAMENT_SIZE
-        model.learn(total_timesteps=steps)
+        if c.learn:
+            model.learn(total_timesteps=steps)
+        else:  # the control: the same policy, sampled as PPO samples it, never updated
+            obs, _ = env.reset(seed=seed)
+            for _ in range(steps):
+                action, _ = model.predict(obs, deterministic=False)
+                obs, _, terminated, truncated, _ = env.step(action)
+                if terminated or truncated:
+                    obs, _ = env.reset()
         # PPO stops at a multiple of its rollout: windows past the budget are not counted
         n_win = steps // (window_cycles * TOURNAMENT_SIZE)
         wins = env.windows[:n_win]
