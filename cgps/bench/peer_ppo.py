@@ -34,27 +34,40 @@ AMB_MAX = 1023
 
 @dataclass(frozen=True)
 class PPOConfig:
-    """PPO's settings (stable-baselines3's names; its defaults but where a field says)."""
+    """PPO's settings (stable-baselines3's names and defaults but where a field says).
 
-    n_steps: int = 512
-    """Steps per rollout (stable-baselines3: 2048; 512 so that a few windows of robot time see
-    several updates: 4,400 steps are 8 updates)."""
-    batch_size: int = 64
-    """Minibatch size of the updates."""
-    learning_rate: float = 3e-4
+    Tuned for 1,100 cycles (4,400 steps) of robot time on seeds 1000-1011, arenas grey and
+    cluttered (docs/results.md, "Time to learn at a finer grain, and the PPO peer"): with
+    stable-baselines3's defaults but a 512-step rollout (the peer before: 8 updates in the whole
+    run, actions drawn with a deviation of 1, half the action range), collisions a window from
+    cycle 200 on, grey 19.6 and cluttered 27.8, no run at three windows running at <= 3; with
+    these 5.8 and 5.0, and 10 and 7 of 12 runs there.  A shorter rollout alone changed nothing;
+    with a larger step and a narrower deviation grey fell to 6.1 (2 runs there); normalising the
+    reward brought 10 of 12 there.  Its robots learn to circle, few floor cells (parked).
+    """
+
+    n_steps: int = 128
+    """Steps per rollout (stable-baselines3: 2048; 128: 35 updates in 4,400 steps, against 8 with
+    512)."""
+    batch_size: int = 32
+    """Minibatch size of the updates (stable-baselines3: 64)."""
+    learning_rate: float = 1e-3
+    """Adam's step size (stable-baselines3: 3e-4)."""
     n_epochs: int = 10
     """Passes over each rollout."""
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_range: float = 0.2
     ent_coef: float = 0.0
-    log_std_init: float = 0.0
-    """Log of the initial standard deviation of the actions (0: 1, half the action range)."""
+    log_std_init: float = -1.0
+    """Log of the initial standard deviation of the actions (stable-baselines3: 0, a deviation of
+    1, half the action range, so that half the actions drawn are clipped to full speed; -1: 0.37)."""
     net_arch: tuple[int, ...] = (64, 64)
     """Hidden layers of the policy's and the value function's networks."""
-    normalize_reward: bool = False
+    normalize_reward: bool = True
     """Scale the rewards by a running estimate of the returns' deviation (VecNormalize) for
-    learning; the measures and the reward the task pays are unchanged."""
+    learning (the task's reward runs from -34 for a bump to 1 for a step ahead); the measures and
+    the reward the task pays are unchanged."""
     learn: bool = True
     """False: the control, learning off: the initial policy drives (its actions drawn as while
     learning) for the same robot time, never updated."""
