@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .behaviours import (_total, AMB, AMB_BRIGHT, DIST_L, DIST_R, DEFAULT_PRIMITIVES, PROX, Evaluation,
-                         forward_motion, forward_straight, own_config, speed_straight, stillness)
+                         follow_pay, forward_motion, forward_straight, lightness, own_config, speed_straight,
+                         stillness)
 from .measures import MM_PER_PULSE
 
 #: Width of the wall-following band: "the number of times when the robot exits
@@ -106,6 +107,21 @@ class AvoidTaskConfig:
     backing_pay: float = 1.0
     """Share of its straight motion (speed_straight) that backing (measured l + r < 0) is paid:
     1: as much as driving ahead; 0: nothing; -1: it costs what driving ahead pays."""
+    straight_pay: float = 1.0
+    """Weight of the straight motion (speed_straight / 40, 0..1 an evaluation) in the reward
+    (1: the old reward; 0: with ``net_pay``, net displacement rather than wheel speed)."""
+    net_pay: float = 0.0
+    """Pay per mm of the net displacement the robot makes over the period of SELECT ACTION's
+    individual in control (Evaluation.period_away_mm, by the robot's own wheel encoders: each
+    evaluation is paid for how much farther it took the robot from where the period began).
+    The straight motion pays a shuttle straight at a wall and back as much as a run across the
+    room; net displacement pays it about nothing.  1/48 pays a straight run at full speed (48 mm
+    an evaluation) as much again as the straight motion does.  0: off (the old reward)."""
+    cell_pay: float = 0.0
+    """Pay for an evaluation that enters a fresh floor cell of the robot's own map
+    (Evaluation.new_cell): covering ground pays, shuttling or circling on a spot does not after its
+    first pass.  At full speed about one cell every two evaluations: 1 pays half again what the
+    straight motion does there.  0: off."""
 
 
 class CollisionAvoidance(Task):
@@ -135,7 +151,8 @@ class CollisionAvoidance(Task):
         idle = pleasure < c.idle_below
         if ev.speeds[0] + ev.speeds[1] < 0:
             pleasure *= c.backing_pay
-        reward = pleasure / 40.0 - c.bump_cost * ev.bumps - c.idle_cost * idle \
+        reward = c.straight_pay * pleasure / 40.0 + c.net_pay * ev.period_away_mm + c.cell_pay * ev.new_cell \
+            - c.bump_cost * ev.bumps - c.idle_cost * idle \
             - c.contact_cost * bool(ev.info.get("in_contact", False)) \
             - _total(ev.after[PROX]) * c.proximity_cost
         return reward, float(ev.bumps), self.travelled_mm(ev)
@@ -182,6 +199,13 @@ class DarkTaskConfig:
     gen:111, gen:113, gen:115, gen:117, gen:118, gen:119 and open_round (216 runs): mean of the 18
     figures 61.3 -> 71.6 s, runs at 60 s or more 99 -> 122 (docs/results.md, "Hiding in the dark,
     session 6")."""
+
+
+    follow_pay: float = 0.0
+    """Pay per evaluation of SEEK OBSTACLE's "follow" pay (the forward motion along a wall near the
+    follower's line, behaviours.follow_pay) times how light it is (behaviours.lightness): in the
+    light, where nothing else tells SELECT ACTION's choices apart, the one that covers the floor
+    along the walls is paid.  0: none."""
 
 
 class HideInDark(Task):
@@ -236,6 +260,8 @@ class HideInDark(Task):
         self.was_dark = dark
         if c.still_pay:
             reward += c.still_pay * dark * stillness(ev.speeds)
+        if c.follow_pay:
+            reward += c.follow_pay * lightness(ev.after) * follow_pay(ev)
         reward -= c.bump_cost * ev.bumps
         return reward, dark, self.travelled_mm(ev)
 
