@@ -41,7 +41,8 @@ the programs are evolved on it, decoupled from robot time:
   of four (cgps.gp.population).
 - **Planning.**  At each control step the model with the lowest error is run
   on the current frame with every candidate speed pair (9 x 9 = 81 by
-  default, one call) and the best is driven; with probability ``explore`` a
+  default; wall following: a fixed forward drive's arcs, memory_wall, ``drive``; one call) and
+  the best is driven; with probability ``explore`` a
   pair drawn from the ``explore_top`` best is driven instead, so that the
   memory keeps seeing new actions without driving into walls at random.
 - **Learning time.**  ``tournaments_per_step`` tournaments after every
@@ -69,7 +70,8 @@ avoidance and obstacle seeking" is a choice of speeds per step), and SELECT
 ACTION's ten-times-slower time scale exists only because its credit needs
 robot time, which remembered events do not.  The same learner learns one
 primitive at a time when ``utility`` names it: the events' utility is then
-that primitive's fitness (e.g. ``utility="avoid_obstacle"``).
+that primitive's fitness (e.g. ``utility="avoid_obstacle"``).  In wall following (``drive``
+"turn", its default) it replaces the steering alone, under a fixed forward drive (memory_wall).
 
 Figures: docs/results.md, "The memory learner".
 """
@@ -230,8 +232,8 @@ class MemoryConfig:
     explore: float = EXPLORE
     """Probability of driving a pair drawn from the explore_top best instead of the best."""
     explore_top: int | None = None
-    """How many of the best predicted pairs exploration draws from; None: the task's (EXPLORE_TOP
-    but for wall)."""
+    """How many of the best predicted pairs exploration draws from (at most all the candidates);
+    None: the task's (EXPLORE_TOP but for wall)."""
     explore_in_pain: float | None = None
     """Probability of driving a pair drawn from all of them right after a painful event; None: the
     task's (EXPLORE_IN_PAIN but for wall)."""
