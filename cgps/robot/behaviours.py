@@ -83,6 +83,20 @@ class Evaluation:
     after: np.ndarray
     action: np.ndarray
     info: Mapping[str, Any]
+    away_mm: float = 0.0
+    """How many mm this evaluation took the robot farther from where the contestant in control
+    began its contest (its ``evals_per_contestant`` evaluations), by the robot's own wheel
+    encoders (cgps.robot.odometry.Odometry, never the simulator's pose; < 0: nearer).  Summed
+    over a contest it is the net displacement the contestant made: a shuttle or a circle on the
+    spot makes about none.  0 where the learner does not keep odometry."""
+    period_away_mm: float = 0.0
+    """The same from where SELECT ACTION's individual in control took over (its slow_factor
+    evaluations): summed over its period, the net displacement the robot made in it."""
+    new_cell: bool = False
+    """Whether this evaluation took the robot into a floor cell of its own dead-reckoned map
+    (Odometry's, FLOOR_CELL_MM a side) that it had not been in for ControllerConfig.cell_fresh_evals
+    evaluations: a robot covering ground enters one every few evaluations, one shuttling or
+    circling on a spot none after its first pass."""
 
     @property
     def speeds(self) -> tuple[int, int]:
@@ -303,6 +317,26 @@ class GoAheadConfig:
     evals_per_contestant: int = 0
     """Evaluations in a row per contestant of GO AHEAD's tournaments (0: the controller's,
     ControllerConfig.evals_per_contestant)."""
+    net_pay: float = 0.0
+    """Pay per mm of the net displacement a contestant makes over its contest, by the robot's own
+    wheel encoders (Evaluation.away_mm: each evaluation is paid for how much farther it took the
+    robot from where the contest began; the contest's fitness is the mean, so a contest of k
+    evaluations earns net_pay x net mm / k).  forward_straight pays a shuttle straight at a wall
+    and back, or a circle, for its wheel speeds; net displacement pays them about nothing.
+    40 / 48 (0.83) pays a straight run at full speed (48 mm an evaluation) as much again as
+    forward_straight does.  0: off (the old fitness)."""
+    straight_pay: float = 1.0
+    """Weight of forward_straight in the fitness (1: the old fitness; 0: with ``net_pay``, the net
+    displacement rather than the wheel speeds pays)."""
+    net_backing_pays: bool = True
+    """With ``net_pay``, whether getting farther while backing (measured l + r < 0) is paid too;
+    False: only driving ahead earns net displacement, while coming nearer the contest's start
+    costs however the wheels turn (a shuttle still nets nothing, backing off earns nothing)."""
+    cell_pay: float = 0.0
+    """Pay for an evaluation that enters a fresh floor cell (Evaluation.new_cell): covering ground
+    pays, a shuttle or a circle on a spot earns it once.  At full speed the robot enters about
+    one cell every two evaluations, so 40 pays about half again what forward_straight does there.
+    0: off."""
 
     def __post_init__(self):
         if not isinstance(self.evals_per_contestant, int) or isinstance(self.evals_per_contestant, bool) \
@@ -391,7 +425,9 @@ class GoAhead(Primitive):
         speeds = ev.speeds
         away = c.away_pays and (c.backing_pays or speeds[0] + speeds[1] >= 0)
         near = wall_pain(ev, c.prox_pain, c.approach_pain, away) if c.prox_pain or c.approach_pain else 0.0
-        return forward_straight(speeds) - near - self.bump_pain(ev)
+        net = ev.away_mm if c.net_backing_pays or ev.away_mm < 0 or speeds[0] + speeds[1] >= 0 else 0.0
+        return (c.straight_pay * forward_straight(speeds) + c.net_pay * net + c.cell_pay * ev.new_cell
+                - near - self.bump_pain(ev))
 
 
 #: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:
@@ -819,7 +855,12 @@ class FindDarkConfig:
     four corridors-family arenas in 7 of 8 runs (23-260 s), the plain coward in none (pressed
     against the first wall).  Taken with ``follow_gain`` 1: see there."""
 
-    follow_gain: float = 1.0
+    follow_even: bool = False
+    """With ``follow_in_light``: the follow error is added to the mean of the two sides' light
+    (r0 = m + e', r1 = m - e') rather than to each side's own, so that the identity program's
+    turn is the follower's alone (r2, the left minus the right, still carries the light's)."""
+
+    follow_gain: float = 3.0
     """Weight of SEEK OBSTACLE's "follow" pay where it is light (scaled by how light): the forward
     motion along a wall, times how near the follower's line (SeekObstacleConfig's numbers, capped
     at the follower's own speed), or its ``follow_outside`` share of the straight motion where no
@@ -831,7 +872,15 @@ class FindDarkConfig:
     mean of eight arenas: 55.1 -> 87.4 s (default, gen:102, gen:110, gen:119, gen:103, gen:113,
     gen:115, gen:128; runs >= 60 s 44 -> 67 of 96) and, on eight arenas not looked at before,
     79.6 -> 96.6 s (dark_rooms, grey, cluttered, gen:118, gen:121, gen:111, gen:120, gen:137;
-    59 -> 71 of 96; cluttered 12.7 -> 71.9) (docs/results.md, "Hiding in the dark, session 7")."""
+    59 -> 71 of 96; cluttered 12.7 -> 71.9) (docs/results.md, "Hiding in the dark, session 7").
+    3 (1 before): with 1 the follow pay (up to 12 an evaluation) is about what a straight driver
+    earns from the level and explore pays, and the tournaments in the light did not keep the
+    followers: FIND DARK was near a wall and driving along it in 3-45 % of its evaluations in the
+    light (``diag_dark.py --mode cover``), the identity program alone in 60-75 %.  Measured,
+    seconds in the dark at cycle 1000 (paper's protocol, seeds 1000-1011), 1 -> 3: nine
+    corridors-family arenas whose start is 1.2-3.2 m of floor from the dark (gen:corridors:105,
+    109, 112, 113, 121, 133, 136, 137, 139) 50.2 -> 68.7 s; default, dark_rooms, cluttered, grey,
+    gen:113, gen:128 94.7 -> 97.5 (docs/results.md, "Hiding in the dark, session 8")."""
 
     def __post_init__(self):
         if not 0.0 <= self.still_from < 1.0:
@@ -842,7 +891,14 @@ class FindDarkConfig:
 FIND_DARK_FOLLOW = SeekObstacleConfig()
 
 
-def _follow_pay(ev) -> float:
+def lightness(frame: np.ndarray) -> float:
+    """How light it is at ``frame``: 0 (the mean ambient reading at AMB_DARK or darker) .. 1 (at
+    AMB_BRIGHT or brighter).  FIND DARK's pays and pains in the light are scaled by it."""
+    amb = _total(frame[AMB]) / 8.0
+    return min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
+
+
+def follow_pay(ev) -> float:
     """SEEK OBSTACLE's "follow" pay (its default numbers), without its pains."""
     f = FIND_DARK_FOLLOW
     moved = min(forward_motion(ev.speeds), 2.0 * (f.follow_base >> OUTPUT_SHIFT))
@@ -902,6 +958,8 @@ class FindDark(Primitive):
             f = FIND_DARK_FOLLOW
             e = (follow_error(frame, f.follow_target, f.follow_front, f.follow_shift, f.follow_floor)
                  * (left + right)) >> FREE_BY_LIGHT
+            if self.config.follow_even:
+                left = right = (left + right) >> 1
             left, right = left + e, right - e
         if self.config.free_by_light:
             g = left + right
@@ -913,12 +971,12 @@ class FindDark(Primitive):
         amb = (_total(ev.after[AMB]) / 8.0)
         now = amb / AMB_BRIGHT
         was = (_total(ev.before[AMB]) / 8.0) / AMB_BRIGHT
-        light = min(1.0, max(0.0, (AMB_DARK - amb) / (AMB_DARK - AMB_BRIGHT)))
+        light = lightness(ev.after)
         contact = c.contact_pain * bool(ev.info.get("in_contact", False))
         pains = self.bump_pain(ev) + c.wall_pain * wall_pain(ev, c.prox_pain, c.approach_pain)
         full = contact if c.contact_in_dark else 0.0  # charged wherever it is
         pains += contact - full                         # charged by how light it is
-        follow = c.follow_gain * light * _follow_pay(ev) if c.follow_gain else 0.0
+        follow = c.follow_gain * light * follow_pay(ev) if c.follow_gain else 0.0
         return (-full + follow + c.level_gain * now + c.gradient_gain * (now - was)
                 + c.still_gain * max(0.0, (1.0 - light - c.still_from) / (1.0 - c.still_from))
                 * stillness(ev.speeds)
