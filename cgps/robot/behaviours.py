@@ -83,6 +83,20 @@ class Evaluation:
     after: np.ndarray
     action: np.ndarray
     info: Mapping[str, Any]
+    away_mm: float = 0.0
+    """How many mm this evaluation took the robot farther from where the contestant in control
+    began its contest (its ``evals_per_contestant`` evaluations), by the robot's own wheel
+    encoders (cgps.robot.odometry.Odometry, never the simulator's pose; < 0: nearer).  Summed
+    over a contest it is the net displacement the contestant made: a shuttle or a circle on the
+    spot makes about none.  0 where the learner does not keep odometry."""
+    period_away_mm: float = 0.0
+    """The same from where SELECT ACTION's individual in control took over (its slow_factor
+    evaluations): summed over its period, the net displacement the robot made in it."""
+    new_cell: bool = False
+    """Whether this evaluation took the robot into a floor cell of its own dead-reckoned map
+    (Odometry's, FLOOR_CELL_MM a side) that it had not been in for ControllerConfig.cell_fresh_evals
+    evaluations: a robot covering ground enters one every few evaluations, one shuttling or
+    circling on a spot none after its first pass."""
 
     @property
     def speeds(self) -> tuple[int, int]:
@@ -303,6 +317,26 @@ class GoAheadConfig:
     evals_per_contestant: int = 0
     """Evaluations in a row per contestant of GO AHEAD's tournaments (0: the controller's,
     ControllerConfig.evals_per_contestant)."""
+    net_pay: float = 0.0
+    """Pay per mm of the net displacement a contestant makes over its contest, by the robot's own
+    wheel encoders (Evaluation.away_mm: each evaluation is paid for how much farther it took the
+    robot from where the contest began; the contest's fitness is the mean, so a contest of k
+    evaluations earns net_pay x net mm / k).  forward_straight pays a shuttle straight at a wall
+    and back, or a circle, for its wheel speeds; net displacement pays them about nothing.
+    40 / 48 (0.83) pays a straight run at full speed (48 mm an evaluation) as much again as
+    forward_straight does.  0: off (the old fitness)."""
+    straight_pay: float = 1.0
+    """Weight of forward_straight in the fitness (1: the old fitness; 0: with ``net_pay``, the net
+    displacement rather than the wheel speeds pays)."""
+    net_backing_pays: bool = True
+    """With ``net_pay``, whether getting farther while backing (measured l + r < 0) is paid too;
+    False: only driving ahead earns net displacement, while coming nearer the contest's start
+    costs however the wheels turn (a shuttle still nets nothing, backing off earns nothing)."""
+    cell_pay: float = 0.0
+    """Pay for an evaluation that enters a fresh floor cell (Evaluation.new_cell): covering ground
+    pays, a shuttle or a circle on a spot earns it once.  At full speed the robot enters about
+    one cell every two evaluations, so 40 pays about half again what forward_straight does there.
+    0: off."""
 
     def __post_init__(self):
         if not isinstance(self.evals_per_contestant, int) or isinstance(self.evals_per_contestant, bool) \
@@ -391,7 +425,9 @@ class GoAhead(Primitive):
         speeds = ev.speeds
         away = c.away_pays and (c.backing_pays or speeds[0] + speeds[1] >= 0)
         near = wall_pain(ev, c.prox_pain, c.approach_pain, away) if c.prox_pain or c.approach_pain else 0.0
-        return forward_straight(speeds) - near - self.bump_pain(ev)
+        net = ev.away_mm if c.net_backing_pays or ev.away_mm < 0 or speeds[0] + speeds[1] >= 0 else 0.0
+        return (c.straight_pay * forward_straight(speeds) + c.net_pay * net + c.cell_pay * ev.new_cell
+                - near - self.bump_pain(ev))
 
 
 #: Free-space inputs are (1023 - the nearest reading) >> FREE_SHIFT, centred:
