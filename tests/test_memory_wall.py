@@ -47,3 +47,23 @@ def test_the_wall_learner_drives_only_its_arcs_and_avoid_keeps_the_81_pairs():
     w.run(5)
     assert driven and driven <= set(map(tuple, w.candidates.tolist()))
     assert len(w.windows) == 1
+
+
+def test_the_memory_keeps_the_lost_side_events_under_their_share():
+    from cgps.robot.learners.memory import Memory
+
+    def filled(keep_share):
+        m = Memory(4, 2, pain_share=0.5)
+        m.keep_column, m.keep_share = 1, keep_share
+        for x in ([0, 1], [100, 0], [200, 0], [300, 10]):   # column 1 not 0: a lost side recalled
+            m.add(np.array(x), 0, painful=False)
+        return m
+    # off: the new event of the other kind replaces the most similar, a kept one
+    assert filled(0.0).add(np.array([0, 0]), 0, painful=False) == 0
+    # on: the kept events (2, under 0.75 of 4) yield only to their own kind
+    assert filled(0.75).add(np.array([0, 0]), 0, painful=False) == 1
+    assert filled(0.75).add(np.array([0, 2]), 0, painful=False) == 0
+    # at their share they yield again
+    assert filled(0.5).add(np.array([0, 0]), 0, painful=False) == 0
+    with pytest.raises(ValueError, match="lost_share"):
+        MemoryConfig(lost_share=1.0)

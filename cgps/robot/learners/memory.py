@@ -411,6 +411,12 @@ class MemoryConfig:
     drive_speed (memory_wall.turn_candidates): a robot pressed against a wall by every forward
     arc can get free (without them, grey, seeds 1000-1001, 300 cycles: one robot pressed 120 s
     of a window)."""
+    lost_share: float = 0.0
+    """Wall: while the events with a recalled lost side (``lost`` not 0) are fewer than this share
+    of the memory, a new event of another kind never replaces one of them (as pain is kept from
+    the painless; Memory.slot_for): while the robot keeps the wall few new events have a lost
+    side, and the most-similar replacement let the memory forget what turning back did (cluttered,
+    seed 1008: 27 such events in the memory at cycle 100, 13 at 1000, exits 0 -> 21).  0: off."""
     recall_pain_ends: bool | None = None
     """Wall: a painful control step (an exit from the band, a bump) ends the recall of the lost
     side (``_lost``): the robot felt it leave the band and is in the open, where the frame looks
@@ -489,6 +495,8 @@ class MemoryConfig:
                 or self.drive_speed + self.max_turn > MAX_SPEED):
             bad(f"turns must be >= 2, max_turn and drive_speed >= 1 and drive_speed + max_turn <= "
                 f"{MAX_SPEED}, got {self.turns}, {self.max_turn} and {self.drive_speed}")
+        if not 0.0 <= self.lost_share < 1.0:
+            bad(f"lost_share must be in [0, 1), got {self.lost_share}")
         if self.recall_steps is not None and self.recall_steps < 1:
             bad(f"recall_steps must be >= 1, got {self.recall_steps}")
         if self.novelty < 0 or self.novelty_radius <= 0:
@@ -940,6 +948,10 @@ class Memory:
     def __init__(self, size: int, n_inputs: int, pain_share: float = PAIN_SHARE):
         self.size = int(size)
         self.pain_share = float(pain_share)
+        #: MemoryConfig.lost_share: events whose input ``keep_column`` is not 0 (wall: a lost side
+        #: recalled) yield only to their own kind while fewer than keep_share of the memory.
+        self.keep_column: int | None = None
+        self.keep_share = 0.0
         self.X = np.zeros((self.size, n_inputs), dtype=np.int32)
         self.y = np.zeros(self.size, dtype=np.int64)
         self.painful = np.zeros(self.size, dtype=bool)
@@ -965,6 +977,10 @@ class Memory:
             pool = ~pain
         if not pool.any():          # (only with pain_share 1: a memory full of pain)
             pool = pain
+        if self.keep_column is not None and self.keep_share > 0 and not x[self.keep_column]:
+            kept = self.X[:, self.keep_column] != 0
+            if kept.sum() < int(self.keep_share * self.size) and (pool & ~kept).any():
+                pool = pool & ~kept     # a kept event does not yield to another kind
         X = self.X.astype(np.int64)
         # columns on one scale: each divided by its spread in the memory
         scale = np.maximum(X.max(axis=0) - X.min(axis=0), 1).astype(np.float64)
@@ -1061,6 +1077,7 @@ class MemoryLearner(RobotLoop):
         self.n_inputs = len(self.view.input_names)
         self.population = Population(self.n_inputs, 1, cfg.gp, rng=self.rng)
         self.memory = Memory(cfg.memory_size, self.n_inputs, cfg.pain_share)
+        self._keep_lost(self.memory)
         self._utility_of = None if cfg.utility == "task" else get_primitive(cfg.utility)
         if cfg.drive == "turn":
             self.candidates = turn_candidates(cfg.drive_speed, cfg.turns, cfg.max_turn, cfg.turn_escape)
@@ -1116,6 +1133,11 @@ class MemoryLearner(RobotLoop):
         self.odometry = Odometry(cfg.roam_span, cfg.cell_mm, cfg.cell_fresh_steps)
         self._moves: np.ndarray | None = None   # candidate_moves, made at the first plan
         self._start_loop(env_seq, _reset)
+
+    def _keep_lost(self, memory: "Memory") -> None:
+        """With lost_share, the memory keeps the events with a recalled lost side (wall view)."""
+        if self.config.lost_share > 0 and self.view.recall is not None:
+            memory.keep_column, memory.keep_share = LOST_COLUMN, self.config.lost_share
 
     def _new_window_acc(self) -> dict[str, Any]:
         return {"measure": 0.0, "secondary": 0.0, "counts": [0] * len(MODES)}
@@ -1411,6 +1433,7 @@ class MemoryLearner(RobotLoop):
         self.task.load_state_dict(d["task_state"])
         self.population = Population.from_state_dict(d["population"])
         self.memory = Memory.from_state_dict(d["memory"], self.n_inputs)
+        self._keep_lost(self.memory)
         self.evaluations = int(d["evaluations"])
         self.tournaments = int(d["tournaments"])
         self._hurt = bool(d["hurt"])
