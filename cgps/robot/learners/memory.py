@@ -205,7 +205,8 @@ WALL_DEFAULTS = {"regress": "follow", "tournaments_per_step": 0, "program_term":
 #: 2): the robots left parked bounced between two facing walls (across a corridor, in a pocket of
 #: the cluttered room), headings h and h + pi whose mean the old rule cancels.  Seeds 1000-1011,
 #: 600 cycles, learned: cluttered 8 / 12 against 0, gen:corridors:100 10 against 8, default 12
-#: against 12 (docs/results.md, "The memory learner, session 8").
+#: against 12; at 1000 cycles default 12 against 11 but cluttered 3 against 4 (docs/results.md,
+#: "The memory learner, session 8").
 AVOID_ROAM = {"turn_pay": 500.0, "program_term": False, "explore_in_pain": 0.3, "turn_novel": 2}
 TASK_DEFAULTS: dict[str | None, dict[str, Any]] = {
     None: {"regress": "inputs", "pleasure_steps": 1.0, "tournaments_per_step": TOURNAMENTS_PER_STEP,
