@@ -199,8 +199,6 @@ class DarkTaskConfig:
     gen:111, gen:113, gen:115, gen:117, gen:118, gen:119 and open_round (216 runs): mean of the 18
     figures 61.3 -> 71.6 s, runs at 60 s or more 99 -> 122 (docs/results.md, "Hiding in the dark,
     session 6")."""
-
-
     follow_pay: float = 0.2
     """Pay per evaluation of SEEK OBSTACLE's "follow" pay (the forward motion along a wall near the
     follower's line, behaviours.follow_pay, up to 12) times how light it is (behaviours.lightness):
