@@ -1,18 +1,15 @@
 """The hand-made FIND DARK program (cgps.robot.behaviours.HAND_FIND_DARK): what the dark task's
 inputs and outputs allow, the upper bound for what evolution can find."""
-import numpy as np
 
 from cgps.gp.population import Population
 from cgps.machine.program import Program
 from cgps.robot import behaviours as B
 from cgps.robot.controller import ControllerConfig, OnlineController, make_env
 
+from helpers import light_frame
 
-def frame(amb, prox=(0,) * 8):
-    f = np.zeros(B.FRAME_SIZE, dtype=np.int32)
-    f[B.AMB] = amb
-    f[B.PROX] = prox
-    return f
+
+frame = light_frame
 
 
 def drive(fr):

@@ -5,12 +5,10 @@ from cgps.gp.population import Population
 from cgps.machine.program import Program
 from cgps.robot import behaviours as B
 
+from helpers import light_frame
 
-def frame(amb, prox=(0,) * 8):
-    f = np.zeros(B.FRAME_SIZE, dtype=np.int32)
-    f[B.AMB] = amb
-    f[B.PROX] = prox
-    return f
+
+frame = light_frame
 
 
 def identity(follow):

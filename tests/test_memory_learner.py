@@ -5,24 +5,17 @@ import json
 import numpy as np
 import pytest
 
-from cgps import available_backends
-from cgps.gp.population import GPConfig
 from cgps.robot import experiments as X
 from cgps.robot.controller import make_env
 from cgps.robot.learners import make_learner, learner_from_state_dict
-from cgps.robot.learners.memory import (MODEL_GP, Memory, MemoryConfig, MemoryLearner, model_errors)
+from cgps.robot.learners.memory import (Memory, MemoryConfig, MemoryLearner, model_errors)
 from cgps.machine.program import Program
 
 from fake_env import FakeKhepera
+from helpers import BACKEND, memory_config
 
-BACKEND = "auto" if "jit" in available_backends() else "python"
-
-
-def config(**kw):
-    kw.setdefault("gp", GPConfig(**dict(MODEL_GP.to_dict(), size=16, backend=BACKEND,
-                                        init_length=(2, 12))))
-    kw.setdefault("tournaments_per_step", 5)
-    return MemoryConfig(**kw)
+#: the memory learner's config for these tests (five tournaments per step)
+config = memory_config
 
 
 def test_memory_is_bounded_and_replaces_the_most_similar_painless_event():

@@ -6,27 +6,22 @@ import math
 import numpy as np
 import pytest
 
-from cgps import available_backends
-from cgps.gp.population import GPConfig
 from cgps.machine.program import Program
 from cgps.robot.controller import make_env
 from cgps.robot.learners import learner_from_state_dict, make_learner
 from cgps.robot.odometry import Odometry
-from cgps.robot.learners.memory import (MODEL_GP, MemoryConfig, MemoryLearner,
+from cgps.robot.learners.memory import (MemoryConfig, MemoryLearner,
                                         candidate_moves)
 from cgps_sim.frame import DISTANCE_LEFT, DISTANCE_RIGHT, FRAME_SIZE
 from cgps_sim.khepera import ENCODER_MM_PER_PULSE, WHEEL_BASE_MM
 
 from fake_env import FakeKhepera
-
-BACKEND = "auto" if "jit" in available_backends() else "python"
+from helpers import memory_config
 
 
 def config(**kw):
-    kw.setdefault("gp", GPConfig(**dict(MODEL_GP.to_dict(), size=16, backend=BACKEND,
-                                        init_length=(2, 12))))
     kw.setdefault("tournaments_per_step", 0)
-    return MemoryConfig(**kw)
+    return memory_config(**kw)
 
 
 def frame(dl_pulses, dr_pulses):
