@@ -24,7 +24,7 @@ import numpy as np
 
 from ..robot.behaviours import AMB, MAX_SPEED, PROX, PROX_MAX, SPEED_L, SPEED_R, Evaluation
 from ..robot.controller import TOURNAMENT_SIZE, WINDOW_CYCLES, Window, env_eval_period, make_env
-from ..robot.measures import MeasureCounter
+from ..robot.measures import CycleMeasures, MeasureCounter
 from ..robot.tasks import get_task
 from .. import common
 
@@ -125,8 +125,8 @@ def _make_wrapper_class():
             self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
             self.counter = MeasureCounter()
             self.windows: list[Window] = []
-            self.cycle_measures: list[float] = []  # the measure per tournament cycle (4 steps)
-            self._cum_at_cycle = 0.0
+            self.cycles = CycleMeasures(self.task.measure_key)  # the measure per tournament cycle (4 steps)
+            self.cycle_measures = self.cycles.per_cycle
             self.steps = 0
             self._frame = None
 
@@ -158,10 +158,7 @@ def _make_wrapper_class():
                 self.windows.append(Window(start, m[self.task.measure_key], m[self.task.secondary_key],
                                            [1.0], m))
             if self.steps % TOURNAMENT_SIZE == 0:
-                cum = sum(w.measure for w in self.windows) + \
-                    float(self.counter.state_dict()["acc"][self.task.measure_key])
-                self.cycle_measures.append(round(cum - self._cum_at_cycle, 6))
-                self._cum_at_cycle = cum
+                self.cycles.record(self.windows, self.counter)
             return self.scale(frame), float(reward), terminated, truncated, info
 
     return TaskEnv

@@ -19,6 +19,7 @@ from ..gp import checkpoint as C
 from . import checks, config
 from .errors import UsageError
 from .signals import GracefulStop
+from ..robot import odometry
 from ..robot.learners import LEARNERS
 
 #: What a ``cgps run`` checkpoint holds besides the controller's state.
@@ -114,12 +115,9 @@ CONTROLLER_STATE = C.Dict({
     "env": C.Dict({"rng": C.RNG_STATE}, extra=True),
     "bumps": C.List(C.COUNT, 0, 1 << 20),  # with ControllerConfig.pain_gate only: the last window's bumps
     # the wheel-encoder pose and where the contests and SELECT ACTION's period began (older states: none)
-    "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3),
+    "odometry": C.Dict({**odometry.state_fields(),
                         "contest_from": C.List(C.List(C.NUMBER, 2, 2), 1, MAX_PRIMITIVES),
-                        "period_from": C.List(C.NUMBER, 2, 2), "steps": C.COUNT,
-                        "cell": C.List(C.Int(-(2**62), 2**62), 0, 2),
-                        "visits": C.List(C.List(C.Int(-(2**62), 2**62), 3, 3), 0, 1 << 20)},
-                       optional=("steps", "cell", "visits")),
+                        "period_from": C.List(C.NUMBER, 2, 2)}, optional=odometry.LATER_FIELDS),
 }, optional=("bumps", "odometry"), then=_controller_rules)
 
 #: A ``cgps run`` checkpoint file's state.

@@ -43,8 +43,7 @@ from .behaviours import (AvoidObstacleConfig, Evaluation, FindDarkConfig, GoAhea
                          SeekObstacleConfig, SelectAction, get_primitive)
 from ..common import to_jsonable
 from ..gp.population import GPConfig, Population
-from .measures import MeasureCounter
-from .measures import FLOOR_CELL_MM
+from .measures import FLOOR_CELL_MM, MeasureCounter
 from .odometry import Odometry
 from .tasks import AvoidTaskConfig, DarkTaskConfig, Task, WallTaskConfig, get_task
 
@@ -675,11 +674,9 @@ class OnlineController(RobotLoop):
             "prev": None if self._prev is None else list(self._prev),
             "last_fitness": list(self.last_fitness),
             **({"bumps": list(self._bumps)} if self.config.pain_gate > 0 else {}),  # with a gate only
-            "odometry": {"pose": [self.odometry.x, self.odometry.y, self.odometry.th],
+            "odometry": {**self.odometry.state_dict(),
                          "contest_from": [list(a) for a in self._contest_from],
-                         "period_from": list(self._period_from),
-                         "steps": self.odometry.steps, "cell": list(self.odometry.cell or ()),
-                         "visits": [[a, b, t] for (a, b), t in self.odometry.visits.items()]},
+                         "period_from": list(self._period_from)},
             "evaluations": self.evaluations,
             **self._loop_state(),
         }
@@ -708,12 +705,9 @@ class OnlineController(RobotLoop):
         self._bumps = [int(b) for b in d.get("bumps", ())]
         if "odometry" in d:  # states written before it had none: the pose starts at 0
             o = d["odometry"]
-            self.odometry.x, self.odometry.y, self.odometry.th = (float(v) for v in o["pose"])
+            self.odometry.load_state_dict(o)
             self._contest_from = [(float(a), float(b)) for a, b in o["contest_from"]]
             self._period_from = (float(o["period_from"][0]), float(o["period_from"][1]))
-            self.odometry.steps = int(o.get("steps", 0))
-            self.odometry.cell = tuple(int(v) for v in o["cell"]) if o.get("cell") else None
-            self.odometry.visits = {(int(a), int(b)): int(t) for a, b, t in o.get("visits", ())}
         self.evaluations = int(d["evaluations"])
         self._load_loop_state(d)
         return self

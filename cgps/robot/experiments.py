@@ -23,9 +23,9 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from . import paper
-from .controller import (TOURNAMENT_SIZE, WINDOW_CYCLES, ControllerConfig, OnlineController, env_eval_period,
+from .controller import (TOURNAMENT_SIZE, WINDOW_CYCLES, ControllerConfig, OnlineController,
                          make_env)
-from .measures import MEASURES, RESULT_NAMES, ClassRule, classify
+from .measures import MEASURES, RESULT_NAMES, ClassRule, CycleMeasures, classify
 from .tasks import TASKS, get_task
 
 #: Bootstrap resamples for the 95 % interval of a median (``median_ci``).
@@ -81,21 +81,16 @@ def _progress_hook(queue, every: int = 20):
     return hook
 
 
-def _cycle_recorder(hook):
-    """(the list it fills, a run callback): the task's window measure per tournament cycle,
-    counted by the same MeasureCounter as the windows (so a window's cycles sum to its measure),
-    then ``hook``."""
-    per_cycle: list[float] = []
-    done = [0.0]  # the measure counted up to the last cycle recorded
+def _cycle_recorder(key: str, hook):
+    """(the list it fills, a run callback): the task's window measure per tournament cycle
+    (CycleMeasures), then ``hook``."""
+    cycles = CycleMeasures(key)
 
     def record(ctrl):
-        key = ctrl.task.measure_key
-        cum = sum(w.measure for w in ctrl.windows) + float(ctrl.counter.state_dict()["acc"][key])
-        per_cycle.append(round(cum - done[0], 6))
-        done[0] = cum
+        cycles.record(ctrl.windows, ctrl.counter)
         if hook is not None:
             hook(ctrl)
-    return per_cycle, record
+    return cycles.per_cycle, record
 
 
 def run_one(spec: RunSpec, queue=None) -> dict[str, Any]:
@@ -112,7 +107,7 @@ def run_one(spec: RunSpec, queue=None) -> dict[str, Any]:
         if spec.trace:
             ctrl.trace = []
         hook = _progress_hook(queue)
-        per_cycle, record = _cycle_recorder(hook)
+        per_cycle, record = _cycle_recorder(ctrl.task.measure_key, hook)
         ctrl.run(spec.cycles + config.window_cycles, callback=record)
         out = {}
         out.update({

@@ -133,6 +133,10 @@ class MeasureCounter:
             return float(exited)
         raise KeyError(k)  # pragma: no cover
 
+    def value(self, key: str) -> float:
+        """The measure ``key`` counted so far in this window."""
+        return self._acc[key]
+
     def _along(self, info, band_mm) -> float:
         """This evaluation's contribution to ``mm_along_band`` (non-zero when it ends a span)."""
         pose = info.get("pose")
@@ -289,3 +293,21 @@ def dark_share(env) -> float:
     radius = float(getattr(getattr(u, "spec_robot", None), "body_radius_mm", 27.5))
     cells = reachable_floor(arena, radius, CHANCE_GRID_MM, start=(u.pose[0], u.pose[1]))
     return float(arena.in_dark_points(cells).mean()) if len(cells) else 0.0
+
+
+class CycleMeasures:
+    """A task's window measure per tournament cycle (``per_cycle``), counted by the windows' own
+    MeasureCounter, so that the cycles of a window sum to its measure: what the comparison's finer
+    time to learn is counted on (cgps.bench.compare)."""
+
+    def __init__(self, key: str):
+        self.key = key
+        self.per_cycle: list[float] = []
+        self._done = 0.0  # the measure counted up to the last cycle recorded
+
+    def record(self, windows, counter: MeasureCounter) -> None:
+        """End a tournament cycle: ``windows`` the windows closed so far (their ``measure``),
+        ``counter`` the open window's."""
+        cum = sum(w.measure for w in windows) + float(counter.value(self.key))
+        self.per_cycle.append(round(cum - self._done, 6))
+        self._done = cum

@@ -87,12 +87,16 @@ class Odometry:
         py = self.y + s * moves[:, 0] + c * moves[:, 1]
         return np.hypot(px - cx, py - cy) - np.hypot(self.x - cx, self.y - cy)
 
+    def bored(self, bored_mm: float) -> bool:
+        """Whether the track is full and the robot got less than ``bored_mm`` from its start."""
+        return len(self.track) >= self.span and np.hypot(self.x - self.track[0][0],
+                                                         self.y - self.track[0][1]) < bored_mm
+
     def turn_gain(self, moves: np.ndarray, bored_mm: float) -> np.ndarray:
         """For displacements ``moves`` (n, 3: x, y, heading change), how many radians each turns the
         heading farther from the track's mean heading than it is now, times the headings' mean
         resultant length; all 0 unless the track is full and its net displacement under ``bored_mm``."""
-        if len(self.track) < self.span or np.hypot(self.x - self.track[0][0],
-                                                   self.y - self.track[0][1]) >= bored_mm:
+        if not self.bored(bored_mm):
             return np.zeros(len(moves))
         h = np.asarray(self.headings)
         cx, sx = np.cos(h).mean(), np.sin(h).mean()
@@ -115,8 +119,7 @@ class Odometry:
         Unlike ``turn_gain`` (away from the track's mean heading, times its steadiness) it also acts
         on a robot bouncing between two facing walls (headings h and h + pi, whose mean is about
         nothing): there the headings not held are the two across, along the corridor."""
-        if len(self.track) < self.span or np.hypot(self.x - self.track[0][0],
-                                                   self.y - self.track[0][1]) >= bored_mm:
+        if not self.bored(bored_mm):
             return np.zeros(len(moves))
         h = np.asarray(self.headings)
         line = max(abs(np.exp(1j * h).mean()), abs(np.exp(2j * h).mean()))
@@ -138,8 +141,21 @@ class Odometry:
 
     def load_state_dict(self, d: dict[str, Any]) -> None:
         self.x, self.y, self.th = (float(v) for v in d["pose"])
-        self.track = [(float(a), float(b)) for a, b in d["track"]]
+        self.track = [(float(a), float(b)) for a, b in d.get("track", ())]
         self.headings = [float(v) for v in d.get("headings", [0.0] * len(self.track))]
         self.steps = int(d.get("steps", 0))
         self.cell = tuple(int(v) for v in d["cell"]) if d.get("cell") else None
         self.visits = {(int(a), int(b)): int(t) for a, b, t in d.get("visits", ())}
+
+
+#: The fields of ``Odometry.state_dict`` that a state written before them may lack.
+LATER_FIELDS = ("track", "headings", "steps", "cell", "visits")
+
+
+def state_fields() -> dict[str, Any]:
+    """The checkpoint schema (cgps.gp.checkpoint) of ``Odometry.state_dict``'s fields."""
+    from ..gp import checkpoint as C
+    cell = C.Int(-(2**62), 2**62)
+    return {"pose": C.List(C.NUMBER, 3, 3), "track": C.List(C.List(C.NUMBER, 2, 2), 0, 1 << 20),
+            "headings": C.List(C.NUMBER, 0, 1 << 20), "steps": C.COUNT, "cell": C.List(cell, 0, 2),
+            "visits": C.List(C.List(cell, 3, 3), 0, 1 << 20)}

@@ -89,13 +89,13 @@ from ... import common
 from ...gp.population import GPConfig, Population
 from ...machine.backends import run_many
 from ...machine.cases import Cases
-from cgps_sim.frame import DISTANCE_LEFT as _DIST_L, DISTANCE_RIGHT as _DIST_R
 from cgps_sim.khepera import ENCODER_MM_PER_PULSE, WHEEL_BASE_MM, arc_chord
 from ..behaviours import (AMB, AMB_SHIFT, FREE_HALF, MAX_SPEED, Evaluation, PRIMITIVES, forward_motion,
                           forward_straight, free_space, get_primitive)
 from ..controller import WINDOW_CYCLES, RobotLoop
 from ..measures import FLOOR_CELL_MM
 from ..odometry import CELL_FRESH_STEPS, Odometry  # noqa: F401  (Odometry: re-exported)
+from ..odometry import state_fields as odometry_fields
 from ..tasks import Task, get_task
 from .memory_wall import DRIVE_SPEED, MAX_TURN, TURNS, turn_candidates
 
@@ -1504,10 +1504,7 @@ def state_schema():
         "hurt": C.Bool(),
         "pending": C.Dict({"X": C.List(C.List(i32, 1, 8)), "y": C.List(C.Int(-(2**62), 2**62)),
                            "painful": C.List(C.Bool())}),
-        "odometry": C.Dict({"pose": C.List(C.NUMBER, 3, 3), "track": C.List(C.List(C.NUMBER, 2, 2)),
-                            "headings": C.List(C.NUMBER),
-                            "steps": C.COUNT, "cell": C.List(i32, 0, 2),
-                            "visits": C.List(C.List(C.Int(-(2**62), 2**62), 3, 3))}),
+        "odometry": C.Dict(odometry_fields()),
         "windows": C.List(C.Dict({"start_cycle": C.Int(-(2**62), 2**62), "measure": C.NUMBER,
                                   "secondary": C.NUMBER, "primitive_share": C.List(C.Float(0.0, 1.0), 0, 2),
                                   "measures": C.AnyDict()}, optional=("measures",))),
